@@ -1,0 +1,55 @@
+"""The `prepush` command: one entry point, one subcommand per job.
+
+Each subcommand lives in its own module, which provides
+``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported only
+when their subcommand runs, so `prepush cones` does not pay for the simulator.
+
+Exit codes: 0 success, 1 a result was produced but does not meet its goal,
+2 bad input or a failed solve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from drake_prepush.errors import PrepushError
+
+# (subcommand, module, one-line help). Add a row when you add a subcommand.
+COMMANDS = [
+    ("cones", "drake_prepush.commands.cones", "print the motion cones of every pusher at a pad position"),
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="prepush", description="Probabilistic prehensile pushing on Drake.")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module_name, help_text in COMMANDS:
+        module = importlib.import_module(module_name)
+        sub = subparsers.add_parser(name, help=help_text, description=module.__doc__,
+                                    formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(sub)
+        sub.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._run(args))
+    except PrepushError as error:
+        print(f"prepush {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"prepush {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of `prepush` (see drake_prepush.cli)."""

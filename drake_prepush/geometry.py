@@ -1,0 +1,341 @@
+"""Planar geometry of the pushed object, in its frame O (x horizontal, z up), metres.
+
+Polygons are (V, 2) arrays of counter-clockwise vertices. Non-convex objects are
+split into vertical slabs (trapezoids), which gives both the convex pieces of
+the exact containment constraint (Eq. 7-8) and the one-dimensional switching
+structure of the sigmoid blend (Eq. 11-12). That needs the polygon to be
+*vertically convex* (every vertical line meets it in one interval), which holds
+for the square, T and L of the paper and is checked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+_TOL = 1e-12
+
+
+def polygon_area(vertices) -> float:
+    """Signed area (m^2): positive for counter-clockwise vertices."""
+    v = np.asarray(vertices, dtype=float)
+    x, z = v[:, 0], v[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(z, -1) - np.roll(x, -1) * z))
+
+
+def polygon_centroid(vertices) -> np.ndarray:
+    """Centre of mass (m) of a uniform-density polygon."""
+    v = np.asarray(vertices, dtype=float)
+    x, z = v[:, 0], v[:, 1]
+    cross = x * np.roll(z, -1) - np.roll(x, -1) * z
+    area = 0.5 * np.sum(cross)
+    cx = np.sum((x + np.roll(x, -1)) * cross) / (6 * area)
+    cz = np.sum((z + np.roll(z, -1)) * cross) / (6 * area)
+    return np.array([cx, cz])
+
+
+def _segments_intersect(p1, p2, q1, q2) -> bool:
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    def on_segment(a, b, c):
+        return (min(a[0], b[0]) - _TOL <= c[0] <= max(a[0], b[0]) + _TOL
+                and min(a[1], b[1]) - _TOL <= c[1] <= max(a[1], b[1]) + _TOL)
+
+    o1, o2, o3, o4 = orient(p1, p2, q1), orient(p1, p2, q2), orient(q1, q2, p1), orient(q1, q2, p2)
+    if o1 != o2 and o3 != o4 and 0 not in (o1, o2, o3, o4):
+        return True
+    return ((o1 == 0 and on_segment(p1, p2, q1)) or (o2 == 0 and on_segment(p1, p2, q2))
+            or (o3 == 0 and on_segment(q1, q2, p1)) or (o4 == 0 and on_segment(q1, q2, p2)))
+
+
+def polygon_problem(vertices) -> str | None:
+    """None for a valid polygon; otherwise what is wrong, phrased as what was expected."""
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
+        return "at least 3 [x, z] vertices"
+    edges = np.roll(v, -1, axis=0) - v
+    if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-9):
+        return "distinct consecutive vertices (an edge has zero length)"
+    area = polygon_area(v)
+    if abs(area) < 1e-12:
+        return "a polygon with non-zero area"
+    n = len(v)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                continue
+            if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n]):
+                return "a simple polygon (its edges cross or touch)"
+    if area < 0:
+        return "counter-clockwise vertices (these are clockwise)"
+    return None
+
+
+def is_convex(vertices) -> bool:
+    v = np.asarray(vertices, dtype=float)
+    a, b = np.roll(v, -1, axis=0) - v, np.roll(v, -2, axis=0) - np.roll(v, -1, axis=0)
+    return bool(np.all(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] >= -1e-12))
+
+
+def remove_collinear(vertices) -> np.ndarray:
+    v = np.asarray(vertices, dtype=float)
+    keep = []
+    n = len(v)
+    for i in range(n):
+        a, b, c = v[i - 1], v[i], v[(i + 1) % n]
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        if abs(cross) > 1e-14:
+            keep.append(b)
+    return np.array(keep)
+
+
+def halfplanes(convex_vertices) -> tuple[np.ndarray, np.ndarray]:
+    """(A, b) with A p <= b exactly inside the convex CCW polygon; rows are unit outward normals."""
+    v = remove_collinear(convex_vertices)
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.hypot(normals[:, 0], normals[:, 1])[:, None]
+    return normals, np.einsum("ij,ij->i", normals, v)
+
+
+def distance_to_boundary(vertices, points) -> np.ndarray:
+    """Unsigned distance (m) from each point to the polygon's boundary."""
+    v = np.asarray(vertices, dtype=float)
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    a, b = v, np.roll(v, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("pj,ej->pe", p, ab) - np.einsum("ej,ej->e", a, ab)[None, :], 0, None)
+    t = np.minimum(t / np.einsum("ej,ej->e", ab, ab)[None, :], 1.0)
+    closest = a[None, :, :] + t[:, :, None] * ab[None, :, :]
+    return np.min(np.linalg.norm(p[:, None, :] - closest, axis=2), axis=1)
+
+
+def contains(vertices, points, tol: float = 1e-12) -> np.ndarray:
+    """Exact point-in-polygon test (boundary counts as inside within `tol` m)."""
+    v = np.asarray(vertices, dtype=float)
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    x, z = p[:, 0:1], p[:, 1:2]
+    x1, z1 = v[:, 0][None, :], v[:, 1][None, :]
+    x2, z2 = np.roll(v[:, 0], -1)[None, :], np.roll(v[:, 1], -1)[None, :]
+    crosses = (z1 > z) != (z2 > z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
+    inside = np.sum(crosses & (x < x_at), axis=1) % 2 == 1
+    return inside | (distance_to_boundary(v, p) <= tol)
+
+
+def support_segment(vertices, direction) -> np.ndarray:
+    """The two ends of the polygon's extreme boundary in `direction` (m, frame O).
+
+    For a pusher with inward normal n this is called with direction -n. The ends
+    are ordered by decreasing t . p with t = (-n_z, n_x) (mechanics.md 2.9: for
+    the floor, contact 1 is the left corner). A single extreme vertex gives a
+    point contact: both ends coincide.
+    """
+    v = np.asarray(vertices, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    d = d / np.hypot(*d)
+    reach = v @ d
+    extreme = v[reach >= reach.max() - 1e-9]
+    n = -d
+    t = np.array([-n[1], n[0]])
+    order = np.argsort(-(extreme @ t))
+    return np.array([extreme[order[0]], extreme[order[-1]]])
+
+
+def inset_polygon(vertices, margin: float) -> np.ndarray:
+    """Mitered inward offset by `margin` m.
+
+    Exact at convex corners and conservative (a subset of the true erosion) at
+    reflex corners, where the true erosion boundary is an arc. Raises ValueError
+    when the margin is too large for the shape.
+    """
+    v = remove_collinear(vertices)
+    if margin == 0:
+        return v
+    n = len(v)
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)  # inward (left) normals
+    normals /= np.hypot(normals[:, 0], normals[:, 1])[:, None]
+    offsets = np.einsum("ij,ij->i", normals, v) + margin
+    out = np.empty_like(v)
+    for i in range(n):
+        j = i - 1
+        matrix = np.array([normals[j], normals[i]])
+        out[i] = np.linalg.solve(matrix, [offsets[j], offsets[i]])
+    new_edges = np.roll(out, -1, axis=0) - out
+    flipped = np.einsum("ij,ij->i", new_edges, edges) <= 1e-12
+    problem = polygon_problem(out)
+    if np.any(flipped) or problem:
+        raise ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no valid region)")
+    samples = np.concatenate([out + s * new_edges for s in np.linspace(0, 1, 5)[:-1]])
+    if np.any(distance_to_boundary(v, samples) < margin - 1e-9) or not np.all(contains(v, samples)):
+        raise ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no valid region)")
+    return out
+
+
+@dataclass(frozen=True)
+class Slab:
+    """A vertical slab x in [x0, x1] with lo(x) <= z <= hi(x), lo and hi affine in x."""
+
+    x0: float
+    x1: float
+    lo: tuple  # (value at x0, value at x1)
+    hi: tuple
+
+    def lo_at(self, x):
+        return self.lo[0] + (self.lo[1] - self.lo[0]) * (x - self.x0) / (self.x1 - self.x0)
+
+    def hi_at(self, x):
+        return self.hi[0] + (self.hi[1] - self.hi[0]) * (x - self.x0) / (self.x1 - self.x0)
+
+    def polygon(self) -> np.ndarray:
+        return remove_collinear(np.array([
+            [self.x0, self.lo[0]], [self.x1, self.lo[1]], [self.x1, self.hi[1]], [self.x0, self.hi[0]]]))
+
+
+def _cross_section(vertices, x) -> list[float]:
+    v = np.asarray(vertices, dtype=float)
+    hits = []
+    for a, b in zip(v, np.roll(v, -1, axis=0)):
+        if (a[0] - x) * (b[0] - x) < 0:
+            hits.append(a[1] + (x - a[0]) * (b[1] - a[1]) / (b[0] - a[0]))
+    return sorted(hits)
+
+
+def slab_decomposition(vertices) -> list[Slab]:
+    """Vertical slabs of a vertically convex polygon, merged while their union stays convex."""
+    v = remove_collinear(vertices)
+    xs = np.unique(np.round(v[:, 0], 12))
+    slabs = []
+    for x0, x1 in zip(xs[:-1], xs[1:]):
+        width = x1 - x0
+        lo_hi = [_cross_section(v, x0 + s * width) for s in (0.25, 0.75)]
+        if any(len(h) != 2 for h in lo_hi):
+            raise ValueError("a vertically convex polygon (a vertical line crosses it more than once)")
+        (lo_a, hi_a), (lo_b, hi_b) = lo_hi
+        # Extrapolate the affine bounds from the two interior samples to the slab ends.
+        lo = (1.5 * lo_a - 0.5 * lo_b, 1.5 * lo_b - 0.5 * lo_a)
+        hi = (1.5 * hi_a - 0.5 * hi_b, 1.5 * hi_b - 0.5 * hi_a)
+        slabs.append(Slab(float(x0), float(x1), lo, hi))
+    merged = [slabs[0]]
+    for slab in slabs[1:]:
+        last = merged[-1]
+        candidate = Slab(last.x0, slab.x1, (last.lo[0], slab.lo[1]), (last.hi[0], slab.hi[1]))
+        same_lo = abs(candidate.lo_at(last.x1) - last.lo[1]) < 1e-12 and abs(slab.lo[0] - last.lo[1]) < 1e-12
+        same_hi = abs(candidate.hi_at(last.x1) - last.hi[1]) < 1e-12 and abs(slab.hi[0] - last.hi[1]) < 1e-12
+        if same_lo and same_hi:
+            merged[-1] = candidate
+        else:
+            merged.append(slab)
+    return merged
+
+
+def convex_decomposition(vertices) -> list[np.ndarray]:
+    """Convex pieces (CCW polygons) whose union is the polygon: its merged vertical slabs."""
+    if is_convex(vertices):
+        return [remove_collinear(vertices)]
+    return [slab.polygon() for slab in slab_decomposition(vertices)]
+
+
+def _sigmoid(y):
+    return 1.0 / (1.0 + np.exp(-y))
+
+
+@dataclass(frozen=True)
+class Region:
+    """Where the pad centre may be: a polygon with its slabs and convex pieces (m, frame O)."""
+
+    polygon: np.ndarray
+    margin_m: float
+
+    @classmethod
+    def inset(cls, vertices, margin_m: float) -> "Region":
+        return cls(polygon=inset_polygon(vertices, margin_m), margin_m=float(margin_m))
+
+    @cached_property
+    def is_convex(self) -> bool:
+        return is_convex(self.polygon)
+
+    @cached_property
+    def slabs(self) -> list[Slab]:
+        return slab_decomposition(self.polygon)
+
+    @cached_property
+    def pieces(self) -> list[np.ndarray]:
+        return convex_decomposition(self.polygon)
+
+    @cached_property
+    def piece_halfplanes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(A_l, b_l) per convex piece: the pad is in piece l iff A_l p <= b_l (Eq. 7-8)."""
+        return [halfplanes(piece) for piece in self.pieces]
+
+    @cached_property
+    def bounds(self) -> np.ndarray:
+        """(x_min, z_min, x_max, z_max) in m."""
+        return np.concatenate([self.polygon.min(axis=0), self.polygon.max(axis=0)])
+
+    def contains(self, points, tol: float = 1e-12) -> np.ndarray:
+        return contains(self.polygon, points, tol)
+
+    def sample(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """`count` points drawn uniformly from the region (rejection sampling, seeded by `rng`)."""
+        x0, z0, x1, z1 = self.bounds
+        found = np.empty((0, 2))
+        while len(found) < count:
+            candidates = rng.uniform([x0, z0], [x1, z1], size=(4 * count + 16, 2))
+            found = np.concatenate([found, candidates[self.contains(candidates)]])
+        return found[:count]
+
+    def smooth_constraints(self, x, z, alpha: float, sharpness: float = 6.0) -> list:
+        """Expressions g_i(x, z) >= 0 that imply containment (Eq. 11-12, made conservative).
+
+        Generic over float, AutoDiffXd and symbolic.Expression. For a convex region
+        these are its exact half-planes. Otherwise the bounds lo(x) <= z <= hi(x)
+        switch between slabs with sigmoids of slope `alpha` (1/m). The paper's
+        blend lets the pad leave the object near a junction (mechanics.md 3.4);
+        here each switch towards a tighter bound happens `sharpness / alpha`
+        early and each switch towards a looser bound as late, with an offset of
+        sigmoid(-sharpness), so the smoothed bound is never looser than the
+        exact one. The price is a tightening of at most |jump| * sigmoid(-sharpness)
+        away from junctions (0.25 % of the jump for the default sharpness 6).
+        """
+        if self.is_convex:
+            A, b = halfplanes(self.polygon)
+            return [b[i] - (A[i, 0] * x + A[i, 1] * z) for i in range(len(b))]
+        slabs = self.slabs
+        x_min, x_max = slabs[0].x0, slabs[-1].x1
+        hi = slabs[0].hi_at(x)
+        lo = slabs[0].lo_at(x)
+        offset = float(_sigmoid(-sharpness))
+        early = lambda xh: _sigmoid(alpha * (x - xh) + sharpness) + offset  # >= step(x - xh)
+        late = lambda xh: _sigmoid(alpha * (x - xh) - sharpness) - offset   # <= step(x - xh)
+        for left, right in zip(slabs[:-1], slabs[1:]):
+            xh = left.x1
+            hi_jump = right.hi[0] - left.hi[1]
+            lo_jump = right.lo[0] - left.lo[1]
+            hi = hi + (right.hi_at(x) - left.hi_at(x)) * (early(xh) if hi_jump < 0 else late(xh))
+            lo = lo + (right.lo_at(x) - left.lo_at(x)) * (early(xh) if lo_jump > 0 else late(xh))
+        return [x - x_min, x_max - x, hi - z, z - lo]
+
+    def piecewise_bounds(self, x: float) -> tuple[float, float]:
+        """Exact (lo, hi) of z at abscissa x (m); (nan, nan) outside the region's x range."""
+        for slab in self.slabs:
+            if slab.x0 - 1e-12 <= x <= slab.x1 + 1e-12:
+                lo, hi = slab.lo_at(x), slab.hi_at(x)
+                # At a junction the exact region is the union of the two slabs' cross-sections.
+                for other in self.slabs:
+                    if other is not slab and other.x0 - 1e-12 <= x <= other.x1 + 1e-12:
+                        lo, hi = min(lo, other.lo_at(x)), max(hi, other.hi_at(x))
+                return lo, hi
+        return float("nan"), float("nan")
+
+
+def sample_poses(region: Region, rng: np.random.Generator, count: int, theta_limit: float) -> np.ndarray:
+    """(count, 3) poses (x, z, theta): pad centres uniform in the region, theta uniform in +/-limit."""
+    xz = region.sample(rng, count)
+    theta = rng.uniform(-theta_limit, theta_limit, size=(count, 1))
+    return np.hstack([xz, theta])

@@ -1,0 +1,304 @@
+"""Motion cones of a line-contact pusher under an ellipsoidal limit surface and gravity.
+
+Conventions (mechanics.md 1-2): the plane is (x, z) with z up, angles and
+torques counter-clockwise, a x b = a_x b_z - a_z b_x. Wrenches are
+(f_x, f_z, tau); twists are *state rates* (x_dot, z_dot, theta_dot): the pad
+centre's velocity relative to the object in frame O (m/s) and the relative
+angular rate (rad/s). The state P = (x, z, theta) is the pad (frame S) in O.
+
+One implementation serves every planner: the functions taking a pad position
+are written with numpy operations only, so `pad_xz` may hold floats,
+`AutoDiffXd` or `symbolic.Expression` (numpy object arrays dispatch sqrt).
+For a round pad with an isotropic limit surface the cone depends only on the
+pad position, never on theta (mechanics.md 2.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog, nnls
+
+from drake_prepush.scenario import Pusher, Scenario
+
+
+def cross2(a, b):
+    """Planar cross product a x b = a_x b_z - a_z b_x (moment of force b applied at a)."""
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def edge_wrenches(pusher: Pusher) -> np.ndarray:
+    """(4, 3) unit pusher wrenches on the object, about O: the edges of the generalized friction cone.
+
+    Order (mechanics.md 2.9): contact 1 with e = cos(b) n + sin(b) t, contact 1
+    with -, contact 2 with +, contact 2 with -, where b = atan(mu_p).
+    """
+    beta = np.arctan(pusher.friction)
+    rows = []
+    for contact in pusher.contacts:
+        for sign in (1.0, -1.0):
+            force = np.cos(beta) * pusher.normal + sign * np.sin(beta) * pusher.tangent
+            rows.append([force[0], force[1], cross2(contact, force)])
+    return np.array(rows)
+
+
+def gravity_wrench(scenario: Scenario) -> np.ndarray:
+    """(3,) gravity wrench on the object about O: (m g_O, c_O x m g_O), N and N m."""
+    force = scenario.object.mass_kg * scenario.gravity_vector
+    return np.array([force[0], force[1], cross2(scenario.object.center_of_mass, force)])
+
+
+def _about_pad(wrench, pad_xz):
+    """Moves a wrench's moment from O to the pad centre: (f, tau - s x f). Generic scalars."""
+    return np.array([wrench[0], wrench[1], wrench[2] - cross2(pad_xz, wrench[:2])], dtype=object
+                    if _is_object(pad_xz) else float)
+
+
+def _is_object(values) -> bool:
+    return np.asarray(values).dtype == object
+
+
+def _quadratic_form(a_diag, u, v):
+    return a_diag[0] * u[0] * v[0] + a_diag[1] * u[1] * v[1] + a_diag[2] * u[2] * v[2]
+
+
+def gravity_load(scenario: Scenario, pad_xz):
+    """q: the normalised support wrench (about the pad, frame O) that holds gravity alone."""
+    budget = scenario.grasp.friction_budget_N
+    return -_about_pad(gravity_wrench(scenario), np.asarray(pad_xz)) / budget
+
+
+def grasp_margin(scenario: Scenario, pad_xz):
+    """1 - q^T A q: positive iff the grasp holds the object against gravity at this pad position.
+
+    This is -gamma of mechanics.md 2.3; the grasp holds iff
+    |s_x - c_x| < r e sqrt((mu_s F_N / (m g))^2 - 1) for vertical gravity.
+    Generic over float, AutoDiffXd and Expression.
+    """
+    a_diag = np.diag(scenario.grasp.limit_surface_matrix)
+    q = gravity_load(scenario, pad_xz)
+    return 1.0 - _quadratic_form(a_diag, q, q)
+
+
+def grasp_holding_half_width(scenario: Scenario) -> float:
+    """m: the grasp holds iff |s_x - c_x| is below this (vertical gravity); inf without gravity."""
+    weight = scenario.object.mass_kg * scenario.gravity_mps2
+    ratio = scenario.grasp.friction_budget_N / weight if weight > 0 else np.inf
+    if ratio <= 1:
+        return 0.0
+    return scenario.grasp.torsion_radius_m * np.sqrt(ratio ** 2 - 1)
+
+
+@dataclass(frozen=True)
+class EdgeSolution:
+    """Per-edge solve of the force balance on the limit surface (mechanics.md 2.3-2.4).
+
+    pusher_force_N[k]: a* (N), the magnitude of edge wrench k.
+    support_wrench[k]: u_hat (normalised, frame O, about the pad), on the limit surface.
+    twists[k]: the edge twist A u_hat as a state rate (m/s, m/s, rad/s).
+    feasible: whether a stable push exists (the grasp holds: gamma < 0).
+    """
+
+    pusher_force_N: np.ndarray
+    support_wrench: np.ndarray
+    twists: np.ndarray
+    feasible: bool
+
+
+def solve_edges(scenario: Scenario, pusher: Pusher, pad_xz) -> tuple:
+    """Closed-form edge solve, generic over scalar types.
+
+    Returns (a, u_hat, twists, margin) with a (4,), u_hat (4, 3), twists (4, 3)
+    and margin = 1 - q^T A q (the grasp holds iff margin > 0). When the grasp
+    holds the chosen root a_+ is the unique positive one. When it does not,
+    the values are meaningless (the square root may be of a negative number);
+    callers must test `margin` (use `edge_solution` for floats).
+    """
+    pad_xz = np.asarray(pad_xz)
+    budget = scenario.grasp.friction_budget_N
+    a_diag = np.diag(scenario.grasp.limit_surface_matrix)
+    q = gravity_load(scenario, pad_xz)
+    gamma = _quadratic_form(a_diag, q, q) - 1.0
+    forces, supports, twists = [], [], []
+    for wrench in edge_wrenches(pusher):
+        u = -_about_pad(wrench, pad_xz) / budget
+        alpha = _quadratic_form(a_diag, u, u)
+        beta_q = _quadratic_form(a_diag, u, q)
+        discriminant = beta_q * beta_q - alpha * gamma
+        a = (-beta_q + np.sqrt(discriminant)) / alpha
+        u_hat = a * u + q
+        forces.append(a)
+        supports.append(u_hat)
+        twists.append(a_diag * u_hat)
+    dtype = object if _is_object(pad_xz) else float
+    return (np.array(forces, dtype=dtype), np.array(supports, dtype=dtype),
+            np.array(twists, dtype=dtype), -gamma)
+
+
+def edge_solution(scenario: Scenario, pusher: Pusher, pad_xz) -> EdgeSolution:
+    """Float edge solve with the feasibility verdict; never returns NaN twists."""
+    pad_xz = np.asarray(pad_xz, dtype=float)
+    a_diag = np.diag(scenario.grasp.limit_surface_matrix)
+    q = gravity_load(scenario, pad_xz)
+    if 1.0 - _quadratic_form(a_diag, q, q) <= 0:
+        nothing = np.zeros((4, 3))
+        return EdgeSolution(np.zeros(4), nothing, nothing, False)
+    forces, supports, twists, _ = solve_edges(scenario, pusher, pad_xz)
+    return EdgeSolution(forces, supports, twists, True)
+
+
+def edge_twists(scenario: Scenario, pusher: Pusher, pad_xz) -> np.ndarray:
+    """(4, 3) edge twists (state rates) of the motion cone; generic over scalar types."""
+    return solve_edges(scenario, pusher, pad_xz)[2]
+
+
+def scaling(scenario: Scenario) -> np.ndarray:
+    """(3,) multipliers (1, 1, r e) that turn a state rate into three velocities (m/s).
+
+    In these coordinates the edge twists have unit norm, and distances between
+    twists weigh rotation and translation alike (mechanics.md 2.5).
+    """
+    return np.array([1.0, 1.0, scenario.grasp.torsion_radius_m])
+
+
+@dataclass(frozen=True)
+class MotionCone:
+    """The polyhedral motion cone cone{edge twists} of one pusher at one pad position (floats)."""
+
+    pusher: Pusher
+    pad_xz: np.ndarray
+    feasible: bool
+    edges: np.ndarray          # (4, 3) state rates
+    scale: np.ndarray          # (3,) see `scaling`
+
+    @property
+    def scaled_edges(self) -> np.ndarray:
+        return self.edges * self.scale
+
+    def solid_angle_sr(self) -> float:
+        """Solid angle (sr) of the cone in scaled coordinates; 0 for an infeasible or flat cone."""
+        if not self.feasible:
+            return 0.0
+        return cone_solid_angle(self.scaled_edges)
+
+    @property
+    def degenerate(self) -> bool:
+        """True when the cone is flat (e.g. mu_p -> 0 merges the two edges at each contact)."""
+        return (not self.feasible) or self.solid_angle_sr() < 1e-9
+
+    def project(self, twist) -> tuple[np.ndarray, float]:
+        """Closest point of the cone to `twist` in scaled coordinates: (projection, distance).
+
+        A non-negative least-squares fit of the generators; distance 0 means inside.
+        """
+        twist = np.asarray(twist, dtype=float)
+        if not self.feasible:
+            return np.zeros(3), float(np.linalg.norm(twist * self.scale))
+        weights, residual = nnls(self.scaled_edges.T, twist * self.scale)
+        return weights @ self.edges, float(residual)
+
+    def contains(self, twist, rel_tol: float = 1e-9) -> bool:
+        """Membership in the polyhedral cone (relative to the twist's scaled norm)."""
+        twist = np.asarray(twist, dtype=float)
+        norm = float(np.linalg.norm(twist * self.scale))
+        if norm == 0.0:
+            return True
+        if not self.feasible:
+            return False
+        return self.project(twist)[1] <= rel_tol * norm
+
+
+def motion_cone(scenario: Scenario, pusher: Pusher | int, pad_xz) -> MotionCone:
+    """The motion cone of a pusher (object or index into scenario.pushers) at a pad position."""
+    if isinstance(pusher, (int, np.integer)):
+        pusher = scenario.pushers[int(pusher)]
+    solution = edge_solution(scenario, pusher, pad_xz)
+    return MotionCone(pusher, np.asarray(pad_xz, dtype=float)[:2], solution.feasible,
+                      solution.twists, scaling(scenario))
+
+
+def cone_solid_angle(rays: np.ndarray) -> float:
+    """Solid angle (sr) of cone{rays} for a pointed convex cone; 0 when the rays are coplanar."""
+    unit = rays / np.linalg.norm(rays, axis=1)[:, None]
+    axis = unit.sum(axis=0)
+    if np.linalg.norm(axis) < 1e-12:
+        return 0.0
+    axis /= np.linalg.norm(axis)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    angles = np.arctan2(unit @ e2, unit @ e1)
+    ordered = unit[np.argsort(angles)]
+    # Spherical convex hull is not needed for 4 rays of a polyhedral cone whose rays
+    # all lie on its boundary; fan-triangulate from the first ray (Van Oosterom-Strackee).
+    total = 0.0
+    a = ordered[0]
+    for b, c in zip(ordered[1:-1], ordered[2:]):
+        numerator = abs(np.dot(a, np.cross(b, c)))
+        denominator = 1 + np.dot(a, b) + np.dot(b, c) + np.dot(c, a)
+        total += 2 * np.arctan2(numerator, denominator)
+    return float(total)
+
+
+def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
+    """max t such that wrench = edges^T lambda with lambda >= t (LP); -inf when infeasible."""
+    count = len(edges)
+    cost = np.zeros(count + 1)
+    cost[-1] = -1.0  # maximise t
+    equality = np.hstack([edges.T, np.zeros((3, 1))])
+    floor_rows = np.hstack([-np.eye(count), np.ones((count, 1))])  # t - lambda_k <= 0
+    result = linprog(cost, A_ub=floor_rows, b_ub=np.zeros(count), A_eq=equality, b_eq=wrench,
+                     bounds=[(0, None)] * count + [(None, np.abs(wrench).sum() + 1.0)], method="highs")
+    return float(-result.fun) if result.status == 0 else -np.inf
+
+
+@dataclass(frozen=True)
+class Membership:
+    """Result of the exact stable-push check (mechanics.md 2.6)."""
+
+    inside: bool               # xi is in the exact motion cone
+    strictly_inside: bool      # every contact force strictly inside its friction cone
+    pusher_wrench: np.ndarray  # (3,) N, N m about O: the pusher wrench the motion needs
+    edge_weights: np.ndarray   # (4,) N, non-negative weights of the edge wrenches
+    residual: float            # relative NNLS residual
+    reason: str                # why it fails, '' when inside
+
+
+def exact_membership(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
+                     rel_tol: float = 1e-7) -> Membership:
+    """Is `twist` a stable push for this pusher at this pad position? (mechanics.md 2.6)
+
+    Independent of the edge construction: the limit-surface point with normal
+    xi is u_hat = A^-1 xi / sqrt(xi^T A^-1 xi); the pusher must supply
+    w_p = -(mu_s F_N [u_hat]_O + w_g), which must be a non-negative combination
+    of the friction-cone edge wrenches.
+    """
+    if isinstance(pusher, (int, np.integer)):
+        pusher = scenario.pushers[int(pusher)]
+    pad_xz = np.asarray(pad_xz, dtype=float)[:2]
+    xi = np.asarray(twist, dtype=float)
+    a_inv = 1.0 / np.diag(scenario.grasp.limit_surface_matrix)
+    if grasp_margin(scenario, pad_xz) <= 0:
+        return Membership(False, False, np.zeros(3), np.zeros(4), np.inf,
+                          "the grasp does not hold the object against gravity at this pad position")
+    norm = np.sqrt(np.sum(a_inv * xi * xi))
+    if norm == 0:
+        return Membership(True, False, np.zeros(3), np.zeros(4), 0.0, "")
+    u_hat = a_inv * xi / norm
+    support = scenario.grasp.friction_budget_N * u_hat
+    support_about_o = np.array([support[0], support[1], support[2] + cross2(pad_xz, support[:2])])
+    pusher_wrench = -(support_about_o + gravity_wrench(scenario))
+    edges = edge_wrenches(pusher)
+    weights, residual = nnls(edges.T, pusher_wrench)
+    relative = residual / max(np.linalg.norm(pusher_wrench), 1e-12)
+    inside = relative <= rel_tol
+    # Strictly inside W_p: some representation has every edge weight positive
+    # (both contact forces strictly inside their friction cones). NNLS returns
+    # one representation only, so ask an LP for the largest common weight floor.
+    strictly = inside and _largest_weight_floor(edges, pusher_wrench) > 1e-9 * np.linalg.norm(pusher_wrench)
+    reason = "" if inside else (
+        f"the pusher wrench this motion needs is outside the {pusher.name} friction cone "
+        f"(relative residual {relative:.2e})")
+    return Membership(bool(inside), strictly, pusher_wrench, weights, float(relative), reason)

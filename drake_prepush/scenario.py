@@ -1,0 +1,430 @@
+"""Scenarios: the problem data, loaded from YAML into frozen, validated dataclasses.
+
+This module is the YAML format's documentation. A scenario file looks like::
+
+    name: square
+    description: 0.1 m square plate, the paper's numerical study
+    gravity_mps2: 9.81                 # magnitude; gravity points along -z in the object frame
+    object:
+      vertices: [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]  # m, CCW, frame O
+      mass_kg: 0.5
+      thickness_m: 0.02                # out of plane; used by the simulator only
+      center_of_mass: [0, 0]           # optional; computed from the polygon when absent
+      pieces: [[[x, z], ...], ...]     # optional convex decomposition; computed when absent
+    grasp:
+      friction_budget_N: 40.0          # mu_s * F_N, the total tangential friction budget
+      finger_friction: 0.8             # mu_s (the simulator derives the pinch force from it)
+      pad_radius_m: 0.01               # r, radius of the finger pad's contact patch
+      pressure_constant: 0.6           # e in [0, 1]: max torque = mu_s F_N e r
+    pushers:                           # fixed environment faces
+      - {name: floor, normal: [0, 1], friction: 0.8}   # inward normal (into the object), mu_p
+    problem:
+      start: [0.0, 0.0, 0.0]           # (x m, z m, theta rad): pad centre in O, relative angle
+      goal: [-0.03, -0.02, 0.1]
+      num_steps: 3                     # N push segments
+      horizon_s: 2.0                   # T; delta = T / N (see drake_prepush.formulation)
+      epsilon: 1.0e-4                  # goal threshold on d(P_N, P_g)
+      theta_limit_rad: 0.5             # |theta| bound of the pad's relative angle
+    weights:
+      lambda_s: 0.9                    # goal distance: lambda_s ||dxz|| + lambda_theta |dtheta|
+      lambda_theta: 0.1
+      lambda_p: 0.1                    # path length
+      lambda_e: 0.1                    # entropy of p_n
+      lambda_kl: 0.1                   # KL switching cost
+      sigmoid_alpha: 200.0             # 1/m, sharpness of the containment blend (Eq. 11)
+
+A pusher's two contact points are not typed in: they are the object's support
+segment in the direction opposite the normal (computed by drake_prepush.geometry).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from drake_prepush import geometry
+from drake_prepush.errors import ScenarioError
+
+SCENARIO_PACKAGE = "drake_prepush.models"
+
+
+def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
+    return ScenarioError(f"{source}: field '{field_path}' = {value!r}: expected {expected}")
+
+
+class _Reader:
+    """Reads typed fields out of a YAML mapping, naming the file and field on error."""
+
+    def __init__(self, source: str, data: Any, path: str = ""):
+        if not isinstance(data, dict):
+            raise _fail(source, path or "<top level>", data, "a mapping")
+        self.source, self.data, self.path = source, data, path
+
+    def _name(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key: str) -> bool:
+        return key in self.data and self.data[key] is not None
+
+    def raw(self, key: str, default: Any = dataclasses.MISSING) -> Any:
+        if key not in self.data or self.data[key] is None:
+            if default is dataclasses.MISSING:
+                raise ScenarioError(f"{self.source}: field '{self._name(key)}' is missing")
+            return default
+        return self.data[key]
+
+    def child(self, key: str) -> "_Reader":
+        return _Reader(self.source, self.raw(key), self._name(key))
+
+    def number(self, key: str, default: Any = dataclasses.MISSING, *, positive=False,
+               nonnegative=False, unit: str = "", lo=None, hi=None) -> float:
+        value = self.raw(key, default)
+        name = self._name(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise _fail(self.source, name, value, f"a finite number{' in ' + unit if unit else ''}")
+        if positive and value <= 0:
+            raise _fail(self.source, name, value, f"a positive number{' in ' + unit if unit else ''}")
+        if nonnegative and value < 0:
+            raise _fail(self.source, name, value, f"a non-negative number{' in ' + unit if unit else ''}")
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            raise _fail(self.source, name, value, f"a number in [{lo}, {hi}]{' ' + unit if unit else ''}")
+        return float(value)
+
+    def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise _fail(self.source, self._name(key), value, f"an integer >= {minimum}")
+        return int(value)
+
+    def vector(self, key: str, length: int, default: Any = dataclasses.MISSING, unit: str = "") -> np.ndarray:
+        value = self.raw(key, default)
+        return _as_vector(self.source, self._name(key), value, length, unit)
+
+    def text(self, key: str, default: Any = dataclasses.MISSING) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str) or not value:
+            raise _fail(self.source, self._name(key), value, "a non-empty string")
+        return value
+
+
+def _as_vector(source: str, name: str, value: Any, length: int, unit: str = "") -> np.ndarray:
+    ok = isinstance(value, (list, tuple)) and len(value) == length and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+    if not ok:
+        raise _fail(source, name, value, f"a list of {length} finite numbers{' in ' + unit if unit else ''}")
+    return np.array(value, dtype=float)
+
+
+def _as_polygon(source: str, name: str, value: Any) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) < 3:
+        raise _fail(source, name, value, "a list of at least 3 [x, z] vertices in m")
+    points = np.array([_as_vector(source, f"{name}[{i}]", v, 2, "m") for i, v in enumerate(value)])
+    return points
+
+
+def _frozen_array(value) -> np.ndarray:
+    array = np.array(value, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """The pushed object: a simple polygon in its own frame O (x horizontal, z up), metres."""
+
+    vertices: np.ndarray          # (V, 2) m, counter-clockwise, frame O
+    mass_kg: float                # kg
+    thickness_m: float            # m, out of plane (simulation only)
+    center_of_mass: np.ndarray    # (2,) m, frame O
+    pieces: tuple                 # convex pieces of the polygon, each (K, 2) m, CCW
+
+    @cached_property
+    def area_m2(self) -> float:
+        return geometry.polygon_area(self.vertices)
+
+    @cached_property
+    def is_convex(self) -> bool:
+        return geometry.is_convex(self.vertices)
+
+
+@dataclass(frozen=True)
+class GraspSpec:
+    """The pinch grasp: an ellipsoidal limit surface at the pad (mechanics.md 2.1)."""
+
+    friction_budget_N: float      # N, mu_s * F_N (total over both fingers)
+    finger_friction: float        # mu_s, dimensionless
+    pad_radius_m: float           # m, r
+    pressure_constant: float      # e in (0, 1], dimensionless
+
+    @cached_property
+    def torsion_radius_m(self) -> float:
+        """m, r * e: the largest transmissible torque is friction_budget_N * r * e."""
+        return self.pad_radius_m * self.pressure_constant
+
+    @cached_property
+    def limit_surface_matrix(self) -> np.ndarray:
+        """A = diag(1, 1, (r e)^-2) of Eq. 3, acting on normalised wrenches (f_x, f_z, tau)."""
+        return np.diag([1.0, 1.0, self.torsion_radius_m ** -2])
+
+    @cached_property
+    def normal_force_per_finger_N(self) -> float:
+        """N, the pinch force per finger that gives the budget with two pads: budget / (2 mu_s)."""
+        return self.friction_budget_N / (2.0 * self.finger_friction)
+
+
+@dataclass(frozen=True)
+class Pusher:
+    """A fixed environment face. `normal` points into the object (frame O)."""
+
+    name: str
+    normal: np.ndarray            # (2,) unit inward normal, frame O
+    friction: float               # mu_p
+    contacts: np.ndarray          # (2, 2) m: the two ends of the line contact, frame O
+
+    @cached_property
+    def tangent(self) -> np.ndarray:
+        """t = (-n_z, n_x): the normal rotated by +90 degrees (mechanics.md 1.2)."""
+        return np.array([-self.normal[1], self.normal[0]])
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    """The default planning problem of a scenario."""
+
+    start: np.ndarray             # (3,) (x m, z m, theta rad): pad centre in O, relative angle
+    goal: np.ndarray              # (3,) same
+    num_steps: int                # N push segments
+    horizon_s: float              # s, T
+    epsilon: float                # goal threshold on d (m-weighted, see Weights)
+    theta_limit_rad: float        # rad, bound on |theta|
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights of Eq. 14 (with the corrected signs of mechanics.md 3.4)."""
+
+    lambda_s: float = 0.9
+    lambda_theta: float = 0.1
+    lambda_p: float = 0.1
+    lambda_e: float = 0.1
+    lambda_kl: float = 0.1
+    sigmoid_alpha: float = 200.0  # 1/m
+
+    def goal_distance(self, state, goal) -> float:
+        """d(P, P_g) = lambda_s ||dxz|| + lambda_theta |dtheta| (paper Sec. IV)."""
+        delta = np.asarray(state, dtype=float) - np.asarray(goal, dtype=float)
+        return float(self.lambda_s * np.hypot(delta[0], delta[1]) + self.lambda_theta * abs(delta[2]))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    gravity_mps2: float           # m/s^2, magnitude; gravity is (0, -g) in frame O
+    object: ObjectSpec
+    grasp: GraspSpec
+    pushers: tuple                # of Pusher
+    problem: ProblemSpec
+    weights: Weights
+    source: str = field(default="<dict>", compare=False)
+
+    @cached_property
+    def gravity_vector(self) -> np.ndarray:
+        """(2,) m/s^2, gravity in frame O (faces world-aligned)."""
+        return np.array([0.0, -self.gravity_mps2])
+
+    @cached_property
+    def pad_region(self) -> geometry.Region:
+        """Where the pad centre may be: the object inset by the pad radius."""
+        return geometry.Region.inset(self.object.vertices, self.grasp.pad_radius_m)
+
+    def pusher_index(self, name: str) -> int:
+        for index, pusher in enumerate(self.pushers):
+            if pusher.name == name:
+                return index
+        names = ", ".join(p.name for p in self.pushers)
+        raise ScenarioError(f"{self.source}: no pusher named {name!r}; this scenario has: {names}")
+
+    def goal_distance(self, state, goal=None) -> float:
+        return self.weights.goal_distance(state, self.problem.goal if goal is None else goal)
+
+    def with_changes(self, **changes) -> "Scenario":
+        """A copy with top-level fields replaced (e.g. weights=..., pushers=...)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The resolved scenario (computed contacts, centre of mass, pieces) as plain JSON-able data."""
+        obj, grasp, prob = self.object, self.grasp, self.problem
+        return {
+            "name": self.name,
+            "description": self.description,
+            "gravity_mps2": self.gravity_mps2,
+            "object": {
+                "vertices": obj.vertices.tolist(),
+                "mass_kg": obj.mass_kg,
+                "thickness_m": obj.thickness_m,
+                "center_of_mass": obj.center_of_mass.tolist(),
+                "pieces": [piece.tolist() for piece in obj.pieces],
+            },
+            "grasp": {
+                "friction_budget_N": grasp.friction_budget_N,
+                "finger_friction": grasp.finger_friction,
+                "pad_radius_m": grasp.pad_radius_m,
+                "pressure_constant": grasp.pressure_constant,
+            },
+            "pushers": [
+                {"name": p.name, "normal": p.normal.tolist(), "friction": p.friction,
+                 "contacts": p.contacts.tolist()} for p in self.pushers],
+            "problem": {
+                "start": prob.start.tolist(), "goal": prob.goal.tolist(),
+                "num_steps": prob.num_steps, "horizon_s": prob.horizon_s,
+                "epsilon": prob.epsilon, "theta_limit_rad": prob.theta_limit_rad,
+            },
+            "weights": dataclasses.asdict(self.weights),
+        }
+
+
+def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
+    """Validates and resolves a scenario mapping (as in YAML or a plan file's `scenario`)."""
+    top = _Reader(source, data)
+    name = top.text("name")
+    description = str(top.raw("description", ""))
+    gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
+
+    o = top.child("object")
+    vertices = _as_polygon(source, "object.vertices", o.raw("vertices"))
+    problem = geometry.polygon_problem(vertices)
+    if problem:
+        raise _fail(source, "object.vertices", o.raw("vertices"), problem)
+    mass = o.number("mass_kg", positive=True, unit="kg")
+    thickness = o.number("thickness_m", 0.01, positive=True, unit="m")
+    if o.has("center_of_mass"):
+        com = o.vector("center_of_mass", 2, unit="m")
+        if not geometry.contains(vertices, com[None, :])[0]:
+            raise _fail(source, "object.center_of_mass", com.tolist(), "a point inside the object polygon")
+    else:
+        com = geometry.polygon_centroid(vertices)
+    if o.has("pieces"):
+        raw_pieces = o.raw("pieces")
+        if not isinstance(raw_pieces, list) or not raw_pieces:
+            raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
+        pieces = [_as_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
+        for i, piece in enumerate(pieces):
+            if geometry.polygon_problem(piece) or not geometry.is_convex(piece):
+                raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex CCW polygon")
+        if abs(sum(geometry.polygon_area(p) for p in pieces) - geometry.polygon_area(vertices)) > 1e-9:
+            raise _fail(source, "object.pieces", raw_pieces, "convex pieces whose areas add up to the object's")
+    else:
+        pieces = geometry.convex_decomposition(vertices)
+
+    g = top.child("grasp")
+    grasp = GraspSpec(
+        friction_budget_N=g.number("friction_budget_N", positive=True, unit="N"),
+        finger_friction=g.number("finger_friction", 0.8, positive=True),
+        pad_radius_m=g.number("pad_radius_m", positive=True, unit="m"),
+        pressure_constant=g.number("pressure_constant", 0.6, lo=1e-6, hi=1.0),
+    )
+
+    raw_pushers = top.raw("pushers")
+    if not isinstance(raw_pushers, list) or not raw_pushers:
+        raise _fail(source, "pushers", raw_pushers, "a non-empty list of pushers")
+    pushers = []
+    for i, raw in enumerate(raw_pushers):
+        p = _Reader(source, raw, f"pushers[{i}]")
+        normal = p.vector("normal", 2)
+        length = float(np.hypot(*normal))
+        if length < 1e-9:
+            raise _fail(source, f"pushers[{i}].normal", normal.tolist(), "a non-zero 2-vector")
+        normal = normal / length
+        pushers.append(Pusher(
+            name=p.text("name"),
+            normal=_frozen_array(normal),
+            friction=p.number("friction", positive=True),
+            contacts=_frozen_array(geometry.support_segment(vertices, -normal)),
+        ))
+    names = [p.name for p in pushers]
+    if len(set(names)) != len(names):
+        raise _fail(source, "pushers", names, "pushers with distinct names")
+
+    try:
+        region = geometry.Region.inset(vertices, grasp.pad_radius_m)
+    except ValueError as error:
+        raise _fail(source, "grasp.pad_radius_m", grasp.pad_radius_m, str(error)) from None
+    pr = top.child("problem")
+    theta_limit = pr.number("theta_limit_rad", 0.5, positive=True, unit="rad")
+    start = pr.vector("start", 3, unit="(m, m, rad)")
+    goal = pr.vector("goal", 3, unit="(m, m, rad)")
+    for key, pose in (("start", start), ("goal", goal)):
+        check_pose(region, pose, theta_limit, f"{source}: field 'problem.{key}'")
+    problem_spec = ProblemSpec(
+        start=_frozen_array(start), goal=_frozen_array(goal),
+        num_steps=pr.integer("num_steps", 3),
+        horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
+        epsilon=pr.number("epsilon", 1e-4, positive=True),
+        theta_limit_rad=theta_limit,
+    )
+
+    w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
+    defaults = Weights()
+    weights = Weights(**{
+        f.name: w.number(f.name, getattr(defaults, f.name), nonnegative=True)
+        for f in dataclasses.fields(Weights)})
+    if weights.sigmoid_alpha <= 0:
+        raise _fail(source, "weights.sigmoid_alpha", weights.sigmoid_alpha, "a positive number in 1/m")
+
+    return Scenario(
+        name=name, description=description, gravity_mps2=gravity,
+        object=ObjectSpec(vertices=_frozen_array(vertices), mass_kg=mass, thickness_m=thickness,
+                          center_of_mass=_frozen_array(com),
+                          pieces=tuple(_frozen_array(p) for p in pieces)),
+        grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=weights, source=source)
+
+
+def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -> None:
+    """Raises ScenarioError unless the pad pose lies in the pad region with |theta| within the limit."""
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ScenarioError(f"{what} = {pose.tolist()}: expected 3 finite numbers (x m, z m, theta rad)")
+    if not region.contains(pose[None, :2])[0]:
+        raise ScenarioError(
+            f"{what} = {pose.tolist()}: the pad centre (x, z) must lie on the object, inset by the pad "
+            f"radius (pad region x in [{region.bounds[0]:.4g}, {region.bounds[2]:.4g}] m, "
+            f"z in [{region.bounds[1]:.4g}, {region.bounds[3]:.4g}] m)")
+    if abs(pose[2]) > theta_limit:
+        raise ScenarioError(f"{what} = {pose.tolist()}: expected |theta| <= {theta_limit} rad")
+
+
+def bundled_scenarios() -> list[str]:
+    """Names of the scenarios shipped in models/scenarios."""
+    folder = resources.files(SCENARIO_PACKAGE) / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Loads a bundled scenario by name (e.g. 'square') or a YAML file by path."""
+    text_name = str(name_or_path)
+    path = Path(text_name)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"{text_name}: scenario file not found")
+        source, text = str(path), path.read_text()
+    else:
+        resource = resources.files(SCENARIO_PACKAGE) / "scenarios" / f"{text_name}.yaml"
+        if not resource.is_file():
+            raise ScenarioError(
+                f"unknown scenario {text_name!r}: expected a path to a .yaml file or one of "
+                f"{', '.join(bundled_scenarios())}")
+        source, text = f"{text_name}.yaml", resource.read_text()
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"{source}: not valid YAML: {str(error).splitlines()[0]}") from None
+    return scenario_from_dict(data, source)
