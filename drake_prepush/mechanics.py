@@ -297,8 +297,8 @@ def exact_membership(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
     # Strictly inside W_p: some representation has every edge weight positive
     # (both contact forces strictly inside their friction cones). NNLS returns
     # one representation only, so ask an LP for the largest common weight floor.
-    strictly = inside and _largest_weight_floor(edges, pusher_wrench) > 1e-9 * np.linalg.norm(pusher_wrench)
+    strictly = bool(inside) and _largest_weight_floor(edges, pusher_wrench) > 1e-9 * np.linalg.norm(pusher_wrench)
     reason = "" if inside else (
         f"the pusher wrench this motion needs is outside the {pusher.name} friction cone "
         f"(relative residual {relative:.2e})")
-    return Membership(bool(inside), strictly, pusher_wrench, weights, float(relative), reason)
+    return Membership(bool(inside), bool(strictly), pusher_wrench, weights, float(relative), reason)
