@@ -149,7 +149,13 @@ def edge_solution(scenario: Scenario, pusher: Pusher, pad_xz) -> EdgeSolution:
 
 
 def edge_twists(scenario: Scenario, pusher: Pusher, pad_xz) -> np.ndarray:
-    """(4, 3) edge twists (state rates) of the motion cone; generic over scalar types."""
+    """(4, 3) edge twists (state rates) of the motion cone; generic over scalar types.
+
+    Warning: under gravity cone{edge twists} is only an approximation of the motion cone
+    and can be far too large (for the floor at the reference parameters it is all of R^3).
+    A planner that must produce physically stable pushes should constrain twists with the
+    exact force balance instead: `support_wrench` + `limit_surface_value` (see below).
+    """
     return solve_edges(scenario, pusher, pad_xz)[2]
 
 
@@ -164,8 +170,16 @@ def scaling(scenario: Scenario) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MotionCone:
-    """The polyhedral motion cone cone{edge twists} of one pusher at one pad position (floats)."""
+    """The motion cone of one pusher at one pad position (floats).
 
+    `edges` are the four edge twists of [C]/[P]. `contains` and `project` use the
+    EXACT cone (the force balance on the limit surface, mechanics.md 2.6), because
+    under gravity the polyhedral cone{edges} can be far too large: for the floor at
+    the reference parameters it is all of R^3. The polyhedral versions are kept for
+    parity with the paper as `contains_polyhedral` and `project_polyhedral`.
+    """
+
+    scenario: Scenario
     pusher: Pusher
     pad_xz: np.ndarray
     feasible: bool
@@ -177,9 +191,11 @@ class MotionCone:
         return self.edges * self.scale
 
     def solid_angle_sr(self) -> float:
-        """Solid angle (sr) of the cone in scaled coordinates; 0 for an infeasible or flat cone."""
+        """Solid angle (sr) of the polyhedral cone in scaled coordinates; 0 when infeasible or flat."""
         if not self.feasible:
             return 0.0
+        if self.polyhedral_is_everything:
+            return 4 * np.pi
         return cone_solid_angle(self.scaled_edges)
 
     @property
@@ -187,26 +203,45 @@ class MotionCone:
         """True when the cone is flat (e.g. mu_p -> 0 merges the two edges at each contact)."""
         return (not self.feasible) or self.solid_angle_sr() < 1e-9
 
-    def project(self, twist) -> tuple[np.ndarray, float]:
-        """Closest point of the cone to `twist` in scaled coordinates: (projection, distance).
+    @property
+    def polyhedral_is_everything(self) -> bool:
+        """True when the four edges positively span R^3 (the polyhedral cone admits every twist)."""
+        if not self.feasible:
+            return False
+        result = linprog(np.zeros(4), A_eq=self.scaled_edges.T, b_eq=np.zeros(3),
+                         bounds=[(1, None)] * 4, method="highs")
+        return result.status == 0
 
-        A non-negative least-squares fit of the generators; distance 0 means inside.
-        """
+    def contains(self, twist, rel_tol: float = 1e-7) -> bool:
+        """Is `twist` a stable push (exact cone)? The zero twist always is."""
+        twist = np.asarray(twist, dtype=float)
+        if not np.any(twist):
+            return True
+        if not self.feasible:
+            return False
+        return exact_membership(self.scenario, self.pusher, self.pad_xz, twist, rel_tol).inside
+
+    def project(self, twist) -> tuple[np.ndarray, float]:
+        """Closest stable push to `twist` (exact cone, scaled coordinates): (projection, distance)."""
+        return project_exact(self.scenario, self.pusher, self.pad_xz, twist)
+
+    def project_polyhedral(self, twist) -> tuple[np.ndarray, float]:
+        """Closest point of cone{edges} to `twist` in scaled coordinates (NNLS): (projection, distance)."""
         twist = np.asarray(twist, dtype=float)
         if not self.feasible:
             return np.zeros(3), float(np.linalg.norm(twist * self.scale))
         weights, residual = nnls(self.scaled_edges.T, twist * self.scale)
         return weights @ self.edges, float(residual)
 
-    def contains(self, twist, rel_tol: float = 1e-9) -> bool:
-        """Membership in the polyhedral cone (relative to the twist's scaled norm)."""
+    def contains_polyhedral(self, twist, rel_tol: float = 1e-9) -> bool:
+        """Membership in the polyhedral cone{edges} (relative to the twist's scaled norm)."""
         twist = np.asarray(twist, dtype=float)
         norm = float(np.linalg.norm(twist * self.scale))
         if norm == 0.0:
             return True
         if not self.feasible:
             return False
-        return self.project(twist)[1] <= rel_tol * norm
+        return self.project_polyhedral(twist)[1] <= rel_tol * norm
 
 
 def motion_cone(scenario: Scenario, pusher: Pusher | int, pad_xz) -> MotionCone:
@@ -214,7 +249,7 @@ def motion_cone(scenario: Scenario, pusher: Pusher | int, pad_xz) -> MotionCone:
     if isinstance(pusher, (int, np.integer)):
         pusher = scenario.pushers[int(pusher)]
     solution = edge_solution(scenario, pusher, pad_xz)
-    return MotionCone(pusher, np.asarray(pad_xz, dtype=float)[:2], solution.feasible,
+    return MotionCone(scenario, pusher, np.asarray(pad_xz, dtype=float)[:2], solution.feasible,
                       solution.twists, scaling(scenario))
 
 
@@ -302,3 +337,99 @@ def exact_membership(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
         f"the pusher wrench this motion needs is outside the {pusher.name} friction cone "
         f"(relative residual {relative:.2e})")
     return Membership(bool(inside), bool(strictly), pusher_wrench, weights, float(relative), reason)
+
+
+# --- The exact motion cone --------------------------------------------------------------------
+#
+# Under gravity the polyhedral cone{edge twists} of [C]/[P] is only an approximation, and a
+# poor one for the floor: at the reference parameters its four edges positively span all of
+# R^3 at every pad position on the square (the cone admits every motion, including sliding
+# the gripper up, which would need the floor to pull). The exact cone is the image of the
+# wrench cone W_p under "find the limit-surface point, take its normal": each direction
+# lambda of W_p (lambda >= 0, the edge weights) gives one twist direction. These functions
+# parametrise it that way; the NLP uses the same force balance as equality constraints.
+
+
+def support_wrench(scenario: Scenario, pusher: Pusher, pad_xz, edge_weights_N):
+    """u: the normalised support wrench (frame O, about the pad) that balances the pusher
+    wrench sum_k lambda_k w_k (lambda in N) and gravity. The push is a stable sliding push iff
+    u^T A u = 1 (on the limit surface); the twist is then c A u for some speed c >= 0.
+    Generic over float, AutoDiffXd and Expression (pad and weights)."""
+    pad_xz = np.asarray(pad_xz)
+    edges = edge_wrenches(pusher)
+    budget = scenario.grasp.friction_budget_N
+    total = gravity_wrench(scenario) + sum(edge_weights_N[k] * edges[k] for k in range(len(edges)))
+    return -_about_pad(total, pad_xz) / budget
+
+
+def limit_surface_value(scenario: Scenario, wrench):
+    """u^T A u for a normalised support wrench (1 on the limit surface). Generic."""
+    return _quadratic_form(np.diag(scenario.grasp.limit_surface_matrix), wrench, wrench)
+
+
+def exact_cone_twists(scenario: Scenario, pusher: Pusher | int, pad_xz, directions) -> np.ndarray:
+    """(K, 3) twists of the exact cone for K wrench-cone directions (K, 4) of non-negative edge
+    weights, each normalised to unit norm in scaled coordinates. Floats; the grasp must hold."""
+    if isinstance(pusher, (int, np.integer)):
+        pusher = scenario.pushers[int(pusher)]
+    pad_xz = np.asarray(pad_xz, dtype=float)[:2]
+    a_diag = np.diag(scenario.grasp.limit_surface_matrix)
+    budget = scenario.grasp.friction_budget_N
+    wrenches = np.atleast_2d(directions) @ edge_wrenches(pusher)            # (K, 3) about O
+    wrenches[:, 2] -= pad_xz[0] * wrenches[:, 1] - pad_xz[1] * wrenches[:, 0]  # about the pad
+    u = -wrenches / budget
+    q = gravity_load(scenario, pad_xz)
+    alpha = u * u @ a_diag
+    beta = u * q[None, :] @ a_diag
+    gamma = float(q * q @ a_diag) - 1.0
+    a = (-beta + np.sqrt(beta * beta - alpha * gamma)) / alpha
+    twists = a_diag * (a[:, None] * u + q[None, :])
+    scaled = twists * scaling(scenario)
+    return twists / np.linalg.norm(scaled, axis=1)[:, None]
+
+
+def _simplex_lattice(parts: int) -> np.ndarray:
+    points = [(i, j, k, parts - i - j - k) for i in range(parts + 1) for j in range(parts + 1 - i)
+              for k in range(parts + 1 - i - j)]
+    return np.array(points, dtype=float) / parts
+
+
+_LATTICE = _simplex_lattice(8)
+
+
+def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tuple[np.ndarray, float]:
+    """Closest point of the exact motion cone to `twist` in scaled coordinates: (projection, distance).
+
+    The cone is a union of rays c * xi_hat(lambda); the closest point on a ray is
+    max(0, xi_hat . xi) xi_hat, so this maximises xi_hat(lambda) . xi over the simplex of
+    edge weights (lattice search, then a local refinement). Returns a zero twist when no
+    stable push exists or every direction of the cone points away from `twist`.
+    """
+    from scipy.optimize import minimize
+
+    if isinstance(pusher, (int, np.integer)):
+        pusher = scenario.pushers[int(pusher)]
+    scale = scaling(scenario)
+    target = np.asarray(twist, dtype=float) * scale
+    norm = float(np.linalg.norm(target))
+    if grasp_margin(scenario, pad_xz) <= 0 or norm == 0:
+        return np.zeros(3), norm
+    directions = exact_cone_twists(scenario, pusher, pad_xz, _LATTICE) * scale
+    best = int(np.argmax(directions @ target))
+
+    def negative_alignment(logits):
+        weights = np.exp(logits - logits.max())
+        weights /= weights.sum()
+        return -float(exact_cone_twists(scenario, pusher, pad_xz, weights[None, :])[0] * scale @ target)
+
+    start = np.log(np.maximum(_LATTICE[best], 1e-3))
+    result = minimize(negative_alignment, start, method="Nelder-Mead",
+                      options={"xatol": 1e-6, "fatol": 1e-12 * norm, "maxiter": 400})
+    weights = np.exp(result.x - result.x.max())
+    weights /= weights.sum()
+    candidates = [(_LATTICE[best], -float(directions[best] @ target)), (weights, float(result.fun))]
+    weights, value = min(candidates, key=lambda c: c[1])
+    alignment = max(0.0, -value)
+    direction = exact_cone_twists(scenario, pusher, pad_xz, weights[None, :])[0]
+    projection = alignment * direction
+    return projection, float(np.linalg.norm(projection * scale - target))
