@@ -59,9 +59,6 @@ def polygon_problem(vertices) -> str | None:
     edges = np.roll(v, -1, axis=0) - v
     if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-9):
         return "distinct consecutive vertices (an edge has zero length)"
-    area = polygon_area(v)
-    if abs(area) < 1e-12:
-        return "a polygon with non-zero area"
     n = len(v)
     for i in range(n):
         for j in range(i + 1, n):
@@ -69,6 +66,9 @@ def polygon_problem(vertices) -> str | None:
                 continue
             if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n]):
                 return "a simple polygon (its edges cross or touch)"
+    area = polygon_area(v)
+    if abs(area) < 1e-12:
+        return "a polygon with non-zero area"
     if area < 0:
         return "counter-clockwise vertices (these are clockwise)"
     return None

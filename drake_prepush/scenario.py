@@ -307,9 +307,11 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     mass = o.number("mass_kg", positive=True, unit="kg")
     thickness = o.number("thickness_m", 0.01, positive=True, unit="m")
     if o.has("center_of_mass"):
+        # Not required to lie on the object: an L's centre of mass is outside it.
         com = o.vector("center_of_mass", 2, unit="m")
-        if not geometry.contains(vertices, com[None, :])[0]:
-            raise _fail(source, "object.center_of_mass", com.tolist(), "a point inside the object polygon")
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        if np.any(com < lo) or np.any(com > hi):
+            raise _fail(source, "object.center_of_mass", com.tolist(), "a point within the object's bounding box")
     else:
         com = geometry.polygon_centroid(vertices)
     if o.has("pieces"):
@@ -402,9 +404,18 @@ def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -
         raise ScenarioError(f"{what} = {pose.tolist()}: expected |theta| <= {theta_limit} rad")
 
 
+def models_dir():
+    """The models/ folder: the installed data package, or the source tree's models/ when the
+    package is imported from a checkout (where drake_prepush.models does not exist as a folder)."""
+    try:
+        return resources.files(SCENARIO_PACKAGE)
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "models"
+
+
 def bundled_scenarios() -> list[str]:
     """Names of the scenarios shipped in models/scenarios."""
-    folder = resources.files(SCENARIO_PACKAGE) / "scenarios"
+    folder = models_dir() / "scenarios"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
@@ -417,7 +428,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(f"{text_name}: scenario file not found")
         source, text = str(path), path.read_text()
     else:
-        resource = resources.files(SCENARIO_PACKAGE) / "scenarios" / f"{text_name}.yaml"
+        resource = models_dir() / "scenarios" / f"{text_name}.yaml"
         if not resource.is_file():
             raise ScenarioError(
                 f"unknown scenario {text_name!r}: expected a path to a .yaml file or one of "

@@ -1,0 +1,130 @@
+"""Polygon geometry, the pad region and the conservative sigmoid blend (mechanics.md 3.3-3.4, item 13)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_prepush import geometry
+from drake_prepush.geometry import Region
+
+
+def test_polygon_checks():
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    assert geometry.polygon_problem(square) is None
+    assert "clockwise" in geometry.polygon_problem(square[::-1])
+    assert "simple" in geometry.polygon_problem([[0, 0], [1, 1], [1, 0], [0, 1]])
+    assert "zero length" in geometry.polygon_problem([[0, 0], [0, 0], [1, 0], [0, 1]])
+    assert geometry.polygon_problem([[0, 0], [1, 0]]) is not None
+
+
+def test_centroid_of_t_and_area(t_shape):
+    assert t_shape.object.area_m2 == pytest.approx(0.003 + 0.0021)
+    np.testing.assert_allclose(t_shape.object.center_of_mass, [-0.0144118, 0.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["square", "t_shape", "l_shape"])
+def test_convex_decomposition_covers_the_polygon(request, name):
+    scenario = request.getfixturevalue(name)
+    pieces = scenario.object.pieces
+    assert all(geometry.is_convex(p) for p in pieces)
+    assert sum(geometry.polygon_area(p) for p in pieces) == pytest.approx(scenario.object.area_m2)
+    assert len(pieces) == (1 if name == "square" else 2)
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.05, 0.05, size=(2000, 2))
+    in_polygon = geometry.contains(scenario.object.vertices, points)
+    in_pieces = np.any([geometry.contains(p, points) for p in pieces], axis=0)
+    np.testing.assert_array_equal(in_polygon, in_pieces)
+
+
+def test_support_segments(square):
+    contacts = {p.name: p.contacts for p in square.pushers}
+    np.testing.assert_allclose(contacts["floor"], [[-0.05, -0.05], [0.05, -0.05]])
+    np.testing.assert_allclose(contacts["right_wall"], [[0.05, -0.05], [0.05, 0.05]])
+    np.testing.assert_allclose(contacts["left_wall"], [[-0.05, 0.05], [-0.05, -0.05]])
+    point = geometry.support_segment([[0, 0], [1, 0], [0.5, 1]], [0, 1])
+    np.testing.assert_allclose(point, [[0.5, 1], [0.5, 1]])
+
+
+def test_pad_region_is_the_object_inset_by_the_pad_radius(square, t_shape):
+    np.testing.assert_allclose(square.pad_region.bounds, [-0.04, -0.04, 0.04, 0.04])
+    region = t_shape.pad_region
+    rng = np.random.default_rng(1)
+    samples = region.sample(rng, 500)
+    assert np.all(region.contains(samples))
+    # Every pad centre in the region keeps the whole pad disc on the object.
+    assert np.all(geometry.distance_to_boundary(t_shape.object.vertices, samples) >= 0.01 - 1e-12)
+    assert np.all(geometry.contains(t_shape.object.vertices, samples))
+
+
+def test_sampling_is_seeded(t_shape):
+    a = geometry.sample_poses(t_shape.pad_region, np.random.default_rng(7), 10, 0.2)
+    b = geometry.sample_poses(t_shape.pad_region, np.random.default_rng(7), 10, 0.2)
+    np.testing.assert_array_equal(a, b)
+    assert np.all(np.abs(a[:, 2]) <= 0.2)
+
+
+def test_inset_too_large_is_refused():
+    with pytest.raises(ValueError, match="pad small enough"):
+        Region.inset([[0, 0], [0.02, 0], [0.02, 0.02], [0, 0.02]], 0.011)
+
+
+def grid(region, step=2.5e-4):
+    x0, z0, x1, z1 = region.bounds
+    xs, zs = np.meshgrid(np.arange(x0 - 0.003, x1 + 0.003, step), np.arange(z0 - 0.003, z1 + 0.003, step))
+    return np.column_stack([xs.ravel(), zs.ravel()])
+
+
+@pytest.mark.parametrize("name", ["t_shape", "l_shape"])
+@pytest.mark.parametrize("alpha", [200.0, 2000.0, 10000.0])
+def test_sigmoid_blend_is_conservative(request, name, alpha):
+    """Item 13 made strict: every point the smooth constraints accept is in the exact region."""
+    region = request.getfixturevalue(name).pad_region
+    points = grid(region)
+    values = np.array(region.smooth_constraints(points[:, 0], points[:, 1], alpha))
+    accepted = np.all(values >= 0, axis=0)
+    assert accepted.any()
+    assert np.all(region.contains(points[accepted]))
+
+
+@pytest.mark.parametrize("name", ["t_shape", "l_shape"])
+def test_sigmoid_blend_is_close_to_exact_away_from_junctions(request, name):
+    """Item 13: away from a junction the blend matches the piecewise bounds to
+    |jump| (sigmoid(-k) + exp(-(alpha |x - x_hat| - k))), k = 6."""
+    region = request.getfixturevalue(name).pad_region
+    alpha, k = 2000.0, 6.0
+    junctions = [s.x1 for s in region.slabs[:-1]]
+    for x in np.linspace(region.bounds[0], region.bounds[2], 161):
+        lo, hi = region.piecewise_bounds(x)
+        g = region.smooth_constraints(x, 0.0, alpha, sharpness=k)
+        hi_smooth, lo_smooth = g[2], -g[3]
+        jump = max(abs(a.hi[1] - b.hi[0]) + abs(a.lo[1] - b.lo[0]) for a, b in zip(region.slabs, region.slabs[1:]))
+        distance = min(abs(x - xh) for xh in junctions)
+        bound = jump * (1 / (1 + np.exp(k)) + np.exp(-(alpha * distance - k)))
+        assert hi_smooth <= hi + 1e-12 and lo_smooth >= lo - 1e-12
+        assert hi - hi_smooth <= bound + 1e-12 and lo_smooth - lo <= bound + 1e-12
+
+
+def test_paper_blend_is_not_conservative():
+    """mechanics.md 3.4: the paper's plain blend lets the pad leave the stem near the junction."""
+    def paper_allowed_z(x, alpha=300.0, x_hat=-0.02, a=0.012, b=0.047):
+        s = 1 / (1 + np.exp(-alpha * (x - x_hat)))
+        return np.sqrt(s * a * a + (1 - s) * b * b)
+    assert paper_allowed_z(-0.015) == pytest.approx(0.0228, abs=2e-4)
+    assert paper_allowed_z(-0.010) > 0.015  # outside the true stem half-width
+
+
+def test_convex_region_uses_exact_halfplanes(square):
+    g = square.pad_region.smooth_constraints(0.04, -0.04, 200.0)
+    assert min(g) == pytest.approx(0.0, abs=1e-15)
+    assert all(v >= -1e-15 for v in g)
+    assert min(square.pad_region.smooth_constraints(0.041, 0.0, 200.0)) < 0
+
+
+def test_smooth_constraints_are_generic(t_shape):
+    from pydrake.symbolic import Variable
+    x, z = Variable("x"), Variable("z")
+    expressions = t_shape.pad_region.smooth_constraints(x, z, 2000.0)
+    floats = t_shape.pad_region.smooth_constraints(-0.01, 0.002, 2000.0)
+    for e, f in zip(expressions, floats):
+        assert e.Evaluate({x: -0.01, z: 0.002}) == pytest.approx(f, rel=1e-12)

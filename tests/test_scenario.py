@@ -1,0 +1,142 @@
+"""Scenario files: bundled ones load; bad ones fail with one line naming file, field, value, expectation."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from drake_prepush.errors import ScenarioError
+from drake_prepush.scenario import bundled_scenarios, load_scenario, scenario_from_dict
+
+BUNDLED = ["square", "t_shape", "l_shape", "sim_square", "sim_t_shape", "sim_l_shape"]
+
+
+def test_bundled_scenarios_are_listed_and_load():
+    assert set(BUNDLED) <= set(bundled_scenarios())
+    for name in BUNDLED:
+        scenario = load_scenario(name)
+        assert scenario.name == name
+        assert [p.name for p in scenario.pushers] == ["floor", "ceiling", "left_wall", "right_wall"]
+
+
+def test_numerical_study_shares_one_parameter_set():
+    """mechanics.md section 4: m = 0.5 kg, g = 9.81, mu_p = 0.8, mu_s F_N = 40 N, r = 0.01 m, e = 0.6."""
+    for name in ("square", "t_shape", "l_shape"):
+        s = load_scenario(name)
+        assert (s.object.mass_kg, s.gravity_mps2, s.grasp.friction_budget_N) == (0.5, 9.81, 40.0)
+        assert (s.grasp.pad_radius_m, s.grasp.pressure_constant) == (0.01, 0.6)
+        assert all(p.friction == 0.8 for p in s.pushers)
+
+
+def test_table_ii_objects():
+    masses = {"sim_square": 0.121, "sim_t_shape": 0.047, "sim_l_shape": 0.012}
+    for name, mass in masses.items():
+        assert load_scenario(name).object.mass_kg == mass
+
+
+def test_t_shape_centre_of_mass_and_contacts():
+    t = load_scenario("t_shape")
+    np.testing.assert_allclose(t.object.center_of_mass, [-0.0144, 0.0], atol=1e-4)  # E6
+    contacts = {p.name: p.contacts for p in t.pushers}
+    np.testing.assert_allclose(contacts["floor"], [[-0.05, -0.05], [-0.02, -0.05]])   # E5
+    np.testing.assert_allclose(sorted(contacts["right_wall"][:, 1]), [-0.015, 0.015])
+    np.testing.assert_allclose(contacts["right_wall"][:, 0], [0.05, 0.05])
+
+
+def test_round_trip_through_dict():
+    for name in BUNDLED:
+        scenario = load_scenario(name)
+        again = scenario_from_dict(scenario.to_dict())
+        assert again.to_dict() == scenario.to_dict()
+
+
+def write(tmp_path, data, name="bad.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def base_data():
+    return yaml.safe_load(open(_square_path()))
+
+
+def _square_path():
+    from drake_prepush.scenario import models_dir
+    return str(models_dir() / "scenarios" / "square.yaml")
+
+
+BAD = [
+    ("object.vertices", [[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]], "simple polygon"),
+    ("object.vertices", [[-0.05, -0.05], [-0.05, 0.05], [0.05, 0.05], [0.05, -0.05]], "counter-clockwise"),
+    ("object.mass_kg", -0.5, "positive number in kg"),
+    ("pushers", [{"name": "floor", "normal": [0, 1], "friction": -0.2}], "positive number"),
+    ("grasp.friction_budget_N", "forty", "finite number in N"),
+    ("problem.start", [0.3, 0.0, 0.0], "pad centre"),
+    ("problem.goal", [0.0, 0.0], "3 finite numbers"),
+    ("grasp.pad_radius_m", 0.06, "pad small enough"),
+]
+
+
+@pytest.mark.parametrize("field, value, expected", BAD)
+def test_bad_fields_are_named(tmp_path, field, value, expected):
+    data = base_data()
+    *path, key = field.split(".")
+    target = data
+    for part in path:
+        target = target[part]
+    target[key] = value
+    file = write(tmp_path, data)
+    with pytest.raises(ScenarioError) as error:
+        load_scenario(file)
+    message = str(error.value)
+    assert str(file) in message and expected in message
+    top_field = field if field != "pushers" else "pushers[0].friction"
+    assert top_field in message
+
+
+def test_missing_field(tmp_path):
+    data = base_data()
+    del data["grasp"]["friction_budget_N"]
+    with pytest.raises(ScenarioError, match=r"grasp\.friction_budget_N' is missing"):
+        load_scenario(write(tmp_path, data))
+
+
+def test_unknown_name_and_missing_file(tmp_path):
+    with pytest.raises(ScenarioError, match="unknown scenario 'cube'.*square"):
+        load_scenario("cube")
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "nothing.yaml")
+
+
+def test_not_yaml(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("name: [unclosed\n")
+    with pytest.raises(ScenarioError, match="not valid YAML"):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["cones", "--scenario", "nope"], "unknown scenario"),
+    (["cones", "--pad", "0.2,0"], "--pad '0.2,0'"),
+    (["cones", "--pad", "zero"], "expected 2 comma-separated finite numbers"),
+])
+def test_cli_errors_are_one_line_without_traceback(args, expected):
+    result = subprocess.run([sys.executable, "-m", "drake_prepush.cli", *args], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0]
+
+
+def test_cli_bad_scenario_file(tmp_path):
+    data = base_data()
+    data["object"]["mass_kg"] = -1
+    path = write(tmp_path, data)
+    result = subprocess.run([sys.executable, "-m", "drake_prepush.cli", "cones", "--scenario", str(path)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "object.mass_kg" in result.stderr and "-1" in result.stderr
