@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from drake_prepush.errors import PrepushError
@@ -22,6 +23,9 @@ COMMANDS = [
 ]
 
 
+_NEGATIVE_NUMBERS = re.compile(r"^-\.?\d[\d.,eE+-]*$")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="prepush", description="Probabilistic prehensile pushing on Drake.")
@@ -30,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(module_name)
         sub = subparsers.add_parser(name, help=help_text, description=module.__doc__,
                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+        # Let "--start -0.02,0.01,0" pass: argparse otherwise takes a value that starts with
+        # "-" and holds a comma for an option.
+        sub._negative_number_matcher = _NEGATIVE_NUMBERS
         module.add_arguments(sub)
         sub.set_defaults(_run=module.run)
     return parser
