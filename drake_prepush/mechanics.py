@@ -433,3 +433,20 @@ def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tu
     direction = exact_cone_twists(scenario, pusher, pad_xz, weights[None, :])[0]
     projection = alignment * direction
     return projection, float(np.linalg.norm(projection * scale - target))
+
+
+def exact_cone_residuals(scenario: Scenario, pusher: Pusher, pad_xz, edge_weights_N, speed, twist) -> list:
+    """Residuals that vanish iff `twist` is the stable push with pusher force sum_k lambda_k w_k.
+
+    The exact motion cone as four smooth equalities for a program (generic scalars):
+    u = support_wrench(lambda), u^T A u - 1 = 0 (on the limit surface) and
+    twist_scaled - speed * (u_f, u_tau / (r e)) = 0, with lambda >= 0 (N) and speed >= 0 (m/s)
+    imposed by the caller as bounds. In scaled coordinates (omega times r e) the limit-surface
+    normal has unit norm, so `speed` is the norm of the scaled twist.
+    """
+    u = support_wrench(scenario, pusher, pad_xz, edge_weights_N)
+    re = scenario.grasp.torsion_radius_m
+    return [limit_surface_value(scenario, u) - 1.0,
+            twist[0] - speed * u[0],
+            twist[1] - speed * u[1],
+            re * twist[2] - speed * u[2] / re]

@@ -359,3 +359,17 @@ def test_exact_cone_parametrisation_matches_edges_and_membership(square):
             assert mechanics.limit_surface_value(square, u) == pytest.approx(1.0, abs=1e-9)
             direction = np.diag(square.grasp.limit_surface_matrix) * u
             np.testing.assert_allclose(direction / np.linalg.norm(direction * cone.scale), twist, atol=1e-8)
+
+
+def test_exact_cone_residuals_vanish_exactly_on_stable_pushes(square):
+    pad = np.array([0.015, -0.01])
+    for index, pusher in enumerate(square.pushers):
+        cone = motion_cone(square, index, pad)
+        twist = 0.3 * cone.edges[0] + 0.7 * cone.edges[2]
+        twist, _ = cone.project(twist)  # a stable push
+        membership = exact_membership(square, index, pad, twist)
+        speed = np.linalg.norm(twist * cone.scale)
+        residuals = mechanics.exact_cone_residuals(square, pusher, pad, membership.edge_weights, speed, twist)
+        assert np.max(np.abs(residuals)) < 1e-6
+        wrong = mechanics.exact_cone_residuals(square, pusher, pad, membership.edge_weights, speed, -twist)
+        assert np.max(np.abs(wrong)) > 1e-3
