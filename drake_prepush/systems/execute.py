@@ -1,0 +1,333 @@
+"""From a plan to the gripper's world motion, simulated, with the in-grasp pose logged throughout.
+
+Per segment (mechanics.md 6.3), on the segment pusher's station (drake_prepush.systems.models):
+1. transfer (only when the pusher changes): slide the held object along world y to the station's
+   hover pose, `gap_m` clear of the slab;
+2. approach: move the object along -normal until its face meets the slab, plus `preload_m`;
+3. push: the object stays still, so the pad frame's world path is X_WS(t) = X_WO * X_OS(P(t)) with
+   P(t) linear in time, i.e. the plan's constant state-rate twist rotated into the world and applied
+   about the pad centre. It is slowed (|v| <= max_pad_speed, |omega| <= max_angular_rate) to stay
+   quasi-static;
+4. retract along +normal back to hover, when the next segment uses another pusher or at the end.
+
+Two modes:
+* `open`: each push executes twist * duration_s (stretched in time) from wherever the pad is. Errors
+  (the preload's slip, the arm's deflection under the ~40 N friction load) accumulate.
+* `closed` (default): each push aims at the plan's end_state from the measured in-grasp pose, and after
+  the push up to `corrections` short pushes add the measured shortfall (the arm's PD deflection:
+  the commanded pad runs ahead of the real one by about budget / stiffness when sliding stops). This
+  is feedback on the in-grasp pose at segment ends, as a motion-capture system gives on a real robot;
+  the motion between measurements is still the plan's (linear in (x, z, theta)).
+
+The in-grasp pose P = (x, z, theta) is always measured from the simulated poses: the pad centre S
+expressed in the object frame O, and the in-plane angle of R_OS (drake_prepush.systems.station).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from drake_prepush import geometry
+from drake_prepush.systems.planfile import ExecutablePlan
+from drake_prepush.systems.station import (
+    SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)
+
+SUCCESS_THRESHOLDS = (5e-4, 6e-3)      # strict and standard eps of [P] Sec. VI-B (mechanics.md 4.1)
+
+
+@dataclass(frozen=True)
+class ExecutionConfig:
+    mode: str = "closed"                # "closed" or "open" (module docstring)
+    max_pad_speed_mps: float = 0.01     # quasi-static push speed of the pad relative to the object
+    max_angular_rate_radps: float = 0.1
+    approach_speed_mps: float = 0.01
+    retract_speed_mps: float = 0.03
+    transfer_speed_mps: float = 0.05
+    preload_m: float = 0.0005           # how far past first contact the approach commands the face
+    settle_s: float = 0.3               # initial hold so the pinch reaches its force
+    hold_s: float = 0.15                # pause after a motion before measuring
+    corrections: int = 3
+    correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
+    log_period_s: float = 0.02
+    realtime_rate: float = 0.0          # 0: as fast as possible
+
+
+@dataclass
+class SegmentReport:
+    index: int
+    pusher: str
+    planned_start: list
+    planned_end: list
+    achieved_start: list                # measured at the start of the push (after approach)
+    achieved_end: list                  # measured after the push (and its corrections)
+    corrections_used: int
+    deviation: float                    # d(achieved_end, planned_end)
+
+
+@dataclass
+class ExecutionResult:
+    scenario: str
+    mode: str
+    start: list
+    goal: list
+    achieved_initial: list              # after the grasp settled
+    final_state: list                   # after the last retract
+    goal_distance: float
+    success: dict                       # {"5e-04": bool, "6e-03": bool}
+    segments: list
+    sim_time_s: float
+    wall_time_s: float
+    realtime_factor: float
+    failure: str | None = None
+    log: list = field(default_factory=list)   # rows, see LOG_COLUMNS
+
+    def to_dict(self) -> dict:
+        data = asdict(self)
+        data["log_columns"] = list(LOG_COLUMNS)
+        return data
+
+    def write(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+
+
+LOG_COLUMNS = ("t_s", "phase", "x_m", "z_m", "theta_rad", "object_x_m", "object_y_m", "object_z_m",
+               "object_angle_rad", "command_x_m", "command_y_m", "command_z_m", "command_angle_rad")
+
+
+def _state_pose(state, y_offset: float = 0.0) -> RigidTransform:
+    """X_OS for an in-grasp state (x, z, theta)."""
+    return RigidTransform(pad_rotation(state[2]), [state[0], y_offset, state[1]])
+
+
+def _pose_state(X_OS: RigidTransform) -> np.ndarray:
+    p = X_OS.translation()
+    return np.array([p[0], p[2], in_plane_angle(X_OS.rotation())])
+
+
+class Executor:
+    """Runs plans on a built station. One executor runs one plan (the simulator is not reset)."""
+
+    def __init__(self, station: Station, config: ExecutionConfig | None = None):
+        self.station = station
+        self.config = config or ExecutionConfig()
+        if self.config.mode not in ("closed", "open"):
+            raise ValueError(f"mode = {self.config.mode!r}: expected 'closed' or 'open'")
+        self.simulator = Simulator(station.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
+        self.trajectory = station.pose_source.trajectory
+        self.log: list = []
+        self.phase = "init"
+        self.wall_s = 0.0
+        self.weights = station.scenario.weights
+
+    # ---- measurement -------------------------------------------------------------------------
+    def object_pose(self) -> RigidTransform:
+        return self.station.plant.EvalBodyPoseInWorld(self.plant_context, self.station.object_body)
+
+    def pad_pose(self) -> RigidTransform:
+        return self.station.pad_frame.CalcPoseInWorld(self.plant_context)
+
+    def in_grasp(self) -> np.ndarray:
+        """(x, z, theta): the pad centre S in O and the relative angle, from the simulated poses."""
+        return _pose_state(self.object_pose().inverse() @ self.pad_pose())
+
+    def _record(self) -> None:
+        X_WO = self.object_pose()
+        state = _pose_state(X_WO.inverse() @ self.pad_pose())
+        command, command_angle = self.trajectory.value(self.context.get_time())
+        p = X_WO.translation()
+        self.log.append([round(self.context.get_time(), 6), self.phase, *state.tolist(), *p.tolist(),
+                         in_plane_angle(X_WO.rotation() @ pad_rotation(0.0)), *command.tolist(),
+                         command_angle])
+        self._check(X_WO, state)
+
+    def _check(self, X_WO: RigidTransform, state: np.ndarray) -> None:
+        """Raises SimulationError when the object is no longer held (the simulation diverged)."""
+        scenario = self.station.scenario
+        t = self.context.get_time()
+        if not np.all(np.isfinite(state)):
+            raise SimulationError(f"t = {t:.3f} s ({self.phase}): the simulated state is not finite")
+        X_SO = self.pad_pose().inverse() @ X_WO
+        offset = X_SO.translation()[1]
+        if abs(offset) > scenario.object.thickness_m / 2:
+            raise SimulationError(
+                f"t = {t:.3f} s ({self.phase}): the object left the pinch (its mid-plane is "
+                f"{offset * 1e3:.1f} mm from the pads' mid-plane; the pads hold it within "
+                f"{scenario.object.thickness_m * 500:.1f} mm)")
+        if not geometry.contains(scenario.object.vertices, state[None, :2])[0]:
+            raise SimulationError(
+                f"t = {t:.3f} s ({self.phase}): the object slid out of the grasp: the pad centre is at "
+                f"({state[0] * 1e3:.1f}, {state[1] * 1e3:.1f}) mm in the object frame, off the object")
+        tilt = math.acos(max(-1.0, min(1.0, X_WO.rotation().matrix()[1, 1])))
+        if tilt > 0.3:
+            raise SimulationError(
+                f"t = {t:.3f} s ({self.phase}): the object tilted {math.degrees(tilt):.0f} deg out of the "
+                f"task plane")
+
+    def advance_to(self, end_time_s: float) -> None:
+        period = self.config.log_period_s
+        started = time.perf_counter()
+        try:
+            while self.context.get_time() < end_time_s - 1e-9:
+                target = min(end_time_s, self.context.get_time() + period)
+                try:
+                    self.simulator.AdvanceTo(target)
+                except RuntimeError as error:
+                    raise SimulationError(
+                        f"t = {self.context.get_time():.3f} s ({self.phase}): the simulator failed: "
+                        f"{str(error).splitlines()[0]}") from None
+                self._record()
+        finally:
+            self.wall_s += time.perf_counter() - started
+
+    # ---- commands ----------------------------------------------------------------------------
+    def _command_now(self):
+        return self.trajectory.value(self.context.get_time())
+
+    def _restart_from_command(self):
+        position, angle = self._command_now()
+        self.trajectory.restart(self.context.get_time(), position, angle)
+        return position, angle
+
+    def _move_object_to(self, position_W, duration_s: float) -> None:
+        """Moves the held object (world-aligned) to `position_W`, keeping the measured in-grasp pose."""
+        state = self.in_grasp()
+        X_OS = self.object_pose().inverse() @ self.pad_pose()
+        X_WS = RigidTransform(np.asarray(position_W, float)) @ _state_pose(state, X_OS.translation()[1])
+        self._restart_from_command()
+        end = self.trajectory.append(max(duration_s, 0.05), X_WS.translation(),
+                                     in_plane_angle(X_WS.rotation()), "smooth")
+        self.advance_to(end)
+
+    def _hold(self, duration_s: float) -> None:
+        self.advance_to(self.context.get_time() + duration_s)
+
+    def _push(self, X_WO: RigidTransform, command_from, command_to, y_offset: float) -> None:
+        """Linear (constant twist) pad motion from one relative state to another, about the pad centre."""
+        delta = np.asarray(command_to) - np.asarray(command_from)
+        cfg = self.config
+        duration = max(float(np.hypot(delta[0], delta[1])) / cfg.max_pad_speed_mps,
+                       abs(float(delta[2])) / cfg.max_angular_rate_radps, 0.1)
+        X_WS = X_WO @ _state_pose(command_to, y_offset)
+        self._restart_from_command()
+        end = self.trajectory.append(duration, X_WS.translation(),
+                                     in_plane_angle(X_WS.rotation()), "linear")
+        self.advance_to(end)
+
+    def _command_state(self, X_WO: RigidTransform):
+        position, angle = self._command_now()
+        return _pose_state(X_WO.inverse() @ RigidTransform(pad_rotation(angle), position))
+
+    # ---- the run -----------------------------------------------------------------------------
+    def initialise(self, start_state, pusher_index: int) -> None:
+        """Object at the hover pose of `pusher_index`'s station, in the grasp at `start_state`."""
+        st = self.station
+        X_WO = RigidTransform(st.station_hover(pusher_index))
+        X_WS = X_WO @ _state_pose(start_state)
+        q0 = solve_arm_configuration(st, X_WS)
+        plant = st.plant
+        thickness = st.scenario.object.thickness_m
+        # Pads 0.1 mm into the faces so the pinch acts from the first step.
+        q_fingers = [thickness / 2 - 1e-4] * 2
+        plant.SetPositions(self.plant_context, st.panda_instance, np.concatenate([q0, q_fingers]))
+        plant.SetFreeBodyPose(self.plant_context, st.object_body, X_WO)
+        st.diffik.SetPositions(st.diffik.GetMyMutableContextFromRoot(self.context), q0)
+        st.interpolator.set_initial_position(st.interpolator.GetMyMutableContextFromRoot(self.context), q0)
+        self.trajectory.restart(0.0, X_WS.translation(), in_plane_angle(X_WS.rotation()))
+        if self.config.realtime_rate > 0:
+            self.simulator.set_target_realtime_rate(self.config.realtime_rate)
+        self.simulator.Initialize()
+        self._record()
+
+    def run(self, plan: ExecutablePlan) -> ExecutionResult:
+        """Executes the plan. On divergence, raises SimulationError with `.result` set to the partial result."""
+        st, cfg = self.station, self.config
+        scenario = st.scenario
+        segments = plan.segments
+        first = segments[0].pusher if segments else 0
+        reports: list = []
+        result = ExecutionResult(
+            scenario=scenario.name, mode=cfg.mode, start=plan.start.tolist(), goal=plan.goal.tolist(),
+            achieved_initial=[], final_state=[], goal_distance=float("nan"), success={},
+            segments=reports, sim_time_s=0.0, wall_time_s=0.0, realtime_factor=float("nan"), log=self.log)
+        try:
+            self.phase = "settle"
+            self.initialise(plan.start, first)
+            self._hold(cfg.settle_s)
+            result.achieved_initial = self.in_grasp().tolist()
+            current = first
+            for index, segment in enumerate(segments):
+                pusher = scenario.pushers[segment.pusher]
+                normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
+                gap = st.config.layout.gap_m
+                contact_held = index > 0 and segments[index - 1].pusher == segment.pusher
+                if not contact_held:
+                    if segment.pusher != current:
+                        self.phase = f"transfer to {pusher.name}"
+                        distance = float(np.linalg.norm(st.station_hover(segment.pusher)
+                                                        - self.object_pose().translation()))
+                        self._move_object_to(st.station_hover(segment.pusher),
+                                             1.5 * distance / cfg.transfer_speed_mps)
+                        current = segment.pusher
+                    self.phase = f"approach {pusher.name}"
+                    target = st.station_hover(segment.pusher) - normal_W * (gap + cfg.preload_m)
+                    self._move_object_to(target, 1.5 * (gap + cfg.preload_m) / cfg.approach_speed_mps)
+                    self._hold(cfg.hold_s)
+                self.phase = f"push {index} ({pusher.name})"
+                X_WO = self.object_pose()
+                y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
+                measured = self.in_grasp()
+                achieved_start = measured.copy()
+                if cfg.mode == "closed":
+                    target_state = segment.end_state
+                else:
+                    target_state = measured + segment.twist * segment.duration_s
+                command = self._command_state(X_WO)
+                self._push(X_WO, command, target_state, y_offset)
+                self._hold(cfg.hold_s)
+                used = 0
+                if cfg.mode == "closed":
+                    for used in range(1, cfg.corrections + 1):
+                        error = target_state - self.in_grasp()
+                        if self.weights.goal_distance(error, np.zeros(3)) <= cfg.correction_tolerance:
+                            used -= 1
+                            break
+                        self.phase = f"push {index} ({pusher.name}) correction {used}"
+                        command = self._command_state(X_WO)
+                        self._push(X_WO, command, command + error, y_offset)
+                        self._hold(cfg.hold_s)
+                achieved_end = self.in_grasp()
+                reports.append(SegmentReport(
+                    index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
+                    planned_end=segment.end_state.tolist(), achieved_start=achieved_start.tolist(),
+                    achieved_end=achieved_end.tolist(), corrections_used=used,
+                    deviation=self.weights.goal_distance(achieved_end, segment.end_state)))
+                last = index == len(segments) - 1
+                if last or segments[index + 1].pusher != segment.pusher:
+                    self.phase = f"retract {pusher.name}"
+                    self._move_object_to(st.station_hover(segment.pusher),
+                                         1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
+            self.phase = "final hold"
+            self._hold(cfg.hold_s)
+            final = self.in_grasp()
+            result.final_state = final.tolist()
+            result.goal_distance = self.weights.goal_distance(final, plan.goal)
+            result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps) for eps in SUCCESS_THRESHOLDS}
+        except SimulationError as error:
+            result.failure = str(error)
+            error.result = result
+            raise
+        finally:
+            result.sim_time_s = self.context.get_time()
+            result.wall_time_s = self.wall_s
+            result.realtime_factor = result.sim_time_s / self.wall_s if self.wall_s > 0 else float("nan")
+        return result
