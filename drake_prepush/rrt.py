@@ -244,8 +244,15 @@ class NodeCones:
         return mechanics.exact_cone_twists(self.scenario, pusher, self.pad_xz, weights) * self.scale
 
     def project(self, pusher: int, twist) -> tuple[np.ndarray, float]:
-        """(projection as a state rate, distance in scaled coordinates); a zero projection when
-        every ray of the cone points away from the twist."""
+        """(projection as a state rate, distance in scaled coordinates): the twist itself when
+        the cone contains it, a zero projection when every ray points away from it."""
+        twist = np.asarray(twist, dtype=float)
+        if self.contains(pusher, twist):
+            return twist, 0.0
+        return self.project_outside(pusher, twist)
+
+    def project_outside(self, pusher: int, twist) -> tuple[np.ndarray, float]:
+        """`project` for a twist known to be outside the cone (the boundary search only)."""
         target = np.asarray(twist, dtype=float) * self.scale
         if not self.feasible:
             return np.zeros(3), float(np.linalg.norm(target))
@@ -287,7 +294,7 @@ def choose_pusher(cones: NodeCones, twist) -> tuple[int, np.ndarray, bool, float
             return index, twist, False, 0.0
     best_index, best_projection, best_distance = -1, np.zeros(3), math.inf
     for index in range(cones.pusher_count):
-        projection, distance = cones.project(index, twist)
+        projection, distance = cones.project_outside(index, twist)
         if distance < best_distance:
             best_index, best_projection, best_distance = index, projection, distance
     return best_index, best_projection, True, best_distance
