@@ -20,6 +20,7 @@ from drake_prepush.errors import PrepushError
 # (subcommand, module, one-line help). Add a row when you add a subcommand.
 COMMANDS = [
     ("cones", "drake_prepush.commands.cones", "print the motion cones of every pusher at a pad position"),
+    ("simulate", "drake_prepush.commands.simulate", "execute a plan on the simulated Panda and compare with the plan"),
 ]
 
 

@@ -50,8 +50,9 @@ class ExecutionConfig:
     max_angular_rate_radps: float = 0.1
     approach_speed_mps: float = 0.01
     retract_speed_mps: float = 0.03
-    transfer_speed_mps: float = 0.05
-    preload_m: float = 0.0005           # how far past first contact the approach commands the face
+    transfer_speed_mps: float = 0.1
+    relax_s: float = 0.2
+    preload_m: float = 0.0002           # how far past first contact the approach commands the face
     settle_s: float = 0.3               # initial hold so the pinch reaches its force
     hold_s: float = 0.15                # pause after a motion before measuring
     corrections: int = 3
@@ -208,6 +209,14 @@ class Executor:
                                      in_plane_angle(X_WS.rotation()), "smooth")
         self.advance_to(end)
 
+    def _relax(self) -> None:
+        """Brings the command to the pad's actual pose, so the arm pushes no more."""
+        X_WS = self.pad_pose()
+        self._restart_from_command()
+        end = self.trajectory.append(self.config.relax_s, X_WS.translation(),
+                                     in_plane_angle(X_WS.rotation()), "smooth")
+        self.advance_to(end)
+
     def _hold(self, duration_s: float) -> None:
         self.advance_to(self.context.get_time() + duration_s)
 
@@ -313,6 +322,11 @@ class Executor:
                     deviation=self.weights.goal_distance(achieved_end, segment.end_state)))
                 last = index == len(segments) - 1
                 if last or segments[index + 1].pusher != segment.pusher:
+                    # Let the arm's PD deflection (the command runs ahead of the pad by about
+                    # budget / stiffness) go before leaving the face: released during the retract,
+                    # it would spring the pad back while the face still holds the object, a slip.
+                    self.phase = f"relax {pusher.name}"
+                    self._relax()
                     self.phase = f"retract {pusher.name}"
                     self._move_object_to(st.station_hover(segment.pusher),
                                          1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)

@@ -103,14 +103,10 @@ def parse_plan(data: dict, source: str = "<plan>") -> ExecutablePlan:
 
 
 def load_plan(path: str | Path) -> ExecutablePlan:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: plan file not found")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise InputError(f"{path}: not valid JSON: {error}") from None
-    return parse_plan(data, str(path))
+    """Reads a plan file with the shared loader (drake_prepush.plan) and types it for execution."""
+    from drake_prepush.plan import load_plan as load_plan_dict   # plan layer, below systems
+
+    return parse_plan(load_plan_dict(path), str(path))
 
 
 def _differences(expected, actual, path=""):

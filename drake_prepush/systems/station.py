@@ -90,7 +90,9 @@ class StationConfig:
     # grasp under its own weight; 1e-6 makes the creep negligible over a run.
     stiction_tolerance_mps: float = 1e-6
     contact_approximation: str = "lagged"
-    pad_resolution_ratio: float = 0.25  # hydroelastic mesh resolution hint / pad radius
+    # Hydroelastic mesh resolution hint / pad radius. Measured on a floor + wall plan: 0.25 -> 0.45x
+    # real time, 0.5 -> 0.83x, 1.0 -> 1.28x, all with the same final error (2.5-2.7e-4).
+    pad_resolution_ratio: float = 1.0
     pad_contact: str = "hydroelastic"   # or "spheres": a ring of point contacts per pad
     pad_sphere_count: int = 6
     pad_sphere_radius_m: float = 0.001

@@ -1,9 +1,9 @@
 """Fixtures for the simulation tests: hand-made plans built from the motion cones.
 
-A hand-made plan is a forward-Euler rollout whose twist per segment is a strictly positive combination
-of the four edge twists of the segment's pusher at the segment's start state (so inside the motion
-cone: mechanics.md 7.3): the pair of edges with opposite rotation that cancels to the largest
-translation, plus 1 % of every edge, scaled to move the pad a chosen distance.
+A hand-made segment moves the pad towards its pusher (the twist -normal, plus an optional tangential
+part and rotation), which keeps the object pressed on the fixture; the twist is checked to be strictly
+inside the exact motion cone (mechanics.md 2.6) at the segment's start state, so the plan is one the
+mechanics says is stable. The plan file is made by drake_prepush.plan.make_plan, like the planners'.
 """
 
 from __future__ import annotations
@@ -12,41 +12,28 @@ import numpy as np
 import pytest
 
 from drake_prepush import mechanics
+from drake_prepush.plan import make_plan
 from drake_prepush.scenario import load_scenario
 
 
-def translating_twist(scenario, pusher, pad_xz) -> np.ndarray:
-    """A mostly translating twist strictly inside the motion cone (state rate, arbitrary scale)."""
-    scale = mechanics.scaling(scenario)
-    edges = mechanics.edge_twists(scenario, pusher, pad_xz) * scale
-    best = None
-    for i in range(4):
-        for j in range(4):
-            if edges[i, 2] > 0 > edges[j, 2]:
-                pair = edges[i] * -edges[j, 2] + edges[j] * edges[i, 2]
-                if best is None or np.hypot(*pair[:2]) > np.hypot(*best[:2]):
-                    best = pair
-    best = best / np.linalg.norm(best) + 0.01 * edges.sum(axis=0)
-    return best / scale
-
-
-def handmade_plan(scenario, start, pieces, substeps: int = 20) -> dict:
-    """A plan dict ("drake_prepush.plan/1") from [(pusher name, pad travel m, duration s), ...]."""
+def handmade_plan(scenario, start, pieces) -> dict:
+    """A plan dict from [(pusher name, pad travel m, duration s, tangent ratio, rotation rad), ...]."""
     state = np.asarray(start, float)
-    segments, states = [], [state.tolist()]
-    for name, travel_m, duration_s in pieces:
-        pusher = scenario.pushers[scenario.pusher_index(name)]
-        twist = translating_twist(scenario, pusher, state[:2])
-        twist = twist * (travel_m / duration_s) / np.hypot(twist[0], twist[1])
-        end = state + twist * duration_s
-        segments.append({"pusher": scenario.pusher_index(name), "twist": twist.tolist(),
-                         "duration_s": duration_s, "start_state": state.tolist(),
-                         "end_state": end.tolist()})
-        state = end
-        states.append(state.tolist())
-    return {"schema": "drake_prepush.plan/1", "scenario": scenario.to_dict(), "start": list(start),
-            "goal": state.tolist(), "segments": segments, "states": states, "goal_distance": 0.0,
-            "reached": True, "method": "handmade", "epsilon": 5e-4}
+    pushers, twists, durations = [], [], []
+    for name, travel_m, duration_s, tangent_ratio, rotation_rad in pieces:
+        index = scenario.pusher_index(name)
+        pusher = scenario.pushers[index]
+        direction = -pusher.normal + tangent_ratio * pusher.tangent
+        velocity = direction / np.linalg.norm(direction) * travel_m / duration_s
+        twist = np.array([velocity[0], velocity[1], rotation_rad / duration_s])
+        membership = mechanics.exact_membership(scenario, pusher, state[:2], twist)
+        assert membership.strictly_inside, f"hand-made twist {twist} not inside the {name} cone at {state}"
+        pushers.append(index)
+        twists.append(twist)
+        durations.append(duration_s)
+        state = state + twist * duration_s
+    return make_plan(scenario, start, state, method="handmade", solver="none", status="handmade",
+                     solve_time_s=0.0, pushers=pushers, twists=twists, durations=durations)
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,106 @@
+"""Execute a plan on the simulated Panda (Drake) and compare the achieved in-grasp pose with the plan.
+
+The station (Panda, object, one fixture slab per pusher) is built from the plan's scenario, or from
+--scenario; a plan made for another scenario is refused. Per segment the command prints the planned
+and achieved in-grasp state (pad centre x, z in m in the object frame, relative angle theta in rad),
+then the final goal distance d = 0.9 ||dxz|| + 0.1 |dtheta| and success at eps = 5e-4 and 6e-3.
+
+A log of the run (per-segment report, in-grasp pose and object pose every 20 ms) is written to --log
+(default: PLAN.simlog.json next to the plan), also when the run fails.
+
+Exit codes: 0 success at eps = 6e-3, 1 the run ended but missed it or the simulation diverged
+(the object dropped out of the grasp), 2 bad input.
+
+Example:
+  prepush simulate plan.json --record run.html
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_prepush.errors import InputError
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("plan", metavar="PLAN.json", help="a plan file (schema drake_prepush.plan/1)")
+    parser.add_argument("--scenario", help="build the station from this scenario (name or YAML) "
+                        "instead of the plan's; the plan must match it")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="serve a live Meshcat view, print its URL, keep it open until the run ends")
+    parser.add_argument("--record", metavar="OUT.html",
+                        help="write a self-contained HTML animation of the run (plays with no server)")
+    parser.add_argument("--realtime", type=float, default=0.0, metavar="R",
+                        help="target real-time rate (default 0: as fast as possible)")
+    parser.add_argument("--mode", choices=("closed", "open"), default="closed",
+                        help="closed: aim each push at the plan's end state from the measured pose and "
+                             "correct the shortfall (default); open: replay twist * duration")
+    parser.add_argument("--time-step", type=float, default=1e-3, metavar="S",
+                        help="plant time step in s (default 1e-3)")
+    parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
+
+
+def _fmt(state) -> str:
+    return f"({state[0] * 1e3:+7.2f} mm, {state[1] * 1e3:+7.2f} mm, {state[2]:+.4f} rad)"
+
+
+def run(args) -> int:
+    from drake_prepush.systems.execute import ExecutionConfig, Executor, SUCCESS_THRESHOLDS
+    from drake_prepush.systems.planfile import check_plan_matches, load_plan, station_scenario_for
+    from drake_prepush.systems.station import SimulationError, StationConfig, build_station
+
+    if args.realtime < 0:
+        raise InputError(f"--realtime {args.realtime}: expected a rate >= 0")
+    if not 1e-4 <= args.time_step <= 5e-3:
+        raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
+    plan = load_plan(args.plan)
+    scenario = station_scenario_for(plan, args.scenario)
+    check_plan_matches(plan, scenario)
+    log_path = Path(args.log) if args.log else Path(args.plan).with_suffix(".simlog.json")
+
+    meshcat = None
+    if args.meshcat or args.record:
+        from pydrake.geometry import StartMeshcat
+        meshcat = StartMeshcat()
+        if args.meshcat:
+            print(f"meshcat: {meshcat.web_url()}", flush=True)
+    station = build_station(scenario, StationConfig(time_step_s=args.time_step), meshcat=meshcat)
+    executor = Executor(station, ExecutionConfig(mode=args.mode, realtime_rate=args.realtime))
+    if station.visualizer is not None and args.record:
+        station.visualizer.StartRecording(False)
+    print(f"simulating {len(plan.segments)} segment(s) of {args.plan} on {scenario.name} "
+          f"({args.mode} loop, {args.time_step * 1e3:g} ms step)", flush=True)
+    failure = None
+    try:
+        result = executor.run(plan)
+    except SimulationError as error:
+        failure = error
+        result = error.result
+    finally:
+        if station.visualizer is not None and args.record:
+            station.visualizer.StopRecording()
+            station.visualizer.PublishRecording()
+            Path(args.record).write_text(meshcat.StaticHtml())
+            print(f"recording: {args.record}")
+    result.write(log_path)
+    print(f"log: {log_path}")
+    for report in result.segments:
+        print(f"segment {report.index} ({report.pusher}): planned {_fmt(report.planned_end)} "
+              f"achieved {_fmt(report.achieved_end)}  d = {report.deviation:.2e}"
+              f"{f'  ({report.corrections_used} corrections)' if report.corrections_used else ''}")
+    print(f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
+          f"real-time factor {result.realtime_factor:.2f}")
+    if failure is not None:
+        print(f"prepush simulate: simulation diverged: {failure}", file=sys.stderr)
+        return 1
+    print(f"final in-grasp state {_fmt(result.final_state)}, goal {_fmt(result.goal)}")
+    print(f"goal distance d = {result.goal_distance:.3e}")
+    for eps in SUCCESS_THRESHOLDS:
+        print(f"success at eps = {eps:.0e}: {'yes' if result.goal_distance <= eps else 'no'}")
+    if args.meshcat:
+        print("meshcat: run finished; closing the view")
+    return 0 if result.goal_distance <= SUCCESS_THRESHOLDS[-1] else 1
