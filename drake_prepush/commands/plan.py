@@ -1,0 +1,153 @@
+"""Plan a re-grasp by pushing: from a start pad pose to a goal pad pose, as a checked plan file.
+
+States are (x m, z m, theta rad): the pad centre in the object frame and the
+relative angle. The default method is the entropy-relaxed NLP of the paper
+(SNOPT; argmax rounding; a polish with the chosen pushers fixed; a rollout of
+the rounded plan that is checked independently). `--method rrt` runs RRT-MC.
+
+With no options it plans the scenario's default problem:
+  prepush plan --scenario square --out plan.json --plot plan.png
+
+Exit codes: 0 the rounded plan reaches the goal (goal distance <= epsilon and
+every check passes); 1 a plan was made but does not reach it (the file says
+so); 2 bad input or a failed solve.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+from drake_prepush.commands.cones import parse_numbers
+from drake_prepush.errors import InputError, PrepushError
+from drake_prepush.scenario import check_pose, load_scenario
+
+VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
+
+
+def _nlp(scenario, start, goal, args):
+    from drake_prepush.solve import SolverSettings, plan_nlp
+    settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
+                              major_iterations=args.iterations)
+    plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
+                          solver=args.solver, polish=not args.no_polish, settings=settings)
+    return plan
+
+
+def _rrt(scenario, start, goal, args):
+    module = _optional("drake_prepush.rrt", "plan_rrt", "rrt")
+    return module.plan_rrt(scenario, start, goal, budget_s=args.budget, step=args.step,
+                           goal_bias=args.goal_bias, seed=args.seed)
+
+
+def _minlp(scenario, start, goal, args):
+    module = _optional("drake_prepush.branch_and_bound", "plan_minlp", "minlp")
+    return module.plan_minlp(scenario, start, goal, steps=args.steps, solver=args.solver,
+                             budget_s=args.budget, seed=args.seed)
+
+
+def _optional(module_name: str, function: str, method: str):
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError:
+        module = None
+    if module is None or not hasattr(module, function):
+        raise PrepushError(f"--method {method}: not available yet ({module_name}.{function} is missing)")
+    return module
+
+
+# --method -> planner(scenario, start, goal, args) -> plan dict. Add a row for a new planner.
+METHODS = {"nlp": _nlp, "rrt": _rrt, "minlp": _minlp}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--scenario", default="square", help="bundled scenario name or YAML path (default: square)")
+    parser.add_argument("--start", help="start state X,Z,THETA (m, m, rad; default: the scenario's)")
+    parser.add_argument("--goal", help="goal state X,Z,THETA (m, m, rad; default: the scenario's)")
+    parser.add_argument("--steps", help="number of push segments N >= 1 (default: the scenario's)")
+    parser.add_argument("--method", choices=sorted(METHODS), default="nlp", help="planner (default: nlp)")
+    parser.add_argument("--variables", choices=VARIABLE_SETS, default="xi-p-P-T",
+                        help="NLP decision variables (Table I; P = direct transcription, T = free time)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default: snopt)")
+    parser.add_argument("--tolerance", type=float, default=1e-4, help="NLP optimality tolerance (default: 1e-4)")
+    parser.add_argument("--iterations", type=int, default=500, help="NLP major iteration limit (default: 500)")
+    parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (rrt, minlp; default 0)")
+    parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
+    parser.add_argument("--step", type=float, default=0.005, help="rrt extension step (default 0.005)")
+    parser.add_argument("--goal-bias", type=float, default=0.1, help="rrt goal-sampling probability (default 0.1)")
+    parser.add_argument("--out", metavar="PLAN.json", help="write the plan file here")
+    parser.add_argument("--plot", metavar="PLAN.png", help="draw the plan over the object")
+
+
+def parse_steps(text) -> int | None:
+    if text is None:
+        return None
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise InputError(f"--steps {text!r}: expected an integer N >= 1") from None
+    if value < 1:
+        raise InputError(f"--steps {text!r}: expected an integer N >= 1")
+    return value
+
+
+def run(args) -> int:
+    scenario = load_scenario(args.scenario)
+    region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
+    start = scenario.problem.start if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
+    goal = scenario.problem.goal if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
+    check_pose(region, start, limit, f"--start")
+    check_pose(region, goal, limit, f"--goal")
+    args.steps = parse_steps(args.steps)
+    if args.tolerance <= 0 or not np.isfinite(args.tolerance):
+        raise InputError(f"--tolerance {args.tolerance!r}: expected a positive number")
+    if args.iterations < 1:
+        raise InputError(f"--iterations {args.iterations!r}: expected an integer >= 1")
+    if args.method != "nlp" and args.budget <= 0:
+        raise InputError(f"--budget {args.budget!r}: expected a positive number of seconds")
+
+    plan = METHODS[args.method](scenario, np.asarray(start, float), np.asarray(goal, float), args)
+
+    from drake_prepush.plan import summary_lines, write_plan
+    print(f"scenario {scenario.name}: start {np.round(start, 5).tolist()} -> goal {np.round(goal, 5).tolist()}")
+    for line in summary_lines(plan):
+        print(line)
+    if plan.get("check_failures"):
+        print("check failures:")
+        for failure in plan["check_failures"]:
+            print(f"  {failure}")
+    if args.out:
+        write_plan(plan, args.out)
+        print(f"wrote {args.out}")
+    if args.plot:
+        plot_plan(plan, scenario, args.plot)
+        print(f"wrote {args.plot}")
+    return 0 if plan["reached"] else 1
+
+
+def plot_plan(plan: dict, scenario, path: str) -> None:
+    """Object outline, pad region, pad-centre path coloured by pusher per segment, start and goal (mm)."""
+    from drake_prepush.views import draw_object, plt, pusher_colour
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_object(ax, scenario)
+    used = set()
+    for segment in plan["segments"]:
+        a, b = np.array(segment["start_state"]) * 1e3, np.array(segment["end_state"]) * 1e3
+        index = segment["pusher"]
+        label = None if index in used else f"push: {scenario.pushers[index].name}"
+        used.add(index)
+        ax.annotate("", xy=(b[0], b[1]), xytext=(a[0], a[1]),
+                    arrowprops={"arrowstyle": "->", "color": pusher_colour(index), "lw": 2})
+        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=pusher_colour(index), lw=2, label=label)
+    start, goal = np.array(plan["start"]) * 1e3, np.array(plan["goal"]) * 1e3
+    ax.plot(start[0], start[1], "o", color="black", ms=8, label="start")
+    ax.plot(goal[0], goal[1], "*", color="gold", mec="black", ms=14, label="goal")
+    ax.set_title(f"{scenario.name}: {plan['method']} plan, d = {plan['goal_distance']:.2e}, "
+                 f"reached: {'yes' if plan['reached'] else 'no'}", fontsize=10)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,523 @@
+"""The entropy-relaxed trajectory optimisation of [P] Eq. 9-14 as a Drake MathematicalProgram.
+
+Variables (per push segment n = 0..N-1 and pusher m = 0..M-1):
+
+* ``xi[n, m]``: the twist, in *scaled* state-rate coordinates
+  ``(x_dot, z_dot, r e theta_dot)`` (m/s each; `mechanics.scaling`). Omega in raw
+  units is 100-1000 times larger than v, so the solver sees the scaled twist.
+  Bounded componentwise by ``speed_limit_mps`` (0.06 m/s: |v| <= 0.06 m/s and
+  |r e omega| <= 0.06 m/s, so one segment of T/N = 2/3 s moves the pad at most
+  4 cm, about half the object, and one segment of 2 s 12 cm, its diagonal). The
+  motion cone is scale invariant, so this bound and T only fix how fast a push
+  is, never which pushes exist. A tight bound matters for the relaxation: a
+  pusher with a small p can otherwise carry the blended step of Eq. 9 with a
+  large twist, and the argmax rounding (Eq. 10) then drops the motion.
+* ``lam[n, m]``: the pusher's 4 friction-cone edge forces (>= 0, in units of the
+  friction budget mu_s F_N, so O(1) for the solver) and
+  ``speed[n, m]`` (m/s, >= 0), the exact motion-cone model (below).
+* ``p[n, m]``: the pusher probabilities of Eq. 9, p >= ``probability_floor``,
+  sum_m p = 1 (binary with ``integer=True``, for the exact MINLP).
+* ``P[n]``, n = 0..N: the states (x m, z m, theta rad), the pad in the object
+  frame. With "P" in the variable set they are decision variables tied by the
+  dynamics as equality constraints (direct transcription); without, P_1..P_N
+  are rollout expressions of the twists (single shooting). P_0 is always a
+  variable pinned to the start by a bounding box, and the goal is a pinned
+  variable too, so one built program serves every start/goal (`set_problem`).
+* ``T``: the total time (s): a variable in [0.08, 2.8] with "T" in the set
+  (mechanics.md 3.4), else fixed to the scenario's horizon.
+
+Time convention: **delta = T / N**, so N segments last exactly T (mechanics.md
+3.2 explains why [P]'s T/(N-1) gives N T/(N-1)). Dynamics (Eq. 6d, relaxed
+as in Eq. 9): P_{n+1} = P_n + delta * sum_m p_n^m xi_n^m (xi unscaled).
+
+Constraints: the motion cone of every pusher at every segment, evaluated at
+the state the segment starts from (Eq. 6b). By default (``cone="exact"``) it
+is the exact force balance on the limit surface (mechanics.md 2.2, 2.6,
+`mechanics.exact_cone_residuals`): the pusher force sum_k lam_k w_k (lam >= 0
+on the friction-cone edges) and gravity are balanced by a support wrench u on
+the limit surface, u^T A u = 1, and the scaled twist is speed * (u_f, u_tau / (r e)),
+the limit-surface normal. This is the generator form of the exact cone: the
+edge forces generate it, as the edge twists generate the polyhedral one.
+``cone="polyhedral"`` is the paper's generator form over edge twists,
+xi = sum_k lam_k E_k(P_n) (mechanics.md 2.5), kept for parity; under gravity
+it is far too large (for the floor it spans all of R^3, see mechanics.py), so
+its plans fail the exact check. Further: the grasp holds at every state,
+grasp_margin(P_n) >= ``grasp_margin_min`` (mechanics.md 2.3); the pad stays in
+the pad region, Region.smooth_constraints(P_n) >= ``containment_margin_m``
+(exact half-planes for convex objects, the conservative sigmoid blend of
+Eq. 11-12 otherwise); |theta| <= the scenario's limit.
+
+Cost (Eq. 14 with the corrected signs of mechanics.md 3.4), every term a handle
+in ``Program.terms``:
+
+* goal: lambda_s * s(||xz_N - xz_g||) + lambda_theta * s(|theta_N - theta_g|),
+  with the smoothing s(r) = sqrt(r^2 + eps^2) - eps, eps = ``goal_smoothing``
+  (1e-5 by default; s(r) is within eps of r and its slope reaches 0.9 at r = 2 eps,
+  so the optimum sits within about 1e-6 of the goal; a plan's reported distance
+  is always the exact d of its rounded rollout, computed in plan.make_plan);
+* path: lambda_p * sum_n s(||xz_{n+1} - xz_n||) (on (x, z), as [R]; eps =
+  ``path_smoothing``);
+* entropy: lambda_e * sum_n H(p_n), H(p) = -sum_m p log p. *Adding* H drives p
+  to one-hot ([P]'s printed sign does the opposite);
+* kl: lambda_kl * sum_{n=0}^{N-2} KL(p_{n+1} || p_n) (Eq. 13, N-1 pairs).
+
+With ``integer=True`` p is binary, the entropy term is dropped and the KL term
+becomes lambda_kl * (number of switches) = lambda_kl * sum_n (1 - p_{n+1} . p_n).
+
+With ``pushers`` (a fixed pusher per segment, used by the polish and by a
+branch-and-bound leaf) each segment keeps only that pusher with p = 1.
+
+Derivatives are exact: linear, bilinear and smooth terms are symbolic
+expressions that Drake differentiates and evaluates in C++; the motion-cone
+exact cone is polynomial (symbolic); the polyhedral cone, which needs the
+closed-form edge solve, is a vectorised evaluator that returns its own
+analytic Jacobian (`edge_twists_and_jacobian`, tested against
+mechanics.edge_twists and its AutoDiffXd gradient). No finite differences.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake import symbolic as sym
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import MathematicalProgram
+
+from drake_prepush import mechanics
+from drake_prepush.scenario import Scenario
+
+VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
+CONE_MODELS = ("exact", "polyhedral")
+HORIZON_BOUNDS_S = (0.08, 2.8)  # T range when optimised (mechanics.md 3.4, [R])
+
+
+@dataclass(frozen=True)
+class Options:
+    """How to build the program. Units in the comments."""
+
+    variables: str = "xi-p-P-T"          # one of VARIABLE_SETS (Table I)
+    num_steps: int | None = None         # N; None: the scenario's
+    horizon_s: float | None = None       # s, T when fixed (and its initial value); None: the scenario's
+    integer: bool = False                # binary p (exact MINLP), no entropy, switch count for KL
+    pushers: tuple | None = None         # fixed pusher index per segment (p = 1), or None for all pushers
+    cone: str = "exact"                  # "exact" (force balance, default) or "polyhedral" (paper's generators)
+    speed_limit_mps: float = 0.06        # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot|
+    generator_max: float = 10.0          # polyhedral: bound on the weights of the unit-norm scaled edges
+    pusher_force_max: float = 10.0       # exact: bound on each edge force lambda_k, in friction budgets
+    probability_floor: float = 1e-3      # p >= floor keeps log p finite and its curvature (1/p) moderate
+    goal_smoothing: float = 1e-5         # m (or rad), eps of s(r) = sqrt(r^2 + eps^2) - eps
+    path_smoothing: float = 1e-4         # m
+    containment_margin_m: float = 1e-5   # m, keeps the solver's tolerance inside the pad region
+    grasp_margin_min: float = 1e-3       # lower bound on grasp_margin(P_n) (dimensionless)
+
+    def __post_init__(self):
+        if self.variables not in VARIABLE_SETS:
+            raise ValueError(f"variables = {self.variables!r}: expected one of {', '.join(VARIABLE_SETS)}")
+        if self.num_steps is not None and (isinstance(self.num_steps, bool) or int(self.num_steps) != self.num_steps
+                                           or self.num_steps < 1):
+            raise ValueError(f"num_steps = {self.num_steps!r}: expected an integer >= 1")
+        if self.cone not in CONE_MODELS:
+            raise ValueError(f"cone = {self.cone!r}: expected one of {', '.join(CONE_MODELS)}")
+
+    @property
+    def transcription(self) -> bool:
+        return "P" in self.variables.split("-")
+
+    @property
+    def free_time(self) -> bool:
+        return self.variables.endswith("-T")
+
+
+# ----------------------------------------------------------------------------------------------------
+# Motion-cone edges with their Jacobian, vectorised over pushers.
+
+def _about_pad_affine(wrenches: np.ndarray):
+    """[w]_S = (f, tau - s x f) is affine in s = (x, z): returns (value at s=0, d/dx, d/dz).
+
+    wrenches: (..., 3) about O. s x f = x f_z - z f_x, so d tau_S/dx = -f_z, d tau_S/dz = f_x.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    zero = np.zeros_like(w[..., 0])
+    d_dx = np.stack([zero, zero, -w[..., 1]], axis=-1)
+    d_dz = np.stack([zero, zero, w[..., 0]], axis=-1)
+    return w, d_dx, d_dz
+
+
+@dataclass(frozen=True)
+class EdgeModel:
+    """Precomputed data of the closed-form edge solve (mechanics.solve_edges) for a set of pushers."""
+
+    a_diag: np.ndarray      # (3,) diagonal of A
+    u0: np.ndarray          # (K, 4, 3) u = -[w_e]_S / budget at s = 0
+    du: np.ndarray          # (K, 4, 3, 2) d u / d s
+    q0: np.ndarray          # (3,) q = -[w_g]_S / budget at s = 0
+    dq: np.ndarray          # (3, 2)
+    out_scale: np.ndarray   # (3,) turns A u_hat into scaled twists: (1, 1, r e) * a_diag
+
+    @classmethod
+    def build(cls, scenario: Scenario, pusher_indices) -> "EdgeModel":
+        budget = scenario.grasp.friction_budget_N
+        wrenches = np.array([mechanics.edge_wrenches(scenario.pushers[int(i)]) for i in pusher_indices])
+        w0, wx, wz = _about_pad_affine(wrenches)
+        g0, gx, gz = _about_pad_affine(mechanics.gravity_wrench(scenario))
+        a_diag = np.diag(scenario.grasp.limit_surface_matrix).copy()
+        return cls(a_diag=a_diag, u0=-w0 / budget, du=-np.stack([wx, wz], axis=-1) / budget,
+                   q0=-g0 / budget, dq=-np.stack([gx, gz], axis=-1) / budget,
+                   out_scale=a_diag * mechanics.scaling(scenario))
+
+
+def edge_twists_and_jacobian(model: EdgeModel, pad_xz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scaled edge twists (K, 4, 3), their Jacobian d/d(x, z) (K, 4, 3, 2) and the grasp margin.
+
+    The same closed form as mechanics.solve_edges (a_+ root, mechanics.md 2.3-2.4),
+    vectorised over pushers and edges with its analytic derivative, because
+    the solver calls it hundreds of times per solve. Scaled twists have unit norm.
+    """
+    s = np.asarray(pad_xz, dtype=float)
+    a_diag = model.a_diag
+    u = model.u0 + model.du @ s                               # (K, 4, 3)
+    du = model.du                                             # (K, 4, 3, 2)
+    q = model.q0 + model.dq @ s                               # (3,)
+    dq = model.dq                                             # (3, 2)
+    alpha = np.einsum("c,kec,kec->ke", a_diag, u, u)
+    d_alpha = 2 * np.einsum("c,kec,kecj->kej", a_diag, u, du)
+    beta = np.einsum("c,kec,c->ke", a_diag, u, q)
+    d_beta = np.einsum("c,kecj,c->kej", a_diag, du, q) + np.einsum("c,kec,cj->kej", a_diag, u, dq)
+    gamma = float(np.sum(a_diag * q * q) - 1.0)
+    d_gamma = 2 * np.einsum("c,c,cj->j", a_diag, q, dq)
+    disc = beta * beta - alpha * gamma
+    root = np.sqrt(np.maximum(disc, 0.0))
+    d_disc = 2 * beta[..., None] * d_beta - d_alpha * gamma - alpha[..., None] * d_gamma
+    d_root = d_disc / (2 * np.maximum(root, 1e-300))[..., None]
+    a = (-beta + root) / alpha
+    d_a = ((-d_beta + d_root) - a[..., None] * d_alpha) / alpha[..., None]
+    u_hat = a[..., None] * u + q                                                  # (K, 4, 3)
+    d_u_hat = d_a[:, :, None, :] * u[..., None] + a[..., None, None] * du + dq    # (K, 4, 3, 2)
+    return u_hat * model.out_scale, d_u_hat * model.out_scale[:, None], -gamma
+
+
+class _ConeResidual:
+    """Evaluator of r = xi - sum_k lam_k E_k(s) for one segment (all its pushers), with its Jacobian.
+
+    Inputs, in order: the variables that define the segment's start position s
+    (see `state_map`), xi (K, 3) scaled, lam (K, 4). Outputs: r (K * 3,).
+    `state_map(values) -> (s (2,), ds/dstate_inputs (2, n_state))`.
+    """
+
+    def __init__(self, model: EdgeModel, count: int, state_inputs: int, state_map):
+        self.model, self.count, self.state_inputs, self.state_map = model, count, state_inputs, state_map
+
+    def values_and_jacobian(self, x: np.ndarray):
+        k, ns = self.count, self.state_inputs
+        xi = x[ns:ns + 3 * k].reshape(k, 3)
+        lam = x[ns + 3 * k:].reshape(k, 4)
+        s, ds = self.state_map(x[:ns])
+        edges, d_edges, _ = edge_twists_and_jacobian(self.model, s)
+        value = xi - np.einsum("ke,kec->kc", lam, edges)
+        jac = np.zeros((3 * k, len(x)))
+        d_s = -np.einsum("ke,kecj->kcj", lam, d_edges).reshape(3 * k, 2)
+        jac[:, :ns] = d_s @ ds
+        jac[:, ns:ns + 3 * k] = np.eye(3 * k)
+        block = -np.transpose(edges, (0, 2, 1))                      # (K, 3, 4): d r_c / d lam_e
+        for i in range(k):
+            jac[3 * i:3 * i + 3, ns + 3 * k + 4 * i:ns + 3 * k + 4 * i + 4] = block[i]
+        return value.reshape(-1), jac
+
+    def __call__(self, x):
+        if x.dtype == object:
+            values = ExtractValue(x).reshape(-1)
+            value, jac = self.values_and_jacobian(values)
+            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
+        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
+
+
+# ----------------------------------------------------------------------------------------------------
+
+def smooth_abs(value, eps: float):
+    """s(r) = sqrt(r^2 + eps^2) - eps: within eps of |r|, smooth at 0."""
+    return sym.sqrt(value * value + eps * eps) - eps
+
+
+def smooth_norm(dx, dz, eps: float):
+    return sym.sqrt(dx * dx + dz * dz + eps * eps) - eps
+
+
+def entropy(p) -> Any:
+    """H(p) = -sum p log p (nats); generic over floats and Expressions (p > 0)."""
+    log = np.log if np.asarray(p).dtype != object else sym.log
+    return -sum(v * log(v) for v in p)
+
+
+def kl_divergence(p, q) -> Any:
+    """KL(p || q) = sum p (log p - log q) >= 0, 0 iff p == q (p, q > 0)."""
+    log = np.log if np.asarray(p).dtype != object and np.asarray(q).dtype != object else sym.log
+    return sum(a * (log(a) - log(b)) for a, b in zip(p, q))
+
+
+@dataclass
+class Program:
+    """A built program and its variable arrays. Arrays hold Variables or Expressions (object dtype)."""
+
+    prog: MathematicalProgram
+    scenario: Scenario
+    options: Options
+    num_steps: int
+    pusher_ids: np.ndarray          # (N, K) scenario pusher index of each (segment, slot)
+    xi: np.ndarray                  # (N, K, 3) scaled twists
+    lam: np.ndarray                 # (N, K, 4)
+    p: np.ndarray                   # (N, K) variables, or constant 1.0 with fixed pushers
+    P: np.ndarray                   # (N+1, 3) Variables (transcription) or Expressions (rollout)
+    T: Any                          # Variable or float, s
+    start: np.ndarray               # (3,) Variables pinned to the start
+    goal: np.ndarray                # (3,) Variables pinned to the goal
+    terms: dict                     # name -> symbolic Expression of the cost term (weights included)
+    scale: np.ndarray               # (3,) mechanics.scaling
+    start_box: Any = None
+    goal_box: Any = None
+    speed: Any = None               # (N, K) scaled twist norms (exact cone), m/s
+
+    @property
+    def delta(self):
+        """The time step delta = T / N (s); an Expression when T is a variable."""
+        return self.T / self.num_steps
+
+    def set_problem(self, start, goal) -> None:
+        """Pins P_0 and the goal variables (updates the bounding boxes; no rebuild)."""
+        start = np.asarray(start, dtype=float).reshape(3)
+        goal = np.asarray(goal, dtype=float).reshape(3)
+        self.start_box.evaluator().set_bounds(start, start)
+        self.goal_box.evaluator().set_bounds(goal, goal)
+
+    def unscaled(self, scaled_twists) -> np.ndarray:
+        return np.asarray(scaled_twists, dtype=float) / self.scale
+
+    def value(self, result, expression) -> float:
+        """Evaluates an expression (or a float) at a solution."""
+        if isinstance(expression, (float, int, np.floating)):
+            return float(expression)
+        if isinstance(expression, sym.Variable):
+            return float(result.GetSolution(expression))
+        return float(result.GetSolution(_as_expression(expression)).Evaluate())
+
+    def solution(self, result) -> dict:
+        """Float arrays at a solution: xi (unscaled state rates), lam, p, P, T and each cost term."""
+        get = result.GetSolution
+        states = np.array([[self.value(result, e) for e in row] for row in self.P])
+        p = np.array([[self.value(result, e) for e in row] for row in self.p])
+        return {
+            "xi": self.unscaled(get(self.xi.reshape(-1)).reshape(self.xi.shape)),
+            "lam": get(self.lam.reshape(-1)).reshape(self.lam.shape),
+            "speed": None if self.speed is None else get(self.speed.reshape(-1)).reshape(self.speed.shape),
+            "p": p,
+            "P": states,
+            "T": self.value(result, self.T),
+            "terms": {name: self.value(result, expr) for name, expr in self.terms.items()},
+        }
+
+
+def _as_expression(value) -> sym.Expression:
+    return value if isinstance(value, sym.Expression) else sym.Expression(value)
+
+
+def build_program(scenario: Scenario, start=None, goal=None, options: Options | None = None) -> Program:
+    """Builds the relaxation (or, with options, the polish / MINLP variants) for one problem size.
+
+    start, goal: (3,) states; default the scenario's. They can be changed later
+    with Program.set_problem without rebuilding.
+    """
+    options = options or Options()
+    N = int(options.num_steps or scenario.problem.num_steps)
+    horizon = float(options.horizon_s or scenario.problem.horizon_s)
+    M = len(scenario.pushers)
+    if options.pushers is not None:
+        fixed = [int(i) for i in options.pushers]
+        if len(fixed) != N:
+            raise ValueError(f"pushers = {fixed}: expected one pusher index per segment ({N})")
+        if any(not 0 <= i < M for i in fixed):
+            raise ValueError(f"pushers = {fixed}: expected indices in 0..{M - 1}")
+        pusher_ids = np.array(fixed).reshape(N, 1)
+    else:
+        pusher_ids = np.tile(np.arange(M), (N, 1))
+    K = pusher_ids.shape[1]
+    weights = scenario.weights
+    scale = mechanics.scaling(scenario)
+    prog = MathematicalProgram()
+
+    start_vars = prog.NewContinuousVariables(3, "P0")
+    goal_vars = prog.NewContinuousVariables(3, "goal")
+    start = scenario.problem.start if start is None else start
+    goal = scenario.problem.goal if goal is None else goal
+    start_box = prog.AddBoundingBoxConstraint(np.asarray(start, float), np.asarray(start, float), start_vars)
+    goal_box = prog.AddBoundingBoxConstraint(np.asarray(goal, float), np.asarray(goal, float), goal_vars)
+
+    if options.free_time:
+        T = prog.NewContinuousVariables(1, "T")[0]
+        prog.AddBoundingBoxConstraint(*HORIZON_BOUNDS_S, T)
+        prog.SetInitialGuess(T, min(max(horizon, HORIZON_BOUNDS_S[0]), HORIZON_BOUNDS_S[1]))
+    else:
+        T = horizon
+    delta = T / N
+
+    xi = prog.NewContinuousVariables(N * K * 3, "xi").reshape(N, K, 3)
+    lam = prog.NewContinuousVariables(N * K * 4, "lam").reshape(N, K, 4)
+    vmax = options.speed_limit_mps
+    prog.AddBoundingBoxConstraint(-vmax, vmax, xi.reshape(-1))
+    lam_max = options.generator_max if options.cone == "polyhedral" else options.pusher_force_max
+    prog.AddBoundingBoxConstraint(0.0, lam_max, lam.reshape(-1))
+
+    if options.pushers is not None:
+        p = np.ones((N, K))
+    elif options.integer:
+        p = prog.NewBinaryVariables(N * K, "p").reshape(N, K)
+    else:
+        p = prog.NewContinuousVariables(N * K, "p").reshape(N, K)
+        prog.AddBoundingBoxConstraint(options.probability_floor, 1.0, p.reshape(-1))
+    if options.pushers is None:
+        for n in range(N):
+            prog.AddLinearEqualityConstraint(np.ones((1, K)), [1.0], p[n])   # Eq. 6e / 9
+
+    # Blended state rate of each segment (Eq. 9): sum_m p xi, unscaled.
+    rates = [sum(p[n, k] * xi[n, k] for k in range(K)) / scale for n in range(N)]
+
+    if options.transcription:
+        P_vars = prog.NewContinuousVariables(N, 3, "P")
+        P = np.vstack([start_vars[None, :], P_vars])
+        for n in range(N):
+            for c in range(3):   # Eq. 6d as equality constraints (direct transcription)
+                prog.AddConstraint(_as_expression(P[n + 1, c] - P[n, c] - delta * rates[n][c]), 0.0, 0.0)
+    else:
+        P = [np.array([_as_expression(v) for v in start_vars])]
+        for n in range(N):
+            P.append(P[-1] + delta * rates[n])   # single shooting: states are rollout expressions
+        P = np.array(P, dtype=object)
+
+    # Motion cones at each segment's start state (Eq. 6b).
+    speed = None
+    if options.cone == "exact":
+        speed = prog.NewContinuousVariables(N * K, "speed").reshape(N, K)
+        budget = scenario.grasp.friction_budget_N
+        prog.AddBoundingBoxConstraint(0.0, np.sqrt(3.0) * vmax, speed.reshape(-1))
+        for n in range(N):
+            pad = np.array([P[n][0], P[n][1]], dtype=object)
+            for k in range(K):
+                pusher = scenario.pushers[int(pusher_ids[n, k])]
+                # lam is in units of the friction budget (dimensionless, O(1)) for conditioning.
+                residuals = mechanics.exact_cone_residuals(scenario, pusher, pad, budget * lam[n, k],
+                                                           speed[n, k], xi[n, k] / scale)
+                for residual in residuals:
+                    prog.AddConstraint(_as_expression(residual), 0.0, 0.0)
+    else:
+        model = EdgeModel.build(scenario, pusher_ids[0]) if options.pushers is None else None
+        for n in range(N):
+            seg_model = model or EdgeModel.build(scenario, pusher_ids[n])
+            state_vars, state_map = _state_inputs(options, n, start_vars, P, p, xi, T, N, scale)
+            evaluator = _ConeResidual(seg_model, K, len(state_vars), state_map)
+            inputs = np.concatenate([state_vars, xi[n].reshape(-1), lam[n].reshape(-1)])
+            prog.AddConstraint(evaluator, np.zeros(3 * K), np.zeros(3 * K), inputs,
+                               description=f"polyhedral motion cone, segment {n}")
+
+    # State constraints at P_1..P_N (P_0 is the given start): pad region (Eq. 7, 11-12),
+    # grasp holds (mechanics.md 2.3), |theta| limit.
+    region = scenario.pad_region
+    limit = scenario.problem.theta_limit_rad
+    for n in range(1, N + 1):
+        x, z, theta = P[n]
+        for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
+            prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
+        prog.AddConstraint(_as_expression(mechanics.grasp_margin(scenario, np.array([x, z], dtype=object))),
+                           options.grasp_margin_min, np.inf)
+        prog.AddConstraint(_as_expression(theta), -limit, limit)
+
+    # Cost (Eq. 14, corrected signs).
+    terms = {}
+    d = P[N] - goal_vars
+    terms["goal"] = (weights.lambda_s * smooth_norm(d[0], d[1], options.goal_smoothing)
+                     + weights.lambda_theta * smooth_abs(d[2], options.goal_smoothing))
+    path = sum(smooth_norm(P[n + 1][0] - P[n][0], P[n + 1][1] - P[n][1], options.path_smoothing)
+               for n in range(N))
+    terms["path"] = weights.lambda_p * path
+    if options.pushers is None and not options.integer:
+        terms["entropy"] = weights.lambda_e * sum(entropy(p[n]) for n in range(N))
+        if N > 1:
+            terms["kl"] = weights.lambda_kl * sum(kl_divergence(p[n + 1], p[n]) for n in range(N - 1))
+    elif options.pushers is None and options.integer and N > 1:
+        # Number of switches between consecutive one-hot p (replaces KL for binary p).
+        terms["switches"] = weights.lambda_kl * sum(1 - p[n + 1] @ p[n] for n in range(N - 1))
+    for name, expression in terms.items():
+        if weights_zero(expression):
+            continue
+        prog.AddCost(_as_expression(expression))
+
+    program = Program(prog=prog, scenario=scenario, options=options, num_steps=N, pusher_ids=pusher_ids,
+                      xi=xi, lam=lam, p=p, P=P, T=T, start=start_vars, goal=goal_vars, terms=terms,
+                      scale=scale, start_box=start_box, goal_box=goal_box, speed=speed)
+    return program
+
+
+def weights_zero(expression) -> bool:
+    return isinstance(expression, (int, float)) and expression == 0
+
+
+def _state_inputs(options: Options, n: int, start_vars, P, p, xi, T, N, scale):
+    """Variables defining s_n = P_n[:2] and the map values -> (s, ds/dvalues)."""
+    if options.transcription or n == 0:
+        variables = np.array([P[n][0], P[n][1]]) if options.transcription else start_vars[:2]
+        variables = np.array([v if isinstance(v, sym.Variable) else _only_variable(v) for v in variables])
+        return variables, lambda values: (values, np.eye(2))
+    # Single shooting: s_n = s_0 + delta * sum_{j<n} sum_k p_jk xi_jk[:2] / scale[:2].
+    K = xi.shape[1]
+    fixed_p = not isinstance(p[0, 0], sym.Variable)
+    pieces = [start_vars[:2], xi[:n, :, :2].reshape(-1)]
+    if not fixed_p:
+        pieces.append(p[:n].reshape(-1))
+    free_time = not isinstance(T, (float, int))
+    if free_time:
+        pieces.append(np.array([T]))
+    variables = np.concatenate(pieces)
+    count = n * K
+    inv = 1.0 / scale[:2]
+    horizon = None if free_time else float(T)
+    p_const = None if not fixed_p else np.asarray(p[:n], dtype=float).reshape(count)
+
+    def state_map(values):
+        xz = values[2:2 + 2 * count].reshape(count, 2) * inv
+        offset = 2 + 2 * count
+        if fixed_p:
+            probs = p_const
+        else:
+            probs = values[offset:offset + count]
+            offset += count
+        t = values[offset] if free_time else horizon
+        step = t / N
+        blended = probs @ xz                                   # sum p xi (2,)
+        s = values[:2] + step * blended
+        jac = np.zeros((2, len(values)))
+        jac[:, :2] = np.eye(2)
+        # d s / d xi_jk[c] = step * p_jk * inv[c]
+        jac[0, 2:2 + 2 * count:2] = step * probs * inv[0]
+        jac[1, 3:3 + 2 * count:2] = step * probs * inv[1]
+        if not fixed_p:
+            jac[:, 2 + 2 * count:2 + 3 * count] = step * xz.T
+        if free_time:
+            jac[:, -1] = blended / N
+        return s, jac
+
+    return variables, state_map
+
+
+def _only_variable(expression):
+    variables = list(expression.GetVariables())
+    if len(variables) != 1:
+        raise ValueError(f"expected a single variable, got {expression}")
+    return variables[0]
+
+
+def program_key(scenario: Scenario, options: Options) -> str:
+    """A cache key: everything but the start and goal, which Program.set_problem changes."""
+    data = scenario.to_dict()
+    data["problem"] = {key: value for key, value in data["problem"].items() if key not in ("start", "goal")}
+    return json.dumps([data, dataclasses.asdict(options)], sort_keys=True, default=list)

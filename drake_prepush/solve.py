@@ -1,0 +1,346 @@
+"""Solve the entropy-relaxed NLP, round it (Eq. 10), polish it, and roll the rounded plan out.
+
+Pipeline of `plan_nlp`:
+
+1. build (or reuse) the program of `drake_prepush.formulation` for this
+   scenario, N and variable set, and pin the start and goal;
+2. the paper's initial guess: states linearly interpolated from start to goal,
+   finite-difference twists (P_{n+1} - P_n) / delta for every pusher (clipped to
+   the speed bound, with their least-squares cone weights), uniform p;
+3. solve with SNOPT (default) or IPOPT; the status reported is the solver's
+   own SolutionResult name;
+4. rounding (Eq. 10): p_n* = argmax_m p_n^m, execute only xi_n^{p_n*};
+5. polish (on by default): re-solve with the chosen pushers fixed (p = 1) and
+   the exact stable-push model added, warm-started from the relaxed solution;
+6. rollout of the rounded plan from the start: each executed twist is
+   rebuilt from its cone weights at the *rounded* state,
+   xi_n = sum_k lam_k E_k(P_n^rounded), so it lies in the polyhedral cone there
+   to rounding error, and `plan.make_plan` rolls out, measures the exact goal
+   distance and runs the independent checks. A plan is `reached` only if that
+   rounded rollout is within epsilon and passes every check.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import nnls
+from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
+
+from drake_prepush import formulation, mechanics
+from drake_prepush.errors import InputError, PrepushError
+from drake_prepush.formulation import Options, Program, build_program, program_key
+
+# Candidate pusher-force directions for the initial guess: a simplex lattice of edge weights.
+_DIRECTIONS = np.array([(i, j, k, 4 - i - j - k) for i in range(5) for j in range(5 - i)
+                        for k in range(5 - i - j)], dtype=float) / 4.0
+from drake_prepush.plan import make_plan
+from drake_prepush.scenario import Scenario, check_pose
+
+SOLVERS = ("snopt", "ipopt")
+
+
+class SolveError(PrepushError):
+    """The solver failed to return a usable solution; the message carries its status."""
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Tolerances and limits passed to the solver."""
+
+    solver: str = "snopt"
+    optimality_tol: float = 1e-4     # the relaxed solve only has to pick the pushers; the polish refines
+    feasibility_tol: float = 1e-7
+    major_iterations: int = 500      # SNOPT major iterations / IPOPT max_iter
+    minor_iterations: int = 5000     # SNOPT total minor iterations
+
+    def drake_options(self) -> tuple:
+        options = SolverOptions()
+        if self.solver == "snopt":
+            solver = SnoptSolver()
+            sid = solver.solver_id()
+            options.SetOption(sid, "Major optimality tolerance", self.optimality_tol)
+            options.SetOption(sid, "Major feasibility tolerance", self.feasibility_tol)
+            options.SetOption(sid, "Major iterations limit", self.major_iterations)
+            options.SetOption(sid, "Iterations limit", self.minor_iterations)
+        elif self.solver == "ipopt":
+            solver = IpoptSolver()
+            sid = solver.solver_id()
+            options.SetOption(sid, "tol", self.optimality_tol)
+            options.SetOption(sid, "constr_viol_tol", self.feasibility_tol)
+            options.SetOption(sid, "max_iter", self.major_iterations)
+            options.SetOption(sid, "print_level", 0)
+            options.SetOption(sid, "sb", "yes")
+        else:
+            raise InputError(f"solver {self.solver!r}: expected one of {', '.join(SOLVERS)}")
+        if not solver.available():
+            raise SolveError(f"solver {self.solver} is not available in this Drake build")
+        return solver, options
+
+
+_CACHE: dict = {}
+_CACHE_LIMIT = 256
+
+
+def cached_program(scenario: Scenario, options: Options) -> tuple[Program, float]:
+    """The program for (scenario, options), built once and reused: (program, build time s, 0 if cached)."""
+    key = program_key(scenario, options)
+    program = _CACHE.get(key)
+    if program is not None:
+        return program, 0.0
+    began = time.perf_counter()
+    program = build_program(scenario, options=options)
+    elapsed = time.perf_counter() - began
+    if len(_CACHE) >= _CACHE_LIMIT:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = program
+    return program, elapsed
+
+
+def clear_cache() -> None:
+    _CACHE.clear()
+
+
+def _set(prog, variables, values) -> None:
+    prog.SetInitialGuess(np.asarray(variables).reshape(-1), np.asarray(values, dtype=float).reshape(-1))
+
+
+def initial_guess(program: Program, start, goal) -> np.ndarray:
+    """The paper's initialisation (Sec. V): linear interpolation, finite-difference twists, uniform p.
+
+    Returns the full initial-guess vector (also stored in the program).
+    """
+    prog, scenario, N = program.prog, program.scenario, program.num_steps
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    prog.SetInitialGuessForAllVariables(np.zeros(prog.num_vars()))
+    horizon = float(program.options.horizon_s or scenario.problem.horizon_s)
+    if not isinstance(program.T, float):
+        horizon = min(max(horizon, formulation.HORIZON_BOUNDS_S[0]), formulation.HORIZON_BOUNDS_S[1])
+        prog.SetInitialGuess(program.T, horizon)
+    delta = horizon / N
+    fractions = np.linspace(0.0, 1.0, N + 1)[:, None]
+    states = start + fractions * (goal - start)
+    _set(prog, program.start, start)
+    _set(prog, program.goal, goal)
+    if program.options.transcription:
+        _set(prog, program.P[1:], states[1:])
+    vmax = program.options.speed_limit_mps
+    twist_scaled = np.clip((states[1:] - states[:-1]) / delta * program.scale, -vmax, vmax)
+    K = program.pusher_ids.shape[1]
+    for n in range(N):
+        for k in range(K):
+            m = int(program.pusher_ids[n, k])
+            if program.options.cone == "exact":
+                # The finite-difference twist is rarely a stable push for every pusher: start
+                # each pusher at its best-aligned exact-cone direction with the same speed.
+                lam, xi = exact_cone_point(scenario, m, states[n, :2], twist_scaled[n])
+                _set(prog, program.lam[n, k], lam)
+                _set(prog, program.xi[n, k], xi)
+                prog.SetInitialGuess(program.speed[n, k], float(np.linalg.norm(xi)))
+            else:
+                cone = mechanics.motion_cone(scenario, m, states[n, :2])
+                weights = nnls(cone.scaled_edges.T, twist_scaled[n])[0] if cone.feasible else np.zeros(4)
+                _set(prog, program.lam[n, k], np.minimum(weights, program.options.generator_max))
+                _set(prog, program.xi[n, k], twist_scaled[n])
+    if isinstance(program.p[0, 0], float):
+        pass
+    else:
+        _set(prog, program.p, np.full(program.p.shape, 1.0 / K))
+    return prog.initial_guess()
+
+
+def edge_force_scale(scenario: Scenario, pusher: int, pad_xz, direction) -> float:
+    """a > 0 such that pusher force a * sum_k d_k w_k puts the support on the limit surface (2.3)."""
+    pusher = scenario.pushers[int(pusher)]
+    q = mechanics.support_wrench(scenario, pusher, pad_xz, np.zeros(4))
+    u = mechanics.support_wrench(scenario, pusher, pad_xz, direction) - q
+    alpha = mechanics.limit_surface_value(scenario, u)
+    gamma = mechanics.limit_surface_value(scenario, q) - 1.0
+    beta = 0.5 * (mechanics.limit_surface_value(scenario, u + q) - alpha - gamma - 1.0)
+    return float((-beta + np.sqrt(max(beta * beta - alpha * gamma, 0.0))) / alpha)
+
+
+def exact_cone_point(scenario: Scenario, pusher: int, pad_xz, target_scaled) -> tuple[np.ndarray, np.ndarray]:
+    """(edge forces lam (4,) in friction budgets, scaled twist (3,)): the exact-cone push best aligned
+    with a target scaled twist."""
+    if mechanics.grasp_margin(scenario, pad_xz) <= 0:
+        return np.zeros(4), np.zeros(3)
+    scale = mechanics.scaling(scenario)
+    directions = mechanics.exact_cone_twists(scenario, pusher, pad_xz, _DIRECTIONS) * scale
+    best = int(np.argmax(directions @ np.asarray(target_scaled, float)))
+    speed = float(np.linalg.norm(target_scaled))
+    d = _DIRECTIONS[best]
+    lam = edge_force_scale(scenario, pusher, pad_xz, d) * d / scenario.grasp.friction_budget_N
+    return lam, speed * directions[best]
+
+
+def _warm_start_polish(polish: Program, relaxed: dict, chosen, start, goal) -> None:
+    """Initial guess of the polish from the relaxed solution's chosen pushers."""
+    prog, scenario, N = polish.prog, polish.scenario, polish.num_steps
+    prog.SetInitialGuessForAllVariables(np.zeros(prog.num_vars()))
+    _set(prog, polish.start, start)
+    _set(prog, polish.goal, goal)
+    if not isinstance(polish.T, float):
+        prog.SetInitialGuess(polish.T, relaxed["T"])
+    states = relaxed["P"]
+    if polish.options.transcription:
+        _set(prog, polish.P[1:], states[1:])
+    for n in range(N):
+        m = int(chosen[n])
+        twist = relaxed["xi"][n, m]
+        # p_n^m xi_n^m was the relaxed step; with p = 1 keep the same displacement.
+        _set(prog, polish.xi[n, 0], np.clip(relaxed["p"][n, m] * twist * polish.scale,
+                                            -polish.options.speed_limit_mps, polish.options.speed_limit_mps))
+        _set(prog, polish.lam[n, 0], relaxed["lam"][n, m])
+        if polish.speed is not None:
+            prog.SetInitialGuess(polish.speed[n, 0], relaxed["p"][n, m] * relaxed["speed"][n, m])
+
+
+def _run(program: Program, settings: SolverSettings):
+    solver, options = settings.drake_options()
+    began = time.perf_counter()
+    result = solver.Solve(program.prog, program.prog.initial_guess(), options)
+    return result, time.perf_counter() - began
+
+
+def rounded_rollout(scenario: Scenario, start, pushers, lam, speeds, durations,
+                    cone: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    """Rebuilds each executed twist at the state the rounded plan actually reaches, and rolls out.
+
+    Exact cone: twist n = speed_n * xi_hat(lam_n, P_n), the stable push whose pusher
+    force has the direction of the solver's edge forces lam_n (4,), at the rounded
+    state P_n, with the solver's scaled speed (mechanics.exact_cone_twists). It is a
+    stable push there by construction, not to the solver's tolerance.
+    Polyhedral: twist n = sum_k lam_nk E_k(P_n). Returns (twists (N, 3), states (N+1, 3)).
+    """
+    state = np.asarray(start, dtype=float).copy()
+    twists, states = [], [state.copy()]
+    for n, m in enumerate(pushers):
+        weights = np.maximum(np.asarray(lam[n], float), 0.0)
+        if mechanics.grasp_margin(scenario, state[:2]) <= 0 or not np.any(weights):
+            twist = np.zeros(3)
+        elif cone == "exact":
+            direction = mechanics.exact_cone_twists(scenario, int(m), state[:2], weights / weights.sum())[0]
+            twist = float(speeds[n]) * direction
+        else:
+            twist = weights @ mechanics.motion_cone(scenario, int(m), state[:2]).edges
+        twists.append(twist)
+        state = state + durations[n] * twist
+        states.append(state.copy())
+    return np.array(twists), np.array(states)
+
+
+def _validated_problem(scenario, start, goal, steps):
+    region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
+    start = scenario.problem.start if start is None else np.asarray(start, dtype=float)
+    goal = scenario.problem.goal if goal is None else np.asarray(goal, dtype=float)
+    check_pose(region, start, limit, "start")
+    check_pose(region, goal, limit, "goal")
+    steps = scenario.problem.num_steps if steps is None else steps
+    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+        raise InputError(f"steps = {steps!r}: expected an integer N >= 1")
+    return np.array(start, float), np.array(goal, float), int(steps)
+
+
+def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
+             variables: str = "xi-p-P-T", solver: str = "snopt", horizon_s: float | None = None,
+             polish: bool = True, settings: SolverSettings | None = None,
+             options: Options | None = None) -> tuple[dict, dict]:
+    """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
+
+    start, goal: (3,) states (default: the scenario's problem). steps: N.
+    info: build_time_s and solve_time_s (relaxed, polish), the solver statuses,
+    the relaxed probabilities and cost terms, max_p (per segment), and whether
+    the polished or the plainly rounded plan was kept.
+    Raises SolveError when the relaxed solve returns no usable point.
+    """
+    if variables not in formulation.VARIABLE_SETS:
+        raise InputError(f"variables {variables!r}: expected one of {', '.join(formulation.VARIABLE_SETS)}")
+    start, goal, steps = _validated_problem(scenario, start, goal, steps)
+    settings = replace(settings or SolverSettings(), solver=solver)
+    base = options or Options()
+    base = replace(base, variables=variables, num_steps=steps, horizon_s=horizon_s or base.horizon_s,
+                   pushers=None)
+
+    program, build_time = cached_program(scenario, base)
+    program.set_problem(start, goal)
+    initial_guess(program, start, goal)
+    result, solve_time = _run(program, settings)
+    status = result.get_solution_result().name
+    info = {"variables": variables, "solver": solver, "num_steps": steps, "build_time_s": build_time,
+            "relaxed_solve_time_s": solve_time, "relaxed_status": status, "polish_status": None,
+            "polish_build_time_s": 0.0, "polish_solve_time_s": 0.0, "kept": "rounded"}
+    relaxed = program.solution(result)
+    if not np.all(np.isfinite(relaxed["xi"])) or not np.all(np.isfinite(relaxed["p"])):
+        raise SolveError(f"the {solver} solve returned no usable point (status {status})")
+    chosen = np.argmax(relaxed["p"], axis=1)                        # Eq. 10
+    info.update({"probabilities": relaxed["p"], "max_p": relaxed["p"].max(axis=1),
+                 "relaxed_terms": relaxed["terms"], "relaxed_T_s": relaxed["T"], "chosen": chosen.tolist()})
+
+    def candidate(pushers, lam, speeds, horizon, label, extra_status):
+        durations = np.full(steps, horizon / steps)
+        twists, _ = rounded_rollout(scenario, start, pushers, lam, speeds, durations, base.cone)
+        return make_plan(scenario, start, goal, method="nlp", solver=solver, status=status,
+                         solve_time_s=0.0, pushers=pushers, twists=twists, durations=durations,
+                         probabilities=relaxed["p"],
+                         extra={"variables": variables, "relaxed_status": status,
+                                "polish_status": extra_status, "kept": label,
+                                "horizon_s": float(horizon)})
+
+    rows = np.arange(steps)
+    # The relaxed step was p * xi; executing xi alone (p = 1) keeps that displacement by
+    # scaling the speed (exact cone) or the edge weights (polyhedral) by p.
+    p_chosen = relaxed["p"][rows, chosen]
+    if base.cone == "exact":
+        lam_chosen, speeds = relaxed["lam"][rows, chosen], relaxed["speed"][rows, chosen] * p_chosen
+    else:
+        lam_chosen, speeds = relaxed["lam"][rows, chosen] * p_chosen[:, None], None
+    plans = [candidate(chosen, lam_chosen, speeds, relaxed["T"], "rounded", None)]
+
+    if polish:
+        # Eq. 10 first; if that sequence cannot reach the goal, the pushers that carried the
+        # largest share of each relaxed step (p * speed), which differ when a low-probability
+        # pusher moved the pad in the blend.
+        sequences = [tuple(int(m) for m in chosen)]
+        if base.cone == "exact":
+            carried = np.argmax(relaxed["p"] * relaxed["speed"], axis=1)
+            if tuple(carried) != sequences[0]:
+                sequences.append(tuple(int(m) for m in carried))
+        statuses = []
+        for sequence in sequences:
+            polish_options = replace(base, pushers=sequence)
+            polisher, polish_build = cached_program(scenario, polish_options)
+            polisher.set_problem(start, goal)
+            _warm_start_polish(polisher, relaxed, sequence, start, goal)
+            polish_result, polish_time = _run(polisher, settings)
+            polish_status = polish_result.get_solution_result().name
+            statuses.append(polish_status)
+            info["polish_build_time_s"] += polish_build
+            info["polish_solve_time_s"] += polish_time
+            polished = polisher.solution(polish_result)
+            if np.all(np.isfinite(polished["lam"])):
+                speeds = None if polished["speed"] is None else polished["speed"][:, 0]
+                plans.append(candidate(np.array(sequence), polished["lam"][:, 0], speeds, polished["T"],
+                                       "polished" if len(statuses) == 1 else "polished-carried",
+                                       polish_status))
+            if plans[-1]["reached"]:
+                break
+        info["polish_status"] = statuses[0] if len(statuses) == 1 else "/".join(statuses)
+        plans[0]["polish_status"] = info["polish_status"]
+
+    # Keep the polished plan if it is valid (or better), else the plainly rounded one.
+    def rank(plan):
+        return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
+
+    best = min(plans, key=rank)
+    total = info["build_time_s"] + solve_time + info["polish_build_time_s"] + info["polish_solve_time_s"]
+    best["solve_time_s"] = float(solve_time + info["polish_solve_time_s"])
+    best["build_time_s"] = float(info["build_time_s"] + info["polish_build_time_s"])
+    info["kept"] = best["kept"]
+    info["total_time_s"] = total
+    info["solve_time_s"] = best["solve_time_s"]
+    info["goal_distance"] = best["goal_distance"]
+    info["reached"] = best["reached"]
+    return best, info
