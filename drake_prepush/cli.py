@@ -20,6 +20,8 @@ from drake_prepush.errors import PrepushError
 # (subcommand, module, one-line help). Add a row when you add a subcommand.
 COMMANDS = [
     ("cones", "drake_prepush.commands.cones", "print the motion cones of every pusher at a pad position"),
+    ("plan", "drake_prepush.commands.plan", "plan pushes from a start to a goal pad pose and write a checked plan file"),
+    ("check", "drake_prepush.commands.check", "re-verify a plan file from its contents alone"),
     ("simulate", "drake_prepush.commands.simulate", "execute a plan on the simulated Panda and compare with the plan"),
 ]
 
