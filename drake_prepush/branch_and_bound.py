@@ -1,0 +1,386 @@
+"""Best-first branch-and-bound over the binary variables of any Drake MathematicalProgram.
+
+Each node relaxes the binaries to [0, 1], fixes the branching decisions made
+so far with bounding boxes, and solves the resulting *continuous* program with
+a local NLP solver (SNOPT by default, warm-started from the parent's solution).
+Incumbents come from rounding node solutions (argmax within one-hot groups,
+nearest integer elsewhere) and re-solving with every binary fixed; a node is
+pruned when its relaxed cost cannot beat the incumbent.
+
+**The bounds are local.** The node programs are non-convex (bilinear dynamics,
+curved motion cones), so a node's "bound" is the cost of a *local* optimum of
+its relaxation, not a certified lower bound: pruning by bound and by
+"infeasible" can discard the global optimum, and a gap of 0 means "no open
+node looks better from where the local solver landed", not a certificate.
+`BnbResult.bounds_are_local` says so; `drake_prepush.scip` gives a global
+certificate for small programs.
+
+The program is never modified: `RelaxedProgram` builds a continuous copy with
+one new variable per original decision variable and re-binds every original
+constraint and cost evaluator to the copies, so any evaluator type (linear,
+symbolic expression, Python function with its own gradient) carries over.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.solvers import (IpoptSolver, MathematicalProgram, MathematicalProgramResult, SnoptSolver,
+                             SolutionResult, SolverOptions)
+from pydrake.symbolic import Variable
+
+# Solution results that mean "this node has no feasible point the solver could find".
+_INFEASIBLE = (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded)
+
+
+def make_solver(name: str):
+    """The local NLP solver for node problems: 'snopt' or 'ipopt'. Raises ValueError otherwise."""
+    solvers = {"snopt": SnoptSolver, "ipopt": IpoptSolver}
+    if name not in solvers:
+        raise ValueError(f"solver = {name!r}: expected one of {', '.join(solvers)}")
+    solver = solvers[name]()
+    if not solver.available() or not solver.enabled():
+        raise ValueError(f"solver {name!r} is not available in this Drake build")
+    return solver
+
+
+class RelaxedProgram:
+    """A continuous copy of a program whose binaries are boxed in [0, 1] (bounds adjustable).
+
+    `variables[i]` is the copy of `original.decision_variables()[i]`; `binary_index`
+    lists the positions of the original binary variables; `set_binary_bounds`
+    fixes or frees them for a node.
+    """
+
+    def __init__(self, original: MathematicalProgram):
+        self.original = original
+        originals = list(original.decision_variables())
+        self.prog = MathematicalProgram()
+        self.variables = self.prog.NewContinuousVariables(len(originals), "r")
+        self._position = {v.get_id(): i for i, v in enumerate(originals)}
+        self.binary_index = np.array([i for i, v in enumerate(originals)
+                                      if v.get_type() == Variable.Type.BINARY], dtype=int)
+        for binding in original.GetAllConstraints():
+            self.prog.AddConstraint(binding.evaluator(), self.copies(binding.variables()))
+        for binding in original.GetAllCosts():
+            self.prog.AddCost(binding.evaluator(), self.copies(binding.variables()))
+        self._box = self.prog.AddBoundingBoxConstraint(
+            np.zeros(len(self.binary_index)), np.ones(len(self.binary_index)),
+            self.variables[self.binary_index]) if len(self.binary_index) else None
+        guess = np.asarray(original.GetInitialGuess(originals), dtype=float).reshape(-1)
+        self.initial_guess = np.where(np.isnan(guess), 0.0, guess)
+        self.groups = one_hot_groups(original, self.binary_index, self._position)
+
+    def copies(self, variables) -> np.ndarray:
+        return np.array([self.variables[self._position[v.get_id()]] for v in variables])
+
+    def position(self, variable: Variable) -> int:
+        return self._position[variable.get_id()]
+
+    def set_binary_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        if self._box is not None:
+            self._box.evaluator().set_bounds(np.asarray(lower, float), np.asarray(upper, float))
+
+
+def one_hot_groups(prog: MathematicalProgram, binary_index, position) -> list[np.ndarray]:
+    """Groups of binary positions tied by a linear equality sum_i b_i = 1 (e.g. Eq. 6e).
+
+    Used for rounding (argmax within a group) and for enumeration. A binary in
+    no group is rounded to the nearest integer on its own.
+    """
+    binaries = set(int(i) for i in binary_index)
+    groups, seen = [], set()
+    for binding in prog.linear_equality_constraints():
+        evaluator = binding.evaluator()
+        A = evaluator.GetDenseA()
+        b = evaluator.lower_bound()
+        indices = [position[v.get_id()] for v in binding.variables()]
+        for row in range(A.shape[0]):
+            used = [indices[j] for j in np.flatnonzero(np.abs(A[row]) > 0)]
+            if (len(used) >= 2 and all(i in binaries for i in used)
+                    and np.allclose(A[row][np.abs(A[row]) > 0], 1.0) and abs(b[row] - 1.0) < 1e-12
+                    and not (set(used) & seen)):
+                groups.append(np.array(sorted(used), dtype=int))
+                seen.update(used)
+    return groups
+
+
+@dataclass(frozen=True)
+class BnbOptions:
+    """Limits and tolerances of the search. Costs are in the program's units."""
+
+    solver: str = "snopt"                 # local NLP solver of the node problems: snopt or ipopt
+    solver_options: SolverOptions | None = None
+    node_limit: int = 1000                # node relaxations solved (leaf solves not counted)
+    time_limit_s: float = 60.0            # s, wall clock
+    absolute_gap: float = 1e-9            # stop when incumbent - bound <= this ...
+    relative_gap: float = 1e-6            # ... or <= this * |incumbent|
+    integrality_tol: float = 1e-6         # a binary within this of 0 or 1 counts as integral
+    leaf_starts: str = "both"             # leaf re-solve warm starts: "node", "program" or "both"
+
+
+@dataclass
+class BnbResult:
+    """What the search found.
+
+    status: "optimal" (tree closed within the gap; local bounds, see module doc),
+    "node_limit" / "time_limit" (stopped early; `cost` is the best incumbent if any),
+    "infeasible" (tree closed, no node feasible for the local solver).
+    `bound` is the smallest relaxed cost among open nodes (or the incumbent when
+    the tree closed); it is a local bound. `binaries` holds the incumbent's
+    binary values (original order of `binary_variables`).
+    """
+
+    status: str
+    cost: float
+    bound: float
+    gap: float
+    nodes: int
+    leaf_solves: int
+    time_s: float
+    solution: np.ndarray | None           # values of original.decision_variables(), or None
+    binaries: np.ndarray | None
+    binary_variables: np.ndarray
+    decision_variables: np.ndarray
+    bounds_are_local: bool = True
+    unreliable_nodes: int = 0             # node solves that failed for a reason other than infeasibility
+    errors: list = field(default_factory=list)    # first line of each solver exception
+    history: list = field(default_factory=list)   # (time_s, incumbent cost) each time it improved
+
+    @property
+    def found(self) -> bool:
+        return self.solution is not None
+
+    def GetSolution(self, variables):
+        """Values of original variables (a Variable or an array of them) at the incumbent."""
+        if self.solution is None:
+            raise ValueError(f"branch-and-bound found no feasible point (status {self.status})")
+        index = {v.get_id(): i for i, v in enumerate(self.decision_variables)}
+        if isinstance(variables, Variable):
+            return float(self.solution[index[variables.get_id()]])
+        array = np.asarray(variables, dtype=object)
+        return np.vectorize(lambda v: self.solution[index[v.get_id()]], otypes=[float])(array)
+
+
+@dataclass(order=True)
+class _Node:
+    bound: float
+    tie: tuple
+    lower: np.ndarray = field(compare=False)
+    upper: np.ndarray = field(compare=False)
+    warm: np.ndarray = field(compare=False)
+
+
+class _Search:
+    def __init__(self, prog: MathematicalProgram, options: BnbOptions):
+        self.options = options
+        self.relaxed = RelaxedProgram(prog)
+        self.solver = make_solver(options.solver)
+        self.solver_options = options.solver_options
+        self.leaf_cache: dict = {}
+        self.leaf_solves = 0
+        self.unreliable = 0
+        self.errors: list = []
+        self.best_cost = math.inf
+        self.best_x: np.ndarray | None = None
+        self.history: list = []
+        self.start = time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def solve(self, lower, upper, warm) -> MathematicalProgramResult | None:
+        """Solves the node program; None when the solver raised (e.g. NaN in an evaluator)."""
+        self.relaxed.set_binary_bounds(lower, upper)
+        guess = np.array(warm, dtype=float)
+        b = self.relaxed.binary_index
+        guess[b] = np.clip(guess[b], lower, upper)
+        try:
+            return self.solver.Solve(self.relaxed.prog, guess, self.solver_options)
+        except RuntimeError as error:
+            self.errors.append(str(error).splitlines()[0])
+            return None
+
+    def round(self, values: np.ndarray, lower, upper) -> np.ndarray:
+        """Binary values (binary order): argmax within one-hot groups, nearest elsewhere; respects fixings."""
+        b = self.relaxed.binary_index
+        out = np.clip(np.round(values[b]), lower, upper)
+        where = {int(p): j for j, p in enumerate(b)}
+        for group in self.relaxed.groups:
+            slots = np.array([where[int(p)] for p in group])
+            allowed = upper[slots] > 0.5
+            scores = np.where(allowed, values[group], -np.inf)
+            chosen = slots[int(np.argmax(scores))]
+            out[slots] = 0.0
+            out[chosen] = 1.0
+        return out
+
+    def leaf(self, assignment: np.ndarray, warm: np.ndarray) -> float:
+        """Solves the program with every binary fixed; updates the incumbent; returns its cost (inf if infeasible)."""
+        key = tuple(int(v) for v in assignment)
+        if key in self.leaf_cache:
+            return self.leaf_cache[key]
+        starts = {"node": [warm], "program": [self.relaxed.initial_guess],
+                  "both": [warm, self.relaxed.initial_guess]}[self.options.leaf_starts]
+        if len(starts) == 2 and np.array_equal(starts[0], starts[1]):
+            starts = starts[:1]
+        best_cost, best_x = math.inf, None
+        for start in starts:
+            result = self.solve(assignment, assignment, start)
+            self.leaf_solves += 1
+            if result is not None and result.is_success() and result.get_optimal_cost() < best_cost:
+                best_cost, best_x = result.get_optimal_cost(), result.GetSolution(self.relaxed.variables)
+        self.leaf_cache[key] = best_cost
+        if best_x is not None and best_cost < self.best_cost:
+            best_x = best_x.copy()
+            best_x[self.relaxed.binary_index] = assignment
+            self.best_cost, self.best_x = best_cost, best_x
+            self.history.append((self.elapsed(), best_cost))
+        return best_cost
+
+    def closed(self, bound: float) -> bool:
+        """True when a node with this relaxed cost cannot improve the incumbent by more than the gap."""
+        if not math.isfinite(self.best_cost):
+            return False
+        tolerance = max(self.options.absolute_gap, self.options.relative_gap * abs(self.best_cost))
+        return bound >= self.best_cost - tolerance
+
+
+def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = None) -> BnbResult:
+    """Minimises `prog` over its binary variables by best-first branch-and-bound (local node solves).
+
+    The program's initial guess (continuous and binary) warm-starts the root.
+    See the module docstring for what the bound means.
+    """
+    options = options or BnbOptions()
+    search = _Search(prog, options)
+    relaxed = search.relaxed
+    b = relaxed.binary_index
+    count = len(b)
+    counter = itertools.count()
+    open_nodes: list[_Node] = []
+    heapq.heappush(open_nodes, _Node(-math.inf, (0, next(counter)), np.zeros(count), np.ones(count),
+                                     relaxed.initial_guess.copy()))
+    nodes = 0
+    status = None
+    tol = options.integrality_tol
+    while open_nodes:
+        if nodes >= options.node_limit:
+            status = "node_limit"
+            break
+        if search.elapsed() >= options.time_limit_s:
+            status = "time_limit"
+            break
+        node = heapq.heappop(open_nodes)
+        if search.closed(node.bound):
+            continue
+        nodes += 1
+        if count and np.all(node.lower == node.upper):
+            search.leaf(node.lower, node.warm)
+            continue
+        result = search.solve(node.lower, node.upper, node.warm)
+        if result is not None and result.get_solution_result() in _INFEASIBLE:
+            continue   # locally infeasible: pruned (a local verdict, like the bound)
+        if result is not None and result.is_success():
+            x = result.GetSolution(relaxed.variables)
+            bound = max(node.bound, result.get_optimal_cost())
+        else:
+            # Iteration limit, solver error...: keep the parent's bound and branch anyway.
+            search.unreliable += 1
+            x = result.GetSolution(relaxed.variables) if result is not None else node.warm.copy()
+            x[b] = np.clip(x[b], node.lower, node.upper)
+            bound = node.bound
+        if count == 0:
+            if result is not None and result.is_success() and bound < search.best_cost:
+                search.best_cost, search.best_x = bound, x.copy()
+                search.history.append((search.elapsed(), bound))
+            continue
+        # Incumbent from rounding (an integral solution rounds to itself).
+        search.leaf(search.round(x, node.lower, node.upper), x)
+        if search.closed(bound):
+            continue
+        values = x[b]
+        free = node.lower < node.upper
+        fractionality = np.where(free, np.minimum(values - node.lower, node.upper - values), -1.0)
+        if fractionality.max() <= tol:
+            continue   # integral at a local optimum of the node: its rounding leaf covers it
+        j = int(np.argmax(np.where(free, 0.5 - np.abs(values - 0.5), -1.0)))   # most fractional
+        depth = -int(np.sum(~free)) - 1
+        for value in ((1.0, 0.0) if values[j] >= 0.5 else (0.0, 1.0)):
+            lower, upper = node.lower.copy(), node.upper.copy()
+            lower[j] = upper[j] = value
+            # Ties (equal bounds) go deeper first, and to the child the relaxation leans to.
+            heapq.heappush(open_nodes, _Node(bound, (depth, next(counter)), lower, upper, x))
+    found = search.best_x is not None
+    if status is None:
+        status = "optimal" if found else "infeasible"
+    open_bounds = [n.bound for n in open_nodes if not search.closed(n.bound)]
+    if status == "optimal":
+        bound = search.best_cost
+    elif open_bounds:
+        bound = min(open_bounds)
+        bound = min(bound, search.best_cost) if found else bound
+    else:
+        bound = search.best_cost if found else math.inf
+    cost = search.best_cost if found else math.inf
+    gap = _gap(cost, bound)
+    binaries = search.best_x[b] if found else None
+    originals = np.array(list(prog.decision_variables()))
+    return BnbResult(status=status, cost=float(cost), bound=float(bound), gap=gap, nodes=nodes,
+                     leaf_solves=search.leaf_solves, time_s=search.elapsed(), solution=search.best_x,
+                     binaries=binaries, binary_variables=originals[b], decision_variables=originals,
+                     unreliable_nodes=search.unreliable, errors=search.errors, history=search.history)
+
+
+def _gap(cost: float, bound: float) -> float:
+    """(cost - bound) / max(|cost|, 1e-12); inf without an incumbent or a finite bound; 0 when closed."""
+    if not (math.isfinite(cost) and math.isfinite(bound)):
+        return math.inf
+    return max(0.0, cost - bound) / max(abs(cost), 1e-12)
+
+
+def assignments(prog: MathematicalProgram):
+    """Every binary assignment consistent with the one-hot groups (binary order), for enumeration."""
+    relaxed = RelaxedProgram(prog)
+    b = relaxed.binary_index
+    where = {int(p): j for j, p in enumerate(b)}
+    grouped = {where[int(p)] for g in relaxed.groups for p in g}
+    loose = [j for j in range(len(b)) if j not in grouped]
+    choices = [[where[int(p)] for p in g] for g in relaxed.groups]
+    for picks in itertools.product(*choices):
+        for bits in itertools.product((0.0, 1.0), repeat=len(loose)):
+            values = np.zeros(len(b))
+            values[list(picks)] = 1.0
+            values[loose] = bits
+            yield values
+
+
+def enumerate_binaries(prog: MathematicalProgram, options: BnbOptions | None = None) -> BnbResult:
+    """Solves the continuous program for every binary assignment (the exhaustive reference).
+
+    Each leaf is warm-started as in `branch_and_bound` with leaf_starts="program"
+    (or from both the program's guess and its rounding when "both"), so the two
+    agree whenever the tree search reaches the same leaf. Honest but exponential.
+    """
+    options = options or BnbOptions()
+    search = _Search(prog, options)
+    for values in assignments(prog):
+        if search.elapsed() >= options.time_limit_s:
+            break
+        search.leaf(values, search.relaxed.initial_guess)
+    found = search.best_x is not None
+    complete = search.elapsed() < options.time_limit_s
+    status = ("optimal" if found else "infeasible") if complete else "time_limit"
+    b = search.relaxed.binary_index
+    originals = np.array(list(prog.decision_variables()))
+    cost = search.best_cost if found else math.inf
+    return BnbResult(status=status, cost=float(cost), bound=float(cost), gap=0.0 if found else math.inf,
+                     nodes=len(search.leaf_cache), leaf_solves=search.leaf_solves, time_s=search.elapsed(),
+                     solution=search.best_x, binaries=search.best_x[b] if found else None,
+                     binary_variables=originals[b], decision_variables=originals,
+                     unreliable_nodes=0, errors=search.errors, history=search.history)
