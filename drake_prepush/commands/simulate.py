@@ -51,7 +51,7 @@ def _fmt(state) -> str:
 def run(args) -> int:
     from drake_prepush.systems.execute import ExecutionConfig, Executor, SUCCESS_THRESHOLDS
     from drake_prepush.systems.planfile import check_plan_matches, load_plan, station_scenario_for
-    from drake_prepush.systems.station import SimulationError, StationConfig, build_station
+    from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
     if args.realtime < 0:
         raise InputError(f"--realtime {args.realtime}: expected a rate >= 0")
@@ -69,6 +69,8 @@ def run(args) -> int:
         if args.meshcat:
             print(f"meshcat: {meshcat.web_url()}", flush=True)
     station = build_station(scenario, StationConfig(time_step_s=args.time_step), meshcat=meshcat)
+    if meshcat is not None:
+        frame_camera(meshcat, station)
     executor = Executor(station, ExecutionConfig(mode=args.mode, realtime_rate=args.realtime))
     if station.visualizer is not None and args.record:
         station.visualizer.StartRecording(False)

@@ -376,3 +376,10 @@ def solve_arm_configuration(station: Station, X_WS: RigidTransform, q_guess=None
             f"no arm configuration puts the pad at {np.round(X_WS.translation(), 4).tolist()} m "
             f"(IK status {result.get_solution_result()}); the station layout is out of the Panda's reach")
     return result.GetSolution(ik.q())
+
+
+def frame_camera(meshcat: Meshcat, station: Station) -> None:
+    """Points Meshcat's camera at the stations from the front-right, above the task plane."""
+    layout = station.config.layout
+    target = np.array([layout.hover_x_m - 0.05, 0.0, layout.hover_z_m])
+    meshcat.SetCameraPose(target + np.array([0.75, -0.85, 0.45]), target)

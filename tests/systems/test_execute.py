@@ -1,0 +1,89 @@
+"""Executing plans on the simulated Panda: the achieved in-grasp pose follows the plan.
+
+Measured, not assumed: every state below comes from the simulated object and pad poses.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.systems.sim_plans import handmade_plan
+from drake_prepush.cli import main
+from drake_prepush.plan import make_plan
+from drake_prepush.scenario import load_scenario, scenario_from_dict
+from drake_prepush.systems.execute import ExecutionConfig, Executor
+from drake_prepush.systems.planfile import parse_plan
+from drake_prepush.systems.station import SimulationError, build_station
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.mark.parametrize("name", ["sim_square", "sim_t_shape", "sim_l_shape"])
+def test_grasp_holds_the_object_still(name):
+    scenario = load_scenario(name)
+    executor = Executor(build_station(scenario))
+    start = scenario.problem.start
+    executor.initialise(start, 0)
+    executor.advance_to(0.6)
+    drift = executor.in_grasp() - start
+    assert np.hypot(drift[0], drift[1]) < 2e-4          # m
+    assert abs(drift[2]) < 3e-3                          # rad: creep under the gravity torque
+
+
+def test_push_on_the_floor_reaches_the_planned_state(square):
+    plan = parse_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
+    result = Executor(build_station(square)).run(plan)
+    assert result.failure is None
+    assert result.segments[0].deviation < 2e-4
+    assert result.goal_distance < 5e-4 and result.success["5e-04"]
+    # The log holds the whole run at the logging period.
+    assert result.log[-1][0] == pytest.approx(result.sim_time_s)
+    assert len(result.log) > result.sim_time_s / 0.02 * 0.9
+
+
+def test_open_loop_moves_the_pad_the_planned_way(square):
+    plan = parse_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
+    result = Executor(build_station(square), ExecutionConfig(mode="open")).run(plan)
+    moved = np.array(result.final_state) - np.array(result.achieved_initial)
+    # Open loop the arm's compliance loses some travel, but the direction is the plan's.
+    assert -0.0085 < moved[0] < -0.006 and abs(moved[1]) < 5e-4
+    assert result.goal_distance < 6e-3
+
+
+def test_two_pushers_on_the_t_shape():
+    scenario = load_scenario("sim_t_shape")
+    plan = parse_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
+                                    [("left_wall", 0.006, 0.5, 0.0, 0.0), ("right_wall", 0.004, 0.5, 0.0, 0.0)]))
+    result = Executor(build_station(scenario)).run(plan)
+    assert [s.pusher for s in result.segments] == ["left_wall", "right_wall"]
+    assert result.segments[0].deviation < 5e-4
+    # The right wall holds the T only along its 15 mm stem end; the T turns on it a little (about
+    # 0.01 rad measured), which the closed loop cannot undo: standard success only.
+    assert result.success["6e-03"]
+
+
+def heavy_square():
+    data = load_scenario("sim_square").to_dict()
+    data["name"] = "heavy_square"
+    data["object"]["mass_kg"] = 8.0      # 78 N of weight against a 40 N friction budget
+    # (the plan starts at the ceiling station, which has nothing below the object to catch it)
+    return scenario_from_dict(data)
+
+
+def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
+    scenario = heavy_square()
+    plan = make_plan(scenario, [0.0, 0.0, 0.0], [0.0, 0.005, 0.0], method="handmade", solver="none",
+                     status="handmade", solve_time_s=0.0, pushers=[1], twists=[[0.0, 0.01, 0.0]],
+                     durations=[0.5])
+    with pytest.raises(SimulationError, match="out of the grasp|left the pinch|tilted") as caught:
+        Executor(build_station(scenario)).run(parse_plan(plan))
+    partial = caught.value.result
+    assert partial.failure and partial.log and partial.sim_time_s < 1.0
+    # Through the command line: exit code 1, a clear line, the log file written.
+    path, log = tmp_path / "heavy.json", tmp_path / "heavy.log.json"
+    path.write_text(json.dumps(plan))
+    assert main(["simulate", str(path), "--log", str(log)]) == 1
+    assert "simulation diverged" in capsys.readouterr().err
+    written = json.loads(log.read_text())
+    assert written["failure"] and len(written["log"]) == len(partial.log)
