@@ -330,6 +330,11 @@ def build_program(scenario: Scenario, start=None, goal=None, options: Options | 
     with Program.set_problem without rebuilding.
     """
     options = options or Options()
+    with np.errstate(invalid="ignore"):  # numpy flags object arrays of Variables spuriously
+        return _build(scenario, start, goal, options)
+
+
+def _build(scenario, start, goal, options) -> Program:
     N = int(options.num_steps or scenario.problem.num_steps)
     horizon = float(options.horizon_s or scenario.problem.horizon_s)
     M = len(scenario.pushers)

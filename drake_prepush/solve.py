@@ -107,10 +107,11 @@ def _set(prog, variables, values) -> None:
     prog.SetInitialGuess(np.asarray(variables).reshape(-1), np.asarray(values, dtype=float).reshape(-1))
 
 
-def initial_guess(program: Program, start, goal) -> np.ndarray:
+def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
     """The paper's initialisation (Sec. V): linear interpolation, finite-difference twists, uniform p.
 
-    Returns the full initial-guess vector (also stored in the program).
+    With `waypoint` (3,) the states are interpolated start -> waypoint -> goal
+    instead (used by the restarts of `plan_nlp`). Returns the initial-guess vector.
     """
     prog, scenario, N = program.prog, program.scenario, program.num_steps
     start, goal = np.asarray(start, float), np.asarray(goal, float)
@@ -121,7 +122,12 @@ def initial_guess(program: Program, start, goal) -> np.ndarray:
         prog.SetInitialGuess(program.T, horizon)
     delta = horizon / N
     fractions = np.linspace(0.0, 1.0, N + 1)[:, None]
-    states = start + fractions * (goal - start)
+    if waypoint is None:
+        states = start + fractions * (goal - start)
+    else:
+        waypoint = np.asarray(waypoint, float)
+        states = np.where(fractions <= 0.5, start + 2 * fractions * (waypoint - start),
+                          waypoint + (2 * fractions - 1) * (goal - waypoint))
     _set(prog, program.start, start)
     _set(prog, program.goal, goal)
     if program.options.transcription:
@@ -246,15 +252,19 @@ def _validated_problem(scenario, start, goal, steps):
 
 def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
              variables: str = "xi-p-P-T", solver: str = "snopt", horizon_s: float | None = None,
-             polish: bool = True, settings: SolverSettings | None = None,
+             polish: bool = True, restarts: int = 2, seed: int = 0, settings: SolverSettings | None = None,
              options: Options | None = None) -> tuple[dict, dict]:
     """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
 
     start, goal: (3,) states (default: the scenario's problem). steps: N.
-    info: build_time_s and solve_time_s (relaxed, polish), the solver statuses,
-    the relaxed probabilities and cost terms, max_p (per segment), and whether
-    the polished or the plainly rounded plan was kept.
-    Raises SolveError when the relaxed solve returns no usable point.
+    The first attempt uses the paper's initial guess; while the rounded plan
+    does not reach the goal, up to `restarts` more attempts start from a path
+    through a waypoint drawn (seeded by `seed`) from the pad region. Every
+    attempt's time counts in solve_time_s.
+    info: build and solve times (relaxed, polish), the solver statuses, the
+    relaxed probabilities and cost terms, max_p (per segment), attempts, and
+    whether the polished or the plainly rounded plan was kept.
+    Raises SolveError when the first relaxed solve returns no usable point.
     """
     if variables not in formulation.VARIABLE_SETS:
         raise InputError(f"variables {variables!r}: expected one of {', '.join(formulation.VARIABLE_SETS)}")
@@ -263,10 +273,40 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     base = options or Options()
     base = replace(base, variables=variables, num_steps=steps, horizon_s=horizon_s or base.horizon_s,
                    pushers=None)
+    rng = np.random.default_rng(seed)
+    best, info, spent = None, None, {"solve": 0.0, "build": 0.0}
+    for attempt in range(1 + max(0, int(restarts))):
+        waypoint = None
+        if attempt > 0:
+            waypoint = np.append(scenario.pad_region.sample(rng, 1)[0], 0.5 * (start[2] + goal[2]))
+        try:
+            plan, attempt_info = _plan_once(scenario, start, goal, steps, variables, solver, base, settings,
+                                            polish, waypoint)
+        except SolveError:
+            if attempt == 0:
+                raise
+            continue
+        spent["solve"] += plan["solve_time_s"]
+        spent["build"] += plan["build_time_s"]
+        if best is None or _rank(plan) < _rank(best):
+            best, info = plan, attempt_info
+        if best["reached"]:
+            break
+    info["attempts"] = attempt + 1
+    best["attempts"] = attempt + 1
+    best["solve_time_s"] = info["solve_time_s"] = float(spent["solve"])
+    best["build_time_s"] = info["build_time_s_total"] = float(spent["build"])
+    return best, info
 
+
+def _rank(plan):
+    return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
+
+
+def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint):
     program, build_time = cached_program(scenario, base)
     program.set_problem(start, goal)
-    initial_guess(program, start, goal)
+    initial_guess(program, start, goal, waypoint)
     result, solve_time = _run(program, settings)
     status = result.get_solution_result().name
     info = {"variables": variables, "solver": solver, "num_steps": steps, "build_time_s": build_time,
@@ -331,10 +371,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         plans[0]["polish_status"] = info["polish_status"]
 
     # Keep the polished plan if it is valid (or better), else the plainly rounded one.
-    def rank(plan):
-        return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
-
-    best = min(plans, key=rank)
+    best = min(plans, key=_rank)
     total = info["build_time_s"] + solve_time + info["polish_build_time_s"] + info["polish_solve_time_s"]
     best["solve_time_s"] = float(solve_time + info["polish_solve_time_s"])
     best["build_time_s"] = float(info["build_time_s"] + info["polish_build_time_s"])

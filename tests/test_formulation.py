@@ -1,0 +1,171 @@
+"""The relaxed program: time convention, objective signs (mechanics.md 7 items 14, 16), cone evaluator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake import symbolic as sym
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+from drake_prepush import formulation as F
+from drake_prepush import mechanics
+from drake_prepush.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def square():
+    return load_scenario("square")
+
+
+def test_time_step_is_total_time_over_segments(square):
+    # delta = T / N (not [P]'s T / (N - 1)): N segments last exactly T (mechanics.md 3.2, 7 item 16).
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=4, horizon_s=2.0))
+    assert program.delta * program.num_steps == pytest.approx(2.0)
+    assert program.delta == pytest.approx(0.5)
+    free = F.build_program(square, options=F.Options(variables="xi-p-P-T", num_steps=4))
+    assert isinstance(free.T, sym.Variable)
+    env = {free.T: 1.2}
+    assert (free.delta * 4).Evaluate(env) == pytest.approx(1.2)
+
+
+def test_dynamics_constraints_match_forward_euler(square):
+    # A point built by P_{n+1} = P_n + (T/N) sum_m p xi satisfies every dynamics equality; a
+    # point built with T/(N-1) does not.
+    N = 3
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, horizon_s=1.5))
+    prog = program.prog
+    rng = np.random.default_rng(1)
+    x = np.zeros(prog.num_vars())
+    xi = rng.uniform(-0.01, 0.01, program.xi.shape)
+    p = rng.dirichlet(np.ones(4), size=N)
+
+    def residual(delta):
+        states = [np.array(square.problem.start)]
+        for n in range(N):
+            states.append(states[-1] + delta * np.einsum("k,kc->c", p[n], xi[n] / program.scale))
+        values = x.copy()
+        for variables, value in ((program.xi, xi), (program.p, p), (program.P[1:], np.array(states[1:])),
+                                 (program.start, square.problem.start)):
+            values[prog.FindDecisionVariableIndices(np.asarray(variables).reshape(-1))] = np.ravel(value)
+        worst = 0.0
+        for binding in prog.GetAllConstraints():
+            vars_ = binding.variables()
+            names = [v.get_name() for v in vars_]
+            # The dynamics equalities are the constraints on P, p and xi alone (no cone forces).
+            if not (any(n.startswith("P(") for n in names) and any(n.startswith("p(") for n in names)
+                    and not any(n.startswith("lam(") for n in names)):
+                continue
+            value = binding.evaluator().Eval(values[prog.FindDecisionVariableIndices(vars_)])
+            worst = max(worst, float(np.max(np.abs(value))))
+        return worst
+
+    assert residual(1.5 / N) < 1e-12
+    assert residual(1.5 / (N - 1)) > 1e-4
+
+
+def test_entropy_largest_at_uniform_zero_at_one_hot():
+    uniform = np.full(4, 0.25)
+    assert F.entropy(uniform) == pytest.approx(np.log(4))
+    assert F.entropy(np.array([1 - 3e-12, 1e-12, 1e-12, 1e-12])) == pytest.approx(0.0, abs=1e-9)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        assert F.entropy(rng.dirichlet(np.ones(4))) <= np.log(4) + 1e-12
+
+
+def test_entropy_cost_decreases_as_p_concentrates(square):
+    # The corrected sign (mechanics.md 3.4): + lambda_e H(p), so the cost falls towards one-hot.
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=1))
+    term = program.terms["entropy"]
+    assert square.weights.lambda_e > 0
+    values = []
+    for c in (0.25, 0.5, 0.8, 0.95, 0.999):
+        p = np.array([c] + [(1 - c) / 3] * 3)
+        values.append(term.Evaluate({v: float(x) for v, x in zip(program.p[0], p)}))
+    assert all(a > b for a, b in zip(values, values[1:]))
+    assert values[0] == pytest.approx(square.weights.lambda_e * np.log(4))
+
+
+def test_kl_nonnegative_zero_iff_equal():
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        p, q = rng.dirichlet(np.ones(4)), rng.dirichlet(np.ones(4))
+        assert F.kl_divergence(p, q) >= 0
+        assert F.kl_divergence(p, p) == pytest.approx(0.0, abs=1e-15)
+        if np.max(np.abs(p - q)) > 1e-3:
+            assert F.kl_divergence(p, q) > 0
+
+
+def test_path_and_kl_enter_with_plus_signs(square):
+    # mechanics.md 7 item 14: [R] subtracts both; here a longer path and a switch cost more.
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2))
+    path, kl = program.terms["path"], program.terms["kl"]
+    P = program.P
+    short = {P[1][0]: 0.0, P[1][1]: 0.0, P[2][0]: 0.01, P[2][1]: 0.0}
+    long = {P[1][0]: 0.03, P[1][1]: 0.0, P[2][0]: 0.01, P[2][1]: 0.0}
+    for env in (short, long):
+        env.update({P[0][0]: 0.0, P[0][1]: 0.0})
+    assert path.Evaluate(long) > path.Evaluate(short) > 0
+    same = {v: 0.25 for v in program.p.reshape(-1)}
+    switch = dict(same)
+    switch.update({program.p[1, 0]: 0.97, program.p[1, 1]: 0.01, program.p[1, 2]: 0.01, program.p[1, 3]: 0.01})
+    assert kl.Evaluate(same) == pytest.approx(0.0, abs=1e-15)
+    assert kl.Evaluate(switch) > 0
+
+
+def test_goal_term_is_smoothed_distance(square):
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=1))
+    goal = program.terms["goal"]
+    env = {v: float(x) for v, x in zip(program.goal, [0.0, 0.0, 0.0])}
+    env.update({v: float(x) for v, x in zip(program.P[1], [0.03, 0.04, 0.2])})
+    exact = square.weights.goal_distance([0.03, 0.04, 0.2], [0, 0, 0])
+    assert goal.Evaluate(env) == pytest.approx(exact, abs=2 * program.options.goal_smoothing)
+
+
+@pytest.mark.parametrize("pad", [(0.0, 0.0), (0.02, -0.01), (-0.035, 0.03)])
+def test_vectorised_edges_match_mechanics_and_its_autodiff_gradient(square, pad):
+    model = F.EdgeModel.build(square, range(len(square.pushers)))
+    edges, jacobian, margin = F.edge_twists_and_jacobian(model, pad)
+    scale = mechanics.scaling(square)
+    pad_ad = InitializeAutoDiff(np.array(pad))
+    assert margin == pytest.approx(float(mechanics.grasp_margin(square, np.array(pad))))
+    for m, pusher in enumerate(square.pushers):
+        np.testing.assert_allclose(edges[m], mechanics.edge_twists(square, pusher, np.array(pad)) * scale,
+                                   atol=1e-12)
+        twists_ad = mechanics.edge_twists(square, pusher, pad_ad.reshape(-1))
+        for e in range(4):
+            gradient = ExtractGradient(twists_ad[e]) * scale[:, None]
+            np.testing.assert_allclose(jacobian[m, e], gradient, atol=1e-9, rtol=1e-9)
+
+
+def test_integer_variant_has_binary_p_and_switch_count(square):
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=3, integer=True))
+    assert len(program.prog.decision_variables()) > 0
+    binaries = [v for v in program.p.reshape(-1) if v.get_type() == sym.Variable.Type.BINARY]
+    assert len(binaries) == 3 * len(square.pushers)
+    assert "entropy" not in program.terms and "kl" not in program.terms
+    one_hot = {v: 0.0 for v in program.p.reshape(-1)}
+    one_hot.update({program.p[0, 0]: 1.0, program.p[1, 0]: 1.0, program.p[2, 1]: 1.0})
+    assert program.terms["switches"].Evaluate(one_hot) == pytest.approx(square.weights.lambda_kl * 1)
+
+
+def test_fixed_pushers_keep_one_pusher_per_segment(square):
+    program = F.build_program(square, options=F.Options(num_steps=2, pushers=(0, 3)))
+    assert program.xi.shape == (2, 1, 3)
+    assert program.pusher_ids.tolist() == [[0], [3]]
+    assert "entropy" not in program.terms
+
+
+def test_invalid_options_name_the_field():
+    with pytest.raises(ValueError, match="variables"):
+        F.Options(variables="xi")
+    with pytest.raises(ValueError, match="num_steps"):
+        F.Options(num_steps=0)
+    with pytest.raises(ValueError, match="cone"):
+        F.Options(cone="hull")
+
+
+def test_set_problem_updates_start_and_goal_without_rebuilding(square):
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2))
+    program.set_problem([0.01, 0.0, 0.1], [-0.01, 0.02, 0.0])
+    np.testing.assert_allclose(program.start_box.evaluator().lower_bound(), [0.01, 0.0, 0.1])
+    np.testing.assert_allclose(program.goal_box.evaluator().upper_bound(), [-0.01, 0.02, 0.0])
