@@ -1,0 +1,71 @@
+"""The recorded HTML and the live Meshcat page render the scene in headless Chromium.
+
+Checks from screenshots: the canvas is not blank, the object is drawn (its blue), and the robot is
+drawn (the dark wrist, hand and fingers). Skipped, with the reason, when Chromium is missing
+(.ci/run installs the Debian package `chromium`).
+"""
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from drake_prepush.cli import main
+from tests.systems.sim_plans import handmade_plan
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def screenshot(url: str, out, profile, budget_ms: int = 8000):
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               f"--user-data-dir={profile}", "--window-size=800,600", "--hide-scrollbars",
+               f"--virtual-time-budget={budget_ms}", f"--screenshot={out}", url]
+    subprocess.run(command, check=True, capture_output=True, timeout=120)
+    import matplotlib.image
+    return matplotlib.image.imread(str(out))[..., :3]
+
+
+def assert_scene_drawn(image):
+    body = image[30:]                      # below Meshcat's "Open Controls" bar
+    assert body.std() > 0.03, "the canvas is blank"
+    blue = (body[..., 2] > 0.6) & (body[..., 2] - body[..., 0] > 0.35)
+    dark = body.max(axis=2) < 0.2
+    assert blue.sum() > 100, f"the object is not drawn ({blue.sum()} blue pixels)"
+    assert dark.sum() > 200, f"the robot is not drawn ({dark.sum()} dark pixels)"
+
+
+@pytest.fixture(scope="module")
+def short_plan(tmp_path_factory, square):
+    path = tmp_path_factory.mktemp("plan") / "short.json"
+    path.write_text(json.dumps(handmade_plan(square, [0.0, 0.0, 0.0], [("floor", 0.003, 0.3, 0.0, 0.0)])))
+    return path
+
+
+def test_recorded_html_plays_without_a_server(tmp_path, short_plan):
+    html = tmp_path / "run.html"
+    assert main(["simulate", str(short_plan), "--record", str(html), "--log", str(tmp_path / "log.json")]) == 0
+    text = html.read_text()
+    assert "<html" in text.lower() and "embedded-json" in text   # the scene is embedded
+    image = screenshot(html.as_uri(), tmp_path / "recorded.png", tmp_path / "profile")
+    assert_scene_drawn(image)
+
+
+def test_live_meshcat_page_shows_the_scene(tmp_path, square):
+    from pydrake.geometry import StartMeshcat
+    from drake_prepush.systems.execute import Executor
+    from drake_prepush.systems.station import build_station, frame_camera
+
+    meshcat = StartMeshcat()
+    station = build_station(square, meshcat=meshcat)
+    frame_camera(meshcat, station)
+    executor = Executor(station)
+    executor.initialise(np.zeros(3), 0)
+    executor.advance_to(0.2)               # publishes the scene to the live server
+    image = screenshot(meshcat.web_url(), tmp_path / "live.png", tmp_path / "profile", budget_ms=10000)
+    assert_scene_drawn(image)
