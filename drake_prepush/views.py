@@ -29,10 +29,12 @@ def draw_object(ax, scenario, *, region: bool = True) -> None:
     from drake_prepush.mechanics import grasp_holding_half_width
     half_width = grasp_holding_half_width(scenario) * 1e3
     x0, z0, x1, z1 = scenario.object.vertices.min(0).tolist() + scenario.object.vertices.max(0).tolist()
+    label = "grasp slips under gravity"
     for edge in (com[0] - half_width, com[0] + half_width):
         if x0 * 1e3 < edge < x1 * 1e3:
             ax.axvspan(*((edge, x1 * 1e3) if edge > com[0] else (x0 * 1e3, edge)), color="grey", alpha=0.15,
-                       label="grasp slips under gravity")
+                       label=label)
+            label = None
     for index, pusher in enumerate(scenario.pushers):
         contacts = pusher.contacts * 1e3
         ax.plot(contacts[:, 0], contacts[:, 1], "-", color=pusher_colour(index), lw=5, alpha=0.5,
