@@ -315,7 +315,7 @@ def validate_parameters(budget_s, step, goal_bias, seed, max_nodes) -> None:
         raise InputError(f"--seed {seed!r}: expected a non-negative integer")
     if max_nodes is not None and (isinstance(max_nodes, bool) or not isinstance(max_nodes, (int, np.integer))
                                   or max_nodes < 1):
-        raise InputError(f"max_nodes {max_nodes!r}: expected a positive integer or None")
+        raise InputError(f"--max-nodes {max_nodes!r}: expected a positive integer (or no node limit)")
 
 
 def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, goal_bias: float,

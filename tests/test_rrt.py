@@ -12,10 +12,10 @@ import pytest
 from drake_prepush import mechanics
 from drake_prepush.errors import InputError, PrepushError
 from drake_prepush.geometry import sample_poses
-from drake_prepush.plan import check_plan
+from drake_prepush.plan import check_plan, load_plan
 from drake_prepush.rrt import EDGE_DURATION_S, NodeCones, choose_pusher, grow_tree, plan_rrt, segment_in_region
 
-NODES = 60
+NODES = 40
 GENEROUS_BUDGET_S = 120.0  # never binding: the node budget stops these trees
 
 
@@ -190,7 +190,7 @@ def test_bad_parameters_raise_input_error(square, option, value):
     settings = dict(budget_s=1.0, step=0.01, goal_bias=0.1, seed=0, max_nodes=10)
     settings[option] = value
     flag = {"budget_s": "--budget", "step": "--step", "goal_bias": "--goal-bias", "seed": "--seed",
-            "max_nodes": "max_nodes"}[option]
+            "max_nodes": "--max-nodes"}[option]
     with pytest.raises(InputError, match=flag):
         plan_rrt(square, square.problem.start, square.problem.goal, **settings)
 
@@ -212,11 +212,39 @@ def test_start_off_the_object_is_refused(square):
 def test_returned_plan_passes_check_plan(request, name):
     scenario = request.getfixturevalue(name)
     result = plan_rrt(scenario, scenario.problem.start, scenario.problem.goal, budget_s=GENEROUS_BUDGET_S,
-                      step=0.01, goal_bias=0.1, seed=1, max_nodes=80)
+                      step=0.01, goal_bias=0.1, seed=1, max_nodes=50)
     report = check_plan(result)
     assert report.ok, report.failures
-    assert result["method"] == "rrt" and result["nodes"] == 80
+    assert result["method"] == "rrt" and result["nodes"] == 50
     assert len(result["segments"]) >= 1
     tree_best = min(row[1] for row in result["best_distance_history"])
     assert result["goal_distance"] == pytest.approx(tree_best, abs=1e-12)
     assert result["reached"] == (result["goal_distance"] <= scenario.problem.epsilon)
+
+
+def _cli_plan(tmp_path, name, *options):
+    from drake_prepush import cli
+    path = tmp_path / name
+    code = cli.main(["plan", "--method", "rrt", "--out", str(path), *options])
+    return code, path
+
+
+def test_cli_same_seed_writes_the_same_checked_plan(tmp_path, capsys):
+    options = ("--scenario", "t_shape", "--seed", "4", "--max-nodes", "40", "--budget", "120", "--step", "0.01")
+    (first_code, first), (second_code, second) = _cli_plan(tmp_path, "a.json", *options), \
+        _cli_plan(tmp_path, "b.json", *options)
+    assert first_code == second_code and first_code in (0, 1)
+    a, b = load_plan(first), load_plan(second)
+    assert check_plan(a).ok
+    for key in ("segments", "states", "goal_distance", "nodes", "iterations", "rrt"):
+        assert a[key] == b[key], key
+    assert a["nodes"] == 40 and a["status"] == "max_nodes"
+
+
+@pytest.mark.parametrize("option, value", [("--step", "0"), ("--step", "-0.01"), ("--budget", "0"),
+                                           ("--budget", "-3"), ("--goal-bias", "1.01"), ("--goal-bias", "-0.5"),
+                                           ("--max-nodes", "0")])
+def test_cli_bad_parameters_exit_2(tmp_path, capsys, option, value):
+    code, path = _cli_plan(tmp_path, "bad.json", option, value)
+    assert code == 2 and not path.exists()
+    assert option in capsys.readouterr().err

@@ -38,7 +38,7 @@ def _nlp(scenario, start, goal, args):
 def _rrt(scenario, start, goal, args):
     module = _optional("drake_prepush.rrt", "plan_rrt", "rrt")
     return module.plan_rrt(scenario, start, goal, budget_s=args.budget, step=args.step,
-                           goal_bias=args.goal_bias, seed=args.seed)
+                           goal_bias=args.goal_bias, seed=args.seed, max_nodes=args.max_nodes)
 
 
 def _minlp(scenario, start, goal, args):
@@ -77,6 +77,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
     parser.add_argument("--step", type=float, default=0.005, help="rrt extension step (default 0.005)")
     parser.add_argument("--goal-bias", type=float, default=0.1, help="rrt goal-sampling probability (default 0.1)")
+    parser.add_argument("--max-nodes", type=int, help="rrt: also stop at this many tree nodes; with --seed the "
+                        "tree is then the same on every run (a time budget alone stops it at a varying point)")
     parser.add_argument("--out", metavar="PLAN.json", help="write the plan file here")
     parser.add_argument("--plot", metavar="PLAN.png", help="draw the plan over the object")
 
