@@ -1,0 +1,151 @@
+"""Simulation evaluation (issue 6, item 6): plan seeded start/goal pairs, execute them on the Panda.
+
+For each Table II object (sim_square, sim_t_shape, sim_l_shape) it draws --pairs start/goal pairs
+(geometry.sample_poses on the pad region, |theta| <= --theta-limit, seeded), plans each with the NLP
+(drake_prepush.solve.plan_nlp) and, when drake_prepush.rrt exists, with RRT-MC, simulates every plan
+(drake_prepush.systems, 1 ms step, no Meshcat) and prints per object and method:
+
+  planned   plans whose rounded rollout reached the goal (the planner's own verdict)
+  s@5e-4    simulations ending with d(final, goal) <= 5e-4 (strict), d = 0.9 ||dxz|| + 0.1 |dtheta|
+  s@6e-3    the same at 6e-3 (standard)
+  med d     median final goal distance of the simulations
+  med track median d(final, the plan's own final state): the executor's error alone
+  rtf       median real-time factor of the simulations (sim time / wall time)
+
+Rows for every run go to --out (JSON). Runs one simulation at a time.
+
+Examples:
+  python scripts/sim_eval.py                       # 5 pairs per object, NLP and RRT-MC
+  python scripts/sim_eval.py --pairs 2 --methods nlp --objects sim_square
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import time
+
+import numpy as np
+
+from drake_prepush import geometry
+from drake_prepush.errors import PrepushError
+from drake_prepush.scenario import load_scenario
+
+OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
+
+
+def pairs(scenario, count: int, seed: int, theta_limit: float, min_separation_m: float) -> list:
+    """Seeded (start, goal) pairs with pad centres at least `min_separation_m` apart."""
+    rng = np.random.default_rng(seed)
+    chosen = []
+    while len(chosen) < count:
+        start, goal = geometry.sample_poses(scenario.pad_region, rng, 2, theta_limit)
+        if np.hypot(*(start[:2] - goal[:2])) >= min_separation_m:
+            chosen.append((start, goal))
+    return chosen
+
+
+def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) -> dict:
+    if method == "nlp":
+        from drake_prepush.solve import plan_nlp
+        return plan_nlp(scenario, start, goal, seed=seed)[0]
+    from drake_prepush.rrt import plan_rrt
+    return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
+
+
+def simulate(plan_dict: dict, mode: str) -> dict:
+    from drake_prepush.systems.execute import ExecutionConfig, Executor
+    from drake_prepush.systems.planfile import parse_plan
+    from drake_prepush.systems.station import SimulationError, build_station
+
+    plan = parse_plan(plan_dict, "<sim_eval>")
+    executor = Executor(build_station(plan.scenario), ExecutionConfig(mode=mode))
+    try:
+        result = executor.run(plan)
+    except SimulationError as error:
+        result = error.result
+    planned_final = plan.segments[-1].end_state if plan.segments else plan.start
+    tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
+                if result.final_state else float("nan"))
+    return {"final_state": result.final_state, "goal_distance": result.goal_distance,
+            "tracking_distance": tracking, "failure": result.failure, "sim_time_s": result.sim_time_s,
+            "wall_time_s": result.wall_time_s, "realtime_factor": result.realtime_factor,
+            "segments": [vars(s) for s in result.segments]}
+
+
+def summarise(rows: list) -> str:
+    header = (f"{'object':<12} {'method':<6} {'runs':>4} {'planned':>7} {'s@5e-4':>7} {'s@6e-3':>7} "
+              f"{'med d':>9} {'med track':>9} {'rtf':>5}")
+    lines = [header, "-" * len(header)]
+    keys = sorted({(r["object"], r["method"]) for r in rows}, key=lambda k: (OBJECTS.index(k[0]), k[1]))
+    for name, method in keys:
+        group = [r for r in rows if r["object"] == name and r["method"] == method]
+        simulated = [r for r in group if "sim" in r]
+        d = np.array([r["sim"]["goal_distance"] for r in simulated], float)
+        d = np.where(np.isfinite(d), d, np.inf)          # a diverged run counts as a failure
+        track = np.array([r["sim"]["tracking_distance"] for r in simulated], float)
+        rtf = [r["sim"]["realtime_factor"] for r in simulated]
+        count = len(group)
+        lines.append(
+            f"{name:<12} {method:<6} {count:>4} {sum(r.get('reached', False) for r in group):>4}/{count:<2} "
+            f"{int((d <= 5e-4).sum()):>4}/{count:<2} {int((d <= 6e-3).sum()):>4}/{count:<2} "
+            f"{np.median(d) if len(d) else float('nan'):>9.2e} "
+            f"{np.nanmedian(track) if len(track) else float('nan'):>9.2e} "
+            f"{np.median(rtf) if rtf else float('nan'):>5.2f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--pairs", type=int, default=5, help="start/goal pairs per object (default 5)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--objects", default=",".join(OBJECTS), help="comma-separated scenario names")
+    parser.add_argument("--methods", default="nlp,rrt", help="nlp and/or rrt (rrt only if drake_prepush.rrt exists)")
+    parser.add_argument("--theta-limit", type=float, default=0.2, help="|theta| bound of the samples, rad (default 0.2)")
+    parser.add_argument("--min-separation", type=float, default=0.01, help="start-goal pad distance, m (default 0.01)")
+    parser.add_argument("--rrt-budget", type=float, default=10.0, help="RRT-MC time budget per plan, s (default 10)")
+    parser.add_argument("--mode", choices=("closed", "open"), default="closed", help="executor mode")
+    parser.add_argument("--out", default="sim_eval.json", help="per-run rows (default sim_eval.json)")
+    args = parser.parse_args(argv)
+
+    methods = [m for m in args.methods.split(",") if m]
+    if "rrt" in methods and importlib.util.find_spec("drake_prepush.rrt") is None:
+        print("drake_prepush.rrt is not available: NLP only")
+        methods.remove("rrt")
+    rows = []
+    began = time.perf_counter()
+    for name in args.objects.split(","):
+        scenario = load_scenario(name)
+        for index, (start, goal) in enumerate(pairs(scenario, args.pairs, args.seed, args.theta_limit,
+                                                    args.min_separation)):
+            for method in methods:
+                row = {"object": name, "method": method, "pair": index, "start": start.tolist(),
+                       "goal": goal.tolist()}
+                try:
+                    plan = plan_pair(method, scenario, start, goal, args.seed + index, args.rrt_budget)
+                except PrepushError as error:
+                    row["plan_error"] = str(error)
+                    rows.append(row)
+                    print(f"{name} #{index} {method}: no plan ({error})", flush=True)
+                    continue
+                row.update(reached=bool(plan["reached"]), planned_distance=plan["goal_distance"],
+                           segments=len(plan["segments"]))
+                if plan["segments"]:
+                    row["sim"] = simulate(plan, args.mode)
+                    sim = row["sim"]
+                    print(f"{name} #{index} {method}: planned d {plan['goal_distance']:.2e} "
+                          f"({len(plan['segments'])} segments), simulated d {sim['goal_distance']:.2e}, "
+                          f"track {sim['tracking_distance']:.2e}, rtf {sim['realtime_factor']:.2f}"
+                          f"{', FAILED: ' + sim['failure'] if sim['failure'] else ''}", flush=True)
+                rows.append(row)
+                with open(args.out, "w") as handle:
+                    json.dump(rows, handle, indent=1)
+    print()
+    print(summarise(rows))
+    print(f"\ntotal wall time {time.perf_counter() - began:.0f} s; rows in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
