@@ -121,6 +121,7 @@ class BnbOptions:
     absolute_gap: float = 1e-9            # stop when incumbent - bound <= this ...
     relative_gap: float = 1e-6            # ... or <= this * |incumbent|
     integrality_tol: float = 1e-6         # a binary within this of 0 or 1 counts as integral
+    feasibility_tol: float = 1e-6         # constraint tolerance of a leaf point the solver left at its iteration limit
     leaf_starts: str = "both"             # leaf re-solve warm starts: "node", "program" or "both"
 
 
@@ -220,21 +221,33 @@ class _Search:
             out[chosen] = 1.0
         return out
 
-    def leaf(self, assignment: np.ndarray, warm: np.ndarray) -> float:
+    def leaf(self, assignment: np.ndarray, warm: np.ndarray, extra_starts=()) -> float:
         """Solves the program with every binary fixed; updates the incumbent; returns its cost (inf if infeasible)."""
         key = tuple(int(v) for v in assignment)
         if key in self.leaf_cache:
             return self.leaf_cache[key]
         starts = {"node": [warm], "program": [self.relaxed.initial_guess],
-                  "both": [warm, self.relaxed.initial_guess]}[self.options.leaf_starts]
-        if len(starts) == 2 and np.array_equal(starts[0], starts[1]):
-            starts = starts[:1]
+                  "both": [warm, self.relaxed.initial_guess]}[self.options.leaf_starts] + list(extra_starts)
+        unique = []
+        for start in starts:
+            if not any(np.array_equal(start, other) for other in unique):
+                unique.append(start)
+        starts = unique
         best_cost, best_x = math.inf, None
         for start in starts:
             result = self.solve(assignment, assignment, start)
             self.leaf_solves += 1
-            if result is not None and result.is_success() and result.get_optimal_cost() < best_cost:
-                best_cost, best_x = result.get_optimal_cost(), result.GetSolution(self.relaxed.variables)
+            if result is None:
+                continue
+            x = result.GetSolution(self.relaxed.variables)
+            # A leaf only has to be feasible to be an incumbent: a point the solver returned
+            # at its iteration limit counts if it satisfies every constraint.
+            usable = result.is_success() or (
+                result.get_solution_result() == SolutionResult.kIterationLimit
+                and self.relaxed.prog.CheckSatisfied(self.relaxed.prog.GetAllConstraints(), x,
+                                                     self.options.feasibility_tol))
+            if usable and result.get_optimal_cost() < best_cost:
+                best_cost, best_x = result.get_optimal_cost(), x
         self.leaf_cache[key] = best_cost
         if best_x is not None and best_cost < self.best_cost:
             best_x = best_x.copy()
@@ -251,10 +264,19 @@ class _Search:
         return bound >= self.best_cost - tolerance
 
 
-def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = None) -> BnbResult:
+def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = None,
+                     root_starts=(), seeds=()) -> BnbResult:
     """Minimises `prog` over its binary variables by best-first branch-and-bound (local node solves).
 
     The program's initial guess (continuous and binary) warm-starts the root.
+    root_starts: further initial guesses (values of prog.decision_variables()) from
+    which the root relaxation is also solved. Because node solves are local, one
+    root solve can land in a poor local optimum whose cost then (wrongly) prunes the
+    tree; every root solution's rounding becomes an incumbent candidate, the best
+    root solution is branched on, and the root bound is the smallest root cost.
+    seeds: binary assignments, each a mapping {binary Variable: 0 or 1} covering every
+    binary, solved as leaves before the root (a problem-specific primal heuristic;
+    a good incumbent early prunes most of the tree). Seeds count as leaf solves.
     See the module docstring for what the bound means.
     """
     options = options or BnbOptions()
@@ -266,6 +288,13 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     open_nodes: list[_Node] = []
     heapq.heappush(open_nodes, _Node(-math.inf, (0, next(counter)), np.zeros(count), np.ones(count),
                                      relaxed.initial_guess.copy()))
+    for seed in seeds:
+        values = np.full(count, np.nan)
+        for variable, value in dict(seed).items():
+            values[np.flatnonzero(b == relaxed.position(variable))[0]] = float(value)
+        if np.any(np.isnan(values)) or not np.all((values == 0.0) | (values == 1.0)):
+            raise ValueError("a seed must give every binary variable the value 0 or 1")
+        search.leaf(values, relaxed.initial_guess)
     nodes = 0
     status = None
     tol = options.integrality_tol
@@ -283,25 +312,42 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
         if count and np.all(node.lower == node.upper):
             search.leaf(node.lower, node.warm)
             continue
-        result = search.solve(node.lower, node.upper, node.warm)
-        if result is not None and result.get_solution_result() in _INFEASIBLE:
+        starts = [node.warm]
+        if nodes == 1:   # the root is popped first
+            # From the incumbent (when seeds gave one) the local solver can only go down, so the
+            # root's local bound is at most the incumbent's cost instead of a poor local optimum's.
+            starts += list(root_starts) + ([search.best_x.copy()] if search.best_x is not None else [])
+        solved, failed, infeasible = [], [], 0
+        for start in starts:
+            result = search.solve(node.lower, node.upper, start)
+            if result is not None and result.get_solution_result() in _INFEASIBLE:
+                infeasible += 1
+            elif result is not None and result.is_success():
+                solved.append((result.get_optimal_cost(), result.GetSolution(relaxed.variables)))
+            else:
+                failed.append(result.GetSolution(relaxed.variables) if result is not None else start.copy())
+        if not solved and infeasible == len(starts):
             continue   # locally infeasible: pruned (a local verdict, like the bound)
-        if result is not None and result.is_success():
-            x = result.GetSolution(relaxed.variables)
-            bound = max(node.bound, result.get_optimal_cost())
+        if solved:
+            cost, x = min(solved, key=lambda item: item[0])
+            bound = max(node.bound, cost)
         else:
             # Iteration limit, solver error...: keep the parent's bound and branch anyway.
             search.unreliable += 1
-            x = result.GetSolution(relaxed.variables) if result is not None else node.warm.copy()
+            x = failed[0]
             x[b] = np.clip(x[b], node.lower, node.upper)
             bound = node.bound
+            cost = math.inf
         if count == 0:
-            if result is not None and result.is_success() and bound < search.best_cost:
-                search.best_cost, search.best_x = bound, x.copy()
-                search.history.append((search.elapsed(), bound))
+            if cost < search.best_cost:
+                search.best_cost, search.best_x = cost, x.copy()
+                search.history.append((search.elapsed(), cost))
             continue
-        # Incumbent from rounding (an integral solution rounds to itself).
-        search.leaf(search.round(x, node.lower, node.upper), x)
+        # Incumbents from rounding (an integral solution rounds to itself).
+        for _, candidate in sorted(solved, key=lambda item: item[0]):
+            search.leaf(search.round(candidate, node.lower, node.upper), candidate)
+        if not solved:
+            search.leaf(search.round(x, node.lower, node.upper), x)
         if search.closed(bound):
             continue
         values = x[b]
@@ -360,19 +406,19 @@ def assignments(prog: MathematicalProgram):
             yield values
 
 
-def enumerate_binaries(prog: MathematicalProgram, options: BnbOptions | None = None) -> BnbResult:
+def enumerate_binaries(prog: MathematicalProgram, options: BnbOptions | None = None, starts=()) -> BnbResult:
     """Solves the continuous program for every binary assignment (the exhaustive reference).
 
-    Each leaf is warm-started as in `branch_and_bound` with leaf_starts="program"
-    (or from both the program's guess and its rounding when "both"), so the two
-    agree whenever the tree search reaches the same leaf. Honest but exponential.
+    Each leaf is solved from the program's initial guess and from every one of
+    `starts` (values of prog.decision_variables()); the best local optimum counts.
+    Honest but exponential.
     """
     options = options or BnbOptions()
     search = _Search(prog, options)
     for values in assignments(prog):
         if search.elapsed() >= options.time_limit_s:
             break
-        search.leaf(values, search.relaxed.initial_guess)
+        search.leaf(values, search.relaxed.initial_guess, starts)
     found = search.best_x is not None
     complete = search.elapsed() < options.time_limit_s
     status = ("optimal" if found else "infeasible") if complete else "time_limit"

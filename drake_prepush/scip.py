@@ -69,6 +69,7 @@ class Translation:
     objective_constant: float          # constant part of the costs (in SCIP's objective offset)
     nonlinear_costs: int
     nonlinear_constraints: int
+    epigraphs: list = field(default_factory=list)   # (SCIP variable t, cost binding) with t >= cost
 
 
 def variable_bounds(prog: MathematicalProgram) -> tuple[np.ndarray, np.ndarray]:
@@ -231,6 +232,7 @@ def translate(prog: MathematicalProgram) -> Translation:
     objective = ps.Expr()
     constant = 0.0
     nonlinear_costs = 0
+    epigraphs = []
     for number, binding in enumerate(prog.GetAllCosts()):
         evaluator = binding.evaluator()
         if isinstance(evaluator, LinearCost):
@@ -249,12 +251,13 @@ def translate(prog: MathematicalProgram) -> Translation:
             epigraph = model.addVar(name=f"cost{number}", lb=-model.infinity(), ub=model.infinity())
             model.addCons(epigraph - value >= 0.0, name=f"cost{number}_epigraph")
             objective = objective + epigraph
+            epigraphs.append((epigraph, binding))
             nonlinear_costs += 1
     # pyscipopt turns the constant into SCIP's objective offset: reported values include it.
     model.setObjective(objective + constant, "minimize")
     return Translation(model=model, variables=variables, scip_variables=scip_variables,
                        objective_constant=constant, nonlinear_costs=nonlinear_costs,
-                       nonlinear_constraints=nonlinear_constraints)
+                       nonlinear_constraints=nonlinear_constraints, epigraphs=epigraphs)
 
 
 def _is_linear(value) -> bool:
@@ -337,7 +340,13 @@ def solve(prog: MathematicalProgram, *, time_limit_s: float = 60.0, relative_gap
 
 
 def _offer_initial_guess(prog: MathematicalProgram, translation: Translation) -> list:
-    """Hands the program's initial guess to SCIP as a partial start (SCIP completes or rejects it)."""
+    """Hands the program's initial guess to SCIP as a starting solution.
+
+    A complete guess (e.g. a branch-and-bound incumbent) also gets values for the
+    epigraph variables (each cost evaluated at the guess), so SCIP can accept it as
+    a primal solution outright; otherwise SCIP treats it as a partial solution and
+    tries to complete it. SCIP checks it either way: an infeasible guess is dropped.
+    """
     guess = np.asarray(prog.GetInitialGuess(translation.variables), dtype=float).reshape(-1)
     if np.all(np.isnan(guess)):
         return []
@@ -345,6 +354,14 @@ def _offer_initial_guess(prog: MathematicalProgram, translation: Translation) ->
     solution = model.createPartialSol()
     for v, value in zip(translation.scip_variables, guess):
         if np.isfinite(value):
+            if v.vtype() in ("BINARY", "INTEGER"):
+                value = round(value)
             model.setSolVal(solution, v, float(min(max(value, v.getLbOriginal()), v.getUbOriginal())))
+    complete = bool(np.all(np.isfinite(guess)))
+    if complete:
+        values = {v.get_id(): x for v, x in zip(translation.variables, guess)}
+        for epigraph, binding in translation.epigraphs:
+            inputs = np.array([values[v.get_id()] for v in binding.variables()])
+            model.setSolVal(solution, epigraph, float(binding.evaluator().Eval(inputs)[0]) + 1e-9)
     model.addSol(solution)
-    return ["offered the program's initial guess as a partial solution"]
+    return [f"offered the program's initial guess as a {'complete' if complete else 'partial'} solution"]
