@@ -105,6 +105,8 @@ class Options:
     integer: bool = False                # binary p (exact MINLP), no entropy, switch count for KL
     pushers: tuple | None = None         # fixed pusher index per segment (p = 1), or None for all pushers
     cone: str = "exact"                  # "exact" (force balance, default) or "polyhedral" (paper's generators)
+    twist_variables: bool = False        # exact cone + transcription: xi as variables with equalities
+                                         # (True) or as expressions of lam, speed, P_n (False, fewer variables)
     speed_limit_mps: float = 0.06        # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot|
     generator_max: float = 10.0          # polyhedral: bound on the weights of the unit-norm scaled edges
     pusher_force_max: float = 10.0       # exact: bound on each edge force lambda_k, in friction budgets
@@ -122,6 +124,8 @@ class Options:
             raise ValueError(f"num_steps = {self.num_steps!r}: expected an integer >= 1")
         if self.cone not in CONE_MODELS:
             raise ValueError(f"cone = {self.cone!r}: expected one of {', '.join(CONE_MODELS)}")
+        if self.cone == "polyhedral" and not self.twist_variables:
+            raise ValueError("cone = 'polyhedral' needs twist_variables=True")
 
     @property
     def transcription(self) -> bool:
@@ -281,6 +285,11 @@ class Program:
     speed: Any = None               # (N, K) scaled twist norms (exact cone), m/s
 
     @property
+    def twist_variables(self) -> bool:
+        """True when xi holds decision variables (else expressions of lam, speed and the states)."""
+        return isinstance(self.xi.flat[0], sym.Variable)
+
+    @property
     def delta(self):
         """The time step delta = T / N (s); an Expression when T is a variable."""
         return self.T / self.num_steps
@@ -309,7 +318,7 @@ class Program:
         states = np.array([[self.value(result, e) for e in row] for row in self.P])
         p = np.array([[self.value(result, e) for e in row] for row in self.p])
         return {
-            "xi": self.unscaled(get(self.xi.reshape(-1)).reshape(self.xi.shape)),
+            "xi": self.unscaled(np.array([self.value(result, e) for e in self.xi.reshape(-1)]).reshape(self.xi.shape)),
             "lam": get(self.lam.reshape(-1)).reshape(self.lam.shape),
             "speed": None if self.speed is None else get(self.speed.reshape(-1)).reshape(self.speed.shape),
             "p": p,
@@ -367,12 +376,22 @@ def _build(scenario, start, goal, options) -> Program:
         T = horizon
     delta = T / N
 
-    xi = prog.NewContinuousVariables(N * K * 3, "xi").reshape(N, K, 3)
-    lam = prog.NewContinuousVariables(N * K * 4, "lam").reshape(N, K, 4)
     vmax = options.speed_limit_mps
-    prog.AddBoundingBoxConstraint(-vmax, vmax, xi.reshape(-1))
+    lam = prog.NewContinuousVariables(N * K * 4, "lam").reshape(N, K, 4)
     lam_max = options.generator_max if options.cone == "polyhedral" else options.pusher_force_max
     prog.AddBoundingBoxConstraint(0.0, lam_max, lam.reshape(-1))
+    # Single shooting keeps xi as variables: as expressions of lam, speed and P_n, every rollout
+    # state would nest all earlier ones and the expressions would grow without bound.
+    twist_variables = options.twist_variables or not options.transcription
+    if twist_variables:
+        xi = prog.NewContinuousVariables(N * K * 3, "xi").reshape(N, K, 3)
+        prog.AddBoundingBoxConstraint(-vmax, vmax, xi.reshape(-1))
+    else:
+        xi = np.empty((N, K, 3), dtype=object)   # filled with expressions below
+    speed = None
+    if options.cone == "exact":
+        speed = prog.NewContinuousVariables(N * K, "speed").reshape(N, K)
+        prog.AddBoundingBoxConstraint(0.0, vmax, speed.reshape(-1))   # |xi_scaled| = speed <= vmax
 
     if options.pushers is not None:
         p = np.ones((N, K))
@@ -385,37 +404,47 @@ def _build(scenario, start, goal, options) -> Program:
         for n in range(N):
             prog.AddLinearEqualityConstraint(np.ones((1, K)), [1.0], p[n])   # Eq. 6e / 9
 
-    # Blended state rate of each segment (Eq. 9): sum_m p xi, unscaled.
-    rates = [sum(p[n, k] * xi[n, k] for k in range(K)) / scale for n in range(N)]
+    budget = scenario.grasp.friction_budget_N
+    re = scenario.grasp.torsion_radius_m
+
+    def exact_cone(n, pad):
+        """Eq. 6b with the exact cone at P_n for every pusher of segment n (mechanics.md 2.6)."""
+        for k in range(K):
+            pusher = scenario.pushers[int(pusher_ids[n, k])]
+            # lam is in units of the friction budget (dimensionless, O(1)) for conditioning.
+            if twist_variables:
+                residuals = mechanics.exact_cone_residuals(scenario, pusher, pad, budget * lam[n, k],
+                                                           speed[n, k], xi[n, k] / scale)
+                for residual in residuals:
+                    prog.AddConstraint(_as_expression(residual), 0.0, 0.0)
+            else:
+                u = mechanics.support_wrench(scenario, pusher, pad, budget * lam[n, k])
+                prog.AddConstraint(_as_expression(mechanics.limit_surface_value(scenario, u)), 1.0, 1.0)
+                # The scaled twist is the limit-surface normal times the speed (see exact_cone_residuals).
+                xi[n, k] = np.array([speed[n, k] * u[0], speed[n, k] * u[1], speed[n, k] * u[2] / re])
+
+    def rate(n):
+        # Blended state rate of segment n (Eq. 9): sum_m p xi, unscaled.
+        return sum(p[n, k] * xi[n, k] for k in range(K)) / scale
 
     if options.transcription:
         P_vars = prog.NewContinuousVariables(N, 3, "P")
         P = np.vstack([start_vars[None, :], P_vars])
         for n in range(N):
+            if options.cone == "exact":
+                exact_cone(n, np.array([P[n][0], P[n][1]], dtype=object))
+            step = rate(n)
             for c in range(3):   # Eq. 6d as equality constraints (direct transcription)
-                prog.AddConstraint(_as_expression(P[n + 1, c] - P[n, c] - delta * rates[n][c]), 0.0, 0.0)
+                prog.AddConstraint(_as_expression(P[n + 1, c] - P[n, c] - delta * step[c]), 0.0, 0.0)
     else:
         P = [np.array([_as_expression(v) for v in start_vars])]
         for n in range(N):
-            P.append(P[-1] + delta * rates[n])   # single shooting: states are rollout expressions
+            if options.cone == "exact":
+                exact_cone(n, np.array([P[n][0], P[n][1]], dtype=object))
+            P.append(P[-1] + delta * rate(n))   # single shooting: states are rollout expressions
         P = np.array(P, dtype=object)
 
-    # Motion cones at each segment's start state (Eq. 6b).
-    speed = None
-    if options.cone == "exact":
-        speed = prog.NewContinuousVariables(N * K, "speed").reshape(N, K)
-        budget = scenario.grasp.friction_budget_N
-        prog.AddBoundingBoxConstraint(0.0, np.sqrt(3.0) * vmax, speed.reshape(-1))
-        for n in range(N):
-            pad = np.array([P[n][0], P[n][1]], dtype=object)
-            for k in range(K):
-                pusher = scenario.pushers[int(pusher_ids[n, k])]
-                # lam is in units of the friction budget (dimensionless, O(1)) for conditioning.
-                residuals = mechanics.exact_cone_residuals(scenario, pusher, pad, budget * lam[n, k],
-                                                           speed[n, k], xi[n, k] / scale)
-                for residual in residuals:
-                    prog.AddConstraint(_as_expression(residual), 0.0, 0.0)
-    else:
+    if options.cone == "polyhedral":
         model = EdgeModel.build(scenario, pusher_ids[0]) if options.pushers is None else None
         for n in range(N):
             seg_model = model or EdgeModel.build(scenario, pusher_ids[n])

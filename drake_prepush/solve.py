@@ -141,9 +141,10 @@ def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
             if program.options.cone == "exact":
                 # The finite-difference twist is rarely a stable push for every pusher: start
                 # each pusher at its best-aligned exact-cone direction with the same speed.
-                lam, xi = exact_cone_point(scenario, m, states[n, :2], twist_scaled[n])
+                lam, xi = exact_cone_point(scenario, m, states[n, :2], twist_scaled[n], vmax)
                 _set(prog, program.lam[n, k], lam)
-                _set(prog, program.xi[n, k], xi)
+                if program.twist_variables:
+                    _set(prog, program.xi[n, k], xi)
                 prog.SetInitialGuess(program.speed[n, k], float(np.linalg.norm(xi)))
             else:
                 cone = mechanics.motion_cone(scenario, m, states[n, :2])
@@ -168,7 +169,8 @@ def edge_force_scale(scenario: Scenario, pusher: int, pad_xz, direction) -> floa
     return float((-beta + np.sqrt(max(beta * beta - alpha * gamma, 0.0))) / alpha)
 
 
-def exact_cone_point(scenario: Scenario, pusher: int, pad_xz, target_scaled) -> tuple[np.ndarray, np.ndarray]:
+def exact_cone_point(scenario: Scenario, pusher: int, pad_xz, target_scaled,
+                     speed_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(edge forces lam (4,) in friction budgets, scaled twist (3,)): the exact-cone push best aligned
     with a target scaled twist."""
     if mechanics.grasp_margin(scenario, pad_xz) <= 0:
@@ -177,6 +179,8 @@ def exact_cone_point(scenario: Scenario, pusher: int, pad_xz, target_scaled) -> 
     directions = mechanics.exact_cone_twists(scenario, pusher, pad_xz, _DIRECTIONS) * scale
     best = int(np.argmax(directions @ np.asarray(target_scaled, float)))
     speed = float(np.linalg.norm(target_scaled))
+    if speed_limit is not None:
+        speed = min(speed, speed_limit)
     d = _DIRECTIONS[best]
     lam = edge_force_scale(scenario, pusher, pad_xz, d) * d / scenario.grasp.friction_budget_N
     return lam, speed * directions[best]
@@ -197,8 +201,9 @@ def _warm_start_polish(polish: Program, relaxed: dict, chosen, start, goal) -> N
         m = int(chosen[n])
         twist = relaxed["xi"][n, m]
         # p_n^m xi_n^m was the relaxed step; with p = 1 keep the same displacement.
-        _set(prog, polish.xi[n, 0], np.clip(relaxed["p"][n, m] * twist * polish.scale,
-                                            -polish.options.speed_limit_mps, polish.options.speed_limit_mps))
+        if polish.twist_variables:
+            _set(prog, polish.xi[n, 0], np.clip(relaxed["p"][n, m] * twist * polish.scale,
+                                                -polish.options.speed_limit_mps, polish.options.speed_limit_mps))
         _set(prog, polish.lam[n, 0], relaxed["lam"][n, m])
         if polish.speed is not None:
             prog.SetInitialGuess(polish.speed[n, 0], relaxed["p"][n, m] * relaxed["speed"][n, m])
@@ -206,8 +211,9 @@ def _warm_start_polish(polish: Program, relaxed: dict, chosen, start, goal) -> N
 
 def _run(program: Program, settings: SolverSettings):
     solver, options = settings.drake_options()
-    began = time.perf_counter()
+    began, cpu = time.perf_counter(), time.process_time()
     result = solver.Solve(program.prog, program.prog.initial_guess(), options)
+    _run.last_cpu_s = time.process_time() - cpu   # CPU time: steadier than wall time on a shared machine
     return result, time.perf_counter() - began
 
 
@@ -308,10 +314,12 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
     program.set_problem(start, goal)
     initial_guess(program, start, goal, waypoint)
     result, solve_time = _run(program, settings)
+    relaxed_cpu = _run.last_cpu_s
     status = result.get_solution_result().name
     info = {"variables": variables, "solver": solver, "num_steps": steps, "build_time_s": build_time,
             "relaxed_solve_time_s": solve_time, "relaxed_status": status, "polish_status": None,
-            "polish_build_time_s": 0.0, "polish_solve_time_s": 0.0, "kept": "rounded"}
+            "polish_build_time_s": 0.0, "polish_solve_time_s": 0.0, "kept": "rounded",
+            "relaxed_cpu_s": relaxed_cpu, "polish_cpu_s": 0.0}
     relaxed = program.solution(result)
     if not np.all(np.isfinite(relaxed["xi"])) or not np.all(np.isfinite(relaxed["p"])):
         raise SolveError(f"the {solver} solve returned no usable point (status {status})")
@@ -359,6 +367,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
             statuses.append(polish_status)
             info["polish_build_time_s"] += polish_build
             info["polish_solve_time_s"] += polish_time
+            info["polish_cpu_s"] += _run.last_cpu_s
             polished = polisher.solution(polish_result)
             if np.all(np.isfinite(polished["lam"])):
                 speeds = None if polished["speed"] is None else polished["speed"][:, 0]

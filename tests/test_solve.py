@@ -1,0 +1,124 @@
+"""The NLP planner end to end: each variable set, non-convex objects, rounding and honest status."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.solvers import SolutionResult
+
+from drake_prepush import mechanics, solve
+from drake_prepush.errors import InputError, ScenarioError
+from drake_prepush.plan import check_plan
+from drake_prepush.scenario import load_scenario
+
+SQUARE_START = [0.015, -0.012, 0.05]
+
+
+@pytest.fixture(scope="module")
+def square():
+    return load_scenario("square")
+
+
+@pytest.fixture(scope="module")
+def square_plan(square):
+    return solve.plan_nlp(square, start=SQUARE_START)
+
+
+def test_default_variables_reach_the_goal_and_pass_the_check(square_plan, square):
+    plan, info = square_plan
+    assert plan["reached"] is True
+    assert plan["goal_distance"] <= square.problem.epsilon
+    report = check_plan(plan)
+    assert report.ok, report.failures
+    assert plan["start"] == SQUARE_START and plan["goal"] == square.problem.goal.tolist()
+    assert plan["variables"] == "xi-p-P-T" and plan["method"] == "nlp" and plan["solver"] == "snopt"
+
+
+def test_entropy_makes_p_nearly_one_hot(square_plan):
+    _, info = square_plan
+    assert np.min(info["max_p"]) >= 0.99
+
+
+def test_rounded_rollout_is_what_is_reported(square_plan, square):
+    # mechanics.md 7 item 15: the executed twist of each segment is a stable push of the argmax
+    # pusher at the *rounded* state, and the reported distance is the rounded rollout's.
+    plan, info = square_plan
+    assert plan["kept"] in ("rounded", "polished")   # the argmax sequence, not the fallback
+    state = np.array(plan["start"])
+    for n, segment in enumerate(plan["segments"]):
+        assert segment["pusher"] == int(np.argmax(info["probabilities"][n]))   # Eq. 10
+        np.testing.assert_allclose(segment["start_state"], state, atol=1e-15)
+        assert mechanics.exact_membership(square, segment["pusher"], state[:2], segment["twist"]).inside
+        state = state + segment["duration_s"] * np.array(segment["twist"])
+    assert plan["goal_distance"] == pytest.approx(square.weights.goal_distance(state, plan["goal"]), abs=1e-15)
+
+
+def test_time_convention_durations_add_up_to_T(square_plan, square):
+    # delta = T / N: the N segments together last exactly the horizon T.
+    plan, info = square_plan
+    durations = [s["duration_s"] for s in plan["segments"]]
+    assert sum(durations) == pytest.approx(plan["horizon_s"], rel=1e-12)
+    assert 0.08 - 1e-9 <= plan["horizon_s"] <= 2.8 + 1e-9
+    fixed, _ = solve.plan_nlp(square, start=SQUARE_START, variables="xi-p-P")
+    assert sum(s["duration_s"] for s in fixed["segments"]) == pytest.approx(square.problem.horizon_s)
+    assert fixed["reached"] is True and check_plan(fixed).ok
+
+
+def test_status_is_the_solver_result_name(square_plan):
+    plan, info = square_plan
+    names = {value.name for value in SolutionResult.__members__.values()}
+    assert plan["status"] == info["relaxed_status"] and plan["status"] in names
+    assert info["polish_status"].split("/")[0] in names
+
+
+def test_program_is_built_once(square):
+    options = solve.Options(variables="xi-p-P", num_steps=2)
+    first, build = solve.cached_program(square, options)
+    again, rebuilt = solve.cached_program(square, options)
+    assert again is first and rebuilt == 0.0
+
+
+@pytest.mark.parametrize("name, start", [("t_shape", [0.029, 0.003, 0.296]), ("l_shape", [-0.037, -0.039, -0.05])])
+def test_non_convex_objects(name, start):
+    scenario = load_scenario(name)
+    plan, info = solve.plan_nlp(scenario, start=start)
+    assert plan["reached"] is True, (plan["goal_distance"], plan.get("check_failures"))
+    report = check_plan(plan)
+    assert report.ok, report.failures
+    assert scenario.pad_region.contains(np.array(plan["states"])[:, :2]).all()
+
+
+def test_without_polish_the_plan_is_still_checked(square):
+    plan, info = solve.plan_nlp(square, start=SQUARE_START, polish=False)
+    assert info["polish_status"] is None and plan["kept"] == "rounded"
+    report = check_plan(plan)
+    assert report.ok, report.failures
+    assert plan["reached"] == (plan["goal_distance"] <= plan["epsilon"])
+
+
+def test_ipopt_option(square):
+    plan, info = solve.plan_nlp(square, start=SQUARE_START, solver="ipopt")
+    assert plan["solver"] == "ipopt"
+    assert check_plan(plan).ok
+    assert plan["reached"] is True
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variables", ["xi-p", "xi-p-T"])
+def test_single_shooting_variable_sets(square, variables):
+    plan, info = solve.plan_nlp(square, start=SQUARE_START, variables=variables, restarts=0)
+    assert check_plan(plan).ok
+    assert plan["reached"] is True, plan["goal_distance"]
+
+
+def test_bad_input_is_rejected_with_a_clear_message(square):
+    with pytest.raises(ScenarioError, match="start"):
+        solve.plan_nlp(square, start=[0.2, 0.0, 0.0])
+    with pytest.raises(ScenarioError, match="theta"):
+        solve.plan_nlp(square, goal=[0.0, 0.0, 2.0])
+    with pytest.raises(InputError, match="steps"):
+        solve.plan_nlp(square, steps=0)
+    with pytest.raises(InputError, match="variables"):
+        solve.plan_nlp(square, variables="xi")
+    with pytest.raises(InputError, match="solver"):
+        solve.plan_nlp(square, solver="gurobi")
