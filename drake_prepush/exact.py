@@ -1,0 +1,440 @@
+"""The exact mixed-integer program of [P] Eq. 6-8, solved by branch-and-bound or SCIP, as a plan.
+
+The program comes from the SAME builder as the relaxation
+(`formulation.build_program` with ``integer=True``), so the two share every
+variable, constraint and cost term that they have in common:
+
+* p_n^m binary with sum_m p_n^m = 1 (Eq. 6e-6f); the twist of every pusher,
+  active or not, stays in its exact motion cone (Eq. 6b for every m: an
+  inactive pusher satisfies it with speed 0);
+* the cost is Eq. 6a: the goal distance and path length of the relaxation
+  (the entropy term vanishes for binary p) plus lambda_kl * (number of pusher
+  switches), the exact counterpart of the KL term;
+* containment: for a convex object the exact half-planes (Eq. 7); for a
+  non-convex one, binary region variables psi_{l,n} with big-M containment
+  over `Region.piece_halfplanes` (Eq. 8), when the builder provides them
+  (`formulation.Options.region`, see `region_binaries_supported`).
+
+Costs of plans from different methods are compared with `plan_cost`, which
+evaluates Eq. 6a exactly (no smoothing) on a plan's rounded rollout, so the
+relaxation's rounded plan and the exact plan are measured with one ruler.
+
+Solvers:
+
+* ``bnb``: `branch_and_bound.branch_and_bound` with SNOPT node solves. Its
+  bounds are LOCAL (node problems are non-convex); `extra["bounds_are_local"]`
+  in the plan says so.
+* ``scip``: `scip.solve` on the same program, a global optimum or a gap.
+  SCIP needs a finite box on every variable; the states P_1..P_N get the pad
+  region's bounding box and the theta limit (implied by the constraints, so
+  the problem is unchanged).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from drake_prepush import formulation, mechanics
+from drake_prepush.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
+from drake_prepush.errors import InputError
+from drake_prepush.formulation import Options, Program, build_program
+from drake_prepush.plan import make_plan
+from drake_prepush.scenario import Scenario, check_pose
+
+EXACT_SOLVERS = ("bnb", "scip")
+
+
+def region_binaries_supported() -> bool:
+    """True when the builder can encode non-convex containment with binary region variables."""
+    return "region" in {f.name for f in dataclasses.fields(Options)}
+
+
+def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
+                  base: Options | None = None) -> Options:
+    """Builder options of the exact program: integer p and, for non-convex objects, binary regions."""
+    options = replace(base or Options(), variables=variables, num_steps=int(steps), integer=True, pushers=None)
+    if not scenario.pad_region.is_convex:
+        if not region_binaries_supported():
+            raise InputError(
+                f"scenario {scenario.name}: the exact program of a non-convex object needs binary region "
+                "variables (Eq. 8), which this formulation.build_program does not provide")
+        options = replace(options, region="binary")
+    return options
+
+
+def build_exact(scenario: Scenario, start, goal, steps: int, variables: str = "xi-p-P-T",
+                base: Options | None = None) -> Program:
+    """The MINLP of Eq. 6-8 for one problem, with state bounds for SCIP and the paper's initial guess."""
+    from drake_prepush.solve import initial_guess
+
+    program = build_program(scenario, start, goal, exact_options(scenario, steps, variables, base))
+    add_state_bounds(program)
+    initial_guess(program, start, goal)
+    return program
+
+
+def add_state_bounds(program: Program) -> None:
+    """Bounding boxes on the state variables P_1..P_N (transcription only): the pad region's box and
+    the theta limit. Implied by the containment and theta constraints; SCIP needs them explicitly."""
+    if not program.options.transcription:
+        return
+    x0, z0, x1, z1 = program.scenario.pad_region.bounds
+    limit = program.scenario.problem.theta_limit_rad
+    states = np.asarray(program.P[1:])
+    lower = np.tile([x0, z0, -limit], len(states))
+    upper = np.tile([x1, z1, limit], len(states))
+    program.prog.AddBoundingBoxConstraint(lower, upper, states.reshape(-1))
+
+
+def plan_cost(plan: dict) -> float:
+    """Eq. 6a on a plan's rollout, unsmoothed: d(P_N, P_g) + lambda_p * sum ||dxz|| + lambda_kl * switches.
+
+    The one ruler for every method's plan (the solvers' objectives are smoothed and,
+    for the relaxation, include entropy and KL terms).
+    """
+    weights = plan["weights"]
+    states = np.asarray(plan["states"], dtype=float)
+    goal = np.asarray(plan["goal"], dtype=float)
+    delta = states[-1] - goal
+    distance = weights["lambda_s"] * math.hypot(delta[0], delta[1]) + weights["lambda_theta"] * abs(delta[2])
+    path = float(np.sum(np.hypot(*(states[1:, :2] - states[:-1, :2]).T))) if len(states) > 1 else 0.0
+    pushers = [segment["pusher"] for segment in plan["segments"]]
+    switches = sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b)
+    return float(distance + weights["lambda_p"] * path + weights["lambda_kl"] * switches)
+
+
+def _validated(scenario: Scenario, start, goal, steps):
+    limit = scenario.problem.theta_limit_rad
+    start = scenario.problem.start if start is None else np.asarray(start, dtype=float)
+    goal = scenario.problem.goal if goal is None else np.asarray(goal, dtype=float)
+    check_pose(scenario.pad_region, start, limit, "start")
+    check_pose(scenario.pad_region, goal, limit, "goal")
+    steps = scenario.problem.num_steps if steps is None else steps
+    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+        raise InputError(f"steps = {steps!r}: expected an integer N >= 1")
+    return np.array(start, float), np.array(goal, float), int(steps)
+
+
+def _solution_arrays(program: Program, get) -> dict:
+    """p, lam, speed, T at a solution given `get(variables) -> values` (binaries rounded)."""
+    p = np.rint(get(program.p)).astype(float)
+    speed = None if program.speed is None else get(program.speed)
+    T = float(program.T) if isinstance(program.T, float) else float(get(program.T))
+    return {"p": p, "lam": get(program.lam), "speed": speed, "T": T}
+
+
+def _plan_from(program: Program, arrays: dict, start, goal, *, solver: str, status: str, time_s: float,
+               extra: dict) -> dict:
+    """The executed plan of a binary solution: rebuild each twist at its rolled-out state, then check."""
+    from drake_prepush.solve import rounded_rollout
+
+    scenario, steps = program.scenario, program.num_steps
+    pushers = np.argmax(arrays["p"], axis=1)
+    rows = np.arange(steps)
+    lam = arrays["lam"][rows, pushers]
+    speeds = None if arrays["speed"] is None else arrays["speed"][rows, pushers]
+    durations = np.full(steps, arrays["T"] / steps)
+    twists, _ = rounded_rollout(scenario, start, pushers, lam, speeds, durations, program.options.cone)
+    plan = make_plan(scenario, start, goal, method="minlp", solver=solver, status=status, solve_time_s=time_s,
+                     pushers=pushers, twists=twists, durations=durations,
+                     extra={**extra, "horizon_s": float(arrays["T"]), "variables": program.options.variables})
+    plan["cost"] = plan_cost(plan)
+    return plan
+
+
+def _no_plan(scenario: Scenario, start, goal, *, solver: str, status: str, time_s: float, extra: dict) -> dict:
+    """An honest empty plan (no segment) for an instance without a feasible pusher sequence."""
+    plan = make_plan(scenario, start, goal, method="minlp", solver=solver, status=status, solve_time_s=time_s,
+                     pushers=[], twists=np.zeros((0, 3)), durations=np.zeros(0), extra=extra)
+    plan["cost"] = None   # JSON has no inf: no feasible sequence found
+    return plan
+
+
+def solver_settings(solver: str = "snopt"):
+    """SolverOptions of the node solves: the relaxation's defaults (`solve.SolverSettings`).
+
+    A tighter optimality tolerance does not change the costs at the 1e-6 level here but
+    makes SNOPT stop at its iteration limit on some leaves; branch-and-bound accepts such
+    a leaf point only if it is feasible.
+    """
+    from drake_prepush.solve import SolverSettings
+
+    return SolverSettings(solver=solver).drake_options()[1]
+
+
+@dataclass
+class ExactSolve:
+    """One exact solve: the solver's result, the plan extras and the binary solution arrays."""
+
+    status: str
+    solver: str                 # "bnb/snopt", "scip", ...
+    found: bool
+    time_s: float
+    extra: dict
+    arrays: dict | None         # p, lam, speed, T (see _solution_arrays), None without a solution
+    result: object              # BnbResult or ScipResult
+
+
+def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "snopt", budget_s: float = 60.0,
+                node_limit: int = 1000, relative_gap: float = 1e-4, seed: int = 0,
+                warm: BnbResult | None = None) -> ExactSolve:
+    """Solves a built exact program by branch-and-bound or SCIP.
+
+    SCIP alone rarely finds a feasible point of this program within a minute (its
+    equality constraints are non-convex), so it starts from a branch-and-bound
+    incumbent: `warm` if given, else a fresh branch-and-bound run (its time is
+    counted). SCIP's incumbent is then never worse, and its dual bound is global.
+    """
+    if exact_solver not in EXACT_SOLVERS:
+        raise InputError(f"exact solver {exact_solver!r}: expected one of {', '.join(EXACT_SOLVERS)}")
+    began = time.perf_counter()
+    if exact_solver == "bnb" or warm is None:
+        bnb = branch_and_bound(program.prog, BnbOptions(
+            solver=solver, solver_options=solver_settings(solver), node_limit=node_limit,
+            time_limit_s=budget_s, relative_gap=relative_gap), seeds=constant_sequences(program))
+    else:
+        bnb = warm
+    if exact_solver == "bnb":
+        extra = {"exact_solver": "bnb", "objective": _finite(bnb.cost), "bound": _finite(bnb.bound),
+                 "gap": _finite(bnb.gap), "nodes": bnb.nodes, "leaf_solves": bnb.leaf_solves,
+                 "bounds_are_local": True, "unreliable_nodes": bnb.unreliable_nodes}
+        result, name = bnb, f"bnb/{solver}"
+    else:
+        from drake_prepush import scip
+
+        bnb_time = time.perf_counter() - began
+        if bnb.found:
+            program.prog.SetInitialGuessForAllVariables(bnb.solution)
+        result = scip.solve(program.prog, time_limit_s=budget_s, relative_gap=relative_gap, seed=seed)
+        extra = {"exact_solver": "scip", "objective": _finite(result.cost), "bound": _finite(result.bound),
+                 "gap": _finite(result.gap), "nodes": result.nodes, "bounds_are_local": False,
+                 "certified": result.certified, "warm_start": "bnb" if bnb.found else "none",
+                 "warm_start_time_s": bnb_time}
+        name = "scip"
+    elapsed = time.perf_counter() - began
+    arrays = _solution_arrays(program, result.GetSolution) if result.found else None
+    return ExactSolve(status=result.status, solver=name, found=result.found, time_s=elapsed, extra=extra,
+                      arrays=arrays, result=result)
+
+
+def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None, solver: str = "snopt",
+               exact_solver: str = "bnb", budget_s: float = 60.0, seed: int = 0,
+               variables: str = "xi-p-P-T", node_limit: int = 1000, relative_gap: float = 1e-4,
+               base: Options | None = None) -> dict:
+    """Plans with the exact MINLP; returns the plan dict (method "minlp").
+
+    exact_solver: "bnb" (local node solves with `solver`, default SNOPT) or "scip"
+    (global, warm-started from branch-and-bound; see `solve_exact`). The plan's
+    extras: exact_solver, cost (Eq. 6a of the plan, `plan_cost`), objective (the
+    solver's), bound, gap, nodes, bounds_are_local. Without a feasible pusher
+    sequence the status is "infeasible" (or the solver's limit status) and the
+    plan has no segment, so it is never reached.
+    """
+    if exact_solver not in EXACT_SOLVERS:
+        raise InputError(f"exact solver {exact_solver!r}: expected one of {', '.join(EXACT_SOLVERS)}")
+    if not (budget_s > 0):
+        raise InputError(f"budget {budget_s!r}: expected a positive number of seconds")
+    start, goal, steps = _validated(scenario, start, goal, steps)
+    began = time.perf_counter()
+    program = build_exact(scenario, start, goal, steps, variables, base)
+    build_time = time.perf_counter() - began
+    outcome = solve_exact(program, exact_solver, solver=solver, budget_s=budget_s, node_limit=node_limit,
+                          relative_gap=relative_gap, seed=seed)
+    extra = {**outcome.extra, "build_time_s": build_time}
+    if not outcome.found:
+        return _no_plan(scenario, start, goal, solver=outcome.solver, status=outcome.status,
+                        time_s=outcome.time_s, extra=extra)
+    return _plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
+                      time_s=outcome.time_s, extra=extra)
+
+
+def constant_sequences(program: Program) -> list[dict]:
+    """Seeds for branch-and-bound: one pusher for every segment, for each pusher.
+
+    Why these: a switch costs lambda_kl (0.1 with the paper's weights), more than the
+    goal distance and path length of most instances, so the optimum usually keeps one
+    pusher; and the root relaxation, solved locally, often lands in a poor local
+    optimum whose cost would otherwise prune the tree (the bounds are local).
+    """
+    N, K = program.p.shape
+    return [{program.p[n, k]: float(k == m) for n in range(N) for k in range(K)} for m in range(K)]
+
+
+def _finite(value: float):
+    """JSON-safe number: None for inf/nan (a plan file never holds a non-finite number)."""
+    return float(value) if math.isfinite(value) else None
+
+
+def enumerate_sequences(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
+                        solver: str = "snopt", variables: str = "xi-p-P-T", base: Options | None = None,
+                        pushers=None) -> list[dict]:
+    """Every pusher sequence solved as the continuous NLP with p fixed (the exhaustive reference).
+
+    Each sequence is `build_program(..., pushers=sequence)` (the builder's fixed-pusher
+    variant, as the polish uses) from the paper's initial guess. That program has no
+    switching term, so lambda_kl * (switches of the sequence) is added to its objective,
+    as in the exact program. Returns one row per sequence: sequence, status,
+    objective (inf when the solve fails), time_s.
+    """
+    import itertools
+
+    from drake_prepush.solve import initial_guess
+    from drake_prepush.branch_and_bound import make_solver
+
+    start, goal, steps = _validated(scenario, start, goal, steps)
+    indices = range(len(scenario.pushers)) if pushers is None else pushers
+    node_solver = make_solver(solver)
+    options = solver_settings(solver)
+    rows = []
+    for sequence in itertools.product(indices, repeat=steps):
+        program = build_program(scenario, start, goal, replace(base or Options(), variables=variables,
+                                                                num_steps=steps, pushers=tuple(sequence)))
+        add_state_bounds(program)
+        initial_guess(program, start, goal)
+        began = time.perf_counter()
+        result = node_solver.Solve(program.prog, program.prog.initial_guess(), options)
+        switches = sum(1 for a, b in zip(sequence[:-1], sequence[1:]) if a != b)
+        objective = result.get_optimal_cost() + scenario.weights.lambda_kl * switches
+        rows.append({"sequence": tuple(int(m) for m in sequence), "status": result.get_solution_result().name,
+                     "objective": objective if result.is_success() else math.inf,
+                     "time_s": time.perf_counter() - began})
+    return rows
+
+
+# ----------------------------------------------------------------------------------------------------
+# Exact vs relaxed on seeded instances (issue 4). `prepush compare` prints and writes these rows.
+
+COMPARE_THETA_RAD = 0.2   # |theta| range of sampled starts and goals (the reference's, mechanics.md 4.2)
+
+
+def sample_instances(scenario: Scenario, count: int, seed: int,
+                     theta_rad: float = COMPARE_THETA_RAD) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`count` seeded (start, goal) pairs: pad positions uniform in the pad region where the grasp
+    holds, theta uniform in +/- theta_rad (clipped to the scenario's limit)."""
+    from drake_prepush.geometry import sample_poses
+
+    rng = np.random.default_rng(seed)
+    limit = min(theta_rad, scenario.problem.theta_limit_rad)
+    pairs = []
+    while len(pairs) < count:
+        poses = sample_poses(scenario.pad_region, rng, 2 * count + 8, limit)
+        held = [pose for pose in poses if mechanics.grasp_margin(scenario, pose[:2]) > 0]
+        for a, b in zip(held[0::2], held[1::2]):
+            if len(pairs) < count:
+                pairs.append((np.asarray(a, float), np.asarray(b, float)))
+    return pairs
+
+
+def _sequence(plan: dict | None) -> str:
+    if plan is None or not plan["segments"]:
+        return ""
+    return "-".join(str(segment["pusher"]) for segment in plan["segments"])
+
+
+def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: int | None = None,
+            variables: str = "xi-p-P-T", scip_solver: bool | None = None, scip_time_s: float = 60.0,
+            bnb_budget_s: float = 60.0, tolerance: float = 0.01, pairs=None, progress=None) -> list[dict]:
+    """Relaxation vs exact program on seeded instances; one row (dict of plain values) per instance.
+
+    Per instance: the relaxation (`solve.plan_nlp`: relaxed solve, argmax rounding, polish,
+    rounded rollout), the exact program by branch-and-bound and, when SCIP is installed
+    (and `scip_solver` is not False), by SCIP warm-started from the branch-and-bound
+    incumbent. Costs are `plan_cost` of each method's plan (Eq. 6a on its rounded
+    rollout). `within_tol` is True when the relaxation's cost is at most (1 + tolerance)
+    times the best exact cost; `agree` when the pusher sequences are equal.
+    pairs: explicit (start, goal) pairs instead of sampled ones.
+    """
+    from drake_prepush.errors import PrepushError
+    from drake_prepush.solve import plan_nlp
+
+    steps = int(steps or scenario.problem.num_steps)
+    if scip_solver is None:
+        from drake_prepush import scip
+        scip_solver = scip.available()
+    pairs = sample_instances(scenario, instances, seed) if pairs is None else pairs
+    rows = []
+    for index, (start, goal) in enumerate(pairs):
+        row = {"scenario": scenario.name, "instance": index, "seed": seed, "steps": steps,
+               "start": [round(float(v), 6) for v in start], "goal": [round(float(v), 6) for v in goal]}
+        try:
+            relaxed, _ = plan_nlp(scenario, start, goal, steps=steps, variables=variables)
+        except PrepushError as error:
+            relaxed = None
+            row["relaxed_error"] = str(error)
+        row.update(_plan_columns("relaxed", relaxed))
+
+        program = build_exact(scenario, start, goal, steps, variables)
+        bnb = solve_exact(program, "bnb", budget_s=bnb_budget_s)
+        bnb_plan = (_plan_from(program, bnb.arrays, start, goal, solver=bnb.solver, status=bnb.status,
+                               time_s=bnb.time_s, extra=bnb.extra) if bnb.found else None)
+        row.update(_plan_columns("bnb", bnb_plan))
+        row.update({"bnb_status": bnb.status, "bnb_time_s": bnb.time_s, "bnb_nodes": bnb.extra["nodes"],
+                    "bnb_leaf_solves": bnb.extra["leaf_solves"], "bnb_bound": bnb.extra["bound"],
+                    "bnb_gap": bnb.extra["gap"]})
+        exact_costs = [row["bnb_cost"]]
+        if scip_solver:
+            outcome = solve_exact(program, "scip", budget_s=scip_time_s, warm=bnb.result)
+            scip_plan = (_plan_from(program, outcome.arrays, start, goal, solver=outcome.solver,
+                                    status=outcome.status, time_s=outcome.time_s, extra=outcome.extra)
+                         if outcome.found else None)
+            row.update(_plan_columns("scip", scip_plan))
+            row.update({"scip_status": outcome.status, "scip_time_s": outcome.result.time_s,
+                        "scip_nodes": outcome.extra["nodes"], "scip_bound": outcome.extra["bound"],
+                        "scip_gap": outcome.extra["gap"], "scip_certified": outcome.extra["certified"]})
+            exact_costs.append(row["scip_cost"])
+        exact_costs = [c for c in exact_costs if c is not None]
+        best = min(exact_costs) if exact_costs else None
+        row["exact_cost"] = best
+        row["within_tol"] = (row["relaxed_cost"] is not None and best is not None
+                             and row["relaxed_cost"] <= (1.0 + tolerance) * best)
+        row["relaxed_minus_exact"] = (None if row["relaxed_cost"] is None or best is None
+                                      else row["relaxed_cost"] - best)
+        row["agree"] = bool(relaxed is not None and bnb_plan is not None
+                            and row["relaxed_sequence"] == row["bnb_sequence"])
+        row["time_ratio"] = (row["bnb_time_s"] / row["relaxed_time_s"]
+                             if row.get("relaxed_time_s") else None)
+        rows.append(row)
+        if progress:
+            progress(row)
+    return rows
+
+
+def _plan_columns(prefix: str, plan: dict | None) -> dict:
+    if plan is None:
+        return {f"{prefix}_sequence": "", f"{prefix}_cost": None, f"{prefix}_goal_distance": None,
+                f"{prefix}_reached": False, f"{prefix}_check_ok": False,
+                **({f"{prefix}_time_s": None} if prefix == "relaxed" else {})}
+    columns = {f"{prefix}_sequence": _sequence(plan), f"{prefix}_cost": plan_cost(plan),
+               f"{prefix}_goal_distance": plan["goal_distance"], f"{prefix}_reached": plan["reached"],
+               f"{prefix}_check_ok": "check_failures" not in plan}
+    if prefix == "relaxed":
+        columns["relaxed_time_s"] = plan["solve_time_s"]
+    return columns
+
+
+def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
+    """The issue's summary: fraction of instances within tolerance, median time ratio, medians."""
+    def median(values):
+        values = [v for v in values if v is not None]
+        return float(np.median(values)) if values else None
+
+    count = len(rows)
+    return {
+        "instances": count,
+        "within_tol_fraction": (sum(1 for r in rows if r["within_tol"]) / count) if count else None,
+        "tolerance": tolerance,
+        "agree_fraction": (sum(1 for r in rows if r["agree"]) / count) if count else None,
+        "median_time_ratio": median(r["time_ratio"] for r in rows),
+        "median_bnb_time_s": median(r["bnb_time_s"] for r in rows),
+        "median_relaxed_time_s": median(r["relaxed_time_s"] for r in rows),
+        "scip_certified": sum(1 for r in rows if r.get("scip_certified")),
+        "scip_run": sum(1 for r in rows if "scip_status" in r),
+        "median_scip_gap": median(r.get("scip_gap") for r in rows if "scip_status" in r),
+        "relaxed_reached": sum(1 for r in rows if r["relaxed_reached"]),
+        "bnb_reached": sum(1 for r in rows if r["bnb_reached"]),
+    }
