@@ -1,0 +1,89 @@
+"""`prepush plan` and `prepush check`: summary, files, and the exit codes 0 / 1 / 2."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from drake_prepush.cli import main
+from drake_prepush.plan import check_plan, load_plan
+
+START = "0.015,-0.012,0.05"
+
+
+def test_plan_reaches_writes_files_and_checks(tmp_path, capsys):
+    out, png = tmp_path / "plan.json", tmp_path / "plan.png"
+    code = main(["plan", "--scenario", "square", "--start", START, "--out", str(out), "--plot", str(png)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    for expected in ("status k", "solve time", "rounded goal distance", "reached: yes", "pushers (3 segments)"):
+        assert expected in text
+    plan = load_plan(out)
+    assert plan["reached"] is True and check_plan(plan).ok
+    assert png.stat().st_size > 10_000
+    assert main(["check", str(out)]) == 0
+    assert "ok, every check passes" in capsys.readouterr().out
+
+
+def test_negative_numbers_and_steps(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", "square", "--start", START, "--goal", "-0.01,-0.02,-0.05",
+                 "--steps", "2", "--variables", "xi-p-P", "--out", str(out)])
+    assert code in (0, 1)
+    plan = load_plan(out)
+    assert len(plan["segments"]) == 2 and plan["goal"] == [-0.01, -0.02, -0.05]
+    assert plan["reached"] == (code == 0)
+    assert check_plan(plan).ok
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--start", "0.2,0,0"], "--start"),                 # off the object
+    (["--goal", "0,0,1.5"], "theta"),                    # beyond the angle limit
+    (["--start", "0.01,abc,0"], "--start"),              # malformed number
+    (["--start", "0.01,0"], "3 comma-separated"),        # wrong count
+    (["--steps", "0"], "--steps"),
+    (["--steps", "two"], "--steps"),
+    (["--scenario", "triangle"], "unknown scenario"),
+])
+def test_bad_input_exits_2_with_one_line(args, message, capsys):
+    assert main(["plan", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+
+
+def test_unreached_plan_exits_1_and_says_so(tmp_path, capsys):
+    # One segment cannot take the pad across the square and rotate it: a plan, but not reached.
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", "square", "--start", "0.035,0.035,0.4", "--goal", "-0.035,-0.035,-0.4",
+                 "--steps", "1", "--variables", "xi-p-P", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 1 and "reached: no" in text
+    plan = load_plan(out)
+    assert plan["reached"] is False and plan["goal_distance"] > plan["epsilon"]
+    assert main(["check", str(out)]) == 0   # the file is consistent: it says it did not reach
+
+
+def test_minlp_without_planner_is_a_clear_error(capsys):
+    import drake_prepush.branch_and_bound as bnb
+    if hasattr(bnb, "plan_minlp"):
+        pytest.skip("the MINLP planner is wired in")
+    assert main(["plan", "--method", "minlp"]) == 2
+    assert "not available yet" in capsys.readouterr().err
+
+
+def test_check_exit_codes(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--scenario", "square", "--start", START, "--out", str(out)]) == 0
+    plan = json.loads(out.read_text())
+    plan["segments"][0]["twist"][1] += 0.05
+    tampered = tmp_path / "tampered.json"
+    tampered.write_text(json.dumps(plan))
+    capsys.readouterr()
+    assert main(["check", str(tampered)]) == 1
+    assert "FAIL:" in capsys.readouterr().out
+    garbage = tmp_path / "garbage.json"
+    garbage.write_text("[1, 2")
+    assert main(["check", str(garbage)]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+    assert main(["check", str(tmp_path / "missing.json")]) == 2
