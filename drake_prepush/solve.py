@@ -280,7 +280,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     base = replace(base, variables=variables, num_steps=steps, horizon_s=horizon_s or base.horizon_s,
                    pushers=None)
     rng = np.random.default_rng(seed)
-    best, info, spent = None, None, {"solve": 0.0, "build": 0.0}
+    best, info, spent = None, None, {"solve": 0.0, "build": 0.0, "cpu": 0.0}
     for attempt in range(1 + max(0, int(restarts))):
         waypoint = None
         if attempt > 0:
@@ -294,6 +294,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
             continue
         spent["solve"] += plan["solve_time_s"]
         spent["build"] += plan["build_time_s"]
+        spent["cpu"] += attempt_info["relaxed_cpu_s"] + attempt_info["polish_cpu_s"]
         if best is None or _rank(plan) < _rank(best):
             best, info = plan, attempt_info
         if best["reached"]:
@@ -302,6 +303,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     best["attempts"] = attempt + 1
     best["solve_time_s"] = info["solve_time_s"] = float(spent["solve"])
     best["build_time_s"] = info["build_time_s_total"] = float(spent["build"])
+    best["solve_cpu_s"] = info["solve_cpu_s"] = float(spent["cpu"])
     return best, info
 
 

@@ -1,0 +1,100 @@
+"""Benchmark of the entropy-relaxed NLP planner (issue 3, item 5).
+
+For each bundled object (square, t_shape, l_shape): seeded start states drawn
+uniformly from the pad region (geometry.sample_poses), the scenario's default
+goal, the paper's weights and epsilon = 1e-4. Prints per object, N and
+variable set: median and worst solve time (wall clock, relaxed solve + polish,
+every restart included; the one-off program build is reported apart, and the
+median CPU time too, which a shared machine disturbs less), the fraction
+of plans reached (rounded rollout within epsilon and every check passing), the
+median rounded goal distance and the median over segments and instances of
+max_m p_n^m at the relaxed solution.
+
+Examples:
+  python scripts/bench_nlp.py                 # 20 starts, N = 3 (all variable sets), N = 10 and 30
+  python scripts/bench_nlp.py --quick         # 5 starts, N = 3, xi-p-P-T only
+  python scripts/bench_nlp.py --steps 30 --variables xi-p-P-T --starts 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from drake_prepush import formulation, geometry, solve
+from drake_prepush.scenario import load_scenario
+
+OBJECTS = ("square", "t_shape", "l_shape")
+
+
+def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver: str) -> dict:
+    scenario = load_scenario(name)
+    rng = np.random.default_rng(seed)
+    poses = geometry.sample_poses(scenario.pad_region, rng, starts, scenario.problem.theta_limit_rad)
+    times, cpus, builds, distances, reached, max_p, attempts, failures = [], [], [], [], [], [], [], 0
+    for start in poses:
+        try:
+            plan, info = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=steps,
+                                        variables=variables, solver=solver)
+        except solve.SolveError:
+            failures += 1
+            continue
+        times.append(plan["solve_time_s"])
+        cpus.append(plan["solve_cpu_s"])
+        builds.append(plan["build_time_s"])
+        distances.append(plan["goal_distance"])
+        reached.append(plan["reached"])
+        max_p.extend(np.max(info["probabilities"], axis=1).tolist())
+        attempts.append(info["attempts"])
+    return {"object": name, "N": steps, "variables": variables, "instances": starts,
+            "median_s": float(np.median(times)) if times else float("nan"),
+            "worst_s": float(np.max(times)) if times else float("nan"),
+            "median_cpu_s": float(np.median(cpus)) if cpus else float("nan"),
+            "build_s": float(np.max(builds)) if builds else float("nan"),
+            "reached": float(np.sum(reached)) / starts,
+            "median_d": float(np.median(distances)) if distances else float("nan"),
+            "median_max_p": float(np.median(max_p)) if max_p else float("nan"),
+            "mean_attempts": float(np.mean(attempts)) if attempts else float("nan"),
+            "failed_solves": failures}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="5 starts, N = 3, xi-p-P-T only")
+    parser.add_argument("--starts", type=int, default=20, help="start states per object (default 20)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=int, nargs="*", help="N values (default: 3 10 30)")
+    parser.add_argument("--variables", nargs="*", choices=formulation.VARIABLE_SETS,
+                        help="variable sets for N = 3 (default: all four; larger N use xi-p-P-T)")
+    parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
+    parser.add_argument("--solver", default="snopt", choices=solve.SOLVERS)
+    args = parser.parse_args()
+    starts = 5 if args.quick else args.starts
+    steps_list = [3] if args.quick else (args.steps or [3, 10, 30])
+    print(f"{'object':8} {'N':>3} {'variables':9} {'median s':>9} {'worst s':>8} {'med cpu s':>9} {'build s':>8} "
+          f"{'reached':>8} {'median d':>9} {'med max p':>9} {'attempts':>8}")
+    began = time.perf_counter()
+    for steps in steps_list:
+        if args.variables:
+            sets = args.variables
+        elif args.quick or steps != 3:
+            sets = ["xi-p-P-T"]
+        else:
+            sets = list(formulation.VARIABLE_SETS)
+        for variables in sets:
+            for name in args.objects:
+                row = bench(name, steps, variables, starts, args.seed, args.solver)
+                print(f"{row['object']:8} {row['N']:>3} {row['variables']:9} {row['median_s']:>9.3f} "
+                      f"{row['worst_s']:>8.3f} {row['median_cpu_s']:>9.3f} {row['build_s']:>8.3f} "
+                      f"{row['reached'] * 100:>7.0f}% {row['median_d']:>9.2e} {row['median_max_p']:>9.4f} "
+                      f"{row['mean_attempts']:>8.2f}"
+                      + (f"  ({row['failed_solves']} failed solves)" if row["failed_solves"] else ""),
+                      flush=True)
+    print(f"total wall time {time.perf_counter() - began:.1f} s ({args.solver}, seed {args.seed}, "
+          f"{starts} starts per object)")
+
+
+if __name__ == "__main__":
+    main()
