@@ -4,6 +4,10 @@ States are (x m, z m, theta rad): the pad centre in the object frame and the
 relative angle. The default method is the entropy-relaxed NLP of the paper
 (SNOPT; argmax rounding; a polish with the chosen pushers fixed; a rollout of
 the rounded plan that is checked independently). `--method rrt` runs RRT-MC.
+`--method minlp` solves the exact mixed-integer program (Eq. 6-8) by
+branch-and-bound (`--exact-solver bnb`, local bounds) or SCIP (`scip`, global
+bound and gap); an instance with no feasible pusher sequence gives status
+infeasible, a plan without segments and exit code 1.
 
 With no options it plans the scenario's default problem:
   prepush plan --scenario square --out plan.json --plot plan.png
@@ -42,9 +46,10 @@ def _rrt(scenario, start, goal, args):
 
 
 def _minlp(scenario, start, goal, args):
-    module = _optional("drake_prepush.branch_and_bound", "plan_minlp", "minlp")
+    module = _optional("drake_prepush.exact", "plan_minlp", "minlp")
     return module.plan_minlp(scenario, start, goal, steps=args.steps, solver=args.solver,
-                             budget_s=args.budget, seed=args.seed)
+                             exact_solver=args.exact_solver, budget_s=args.budget, seed=args.seed,
+                             variables=args.variables)
 
 
 def _optional(module_name: str, function: str, method: str):
@@ -75,6 +80,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
     parser.add_argument("--seed", type=int, default=0, help="random seed (rrt, minlp; default 0)")
     parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
+    parser.add_argument("--exact-solver", choices=("bnb", "scip"), default="bnb",
+                        help="minlp: branch-and-bound with local SNOPT node solves (bnb, default) or SCIP's global "
+                        "spatial branch-and-bound started from the bnb incumbent (scip; needs drake_prepush[exact])")
     parser.add_argument("--step", type=float, default=0.005, help="rrt extension step (default 0.005)")
     parser.add_argument("--goal-bias", type=float, default=0.1, help="rrt goal-sampling probability (default 0.1)")
     parser.add_argument("--max-nodes", type=int, help="rrt: also stop at this many tree nodes; with --seed the "
@@ -116,6 +124,12 @@ def run(args) -> int:
     print(f"scenario {scenario.name}: start {np.round(start, 5).tolist()} -> goal {np.round(goal, 5).tolist()}")
     for line in summary_lines(plan):
         print(line)
+    if plan["method"] == "minlp":
+        def number(key):
+            return "n/a" if plan.get(key) is None else f"{plan[key]:.6g}"
+        kind = "local" if plan.get("bounds_are_local") else "global"
+        print(f"exact ({plan['exact_solver']}): objective {number('objective')}, bound {number('bound')} ({kind}), "
+              f"gap {number('gap')}, nodes {plan.get('nodes')}")
     if plan.get("check_failures"):
         print("check failures:")
         for failure in plan["check_failures"]:
