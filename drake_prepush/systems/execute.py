@@ -35,7 +35,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from drake_prepush import geometry
+from drake_prepush import geometry, mechanics
 from drake_prepush.systems.planfile import ExecutablePlan
 from drake_prepush.systems.station import (
     SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)
@@ -232,6 +232,15 @@ class Executor:
                                      in_plane_angle(X_WS.rotation()), "linear")
         self.advance_to(end)
 
+    def _in_cone(self, pusher_index: int, state, delta) -> np.ndarray:
+        """The displacement nearest `delta` (scaled metric) that the pusher's motion cone allows at
+        `state`: a push along it keeps the object at rest on the fixture, by the planner's mechanics.
+        A correction outside the cone would make the object slide or pivot on the face instead."""
+        cone = mechanics.motion_cone(self.station.scenario, pusher_index, np.asarray(state)[:2])
+        if not cone.feasible:
+            return np.zeros(3)
+        return cone.project(np.asarray(delta, float))[0]
+
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
         return _pose_state(X_WO.inverse() @ RigidTransform(pad_rotation(angle), position))
@@ -297,22 +306,31 @@ class Executor:
                 measured = self.in_grasp()
                 achieved_start = measured.copy()
                 if cfg.mode == "closed":
+                    # Aim at the plan's end state, along the nearest twist of this pusher's motion
+                    # cone at the measured state (the plan's own twist when nothing went wrong).
                     target_state = segment.end_state
+                    command_to = self._command_state(X_WO) + self._in_cone(
+                        segment.pusher, measured, target_state - measured)
                 else:
                     target_state = measured + segment.twist * segment.duration_s
+                    command_to = target_state
                 command = self._command_state(X_WO)
-                self._push(X_WO, command, target_state, y_offset)
+                self._push(X_WO, command, command_to, y_offset)
                 self._hold(cfg.hold_s)
                 used = 0
                 if cfg.mode == "closed":
-                    for used in range(1, cfg.corrections + 1):
-                        error = target_state - self.in_grasp()
+                    for attempt in range(1, cfg.corrections + 1):
+                        state = self.in_grasp()
+                        error = target_state - state
                         if self.weights.goal_distance(error, np.zeros(3)) <= cfg.correction_tolerance:
-                            used -= 1
                             break
+                        step = self._in_cone(segment.pusher, state, error)
+                        if self.weights.goal_distance(step, np.zeros(3)) <= cfg.correction_tolerance:
+                            break                  # the cone allows no useful correction from here
+                        used = attempt
                         self.phase = f"push {index} ({pusher.name}) correction {used}"
                         command = self._command_state(X_WO)
-                        self._push(X_WO, command, command + error, y_offset)
+                        self._push(X_WO, command, command + step, y_offset)
                         self._hold(cfg.hold_s)
                 achieved_end = self.in_grasp()
                 reports.append(SegmentReport(

@@ -90,6 +90,7 @@ class StationConfig:
     # grasp under its own weight; 1e-6 makes the creep negligible over a run.
     stiction_tolerance_mps: float = 1e-6
     contact_approximation: str = "lagged"
+    near_rigid_threshold: float = 1.0   # SAP's beta (Drake's default 1.0)
     # Hydroelastic mesh resolution hint / pad radius. Measured on a floor + wall plan: 0.25 -> 0.45x
     # real time, 0.5 -> 0.83x, 1.0 -> 1.28x, all with the same final error (2.5-2.7e-4).
     pad_resolution_ratio: float = 1.0
@@ -234,7 +235,8 @@ def build_station(scenario: Scenario, config: StationConfig | None = None,
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(time_step=config.time_step_s, discrete_contact_approximation=config.contact_approximation,
                              contact_model="hydroelastic_with_fallback",
-                             stiction_tolerance=config.stiction_tolerance_mps), builder)
+                             stiction_tolerance=config.stiction_tolerance_mps,
+                             sap_near_rigid_threshold=config.near_rigid_threshold), builder)
 
     parser = Parser(plant)
     panda_instance = parser.AddModelsFromString(panda.panda_urdf(pads), "urdf")[0]
