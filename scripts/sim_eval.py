@@ -54,13 +54,13 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
     return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
 
 
-def simulate(plan_dict: dict, mode: str) -> dict:
+def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
     from drake_prepush.systems.execute import ExecutionConfig, Executor
     from drake_prepush.systems.planfile import parse_plan
-    from drake_prepush.systems.station import SimulationError, build_station
+    from drake_prepush.systems.station import SimulationError, StationConfig, build_station
 
     plan = parse_plan(plan_dict, "<sim_eval>")
-    executor = Executor(build_station(plan.scenario), ExecutionConfig(mode=mode))
+    executor = Executor(build_station(plan.scenario, StationConfig(pad_contact=pads)), ExecutionConfig(mode=mode))
     try:
         result = executor.run(plan)
     except SimulationError as error:
@@ -106,6 +106,8 @@ def main(argv=None) -> int:
     parser.add_argument("--min-separation", type=float, default=0.01, help="start-goal pad distance, m (default 0.01)")
     parser.add_argument("--rrt-budget", type=float, default=10.0, help="RRT-MC time budget per plan, s (default 10)")
     parser.add_argument("--mode", choices=("closed", "open"), default="closed", help="executor mode")
+    parser.add_argument("--pads", choices=("hydroelastic", "spheres"), default="hydroelastic",
+                        help="pad contact model of the station (default hydroelastic)")
     parser.add_argument("--out", default="sim_eval.json", help="per-run rows (default sim_eval.json)")
     args = parser.parse_args(argv)
 
@@ -132,7 +134,7 @@ def main(argv=None) -> int:
                 row.update(reached=bool(plan["reached"]), planned_distance=plan["goal_distance"],
                            segments=len(plan["segments"]))
                 if plan["segments"]:
-                    row["sim"] = simulate(plan, args.mode)
+                    row["sim"] = simulate(plan, args.mode, args.pads)
                     sim = row["sim"]
                     print(f"{name} #{index} {method}: planned d {plan['goal_distance']:.2e} "
                           f"({len(plan['segments'])} segments), simulated d {sim['goal_distance']:.2e}, "

@@ -41,6 +41,9 @@ def add_arguments(parser) -> None:
                              "correct the shortfall (default); open: replay twist * duration")
     parser.add_argument("--time-step", type=float, default=1e-3, metavar="S",
                         help="plant time step in s (default 1e-3)")
+    parser.add_argument("--pads", choices=("hydroelastic", "spheres"), default="hydroelastic",
+                        help="pad contact model: compliant-hydroelastic discs (default) or a ring of point "
+                             "contacts at radius e r (about 2x faster, more creep under gravity torque)")
     parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
 
 
@@ -68,7 +71,7 @@ def run(args) -> int:
         meshcat = StartMeshcat()
         if args.meshcat:
             print(f"meshcat: {meshcat.web_url()}", flush=True)
-    station = build_station(scenario, StationConfig(time_step_s=args.time_step), meshcat=meshcat)
+    station = build_station(scenario, StationConfig(time_step_s=args.time_step, pad_contact=args.pads), meshcat=meshcat)
     if meshcat is not None:
         frame_camera(meshcat, station)
     executor = Executor(station, ExecutionConfig(mode=args.mode, realtime_rate=args.realtime))
