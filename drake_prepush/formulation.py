@@ -105,6 +105,8 @@ class Options:
     integer: bool = False                # binary p (exact MINLP), no entropy, switch count for KL
     pushers: tuple | None = None         # fixed pusher index per segment (p = 1), or None for all pushers
     cone: str = "exact"                  # "exact" (force balance, default) or "polyhedral" (paper's generators)
+    vectorised: bool = False             # exact cone + transcription: one Python evaluator per segment
+                                         # (measured slower than the symbolic constraints; kept, tested)
     twist_variables: bool = False        # exact cone + transcription: xi as variables with equalities
                                          # (True) or as expressions of lam, speed, P_n (False, fewer variables)
     speed_limit_mps: float = 0.06        # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot|
@@ -240,6 +242,92 @@ class _ConeResidual:
 
 
 # ----------------------------------------------------------------------------------------------------
+
+class _SegmentResidual:
+    """Exact cone (Eq. 6b) and dynamics (Eq. 6d) of one transcribed segment, with analytic Jacobian.
+
+    The same equations as the symbolic path (mechanics.support_wrench,
+    limit_surface_value, xi = speed * (u_f, u_tau / (r e))), vectorised over the
+    segment's K pushers because the solver evaluates them hundreds of times.
+    Inputs: P_n (3), P_{n+1} (3), lam (K, 4) in friction budgets, speed (K,),
+    then p (K,) when p are variables, then T when T is a variable. Outputs:
+    u_k^T A u_k - 1 (K,) and P_{n+1} - P_n - (T/N) sum_k p_k xi_k / scale (3,).
+    """
+
+    def __init__(self, scenario: Scenario, pushers, num_steps: int, p_const=None, horizon=None):
+        self.K = len(pushers)
+        self.W = np.array([mechanics.edge_wrenches(scenario.pushers[int(i)]) for i in pushers])  # (K, 4, 3)
+        self.w_g = mechanics.gravity_wrench(scenario)
+        self.budget = scenario.grasp.friction_budget_N
+        self.re = scenario.grasp.torsion_radius_m
+        self.a_diag = np.diag(scenario.grasp.limit_surface_matrix)
+        self.inv_scale = 1.0 / mechanics.scaling(scenario)
+        self.N = num_steps
+        self.p_const = None if p_const is None else np.asarray(p_const, dtype=float)
+        self.horizon = horizon
+
+    def values_and_jacobian(self, x: np.ndarray):
+        K, W, budget, re = self.K, self.W, self.budget, self.re
+        Pn, Pn1 = x[0:3], x[3:6]
+        lam = x[6:6 + 4 * K].reshape(K, 4)
+        speed = x[6 + 4 * K:6 + 5 * K]
+        offset = 6 + 5 * K
+        if self.p_const is None:
+            p = x[offset:offset + K]
+            offset += K
+        else:
+            p = self.p_const
+        T = x[offset] if self.horizon is None else self.horizon
+        sx, sz = Pn[0], Pn[1]
+        total = self.w_g + budget * np.einsum("ke,kec->kc", lam, W)          # (K, 3) about O
+        u = -np.stack([total[:, 0], total[:, 1], total[:, 2] - (sx * total[:, 1] - sz * total[:, 0])],
+                      axis=1) / budget                                       # (K, 3) about the pad
+        # d u / d lam (K, 3, 4) and d u / d (x, z) (K, 3, 2).
+        Wp = np.stack([W[..., 0], W[..., 1], W[..., 2] - (sx * W[..., 1] - sz * W[..., 0])], axis=-1)
+        du_dlam = -np.transpose(Wp, (0, 2, 1))
+        du_ds = np.zeros((K, 3, 2))
+        du_ds[:, 2, 0] = total[:, 1] / budget
+        du_ds[:, 2, 1] = -total[:, 0] / budget
+        ls = np.einsum("c,kc,kc->k", self.a_diag, u, u) - 1.0
+        dls_du = 2 * self.a_diag * u                                          # (K, 3)
+        normal = u * np.array([1.0, 1.0, 1.0 / re])                            # (K, 3) scaled twist / speed
+        xi = speed[:, None] * normal
+        step = T / self.N
+        rate = np.einsum("k,kc->c", p, xi) * self.inv_scale
+        dyn = Pn1 - Pn - step * rate
+        values = np.concatenate([ls, dyn])
+
+        count = len(x)
+        jac = np.zeros((K + 3, count))
+        lam_cols = slice(6, 6 + 4 * K)
+        speed_cols = slice(6 + 4 * K, 6 + 5 * K)
+        # Limit-surface rows.
+        jac[np.arange(K)[:, None], 6 + 4 * np.arange(K)[:, None] + np.arange(4)] = np.einsum(
+            "kc,kce->ke", dls_du, du_dlam)
+        jac[:K, 0:2] = np.einsum("kc,kcj->kj", dls_du, du_ds)
+        # Dynamics rows: d xi_k = speed_k * diag(1, 1, 1/re) d u_k + normal_k d speed_k.
+        weight = (step * p)[:, None, None] * speed[:, None, None] * np.array([1.0, 1.0, 1.0 / re])[None, :, None]
+        scale_rows = self.inv_scale[None, :, None]
+        d_rate_dlam = weight * du_dlam * scale_rows                            # (K, 3, 4)
+        jac[K:, lam_cols] = -np.transpose(d_rate_dlam, (1, 0, 2)).reshape(3, 4 * K)
+        jac[K:, 0:2] = -np.eye(3)[:, :2] - np.einsum("kcj->cj", weight * du_ds * scale_rows)
+        jac[K:, 2] = -np.eye(3)[:, 2]
+        jac[K:, 3:6] = np.eye(3)
+        jac[K:, speed_cols] = -(step * p)[None, :] * (normal * self.inv_scale).T
+        col = 6 + 5 * K
+        if self.p_const is None:
+            jac[K:, col:col + K] = -step * (xi * self.inv_scale).T
+            col += K
+        if self.horizon is None:
+            jac[K:, col] = -rate / self.N
+        return values, jac
+
+    def __call__(self, x):
+        if x.dtype == object:
+            value, jac = self.values_and_jacobian(ExtractValue(x).reshape(-1))
+            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
+        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
+
 
 def smooth_abs(value, eps: float):
     """s(r) = sqrt(r^2 + eps^2) - eps: within eps of |r|, smooth at 0."""
@@ -430,8 +518,26 @@ def _build(scenario, start, goal, options) -> Program:
     if options.transcription:
         P_vars = prog.NewContinuousVariables(N, 3, "P")
         P = np.vstack([start_vars[None, :], P_vars])
+        fast = options.cone == "exact" and options.vectorised and not twist_variables
         for n in range(N):
             if options.cone == "exact":
+                if fast:   # xi stays an expression for evaluation; the solver sees the evaluator
+                    for k in range(K):
+                        u = mechanics.support_wrench(scenario, scenario.pushers[int(pusher_ids[n, k])],
+                                                     np.array([P[n][0], P[n][1]], dtype=object), budget * lam[n, k])
+                        xi[n, k] = np.array([speed[n, k] * u[0], speed[n, k] * u[1], speed[n, k] * u[2] / re])
+                    p_vars = isinstance(p[0, 0], sym.Variable)
+                    evaluator = _SegmentResidual(scenario, pusher_ids[n], N, None if p_vars else p[n],
+                                                 None if options.free_time else T)
+                    inputs = [P[n], P[n + 1], lam[n].reshape(-1), speed[n]]
+                    if p_vars:
+                        inputs.append(p[n])
+                    if options.free_time:
+                        inputs.append(np.array([T]))
+                    zeros = np.zeros(K + 3)
+                    prog.AddConstraint(evaluator, zeros, zeros, np.concatenate(inputs),
+                                       description=f"motion cones and dynamics, segment {n}")
+                    continue
                 exact_cone(n, np.array([P[n][0], P[n][1]], dtype=object))
             step = rate(n)
             for c in range(3):   # Eq. 6d as equality constraints (direct transcription)

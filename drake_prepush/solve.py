@@ -51,10 +51,16 @@ class SolverSettings:
     """Tolerances and limits passed to the solver."""
 
     solver: str = "snopt"
-    optimality_tol: float = 1e-4     # the relaxed solve only has to pick the pushers; the polish refines
+    optimality_tol: float = 1e-3     # relaxed solve: it only has to pick the pushers, the polish refines
     feasibility_tol: float = 1e-7
-    major_iterations: int = 500      # SNOPT major iterations / IPOPT max_iter
+    major_iterations: int = 100      # SNOPT major iterations (IPOPT: 10 x this as max_iter), relaxed solve
     minor_iterations: int = 5000     # SNOPT total minor iterations
+    polish_optimality_tol: float = 1e-4
+    polish_major_iterations: int = 200
+
+    def for_polish(self) -> "SolverSettings":
+        return replace(self, optimality_tol=self.polish_optimality_tol,
+                       major_iterations=self.polish_major_iterations)
 
     def drake_options(self) -> tuple:
         options = SolverOptions()
@@ -70,7 +76,8 @@ class SolverSettings:
             sid = solver.solver_id()
             options.SetOption(sid, "tol", self.optimality_tol)
             options.SetOption(sid, "constr_viol_tol", self.feasibility_tol)
-            options.SetOption(sid, "max_iter", self.major_iterations)
+            # An interior-point iteration does less than an SQP major iteration: allow 10 times more.
+            options.SetOption(sid, "max_iter", 10 * self.major_iterations)
             options.SetOption(sid, "print_level", 0)
             options.SetOption(sid, "sb", "yes")
         else:
@@ -258,15 +265,16 @@ def _validated_problem(scenario, start, goal, steps):
 
 def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
              variables: str = "xi-p-P-T", solver: str = "snopt", horizon_s: float | None = None,
-             polish: bool = True, restarts: int = 2, seed: int = 0, settings: SolverSettings | None = None,
+             polish: bool = True, restarts: int = 3, seed: int = 0, settings: SolverSettings | None = None,
              options: Options | None = None) -> tuple[dict, dict]:
     """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
 
     start, goal: (3,) states (default: the scenario's problem). steps: N.
     The first attempt uses the paper's initial guess; while the rounded plan
     does not reach the goal, up to `restarts` more attempts start from a path
-    through a waypoint drawn (seeded by `seed`) from the pad region. Every
-    attempt's time counts in solve_time_s.
+    through a waypoint (`restart_waypoints`: convex-piece centres of a non-convex
+    pad region, then points drawn from it, seeded by `seed`). Every attempt's
+    time counts in solve_time_s.
     info: build and solve times (relaxed, polish), the solver statuses, the
     relaxed probabilities and cost terms, max_p (per segment), attempts, and
     whether the polished or the plainly rounded plan was kept.
@@ -280,11 +288,10 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     base = replace(base, variables=variables, num_steps=steps, horizon_s=horizon_s or base.horizon_s,
                    pushers=None)
     rng = np.random.default_rng(seed)
+    waypoints = restart_waypoints(scenario, start, goal, max(0, int(restarts)), rng)
     best, info, spent = None, None, {"solve": 0.0, "build": 0.0, "cpu": 0.0}
-    for attempt in range(1 + max(0, int(restarts))):
-        waypoint = None
-        if attempt > 0:
-            waypoint = np.append(scenario.pad_region.sample(rng, 1)[0], 0.5 * (start[2] + goal[2]))
+    for attempt in range(1 + len(waypoints)):
+        waypoint = None if attempt == 0 else waypoints[attempt - 1]
         try:
             plan, attempt_info = _plan_once(scenario, start, goal, steps, variables, solver, base, settings,
                                             polish, waypoint)
@@ -305,6 +312,25 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     best["build_time_s"] = info["build_time_s_total"] = float(spent["build"])
     best["solve_cpu_s"] = info["solve_cpu_s"] = float(spent["cpu"])
     return best, info
+
+
+def restart_waypoints(scenario: Scenario, start, goal, count: int, rng) -> list:
+    """Waypoints for the restarts: the centroids of the pad region's convex pieces that the
+    straight start-goal line does not already visit (a path through a non-convex object has to
+    pass them), nearest to the line's midpoint first, then seeded random points of the region."""
+    region = scenario.pad_region
+    theta = 0.5 * (start[2] + goal[2])
+    middle = 0.5 * (start[:2] + goal[:2])
+    candidates = []
+    if not region.is_convex:
+        for piece in region.pieces:
+            centre = piece.mean(axis=0)
+            if region.contains(centre[None, :])[0]:
+                candidates.append(centre)
+        candidates.sort(key=lambda c: float(np.linalg.norm(c - middle)))
+    while len(candidates) < count:
+        candidates.append(region.sample(rng, 1)[0])
+    return [np.append(c, theta) for c in candidates[:count]]
 
 
 def _rank(plan):
@@ -364,7 +390,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
             polisher, polish_build = cached_program(scenario, polish_options)
             polisher.set_problem(start, goal)
             _warm_start_polish(polisher, relaxed, sequence, start, goal)
-            polish_result, polish_time = _run(polisher, settings)
+            polish_result, polish_time = _run(polisher, settings.for_polish())
             polish_status = polish_result.get_solution_result().name
             statuses.append(polish_status)
             info["polish_build_time_s"] += polish_build

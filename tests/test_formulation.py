@@ -32,7 +32,8 @@ def test_dynamics_constraints_match_forward_euler(square):
     # A point built by P_{n+1} = P_n + (T/N) sum_m p xi satisfies every dynamics equality; a
     # point built with T/(N-1) does not.
     N = 3
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, horizon_s=1.5))
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, horizon_s=1.5,
+                                                        twist_variables=True))
     prog = program.prog
     rng = np.random.default_rng(1)
     x = np.zeros(prog.num_vars())
@@ -169,3 +170,41 @@ def test_set_problem_updates_start_and_goal_without_rebuilding(square):
     program.set_problem([0.01, 0.0, 0.1], [-0.01, 0.02, 0.0])
     np.testing.assert_allclose(program.start_box.evaluator().lower_bound(), [0.01, 0.0, 0.1])
     np.testing.assert_allclose(program.goal_box.evaluator().upper_bound(), [-0.01, 0.02, 0.0])
+
+
+@pytest.mark.parametrize("variables, pushers", [("xi-p-P-T", None), ("xi-p-P", None), ("xi-p-P-T", (0, 2))])
+def test_vectorised_segment_evaluator_matches_symbolic(square, variables, pushers):
+    # The fast evaluator and the symbolic constraints are the same equations: equal values and
+    # equal Jacobians (the symbolic one differentiated by Drake) at a random point.
+    fast = F.build_program(square, options=F.Options(variables=variables, num_steps=2, pushers=pushers))
+    slow = F.build_program(square, options=F.Options(variables=variables, num_steps=2, pushers=pushers,
+                                                     vectorised=False))
+    rng = np.random.default_rng(3)
+    point = {}
+    for v in slow.prog.decision_variables():
+        point[v.get_name()] = rng.uniform(0.05, 0.6) if v.get_name().startswith(("p(", "T")) else rng.uniform(-0.03, 0.03)
+
+    def residuals(program):
+        prog = program.prog
+        x = np.array([point[v.get_name()] for v in prog.decision_variables()])
+        values, jacobians = {}, {}
+        for binding in prog.GetAllConstraints():
+            names = tuple(v.get_name() for v in binding.variables())
+            if not any(n.startswith("lam(") for n in names):
+                continue
+            index = prog.FindDecisionVariableIndices(binding.variables())
+            ad = binding.evaluator().Eval(InitializeAutoDiff(x[index]))
+            lower = binding.evaluator().lower_bound()
+            for row, value in enumerate(ad):
+                grad = ExtractGradient(np.array([value]))[0]
+                key = round(float(value.value()) - float(lower[row]), 12)
+                values.setdefault(key, []).append({n: g for n, g in zip(names, grad) if abs(g) > 0})
+        return values
+
+    a, b = residuals(fast), residuals(slow)
+    assert sorted(a) == pytest.approx(sorted(b), abs=1e-10)
+    for key in a:
+        for ga, gb in zip(a[key], b[key]):
+            assert set(ga) == set(gb)
+            for name in ga:
+                assert ga[name] == pytest.approx(gb[name], rel=1e-9, abs=1e-12)

@@ -75,8 +75,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--variables", choices=VARIABLE_SETS, default="xi-p-P-T",
                         help="NLP decision variables (Table I; P = direct transcription, T = free time)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default: snopt)")
-    parser.add_argument("--tolerance", type=float, default=1e-4, help="NLP optimality tolerance (default: 1e-4)")
-    parser.add_argument("--iterations", type=int, default=500, help="NLP major iteration limit (default: 500)")
+    parser.add_argument("--tolerance", type=float, default=1e-3,
+                        help="optimality tolerance of the relaxed NLP solve (default: 1e-3; the polish uses 1e-4)")
+    parser.add_argument("--iterations", type=int, default=100,
+                        help="major iteration limit of the relaxed NLP solve (default: 100; the polish 200)")
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
     parser.add_argument("--seed", type=int, default=0, help="random seed (rrt, minlp; default 0)")
     parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
