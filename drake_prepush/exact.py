@@ -38,6 +38,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from pydrake.solvers import SolutionResult
 
 from drake_prepush import formulation, mechanics
 from drake_prepush.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
@@ -300,8 +301,12 @@ def enumerate_sequences(scenario: Scenario, start=None, goal=None, *, steps: int
         result = node_solver.Solve(program.prog, program.prog.initial_guess(), options)
         switches = sum(1 for a, b in zip(sequence[:-1], sequence[1:]) if a != b)
         objective = result.get_optimal_cost() + scenario.weights.lambda_kl * switches
+        # As in branch-and-bound: a point left at the iteration limit counts if it is feasible.
+        usable = result.is_success() or (
+            result.get_solution_result() == SolutionResult.kIterationLimit
+            and program.prog.CheckSatisfied(program.prog.GetAllConstraints(), result.get_x_val(), 1e-6))
         rows.append({"sequence": tuple(int(m) for m in sequence), "status": result.get_solution_result().name,
-                     "objective": objective if result.is_success() else math.inf,
+                     "objective": objective if usable else math.inf,
                      "time_s": time.perf_counter() - began})
     return rows
 

@@ -168,3 +168,18 @@ def test_local_solver_choice_is_checked():
     prog, *_ = mode_selection(0)
     with pytest.raises(ValueError, match="expected one of snopt, ipopt"):
         branch_and_bound(prog, BnbOptions(solver="gurobi"))
+
+
+def test_seeds_full_and_partial():
+    prog, p, x, _, _ = mode_selection(4)
+    reference = enumerate_binaries(prog)
+    best = reference.GetSolution(p)
+    full = {v: float(best[g, k]) for g in range(3) for k in range(4) for v in [p[g, k]]}
+    seeded = branch_and_bound(prog, seeds=[full])
+    assert seeded.history[0][1] == pytest.approx(reference.cost)   # the first incumbent is the seed's
+    assert seeded.cost == pytest.approx(reference.cost)
+    partial = {p[0, k]: float(best[0, k]) for k in range(4)}       # a dive: stage 0 fixed, the rest rounded
+    dived = branch_and_bound(prog, seeds=[partial])
+    assert dived.cost == pytest.approx(reference.cost)
+    with pytest.raises(ValueError, match="0 or 1"):
+        branch_and_bound(prog, seeds=[{p[0, 0]: 0.5}])

@@ -124,3 +124,26 @@ def test_translation_counts_and_bounds():
     assert [v.vtype() for v in translation.scip_variables] == ["BINARY"] * 3 + ["CONTINUOUS"] * 2
     assert translation.nonlinear_constraints == 2 and translation.nonlinear_costs == 1
     assert translation.objective_constant == pytest.approx(1.5)
+
+
+@pytest.mark.skipif(not SnoptSolver().available(), reason="the warm start comes from branch-and-bound (SNOPT)")
+def test_exact_program_translates_and_scip_keeps_the_warm_start():
+    """The exact MINLP of the square (N = 2) goes to SCIP as is: every variable is boxed, every
+    term symbolic. Warm-started from branch-and-bound, SCIP's incumbent is no worse and its
+    bound (global) is below it."""
+    from drake_prepush import exact
+    from drake_prepush.scenario import load_scenario
+
+    scenario = load_scenario("square")
+    start, goal = exact.sample_instances(scenario, 1, 11)[0]
+    program = exact.build_exact(scenario, start, goal, 2)
+    translation = scip.translate(program.prog)
+    assert len(translation.scip_variables) == program.prog.num_vars()
+    assert translation.nonlinear_constraints > 0 and translation.nonlinear_costs > 0
+    bnb = exact.solve_exact(program, "bnb")
+    outcome = exact.solve_exact(program, "scip", budget_s=5.0, warm=bnb.result)
+    result = outcome.result
+    assert result.found and not result.bounds_are_local
+    assert result.cost <= bnb.result.cost + 1e-6
+    assert result.bound <= result.cost + 1e-9
+    assert outcome.extra["warm_start"] == "bnb"

@@ -1,0 +1,183 @@
+"""The exact MINLP (Eq. 6-8): same builder as the relaxation, branch-and-bound vs enumeration, plans."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.solvers import SnoptSolver
+from pydrake.symbolic import Variable
+
+from drake_prepush import exact
+from drake_prepush.branch_and_bound import BnbOptions, enumerate_binaries
+from drake_prepush.cli import main
+from drake_prepush.plan import check_plan
+from drake_prepush.scenario import load_scenario
+
+pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is not in this Drake build")
+
+MODELS = Path(__file__).resolve().parent.parent / "models" / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def square():
+    return load_scenario("square")
+
+
+def sequence_of(program, values_of):
+    return tuple(int(m) for m in np.argmax(values_of(program.p), axis=1))
+
+
+def test_exact_program_is_the_relaxation_builder_with_binaries(square):
+    program = exact.build_exact(square, square.problem.start, square.problem.goal, 3)
+    binaries = [v for v in program.prog.decision_variables() if v.get_type() == Variable.Type.BINARY]
+    assert len(binaries) == 3 * len(square.pushers)                       # p_n^m, Eq. 6f
+    assert set(program.terms) == {"goal", "path", "switches"}            # Eq. 6a (+ switch count)
+    assert program.options.integer and program.options.cone == "exact"
+    # Eq. 6b for every pusher, active or not: one speed (and cone) per (segment, pusher).
+    assert program.speed.shape == (3, len(square.pushers))
+
+
+def test_switch_term_counts_switches(square):
+    program = exact.build_exact(square, square.problem.start, square.problem.goal, 3)
+    p = program.p
+    env = {v: 0.0 for v in p.reshape(-1)}
+    for n, m in enumerate((0, 0, 2)):   # one switch
+        env[p[n, m]] = 1.0
+    value = program.terms["switches"].Evaluate(env)
+    assert value == pytest.approx(square.weights.lambda_kl * 1)
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square, seed):
+    """N = 2, four pushers: the 16 sequences, each the continuous program with p fixed."""
+    start, goal = exact.sample_instances(square, 1, seed)[0]
+    program = exact.build_exact(square, start, goal, 2)
+    tree = exact.solve_exact(program, "bnb")
+    every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
+                                                        leaf_starts="program"))
+    assert tree.status == "optimal" and every.status == "optimal"
+    assert every.nodes == 16
+    assert sequence_of(program, tree.result.GetSolution) == sequence_of(program, every.GetSolution)
+    # Branch-and-bound leaves are also warm-started from node solutions, so it may find a
+    # slightly better local optimum of the same leaf, never a worse one here.
+    assert tree.result.cost <= every.cost * (1 + 1e-6)
+    assert tree.result.cost == pytest.approx(every.cost, rel=1e-3)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_branch_and_bound_branches_when_switching_is_free(square, seed):
+    """lambda_kl = 0: the constant-sequence seeds are not enough, the tree has to branch.
+
+    Without a switching cost several sequences come within 1% of each other, and which
+    one a local leaf solve lands on can change with the process's history (variable
+    ids). Over seeds 0-11 branch-and-bound found the enumeration's sequence on 7 and a
+    cheaper local optimum on the other 5 (its leaves are also warm-started from node
+    solutions), never a costlier one; that is what is asserted.
+    """
+    free = square.with_changes(weights=replace(square.weights, lambda_kl=0.0))
+    start, goal = exact.sample_instances(free, 1, seed)[0]
+    program = exact.build_exact(free, start, goal, 2)
+    tree = exact.solve_exact(program, "bnb")
+    every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
+                                                        leaf_starts="program"))
+    assert tree.result.nodes > 1
+    chosen = sequence_of(program, tree.result.GetSolution)
+    assert chosen[0] != chosen[1]            # a switch pays off when it is free
+    assert tree.result.cost <= every.cost * (1 + 1e-6)
+    assert tree.result.cost == pytest.approx(every.cost, rel=0.02)
+
+
+def test_minlp_plan_is_checked_and_reports_bounds(square):
+    plan = exact.plan_minlp(square)
+    assert plan["method"] == "minlp" and plan["solver"] == "bnb/snopt" and plan["status"] == "optimal"
+    report = check_plan(plan)
+    assert report.ok, report.failures
+    assert plan["bounds_are_local"] is True and plan["nodes"] >= 1
+    assert plan["bound"] <= plan["objective"] + 1e-12 and plan["gap"] == 0.0
+    # plan_cost is Eq. 6a on the rollout, recomputed here from the states.
+    states = np.array(plan["states"])
+    w = square.weights
+    distance = square.goal_distance(states[-1], plan["goal"])
+    path = np.sum(np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1))
+    pushers = [s["pusher"] for s in plan["segments"]]
+    switches = sum(a != b for a, b in zip(pushers[:-1], pushers[1:]))
+    assert plan["cost"] == pytest.approx(distance + w.lambda_p * path + w.lambda_kl * switches, rel=1e-12)
+    # The solver's smoothed objective and the plan's exact cost agree closely.
+    assert plan["cost"] == pytest.approx(plan["objective"], rel=0.02)
+    assert plan["reached"] == (plan["goal_distance"] <= plan["epsilon"])
+
+
+@pytest.fixture()
+def heavy_square(tmp_path):
+    """The square at 5 kg: m g = 49 N exceeds the 40 N friction budget, so no grasp holds anywhere."""
+    text = (MODELS / "square.yaml").read_text().replace("mass_kg: 0.5", "mass_kg: 5.0")
+    path = tmp_path / "heavy_square.yaml"
+    path.write_text(text.replace("name: square", "name: heavy_square"))
+    return path
+
+
+def test_no_feasible_pusher_sequence_is_reported_as_infeasible(heavy_square, tmp_path):
+    scenario = load_scenario(heavy_square)
+    plan = exact.plan_minlp(scenario, steps=2)
+    assert plan["status"] == "infeasible" and plan["segments"] == [] and plan["reached"] is False
+    assert plan["cost"] is None and plan["objective"] is None
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", str(heavy_square), "--method", "minlp", "--steps", "2", "--out", str(out)])
+    assert code == 1 and out.exists()
+
+
+def test_minlp_command_writes_a_plan_that_prepush_check_accepts(tmp_path, capsys):
+    out = tmp_path / "minlp.json"
+    code = main(["plan", "--scenario", "square", "--method", "minlp", "--steps", "2",
+                 "--start", "0.01,0.0,0.0", "--goal", "-0.01,-0.01,0.05", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert "method minlp (bnb/snopt)" in printed and "bound" in printed and "(local)" in printed
+    assert code in (0, 1)
+    assert main(["check", str(out)]) == 0
+
+
+def test_bad_exact_solver_is_an_input_error(square):
+    from drake_prepush.errors import InputError
+    with pytest.raises(InputError, match="expected one of bnb, scip"):
+        exact.plan_minlp(square, exact_solver="gurobi")
+    assert main(["plan", "--method", "minlp", "--budget", "0"]) == 2
+
+
+def test_sampled_instances_are_seeded_and_held(square):
+    first = exact.sample_instances(square, 4, 3)
+    again = exact.sample_instances(square, 4, 3)
+    other = exact.sample_instances(square, 4, 4)
+    for (a, b), (c, d) in zip(first, again):
+        np.testing.assert_array_equal(a, c)
+        np.testing.assert_array_equal(b, d)
+    assert not np.array_equal(first[0][0], other[0][0])
+    for start, goal in first:
+        for pose in (start, goal):
+            assert square.pad_region.contains(pose[None, :2])[0]
+            assert abs(pose[2]) <= exact.COMPARE_THETA_RAD
+
+
+@pytest.mark.skipif(not exact.region_binaries_supported(), reason="builder without region binaries")
+def test_non_convex_object_uses_region_binaries():
+    scenario = load_scenario("t_shape")
+    program = exact.build_exact(scenario, scenario.problem.start, scenario.problem.goal, 3)
+    pieces = len(scenario.pad_region.pieces)
+    assert pieces >= 2 and program.psi.shape == (3, pieces)
+    plan = exact.plan_minlp(scenario)
+    assert plan["status"] == "optimal"
+    assert check_plan(plan).ok
+    # Every state of the plan is in some convex piece (Eq. 8).
+    for state in plan["states"][1:]:
+        inside = [np.all(A @ np.array(state[:2]) <= b + 1e-9) for A, b in scenario.pad_region.piece_halfplanes]
+        assert any(inside)
+
+
+def test_plan_cost_is_infinite_nowhere_and_counts_switches():
+    plan = {"weights": {"lambda_s": 0.9, "lambda_theta": 0.1, "lambda_p": 0.1, "lambda_kl": 0.1},
+            "goal": [0.0, 0.0, 0.0], "states": [[0.03, 0.04, 0.0], [0.0, 0.04, 0.0], [0.0, 0.0, 0.2]],
+            "segments": [{"pusher": 0}, {"pusher": 1}]}
+    expected = 0.1 * 0.2 + 0.1 * (0.03 + 0.04) + 0.1 * 1
+    assert exact.plan_cost(plan) == pytest.approx(expected)
+    assert math.isfinite(exact.plan_cost(plan))
