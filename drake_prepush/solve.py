@@ -22,6 +22,7 @@ Pipeline of `plan_nlp`:
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, replace
 
@@ -337,12 +338,33 @@ def _rank(plan):
     return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
 
 
-def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint):
+def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint,
+               continuation=True):
     program, build_time = cached_program(scenario, base)
     program.set_problem(start, goal)
     initial_guess(program, start, goal, waypoint)
-    result, solve_time = _run(program, settings)
-    relaxed_cpu = _run.last_cpu_s
+    solve_time = relaxed_cpu = 0.0
+    blend_solution = None
+    if continuation and "entropy" in program.terms:
+        # Stage 1 without the entropy and KL terms: at uniform p the entropy term (lambda_e N log M)
+        # outweighs the goal term by an order of magnitude, so a single solve makes p one-hot
+        # first and settles on whatever pusher is nearest; the blend solved first shows which
+        # pushers move the pad towards the goal, and stage 2 (the full Eq. 14) starts from it.
+        weights = dataclasses.replace(scenario.weights, lambda_e=0.0, lambda_kl=0.0)
+        blend, blend_build = cached_program(scenario.with_changes(weights=weights), base)
+        blend.set_problem(start, goal)
+        blend.prog.SetInitialGuessForAllVariables(program.prog.initial_guess())
+        blend_result, blend_time = _run(blend, settings)
+        build_time += blend_build
+        solve_time += blend_time
+        relaxed_cpu += _run.last_cpu_s
+        x = blend_result.get_x_val()
+        if np.all(np.isfinite(x)):
+            program.prog.SetInitialGuessForAllVariables(x)
+            blend_solution = blend.solution(blend_result)
+    result, stage_time = _run(program, settings)
+    solve_time += stage_time
+    relaxed_cpu += _run.last_cpu_s
     status = result.get_solution_result().name
     info = {"variables": variables, "solver": solver, "num_steps": steps, "build_time_s": build_time,
             "relaxed_solve_time_s": solve_time, "relaxed_status": status, "polish_status": None,
@@ -376,20 +398,27 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
     plans = [candidate(chosen, lam_chosen, speeds, relaxed["T"], "rounded", None)]
 
     if polish:
-        # Eq. 10 first; if that sequence cannot reach the goal, the pushers that carried the
-        # largest share of each relaxed step (p * speed), which differ when a low-probability
-        # pusher moved the pad in the blend.
-        sequences = [tuple(int(m) for m in chosen)]
+        # Eq. 10 first. If that pusher sequence cannot reach the goal, other roundings of the
+        # same solve: the pushers that carried the largest share of each relaxed step
+        # (p * speed: a low-probability pusher may have moved the pad in the blend), then the
+        # same two roundings of the stage-1 blend (no entropy), which shows which pushers are
+        # useful before the entropy term picks one. `kept` records which rounding was executed.
+        candidates = [("eq10", relaxed, chosen)]
         if base.cone == "exact":
-            carried = np.argmax(relaxed["p"] * relaxed["speed"], axis=1)
-            if tuple(carried) != sequences[0]:
-                sequences.append(tuple(int(m) for m in carried))
-        statuses = []
-        for sequence in sequences:
-            polish_options = replace(base, pushers=sequence)
-            polisher, polish_build = cached_program(scenario, polish_options)
+            candidates.append(("carried", relaxed, np.argmax(relaxed["p"] * relaxed["speed"], axis=1)))
+            if blend_solution is not None:
+                candidates.append(("blend", blend_solution, np.argmax(blend_solution["p"], axis=1)))
+                candidates.append(("blend-carried", blend_solution,
+                                   np.argmax(blend_solution["p"] * blend_solution["speed"], axis=1)))
+        tried, statuses = set(), []
+        for label, source, sequence in candidates:
+            sequence = tuple(int(m) for m in sequence)
+            if sequence in tried:
+                continue
+            tried.add(sequence)
+            polisher, polish_build = cached_program(scenario, replace(base, pushers=sequence))
             polisher.set_problem(start, goal)
-            _warm_start_polish(polisher, relaxed, sequence, start, goal)
+            _warm_start_polish(polisher, source, sequence, start, goal)
             polish_result, polish_time = _run(polisher, settings.for_polish())
             polish_status = polish_result.get_solution_result().name
             statuses.append(polish_status)
@@ -400,12 +429,13 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
             if np.all(np.isfinite(polished["lam"])):
                 speeds = None if polished["speed"] is None else polished["speed"][:, 0]
                 plans.append(candidate(np.array(sequence), polished["lam"][:, 0], speeds, polished["T"],
-                                       "polished" if len(statuses) == 1 else "polished-carried",
-                                       polish_status))
-            if plans[-1]["reached"]:
-                break
-        info["polish_status"] = statuses[0] if len(statuses) == 1 else "/".join(statuses)
+                                       f"polished-{label}", polish_status))
+                if plans[-1]["reached"]:
+                    break
+        info["polish_status"] = "/".join(statuses)
         plans[0]["polish_status"] = info["polish_status"]
+        if blend_solution is not None:
+            info["blend_probabilities"] = blend_solution["p"]
 
     # Keep the polished plan if it is valid (or better), else the plainly rounded one.
     best = min(plans, key=_rank)

@@ -43,7 +43,7 @@ def test_rounded_rollout_is_what_is_reported(square_plan, square):
     # mechanics.md 7 item 15: the executed twist of each segment is a stable push of the argmax
     # pusher at the *rounded* state, and the reported distance is the rounded rollout's.
     plan, info = square_plan
-    assert plan["kept"] in ("rounded", "polished")   # the argmax sequence, not the fallback
+    assert plan["kept"] in ("rounded", "polished-eq10")   # the argmax sequence, not a fallback
     state = np.array(plan["start"])
     for n, segment in enumerate(plan["segments"]):
         assert segment["pusher"] == int(np.argmax(info["probabilities"][n]))   # Eq. 10
