@@ -123,6 +123,7 @@ class BnbOptions:
     integrality_tol: float = 1e-6         # a binary within this of 0 or 1 counts as integral
     feasibility_tol: float = 1e-6         # constraint tolerance of a leaf point the solver left at its iteration limit
     leaf_starts: str = "both"             # leaf re-solve warm starts: "node", "program" or "both"
+    leaf_retries: int = 2                 # re-solves of a cached leaf from cheaper node points (see _Search.leaf)
 
 
 @dataclass
@@ -184,6 +185,7 @@ class _Search:
         self.solver = make_solver(options.solver)
         self.solver_options = options.solver_options
         self.leaf_cache: dict = {}
+        self.leaf_retries: dict = {}
         self.leaf_solves = 0
         self.unreliable = 0
         self.errors: list = []
@@ -221,13 +223,24 @@ class _Search:
             out[chosen] = 1.0
         return out
 
-    def leaf(self, assignment: np.ndarray, warm: np.ndarray, extra_starts=()) -> float:
-        """Solves the program with every binary fixed; updates the incumbent; returns its cost (inf if infeasible)."""
+    def leaf(self, assignment: np.ndarray, warm: np.ndarray, extra_starts=(), warm_cost: float = math.inf) -> float:
+        """Solves the program with every binary fixed; updates the incumbent; returns its cost (inf if infeasible).
+
+        Leaves are cached by assignment. A cached leaf is solved again only from a node
+        solution whose relaxed cost (`warm_cost`) is below the leaf's known cost: the leaf
+        solve is local too, and such a node point suggests a better local optimum nearby.
+        """
         key = tuple(int(v) for v in assignment)
         if key in self.leaf_cache:
-            return self.leaf_cache[key]
-        starts = {"node": [warm], "program": [self.relaxed.initial_guess],
-                  "both": [warm, self.relaxed.initial_guess]}[self.options.leaf_starts] + list(extra_starts)
+            known = self.leaf_cache[key]
+            tolerance = max(self.options.absolute_gap, self.options.relative_gap * abs(known))
+            if not (warm_cost < known - tolerance) or self.leaf_retries.get(key, 0) >= self.options.leaf_retries:
+                return known
+            self.leaf_retries[key] = self.leaf_retries.get(key, 0) + 1
+            starts = [warm]
+        else:
+            starts = {"node": [warm], "program": [self.relaxed.initial_guess],
+                      "both": [warm, self.relaxed.initial_guess]}[self.options.leaf_starts] + list(extra_starts)
         unique = []
         for start in starts:
             if not any(np.array_equal(start, other) for other in unique):
@@ -248,13 +261,13 @@ class _Search:
                                                      self.options.feasibility_tol))
             if usable and result.get_optimal_cost() < best_cost:
                 best_cost, best_x = result.get_optimal_cost(), x
-        self.leaf_cache[key] = best_cost
+        self.leaf_cache[key] = min(best_cost, self.leaf_cache.get(key, math.inf))
         if best_x is not None and best_cost < self.best_cost:
             best_x = best_x.copy()
             best_x[self.relaxed.binary_index] = assignment
             self.best_cost, self.best_x = best_cost, best_x
             self.history.append((self.elapsed(), best_cost))
-        return best_cost
+        return self.leaf_cache[key]
 
     def closed(self, bound: float) -> bool:
         """True when a node with this relaxed cost cannot improve the incumbent by more than the gap."""
@@ -304,7 +317,8 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
         result = search.solve(lower, upper, relaxed.initial_guess)
         if result is not None and result.get_solution_result() not in _INFEASIBLE:
             x = result.GetSolution(relaxed.variables)
-            search.leaf(search.round(x, lower, upper), x)
+            search.leaf(search.round(x, lower, upper), x,
+                        warm_cost=result.get_optimal_cost() if result.is_success() else math.inf)
     nodes = 0
     status = None
     tol = options.integrality_tol
@@ -354,8 +368,8 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
                 search.history.append((search.elapsed(), cost))
             continue
         # Incumbents from rounding (an integral solution rounds to itself).
-        for _, candidate in sorted(solved, key=lambda item: item[0]):
-            search.leaf(search.round(candidate, node.lower, node.upper), candidate)
+        for value, candidate in sorted(solved, key=lambda item: item[0]):
+            search.leaf(search.round(candidate, node.lower, node.upper), candidate, warm_cost=value)
         if not solved:
             search.leaf(search.round(x, node.lower, node.upper), x)
         if search.closed(bound):

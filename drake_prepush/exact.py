@@ -156,16 +156,24 @@ def _no_plan(scenario: Scenario, start, goal, *, solver: str, status: str, time_
     return plan
 
 
-def solver_settings(solver: str = "snopt"):
-    """SolverOptions of the node solves: the relaxation's defaults (`solve.SolverSettings`).
+# Node and leaf solves (set here, not inherited from the relaxation's defaults, which are tuned
+# for its own job). Optimality 1e-4 is ample for costs compared to 1%. SNOPT's default budget
+# of 5000 total minor iterations stops many leaves (fixed pushers) far from feasible (violations
+# ~1e-3) where 50000 lets the same solves converge in a few tenths of a second; a leaf that
+# fails can cost the branch-and-bound its incumbent.
+NODE_OPTIMALITY_TOL = 1e-4
+NODE_FEASIBILITY_TOL = 1e-7
+NODE_MAJOR_ITERATIONS = 500
+NODE_MINOR_ITERATIONS = 50000
 
-    A tighter optimality tolerance does not change the costs at the 1e-6 level here but
-    makes SNOPT stop at its iteration limit on some leaves; branch-and-bound accepts such
-    a leaf point only if it is feasible.
-    """
+
+def solver_settings(solver: str = "snopt"):
+    """SolverOptions of the node and leaf solves (see the NODE_* constants)."""
     from drake_prepush.solve import SolverSettings
 
-    return SolverSettings(solver=solver).drake_options()[1]
+    return SolverSettings(solver=solver, optimality_tol=NODE_OPTIMALITY_TOL, feasibility_tol=NODE_FEASIBILITY_TOL,
+                          major_iterations=NODE_MAJOR_ITERATIONS,
+                          minor_iterations=NODE_MINOR_ITERATIONS).drake_options()[1]
 
 
 @dataclass
@@ -175,7 +183,8 @@ class ExactSolve:
     status: str
     solver: str                 # "bnb/snopt", "scip", ...
     found: bool
-    time_s: float
+    time_s: float               # wall clock, s
+    cpu_s: float                # process CPU time, s (comparable on a loaded machine)
     extra: dict
     arrays: dict | None         # p, lam, speed, T (see _solution_arrays), None without a solution
     result: object              # BnbResult or ScipResult
@@ -193,7 +202,7 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
     """
     if exact_solver not in EXACT_SOLVERS:
         raise InputError(f"exact solver {exact_solver!r}: expected one of {', '.join(EXACT_SOLVERS)}")
-    began = time.perf_counter()
+    began, began_cpu = time.perf_counter(), time.process_time()
     if exact_solver == "bnb" or warm is None:
         bnb = branch_and_bound(program.prog, BnbOptions(
             solver=solver, solver_options=solver_settings(solver), node_limit=node_limit,
@@ -217,9 +226,10 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
                  "certified": result.certified, "warm_start": "bnb" if bnb.found else "none",
                  "warm_start_time_s": bnb_time}
         name = "scip"
-    elapsed = time.perf_counter() - began
+    elapsed, cpu = time.perf_counter() - began, time.process_time() - began_cpu
+    extra["cpu_time_s"] = cpu
     arrays = _solution_arrays(program, result.GetSolution) if result.found else None
-    return ExactSolve(status=result.status, solver=name, found=result.found, time_s=elapsed, extra=extra,
+    return ExactSolve(status=result.status, solver=name, found=result.found, time_s=elapsed, cpu_s=cpu, extra=extra,
                       arrays=arrays, result=result)
 
 
@@ -366,19 +376,23 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
     for index, (start, goal) in enumerate(pairs):
         row = {"scenario": scenario.name, "instance": index, "seed": seed, "steps": steps,
                "start": [round(float(v), 6) for v in start], "goal": [round(float(v), 6) for v in goal]}
+        began_cpu = time.process_time()
         try:
             relaxed, _ = plan_nlp(scenario, start, goal, steps=steps, variables=variables)
         except PrepushError as error:
             relaxed = None
             row["relaxed_error"] = str(error)
+        relaxed_cpu = time.process_time() - began_cpu
         row.update(_plan_columns("relaxed", relaxed))
+        row["relaxed_cpu_s"] = relaxed_cpu
 
         program = build_exact(scenario, start, goal, steps, variables)
         bnb = solve_exact(program, "bnb", budget_s=bnb_budget_s)
         bnb_plan = (_plan_from(program, bnb.arrays, start, goal, solver=bnb.solver, status=bnb.status,
                                time_s=bnb.time_s, extra=bnb.extra) if bnb.found else None)
         row.update(_plan_columns("bnb", bnb_plan))
-        row.update({"bnb_status": bnb.status, "bnb_time_s": bnb.time_s, "bnb_nodes": bnb.extra["nodes"],
+        row.update({"bnb_status": bnb.status, "bnb_time_s": bnb.time_s, "bnb_cpu_s": bnb.cpu_s,
+                    "bnb_nodes": bnb.extra["nodes"],
                     "bnb_leaf_solves": bnb.extra["leaf_solves"], "bnb_bound": bnb.extra["bound"],
                     "bnb_gap": bnb.extra["gap"]})
         exact_costs = [row["bnb_cost"]]
@@ -403,6 +417,7 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
                             and row["relaxed_sequence"] == row["bnb_sequence"])
         row["time_ratio"] = (row["bnb_time_s"] / row["relaxed_time_s"]
                              if row.get("relaxed_time_s") else None)
+        row["cpu_ratio"] = row["bnb_cpu_s"] / relaxed_cpu if relaxed_cpu > 0 else None
         rows.append(row)
         if progress:
             progress(row)
@@ -436,6 +451,8 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
         "agree_fraction": (sum(1 for r in rows if r["agree"]) / count) if count else None,
         "median_time_ratio": median(r["time_ratio"] for r in rows),
         "median_bnb_time_s": median(r["bnb_time_s"] for r in rows),
+        "median_bnb_cpu_s": median(r["bnb_cpu_s"] for r in rows),
+        "median_cpu_ratio": median(r["cpu_ratio"] for r in rows),
         "median_relaxed_time_s": median(r["relaxed_time_s"] for r in rows),
         "scip_certified": sum(1 for r in rows if r.get("scip_certified")),
         "scip_run": sum(1 for r in rows if "scip_status" in r),

@@ -32,11 +32,13 @@ from drake_prepush.scenario import load_scenario
 COLUMNS = [
     "instance", "start", "goal",
     "relaxed_sequence", "relaxed_cost", "relaxed_goal_distance", "relaxed_reached", "relaxed_time_s",
-    "bnb_sequence", "bnb_cost", "bnb_goal_distance", "bnb_reached", "bnb_status", "bnb_time_s", "bnb_nodes",
+    "bnb_sequence", "bnb_cost", "bnb_goal_distance", "bnb_reached", "bnb_status", "bnb_time_s", "bnb_cpu_s",
+    "bnb_nodes",
     "bnb_leaf_solves", "bnb_bound", "bnb_gap",
     "scip_sequence", "scip_cost", "scip_goal_distance", "scip_reached", "scip_status", "scip_time_s",
     "scip_nodes", "scip_bound", "scip_gap", "scip_certified",
-    "exact_cost", "relaxed_minus_exact", "within_tol", "agree", "time_ratio", "relaxed_error",
+    "exact_cost", "relaxed_minus_exact", "within_tol", "agree", "time_ratio", "relaxed_cpu_s", "cpu_ratio",
+    "relaxed_error",
 ]
 
 
@@ -92,7 +94,8 @@ def summary_lines(summary: dict) -> list[str]:
         f"of {summary['instances']} instances (same pusher sequence: {pct(summary['agree_fraction'])})",
         f"median time ratio (branch-and-bound / relaxation): {num(summary['median_time_ratio'])}; "
         f"median times: relaxation {num(summary['median_relaxed_time_s'], ' s')}, "
-        f"branch-and-bound {num(summary['median_bnb_time_s'], ' s')} (local bounds)",
+        f"branch-and-bound {num(summary['median_bnb_time_s'], ' s')} (local bounds); CPU: branch-and-bound "
+        f"{num(summary['median_bnb_cpu_s'], ' s')}, ratio {num(summary['median_cpu_ratio'])}",
         f"goal reached (<= epsilon): relaxation {summary['relaxed_reached']}, "
         f"branch-and-bound {summary['bnb_reached']} of {summary['instances']}",
     ]
