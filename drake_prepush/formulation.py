@@ -117,6 +117,8 @@ class Options:
     path_smoothing: float = 1e-4         # m
     containment_margin_m: float = 1e-5   # m, keeps the solver's tolerance inside the pad region
     grasp_margin_min: float = 1e-3       # lower bound on grasp_margin(P_n) (dimensionless)
+    region: str = "smooth"               # containment of a non-convex object: "smooth" (Eq. 11-12, the
+                                         # conservative sigmoid blend) or "binary" (Eq. 8, psi binaries, big-M)
 
     def __post_init__(self):
         if self.variables not in VARIABLE_SETS:
@@ -126,6 +128,8 @@ class Options:
             raise ValueError(f"num_steps = {self.num_steps!r}: expected an integer >= 1")
         if self.cone not in CONE_MODELS:
             raise ValueError(f"cone = {self.cone!r}: expected one of {', '.join(CONE_MODELS)}")
+        if self.region not in ("smooth", "binary"):
+            raise ValueError(f"region = {self.region!r}: expected 'smooth' or 'binary'")
         if self.cone == "polyhedral" and not self.twist_variables:
             raise ValueError("cone = 'polyhedral' needs twist_variables=True")
 
@@ -371,6 +375,7 @@ class Program:
     start_box: Any = None
     goal_box: Any = None
     speed: Any = None               # (N, K) scaled twist norms (exact cone), m/s
+    psi: Any = None                 # (N, L) binary piece indicators of P_1..P_N (region="binary", Eq. 8)
 
     @property
     def twist_variables(self) -> bool:
@@ -564,10 +569,27 @@ def _build(scenario, start, goal, options) -> Program:
     # grasp holds (mechanics.md 2.3), |theta| limit.
     region = scenario.pad_region
     limit = scenario.problem.theta_limit_rad
+    psi = None
+    if options.region == "binary" and not region.is_convex:
+        # Eq. 8: psi_{l,n} = 1 puts P_n in convex piece l (sum_l psi = 1), by big-M half-planes.
+        pieces = region.piece_halfplanes
+        psi = prog.NewBinaryVariables(N, len(pieces), "psi")
+        corners = np.array([[region.bounds[i], region.bounds[j]] for i in (0, 2) for j in (1, 3)])
+        for n in range(N):
+            prog.AddLinearEqualityConstraint(np.ones((1, len(pieces))), [1.0], psi[n])
     for n in range(1, N + 1):
         x, z, theta = P[n]
-        for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
-            prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
+        if psi is None:
+            for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
+                prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
+        else:
+            for l, (A, b) in enumerate(pieces):
+                # M: the largest violation of piece l's half-planes over the region's bounding box.
+                big_m = np.max(corners @ A.T - b, axis=0) + options.containment_margin_m
+                for i in range(len(b)):
+                    prog.AddConstraint(_as_expression(A[i, 0] * x + A[i, 1] * z - b[i]
+                                                      + options.containment_margin_m
+                                                      - big_m[i] * (1 - psi[n - 1, l])), -np.inf, 0.0)
         prog.AddConstraint(_as_expression(mechanics.grasp_margin(scenario, np.array([x, z], dtype=object))),
                            options.grasp_margin_min, np.inf)
         prog.AddConstraint(_as_expression(theta), -limit, limit)
@@ -594,7 +616,7 @@ def _build(scenario, start, goal, options) -> Program:
 
     program = Program(prog=prog, scenario=scenario, options=options, num_steps=N, pusher_ids=pusher_ids,
                       xi=xi, lam=lam, p=p, P=P, T=T, start=start_vars, goal=goal_vars, terms=terms,
-                      scale=scale, start_box=start_box, goal_box=goal_box, speed=speed)
+                      scale=scale, start_box=start_box, goal_box=goal_box, speed=speed, psi=psi)
     return program
 
 

@@ -208,3 +208,29 @@ def test_vectorised_segment_evaluator_matches_symbolic(square, variables, pusher
             assert set(ga) == set(gb)
             for name in ga:
                 assert ga[name] == pytest.approx(gb[name], rel=1e-9, abs=1e-12)
+
+
+def test_binary_region_variables_encode_the_pieces_exactly():
+    # Eq. 8: with psi fixed to a piece, a point is feasible iff it lies in that piece (margin aside).
+    t_shape = load_scenario("t_shape")
+    program = F.build_program(t_shape, options=F.Options(variables="xi-p-P", num_steps=1, integer=True,
+                                                         region="binary"))
+    pieces = t_shape.pad_region.piece_halfplanes
+    assert program.psi.shape == (1, len(pieces))
+    prog = program.prog
+    rng = np.random.default_rng(4)
+    names = lambda b: [v.get_name() for v in b.variables()]
+    big = [b for b in prog.GetAllConstraints()
+           if any(n.startswith("psi(") for n in names(b)) and any(n.startswith("P(") for n in names(b))]
+    assert len(big) == sum(len(b) for _, b in pieces)
+    x0, z0, x1, z1 = t_shape.pad_region.bounds
+    for _ in range(200):
+        point = rng.uniform([x0, z0], [x1, z1])
+        for l, (A, b) in enumerate(pieces):
+            values = {program.P[1][0].get_name(): point[0], program.P[1][1].get_name(): point[1]}
+            values.update({program.psi[0, j].get_name(): float(j == l) for j in range(len(pieces))})
+            satisfied = all(np.all(binding.evaluator().Eval(np.array([values[v.get_name()]
+                                                                      for v in binding.variables()]))
+                                   <= binding.evaluator().upper_bound() + 1e-12) for binding in big)
+            inside = bool(np.all(A @ point <= b - program.options.containment_margin_m))
+            assert satisfied == inside
