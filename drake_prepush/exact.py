@@ -11,9 +11,16 @@ variable, constraint and cost term that they have in common:
   (the entropy term vanishes for binary p) plus lambda_kl * (number of pusher
   switches), the exact counterpart of the KL term;
 * containment: for a convex object the exact half-planes (Eq. 7); for a
-  non-convex one, binary region variables psi_{l,n} with big-M containment
-  over `Region.piece_halfplanes` (Eq. 8), when the builder provides them
-  (`formulation.Options.region`, see `region_binaries_supported`).
+  non-convex one, binary region variables psi_{l,n} (sum_l psi_{l,n} = 1) with
+  big-M containment over `Region.piece_halfplanes` (Eq. 8; the builder's
+  ``region="binary"``). Why big-M and not the printed bilinear
+  psi_l (A_l p - b_l) <= 0: for binary psi both are the same set, but big-M is
+  linear in (p, psi), so the continuous relaxation a branch-and-bound node
+  solves is a polytope in (p, psi) rather than a non-convex bilinear set, and
+  SCIP needs no spatial branching on the products. M is the largest violation
+  of each half-plane over the pad region's bounding box (every piece lies in
+  it), so it is finite and as tight as that box allows; with such an M the
+  big-M relaxation is the McCormick relaxation of the bilinear form.
 
 Costs of plans from different methods are compared with `plan_cost`, which
 evaluates Eq. 6a exactly (no smoothing) on a plan's rounded rollout, so the
