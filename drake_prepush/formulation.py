@@ -5,9 +5,13 @@ Variables (per push segment n = 0..N-1 and pusher m = 0..M-1):
 * ``xi[n, m]``: the twist, in *scaled* state-rate coordinates
   ``(x_dot, z_dot, r e theta_dot)`` (m/s each; `mechanics.scaling`). Omega in raw
   units is 100-1000 times larger than v, so the solver sees the scaled twist.
-  Bounded componentwise by ``speed_limit_mps`` (0.06 m/s: |v| <= 0.06 m/s and
-  |r e omega| <= 0.06 m/s, so one segment of T/N = 2/3 s moves the pad at most
-  4 cm, about half the object, and one segment of 2 s 12 cm, its diagonal). The
+  With the exact cone and direct transcription xi is an expression,
+  speed * (u_f, u_tau / (r e)) of the limit-surface point u (fewer variables and
+  constraints); in single shooting, or with ``twist_variables=True``, it is a
+  variable tied to that expression by equalities (as expressions, rollout states
+  would nest without bound). The scaled speed |xi| is at most
+  ``speed_limit_mps`` (0.06 m/s, so a segment of T/N = 2/3 s moves the pad at
+  most 4 cm, about half the object, and one of 2 s 12 cm, its diagonal). The
   motion cone is scale invariant, so this bound and T only fix how fast a push
   is, never which pushes exist. A tight bound matters for the relaxation: a
   pusher with a small p can otherwise carry the blended step of Eq. 9 with a
@@ -628,7 +632,6 @@ def _state_inputs(options: Options, n: int, start_vars, P, p, xi, T, N, scale):
     """Variables defining s_n = P_n[:2] and the map values -> (s, ds/dvalues)."""
     if options.transcription or n == 0:
         variables = np.array([P[n][0], P[n][1]]) if options.transcription else start_vars[:2]
-        variables = np.array([v if isinstance(v, sym.Variable) else _only_variable(v) for v in variables])
         return variables, lambda values: (values, np.eye(2))
     # Single shooting: s_n = s_0 + delta * sum_{j<n} sum_k p_jk xi_jk[:2] / scale[:2].
     K = xi.shape[1]
@@ -669,13 +672,6 @@ def _state_inputs(options: Options, n: int, start_vars, P, p, xi, T, N, scale):
         return s, jac
 
     return variables, state_map
-
-
-def _only_variable(expression):
-    variables = list(expression.GetVariables())
-    if len(variables) != 1:
-        raise ValueError(f"expected a single variable, got {expression}")
-    return variables[0]
 
 
 def program_key(scenario: Scenario, options: Options) -> str:

@@ -44,9 +44,8 @@ SCHEMA = "drake_prepush.plan/1"
 # Absolute tolerance (m, rad) for comparing stored states with a fresh rollout:
 # JSON round-trips floats exactly, so anything above rounding noise is tampering.
 ROLLOUT_TOL = 1e-9
-# Relative tolerance of the polyhedral cone test (MotionCone.contains) and of the
-# exact membership NNLS residual (mechanics.md 2.6).
-CONE_REL_TOL = 1e-9
+# Relative tolerance of the exact membership NNLS residual (mechanics.md 2.6), used by
+# MotionCone.contains (exact since mechanics 6d3f358) and by exact_membership.
 EXACT_REL_TOL = 1e-7
 
 
@@ -231,6 +230,7 @@ class SegmentCheck:
     exact_at_start: bool            # exact_membership (mechanics.md 2.6) at the start state
     strictly_inside_at_start: bool  # pusher contact forces strictly inside their friction cones
     exact_at_end: bool              # information only: membership at the end state
+    in_polyhedral_cone: bool        # information only: in the paper's cone{edge twists} at the start
 
 
 @dataclass
@@ -322,15 +322,14 @@ def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:
         name = scenario.pushers[index].name
         twist, s0, s1 = twists[n], states[n], states[n + 1]
         cone = mechanics.motion_cone(scenario, index, s0[:2])
-        in_cone = cone.contains(twist, rel_tol=CONE_REL_TOL)
+        in_cone = cone.contains(twist, rel_tol=EXACT_REL_TOL)   # MotionCone.contains is the exact cone
         exact = mechanics.exact_membership(scenario, index, s0[:2], twist, rel_tol=EXACT_REL_TOL)
         at_end = mechanics.exact_membership(scenario, index, s1[:2], twist, rel_tol=EXACT_REL_TOL)
         report.segments.append(SegmentCheck(index, bool(in_cone), exact.inside, exact.strictly_inside,
-                                            at_end.inside))
+                                            at_end.inside, bool(cone.contains_polyhedral(twist))))
         if not in_cone:
-            distance = cone.project(twist)[1] / max(np.linalg.norm(twist * cone.scale), 1e-300)
             fail(f"segment {n} ({name}): twist {twist.tolist()} is outside the {name} motion cone at its "
-                 f"start state {s0.tolist()} (relative distance {distance:.2e})")
+                 f"start state {s0.tolist()}")
         if not exact.inside:
             fail(f"segment {n} ({name}): twist {twist.tolist()} fails the exact stable-push check at "
                  f"{s0.tolist()}: {exact.reason}")
@@ -356,9 +355,11 @@ def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:
 def summary_lines(plan: dict) -> list[str]:
     """A short human-readable summary (status, time, distance, reached, pusher sequence)."""
     names = [s.get("pusher_name") or str(s["pusher"]) for s in plan["segments"]]
+    status = f"status {plan['status']}"
+    if plan.get("polish_status"):
+        status += f" (polish {plan['polish_status']}; executed: {plan.get('kept', '?')})"
     lines = [
-        f"method {plan['method']} ({plan['solver']}), status {plan['status']}, "
-        f"solve time {plan['solve_time_s']:.3f} s",
+        f"method {plan['method']} ({plan['solver']}), {status}, solve time {plan['solve_time_s']:.3f} s",
         f"rounded goal distance {plan['goal_distance']:.3e} (epsilon {plan['epsilon']:g}), "
         f"reached: {'yes' if plan['reached'] else 'no'}",
         f"pushers ({len(names)} segments): {' -> '.join(names) if names else '(none)'}",
