@@ -47,6 +47,8 @@ ROLLOUT_TOL = 1e-9
 # Relative tolerance of the exact membership NNLS residual (mechanics.md 2.6), used by
 # MotionCone.contains (exact since mechanics 6d3f358) and by exact_membership.
 EXACT_REL_TOL = 1e-7
+# The polyhedral cone{edge twists} test's tolerance (kept: drake_prepush.rrt imports it).
+CONE_REL_TOL = 1e-9
 
 
 class PlanError(PrepushError):
