@@ -130,7 +130,7 @@ class BnbOptions:
 class BnbResult:
     """What the search found.
 
-    status: "optimal" (tree closed within the gap; local bounds, see module doc),
+    status: "locally_optimal" (tree closed within the gap, but under local bounds: see the module doc),
     "node_limit" / "time_limit" (stopped early; `cost` is the best incumbent if any),
     "infeasible" (tree closed, no node feasible for the local solver).
     `bound` is the smallest relaxed cost among open nodes (or the incumbent when
@@ -388,9 +388,9 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
             heapq.heappush(open_nodes, _Node(bound, (depth, next(counter)), lower, upper, x))
     found = search.best_x is not None
     if status is None:
-        status = "optimal" if found else "infeasible"
+        status = "locally_optimal" if found else "infeasible"
     open_bounds = [n.bound for n in open_nodes if not search.closed(n.bound)]
-    if status == "optimal":
+    if status == "locally_optimal":
         bound = search.best_cost
     elif open_bounds:
         bound = min(open_bounds)
@@ -439,13 +439,14 @@ def enumerate_binaries(prog: MathematicalProgram, options: BnbOptions | None = N
     """
     options = options or BnbOptions()
     search = _Search(prog, options)
+    complete = True
     for values in assignments(prog):
         if search.elapsed() >= options.time_limit_s:
+            complete = False
             break
         search.leaf(values, search.relaxed.initial_guess, starts)
     found = search.best_x is not None
-    complete = search.elapsed() < options.time_limit_s
-    status = ("optimal" if found else "infeasible") if complete else "time_limit"
+    status = ("enumerated" if found else "infeasible") if complete else "time_limit"
     b = search.relaxed.binary_index
     originals = np.array(list(prog.decision_variables()))
     cost = search.best_cost if found else math.inf

@@ -65,7 +65,7 @@ def test_matches_exhaustive_enumeration(seed, switching):
     prog, p, x, _, _ = mode_selection(seed, switching=switching)
     tree = branch_and_bound(prog)
     every = enumerate_binaries(prog)
-    assert tree.status == "optimal" and every.status == "optimal"
+    assert tree.status == "locally_optimal" and every.status == "enumerated"
     assert tree.cost == pytest.approx(every.cost, abs=1e-7)
     np.testing.assert_array_equal(tree.GetSolution(p), every.GetSolution(p))
     assert tree.bound <= tree.cost + 1e-12 and tree.gap == 0.0
@@ -118,7 +118,7 @@ def test_python_function_constraints_carry_over():
     prog.SetInitialGuess(x, [-2.0, -0.5])   # on the branch x < 0 of the hyperbola
     tree = branch_and_bound(prog)
     every = enumerate_binaries(prog)
-    assert tree.status == "optimal"
+    assert tree.status == "locally_optimal"
     assert tree.cost == pytest.approx(every.cost, abs=1e-6)
     np.testing.assert_array_equal(tree.GetSolution(b), every.GetSolution(b))
     # b0 at the box corner x = (-3, -3): cost -6 + 1.8 = -4.2 beats b1 (at least 2).
@@ -160,7 +160,7 @@ def test_program_without_binaries_is_one_nlp():
     prog.AddBoundingBoxConstraint(0, 3, x)
     prog.AddCost((x[0] - 2) ** 2 + 1)
     result = branch_and_bound(prog)
-    assert result.status == "optimal" and result.nodes == 1
+    assert result.status == "locally_optimal" and result.nodes == 1
     assert result.cost == pytest.approx(1.0) and result.GetSolution(x[0]) == pytest.approx(2.0, abs=1e-6)
 
 

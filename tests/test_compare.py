@@ -22,7 +22,7 @@ def rows():
 def test_rows_hold_every_method_and_a_consistent_verdict(rows):
     assert [row["instance"] for row in rows] == [0, 1]
     for row in rows:
-        assert row["bnb_status"] == "optimal" and row["bnb_sequence"].count("-") == 1
+        assert row["bnb_status"] == "locally_optimal" and row["bnb_sequence"].count("-") == 1
         assert row["relaxed_cost"] is not None and row["bnb_cost"] is not None
         assert row["exact_cost"] == row["bnb_cost"]
         assert row["within_tol"] == (row["relaxed_cost"] <= 1.01 * row["exact_cost"])
@@ -57,7 +57,7 @@ def test_command_writes_csv_and_table(tmp_path, capsys):
     with open(tmp_path / "compare_square.csv") as stream:
         table = list(csv.DictReader(stream))
     assert len(table) == 1 and list(table[0]) == COLUMNS
-    assert table[0]["bnb_status"] == "optimal"
+    assert table[0]["bnb_status"] == "locally_optimal"
     text = (tmp_path / "compare_square.md").read_text()
     assert "| # | relaxed seq |" in text and "local" in text
 

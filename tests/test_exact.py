@@ -57,7 +57,7 @@ def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square, s
     tree = exact.solve_exact(program, "bnb")
     every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
                                                         leaf_starts="program"))
-    assert tree.status == "optimal" and every.status == "optimal"
+    assert tree.status == "locally_optimal" and every.status == "enumerated"
     assert every.nodes == 16
     assert sequence_of(program, tree.result.GetSolution) == sequence_of(program, every.GetSolution)
     # Branch-and-bound leaves are also warm-started from node solutions, so it may find a
@@ -91,7 +91,7 @@ def test_branch_and_bound_branches_when_switching_is_free(square, seed):
 
 def test_minlp_plan_is_checked_and_reports_bounds(square):
     plan = exact.plan_minlp(square)
-    assert plan["method"] == "minlp" and plan["solver"] == "bnb/snopt" and plan["status"] == "optimal"
+    assert plan["method"] == "minlp" and plan["solver"] == "bnb/snopt" and plan["status"] == "locally_optimal"
     report = check_plan(plan)
     assert report.ok, report.failures
     assert plan["bounds_are_local"] is True and plan["nodes"] >= 1
@@ -166,7 +166,7 @@ def test_non_convex_object_uses_region_binaries():
     pieces = len(scenario.pad_region.pieces)
     assert pieces >= 2 and program.psi.shape == (3, pieces)
     plan = exact.plan_minlp(scenario)
-    assert plan["status"] == "optimal"
+    assert plan["status"] == "locally_optimal"
     assert check_plan(plan).ok
     # Every state of the plan is in some convex piece (Eq. 8).
     for state in plan["states"][1:]:
