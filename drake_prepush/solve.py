@@ -88,6 +88,8 @@ class SolverSettings:
         return solver, options
 
 
+BLEND_ITERATIONS = 60   # major iterations of the stage-1 blend (a warm start only)
+
 _CACHE: dict = {}
 _CACHE_LIMIT = 256
 
@@ -354,7 +356,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
         blend, blend_build = cached_program(scenario.with_changes(weights=weights), base)
         blend.set_problem(start, goal)
         blend.prog.SetInitialGuessForAllVariables(program.prog.initial_guess())
-        blend_result, blend_time = _run(blend, settings)
+        blend_result, blend_time = _run(blend, replace(settings, major_iterations=BLEND_ITERATIONS))
         build_time += blend_build
         solve_time += blend_time
         relaxed_cpu += _run.last_cpu_s
