@@ -24,6 +24,7 @@ COMMANDS = [
     ("check", "drake_prepush.commands.check", "re-verify a plan file from its contents alone"),
     ("compare", "drake_prepush.commands.compare", "compare the relaxation with the exact mixed-integer program on seeded instances"),
     ("simulate", "drake_prepush.commands.simulate", "execute a plan on the simulated Panda and compare with the plan"),
+    ("experiment", "drake_prepush.commands.experiment", "run an experiment of the evaluation: CSV, figure and table"),
 ]
 
 

@@ -1,0 +1,373 @@
+"""What every experiment shares: seeded instances, a parallel map, a progress bar, and the writers.
+
+An experiment writes into its output folder
+
+* ``NAME.csv``: the raw results, one row per run (the table and the figure are
+  computed from this file, read back from disk, so they cannot disagree with it);
+* ``NAME.md``: the Markdown table, with the settings and notes under it;
+* ``NAME.png``: the figure (matplotlib, Agg backend);
+* ``NAME.json``: the metadata: the command, the date, the settings, the wall
+  time and the notes, which `scripts/make_experiments_md.py` puts in EXPERIMENTS.md.
+
+Parallelism: `parallel_map` runs module-level functions on at most `workers`
+processes started with "spawn" (a fresh interpreter per worker, so no Drake or
+solver state is shared through fork). Every task carries its own seed, so the
+results do not depend on which worker ran it or in what order; wall-clock
+timings do depend on the machine's load, and the metadata records the load.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from drake_prepush.errors import InputError, PrepushError
+
+OBJECTS = ("square", "t_shape", "l_shape")          # numerical study (mechanics.md 4.3)
+OBJECT_LABELS = {"square": "square", "t_shape": "T", "l_shape": "L",
+                 "sim_square": "square (Table II)", "sim_t_shape": "T (Table II)",
+                 "sim_l_shape": "L (Table II)"}
+
+
+class ExperimentUnavailable(PrepushError):
+    """An experiment needs a piece of the project that is not in this checkout yet."""
+
+
+@dataclass
+class ExperimentResult:
+    """What `run_NAME` returns: the files it wrote and the table it printed."""
+
+    name: str
+    out_dir: Path
+    header: list
+    rows: list                                   # table rows (lists of formatted cells)
+    summary: list = field(default_factory=list)  # lines printed after the table
+    files: dict = field(default_factory=dict)    # "csv", "md", "png", "json" -> Path
+
+    def text(self) -> str:
+        return "\n".join([markdown_table(self.header, self.rows), *self.summary])
+
+
+# ----------------------------------------------------------------------------- seeds and instances
+
+def task_seed(seed: int, *keys) -> int:
+    """A 31-bit seed for one task, from the experiment seed and the task's identity.
+
+    np.random.SeedSequence mixes the keys, so neighbouring tasks get unrelated
+    streams and adding a task does not change the others' seeds.
+    """
+    words = [int(seed)] + [_key_word(k) for k in keys]
+    return int(np.random.SeedSequence(words).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def _key_word(key) -> int:
+    if isinstance(key, (int, np.integer)):
+        return int(key) & 0xFFFFFFFF
+    # Stable across runs (unlike hash()): the bytes of the text.
+    return int.from_bytes(str(key).encode()[:8].ljust(8, b"\0"), "little") & 0xFFFFFFFF
+
+
+def holding_starts(scenario, count: int, seed: int) -> np.ndarray:
+    """(count, 3) seeded start states, uniform in the pad region and |theta| <= limit, where the grasp
+    holds the object against gravity (grasp_margin > 0).
+
+    Candidates are drawn with geometry.sample_poses from default_rng(seed), as the
+    benchmarks do, and those where no push is possible (part of the T's stem, where
+    the pinch cannot carry the object's weight) are skipped, so every experiment
+    gets `count` usable starts and both planners see the same ones.
+    """
+    from drake_prepush import geometry, mechanics
+
+    rng = np.random.default_rng(int(seed))
+    chosen: list = []
+    while len(chosen) < count:
+        for pose in geometry.sample_poses(scenario.pad_region, rng, 4 * count, scenario.problem.theta_limit_rad):
+            if mechanics.grasp_margin(scenario, pose[:2]) > 0:
+                chosen.append(pose)
+                if len(chosen) == count:
+                    break
+    return np.array(chosen)
+
+
+def with_pusher_friction(scenario, mu: float):
+    """The scenario with every pusher's friction set to mu (contacts and normals unchanged)."""
+    import dataclasses
+    return scenario.with_changes(pushers=tuple(dataclasses.replace(p, friction=float(mu)) for p in scenario.pushers))
+
+
+def with_weights(scenario, **weights):
+    import dataclasses
+    return scenario.with_changes(weights=dataclasses.replace(scenario.weights, **weights))
+
+
+def switches(pushers: Sequence[int]) -> int:
+    """Number of pusher changes along a sequence of segment pushers."""
+    return int(sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b))
+
+
+def plan_pushers(plan: dict) -> list:
+    return [int(segment["pusher"]) for segment in plan["segments"]]
+
+
+# ----------------------------------------------------------------------------- progress and parallel map
+
+class Progress:
+    """A plain-text progress bar on stderr: ``[name] |#####-----| 12/40 30% 1m02s eta 2m25s``.
+
+    On a terminal it redraws one line; otherwise (a log file) it prints a line at
+    most every 30 s and at the end, so logs stay short.
+    """
+
+    def __init__(self, label: str, total: int, stream=None, width: int = 28):
+        self.label, self.total, self.width = label, max(int(total), 0), width
+        self.stream = stream or sys.stderr
+        self.done = 0
+        self.began = time.perf_counter()
+        self._last_print = -math.inf
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._draw(force=True)
+
+    def advance(self, count: int = 1) -> None:
+        self.done += count
+        self._draw(force=self.done >= self.total)
+
+    def _draw(self, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not self._tty and not force and now - self._last_print < 30.0:
+            return
+        self._last_print = now
+        fraction = self.done / self.total if self.total else 1.0
+        filled = int(round(self.width * fraction))
+        elapsed = now - self.began
+        eta = elapsed / self.done * (self.total - self.done) if self.done else math.nan
+        line = (f"[{self.label}] |{'#' * filled}{'-' * (self.width - filled)}| {self.done}/{self.total} "
+                f"{100 * fraction:3.0f}% {_clock(elapsed)}" + (f" eta {_clock(eta)}" if self.done < self.total
+                                                               and math.isfinite(eta) else ""))
+        if self._tty:
+            self.stream.write("\r" + line + ("\n" if self.done >= self.total else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
+
+
+def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: str = "run") -> list:
+    """[function(task) for task in tasks] on up to `workers` spawned processes, results in task order.
+
+    `function` must be a module-level function and the tasks picklable. With
+    workers <= 1 (or a single task) everything runs in this process, which tests
+    and debugging prefer. Long tasks first would balance better, but the order
+    is kept as given so the progress bar reads naturally.
+    """
+    tasks = list(tasks)
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise InputError(f"--workers {workers!r}: expected a positive integer")
+    progress = Progress(label, len(tasks))
+    if workers == 1 or len(tasks) <= 1:
+        results = []
+        for task in tasks:
+            results.append(function(task))
+            progress.advance()
+        return results
+    results: list = [None] * len(tasks)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context) as pool:
+        futures = {pool.submit(function, task): index for index, task in enumerate(tasks)}
+        from concurrent.futures import as_completed
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            progress.advance()
+    return results
+
+
+# ----------------------------------------------------------------------------- writers and readers
+
+def prepare_out_dir(out_dir) -> Path:
+    path = Path(out_dir)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"--out {str(out_dir)!r}: cannot create the folder ({error.strerror})") from None
+    return path
+
+
+def _cell(value) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return int(bool(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return " ".join(str(_cell(v)) for v in value)
+    return value
+
+
+def write_csv(path: Path, rows: list[dict]) -> Path:
+    """Writes rows (dicts with the same keys) as CSV; floats at full precision, lists space-separated."""
+    if not rows:
+        raise PrepushError(f"{path}: no rows to write")
+    fields = list(rows[0])
+    for row in rows[1:]:
+        fields.extend(k for k in row if k not in fields)
+    with open(path, "w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=fields)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _cell(row.get(k, "")) for k in fields})
+    return path
+
+
+def read_csv(path) -> list[dict]:
+    """Rows of a CSV as dicts of strings (use `number` to convert)."""
+    with open(path, newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def number(text) -> float:
+    """A CSV cell as a float ('' and 'nan' are NaN)."""
+    if text is None or text == "":
+        return math.nan
+    return float(text)
+
+
+def numbers(rows: Iterable[dict], key: str) -> np.ndarray:
+    return np.array([number(r.get(key, "")) for r in rows], dtype=float)
+
+
+def fmt(value: float, style: str = "e") -> str:
+    """One formatting rule for every table, so tests can parse the cells back."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    if style == "e":
+        return f"{value:.2e}"
+    if style == "s":                   # seconds
+        return f"{value:.3g}"
+    if style == "%":
+        return f"{value:.0f}%"
+    if style == "f1":
+        return f"{value:.1f}"
+    if style == "f2":
+        return f"{value:.2f}"
+    return str(value)
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(str(h) for h in header) + " |",
+             "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def parse_markdown_table(text: str) -> tuple[list, list]:
+    """(header, rows) of the first Markdown table in `text` (cells stripped)."""
+    lines = [line.strip() for line in text.splitlines()]
+    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    table = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        table.append([cell.strip() for cell in line.strip("|").split("|")])
+    return table[0], table[2:]
+
+
+def command_line(name: str, quick: bool, out_dir: Path, workers: int, seed: int) -> str:
+    return (f"prepush experiment {name}" + (" --quick" if quick else "") + f" --out {out_dir}"
+            + f" --workers {workers}" + (f" --seed {seed}" if seed else ""))
+
+
+def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, began: float,
+           settings: dict, notes: list, header: list, rows: list, summary: list, figure,
+           code: dict | None = None) -> ExperimentResult:
+    """Writes NAME.md, NAME.png and NAME.json beside NAME.csv and returns the result."""
+    md_path, png_path, json_path = (out_dir / f"{name}.{ext}" for ext in ("md", "png", "json"))
+    figure.savefig(png_path, dpi=100)
+    import matplotlib.pyplot as plt
+    plt.close(figure)
+    wall = time.perf_counter() - began
+    finished = _dt.datetime.now(_dt.timezone.utc)
+    command = command_line(name, quick, out_dir, workers, seed)
+    settings_text = ", ".join(f"{k} = {v}" for k, v in settings.items())
+    md = [f"### {name}" + (" (quick)" if quick else ""), "", markdown_table(header, rows), ""]
+    md += [*summary, ""] if summary else []
+    md += [f"Settings: {settings_text}.", ""]
+    md += [f"- {note}" for note in notes]
+    md += ["", f"Made by `{command}` on {finished:%Y-%m-%d %H:%M} UTC in {wall:.0f} s.", ""]
+    md_path.write_text("\n".join(md))
+    meta = {"name": name, "command": command, "quick": quick, "workers": workers, "seed": seed,
+            "code": code or code_version(),
+            "finished_utc": finished.isoformat(timespec="seconds"), "wall_time_s": wall,
+            "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
+            "settings": settings, "notes": notes, "summary": summary}
+    json_path.write_text(json.dumps(meta, indent=1, default=str))
+    files = {"csv": out_dir / f"{name}.csv", "md": md_path, "png": png_path, "json": json_path}
+    return ExperimentResult(name=name, out_dir=out_dir, header=header, rows=rows, summary=summary, files=files)
+
+
+def code_version() -> dict:
+    """The checkout the run used: HEAD and the package files modified in the working tree (other
+    engineers refine the planners while experiments run, so a run records what it imported)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        status = subprocess.run(["git", "status", "--porcelain", "--", "drake_prepush"], cwd=root,
+                                capture_output=True, text=True, timeout=10).stdout.splitlines()
+    except (OSError, subprocess.SubprocessError):
+        return {"head": "unknown", "modified": []}
+    return {"head": head, "modified": [line[3:] for line in status if line[:2].strip() == "M"]}
+
+
+def new_figure(ncols: int = 3, nrows: int = 1, width_in: float = 4.2, height_in: float = 3.4):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    figure, axes = plt.subplots(nrows, ncols, figsize=(width_in * ncols, height_in * nrows), squeeze=False,
+                                constrained_layout=True)
+    return figure, axes
+
+
+def quartiles(values) -> tuple[float, float, float]:
+    """(25th, 50th, 75th) percentiles of the finite values, NaN when there are none."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return math.nan, math.nan, math.nan
+    q25, q50, q75 = np.percentile(values, [25, 50, 75])
+    return float(q25), float(q50), float(q75)
+
+
+def timed_plan_nlp(scenario, start, goal, *, steps: int, variables: str = "xi-p-P-T", **kwargs):
+    """plan_nlp with its CPU time measured apart from the relaxed program's build.
+
+    Returns (plan, info, cpu_s, build_cpu_s). The relaxed program for (scenario,
+    N, variables) is built first through solve.cached_program with the options
+    plan_nlp itself uses, and that CPU time is build_cpu_s (0 when cached);
+    cpu_s is the process CPU time of the plan_nlp call (solves, polish, rollout,
+    checks, and the build of any polish program not cached yet). CPU time,
+    unlike wall time, does not grow with the load of a shared machine.
+    """
+    from drake_prepush import formulation, solve
+
+    before = time.process_time()
+    solve.cached_program(scenario, formulation.Options(variables=variables, num_steps=int(steps)))
+    build_cpu_s = time.process_time() - before
+    before = time.process_time()
+    plan, info = solve.plan_nlp(scenario, start, goal, steps=steps, variables=variables, **kwargs)
+    return plan, info, time.process_time() - before, build_cpu_s

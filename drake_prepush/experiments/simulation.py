@@ -1,0 +1,212 @@
+"""simulation ([P] Sec. VI-B): NLP and RRT-MC plans executed on the simulated Panda, success at 5e-4 and 6e-3.
+
+The protocol of scripts/sim_eval.py (issue 6), through the simulation layer's
+functions (drake_prepush.systems: parse_plan, build_station, Executor): for
+each Table II object (sim_square, sim_t_shape, sim_l_shape) `pairs` seeded
+start/goal pairs (geometry.sample_poses on the pad region, |theta| <= 0.2 rad,
+pad centres at least 1 cm apart), each planned with the NLP (plan_nlp
+defaults) and with RRT-MC (10 s budget, step 0.01 m, goal bias 0.1), and every
+plan that has segments executed in closed-loop mode at a 1 ms step without
+Meshcat. Per run: the planner's own verdict (reached), the final goal distance
+d = 0.9 ||dxz|| + 0.1 |dtheta| of the simulated in-grasp pose, the tracking
+distance d(final, the plan's final state) and the real-time factor. A run whose
+planner raised (e.g. a start where the grasp cannot hold the object) or whose
+simulation diverged counts as a failure at both thresholds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from drake_prepush.experiments import common
+
+NAME = "simulation"
+OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
+THRESHOLDS = (5e-4, 6e-3)
+THETA_LIMIT_RAD = 0.2
+MIN_SEPARATION_M = 0.01
+RRT_BUDGET_S = 10.0
+
+
+def pairs(scenario, count: int, seed: int) -> list:
+    """Seeded (start, goal) pairs with pad centres at least MIN_SEPARATION_M apart (as sim_eval)."""
+    from drake_prepush import geometry
+
+    rng = np.random.default_rng(int(seed))
+    chosen = []
+    while len(chosen) < count:
+        start, goal = geometry.sample_poses(scenario.pad_region, rng, 2, THETA_LIMIT_RAD)
+        if np.hypot(*(start[:2] - goal[:2])) >= MIN_SEPARATION_M:
+            chosen.append((start, goal))
+    return chosen
+
+
+def _plan(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) -> dict:
+    if method == "nlp":
+        from drake_prepush.solve import plan_nlp
+        return plan_nlp(scenario, start, goal, seed=seed)[0]
+    from drake_prepush.rrt import plan_rrt
+    return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
+
+
+def _simulate(plan_dict: dict) -> dict:
+    from drake_prepush.systems.execute import ExecutionConfig, Executor
+    from drake_prepush.systems.planfile import parse_plan
+    from drake_prepush.systems.station import SimulationError, build_station
+
+    plan = parse_plan(plan_dict, "<experiment simulation>")
+    executor = Executor(build_station(plan.scenario), ExecutionConfig(mode="closed"))
+    try:
+        result = executor.run(plan)
+    except SimulationError as error:
+        # The run so far is kept in the error; it ends as a failure.
+        result = error.result
+    planned_final = plan.segments[-1].end_state if plan.segments else plan.start
+    tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
+                if result.final_state is not None else float("nan"))
+    return {"sim_goal_distance": result.goal_distance, "tracking_distance": tracking,
+            "failure": result.failure or "", "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
+            "realtime_factor": result.realtime_factor}
+
+
+def _task(task: dict) -> dict:
+    from drake_prepush.errors import PrepushError
+    from drake_prepush.scenario import load_scenario
+
+    scenario = load_scenario(task["object"])
+    start, goal = np.array(task["start"]), np.array(task["goal"])
+    row = {key: task[key] for key in ("object", "method", "pair", "start", "goal")}
+    empty = {"reached": False, "planned_distance": "", "segments": "", "plan_time_s": "",
+             "sim_goal_distance": "", "tracking_distance": "", "failure": "", "sim_time_s": "",
+             "wall_time_s": "", "realtime_factor": "", "plan_error": ""}
+    row.update(empty)
+    began = time.perf_counter()
+    try:
+        plan = _plan(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"])
+    except PrepushError as error:
+        row["plan_error"] = str(error)
+        return row
+    row.update(reached=plan["reached"], planned_distance=plan["goal_distance"], segments=len(plan["segments"]),
+               plan_time_s=time.perf_counter() - began)
+    if plan["segments"]:
+        row.update(_simulate(plan))
+    else:
+        row["failure"] = "the plan has no segments"
+    return row
+
+
+def _final_distances(group) -> np.ndarray:
+    # A run without a simulated final distance (no plan, no segments, diverged) fails both thresholds.
+    d = np.array([common.number(r["sim_goal_distance"]) for r in group], float)
+    failed = np.array([r["failure"] != "" or r["plan_error"] != "" for r in group])
+    return np.where(np.isfinite(d) & ~failed, d, np.inf)
+
+
+def table_from_csv(csv_path) -> tuple[list, list]:
+    rows = common.read_csv(csv_path)
+    header = ["object", "method", "runs", "planned reached", "success @ 5e-4", "success @ 6e-3",
+              "median final d", "median tracking d", "median rtf"]
+    table = []
+    for obj in dict.fromkeys(r["object"] for r in rows):
+        for method in ("nlp", "rrt"):
+            group = [r for r in rows if r["object"] == obj and r["method"] == method]
+            if not group:
+                continue
+            d = _final_distances(group)
+            finite = d[np.isfinite(d)]
+            track = common.numbers(group, "tracking_distance")
+            rtf = common.numbers(group, "realtime_factor")
+            n = len(group)
+            table.append([common.OBJECT_LABELS.get(obj, obj), "NLP" if method == "nlp" else "RRT-MC", str(n),
+                          f"{sum(r['reached'] == '1' for r in group)}/{n}",
+                          f"{int((d <= THRESHOLDS[0]).sum())}/{n}", f"{int((d <= THRESHOLDS[1]).sum())}/{n}",
+                          common.fmt(float(np.median(d))) if np.isfinite(np.median(d)) else "failed",
+                          common.fmt(common.quartiles(track)[1]), common.fmt(common.quartiles(rtf)[1], "f2")])
+            del finite
+    return header, table
+
+
+def plot(csv_path):
+    rows = common.read_csv(csv_path)
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    figure, axes = common.new_figure(ncols=2, width_in=5.2)
+    colours = {"nlp": "tab:blue", "rrt": "tab:red"}
+    for k, obj in enumerate(objects):
+        for j, method in enumerate(("nlp", "rrt")):
+            group = [r for r in rows if r["object"] == obj and r["method"] == method]
+            if not group:
+                continue
+            d = _final_distances(group)
+            x = k + (j - 0.5) * 0.3
+            shown = np.where(np.isfinite(d), d, 1.0)        # failures drawn at d = 1 (top of the axis)
+            axes[0][0].scatter(np.full(len(d), x) + np.linspace(-0.05, 0.05, len(d)), shown, color=colours[method],
+                               marker="o", label=("NLP" if method == "nlp" else "RRT-MC") if k == 0 else None)
+            for t, (threshold, hatch) in enumerate(zip(THRESHOLDS, ("", "//"))):
+                axes[0][1].bar(k + (2 * j + t - 1.5) * 0.18, 100 * np.mean(d <= threshold), 0.17,
+                               color=colours[method], alpha=0.5 if t == 0 else 0.9, hatch=hatch,
+                               label=f"{'NLP' if method == 'nlp' else 'RRT-MC'} @ {threshold:g}" if k == 0 else None)
+    for threshold in THRESHOLDS:
+        axes[0][0].axhline(threshold, color="k", linestyle=":", linewidth=1)
+    labels = [common.OBJECT_LABELS.get(o, o) for o in objects]
+    for axis in axes[0]:
+        axis.set_xticks(range(len(objects)))
+        axis.set_xticklabels(labels)
+    axes[0][0].set_yscale("log")
+    axes[0][0].set_ylabel("final goal distance d (failures at 1)")
+    axes[0][0].legend(fontsize=8)
+    axes[0][1].set_ylabel("success (%)")
+    axes[0][1].set_ylim(0, 105)
+    axes[0][1].legend(fontsize=7)
+    figure.suptitle("Simulated Panda execution (Drake, closed loop): final goal distance and success", fontsize=10)
+    return figure
+
+
+
+def report(out_dir, settings: dict, workers: int = 2) -> tuple:
+    """(header, rows, summary, notes, figure) from NAME.csv in out_dir: what run_simulation writes, and what
+    scripts/make_experiments_md.py regenerates from a finished run."""
+    out_dir = common.prepare_out_dir(out_dir)
+    csv_path = out_dir / f"{NAME}.csv"
+    header, table = table_from_csv(csv_path)
+    csv_rows = common.read_csv(csv_path)
+    summary = []
+    for method in settings["methods"]:
+        group = [r for r in csv_rows if r["method"] == method]
+        d = _final_distances(group)
+        summary.append(f"{'NLP' if method == 'nlp' else 'RRT-MC'}, all objects: success {int((d <= 5e-4).sum())}/{len(d)} "
+                       f"at 5e-4 and {int((d <= 6e-3).sum())}/{len(d)} at 6e-3 "
+                       f"({sum(r['plan_error'] != '' for r in group)} without a plan, "
+                       f"{sum(r['failure'] != '' for r in group)} failed simulations).")
+    notes = ["Paper (MuJoCo): NLP 100% at 5e-4 and 6e-3, RRT-MC 0% and 100%.",
+             f"RRT-MC budget {settings['rrt_budget_s']:g} s per plan; the executor (closed mode) re-measures the "
+             "in-grasp pose at segment ends and adds up to 3 short corrective pushes (drake_prepush.systems.execute).",
+             "rtf: simulated time / wall time on the shared machine, two simulations at a time."]
+    return header, table, summary, notes, plot(csv_path)
+
+
+def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, pairs_per_object: int | None = None,
+                   objects=None, methods=("nlp", "rrt"), rrt_budget_s: float | None = None) -> common.ExperimentResult:
+    from drake_prepush.scenario import load_scenario
+
+    began = time.perf_counter()
+    code = common.code_version()          # what the workers import
+    out_dir = common.prepare_out_dir(out_dir)
+    settings = {"objects": list(objects or (["sim_square"] if quick else OBJECTS)),
+                "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
+                "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
+                "theta_limit_rad": THETA_LIMIT_RAD, "min_separation_m": MIN_SEPARATION_M, "mode": "closed"}
+    tasks = []
+    for obj in settings["objects"]:
+        scenario = load_scenario(obj)
+        for index, (start, goal) in enumerate(pairs(scenario, settings["pairs"], common.task_seed(seed, NAME, obj))):
+            for method in settings["methods"]:
+                tasks.append({"object": obj, "method": method, "pair": index, "start": start.tolist(),
+                              "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
+                              "rrt_budget_s": settings["rrt_budget_s"]})
+    rows = common.parallel_map(_task, tasks, workers, NAME)
+    csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
+    header, table, summary, notes, figure = report(out_dir, settings, workers)
+    return common.finish(NAME, out_dir, code=code, quick=quick, workers=workers, seed=seed, began=began, settings=settings,
+                         notes=notes, header=header, rows=table, summary=summary, figure=figure)

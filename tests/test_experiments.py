@@ -1,0 +1,263 @@
+"""Every experiment in quick mode: files written, table equal to what its CSV says, figures saved.
+
+The tables are checked two ways: against the module's own table_from_csv on the
+CSV read back from disk (the Markdown file cannot drift from the CSV), and
+against numbers recomputed here directly from the CSV with numpy (so a wrong
+aggregation in the module is caught too).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_prepush import mechanics
+from drake_prepush.experiments import common
+from drake_prepush.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_quick(name, out_dir, workers=2, **kwargs):
+    import importlib
+    module = importlib.import_module(f"drake_prepush.experiments.{name}")
+    return getattr(module, f"run_{name}")(out_dir, quick=True, workers=workers, seed=0, **kwargs)
+
+
+def md_table(result):
+    return common.parse_markdown_table(result.files["md"].read_text())
+
+
+def assert_files(result):
+    for key in ("csv", "md", "png", "json"):
+        assert result.files[key].is_file(), key
+    assert result.files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    meta = json.loads(result.files["json"].read_text())
+    assert meta["quick"] is True and meta["command"].startswith(f"prepush experiment {result.name} --quick")
+
+
+def assert_table_is_csv(result, module, *args):
+    header, rows = md_table(result)
+    again_header, again_rows = module.table_from_csv(result.files["csv"], *args)
+    assert header == [str(h) for h in again_header]
+    assert rows == [[str(c) for c in row] for row in again_rows]
+    return header, rows
+
+
+def cell_number(cell: str) -> float:
+    """The leading number of a table cell ('1.2e-03 [..]', '3/5' -> 3, 'n/a' -> nan)."""
+    head = cell.split()[0].split("/")[0]
+    return math.nan if head in ("n/a", "failed") else float(head.rstrip("%"))
+
+
+# ----------------------------------------------------------------------------- shared pieces
+
+def test_holding_starts_are_seeded_and_hold_the_grasp(t_shape):
+    first = common.holding_starts(t_shape, 6, 3)
+    assert np.array_equal(first, common.holding_starts(t_shape, 6, 3))
+    assert not np.array_equal(first, common.holding_starts(t_shape, 6, 4))
+    assert all(mechanics.grasp_margin(t_shape, pose[:2]) > 0 for pose in first)
+    assert t_shape.pad_region.contains(first[:, :2]).all()
+
+
+def test_task_seeds_are_stable_and_distinct():
+    assert common.task_seed(0, "budget", "square", 1) == common.task_seed(0, "budget", "square", 1)
+    seeds = {common.task_seed(0, "budget", obj, i) for obj in common.OBJECTS for i in range(20)}
+    assert len(seeds) == 60
+
+
+def test_switch_count_and_q_metric():
+    from drake_prepush.experiments.switching import q_metric
+    assert common.switches([0, 0, 1, 1, 2]) == 2
+    assert common.switches([3]) == 0
+    assert q_metric(20, 17) == pytest.approx(15.0)
+    assert math.isnan(q_metric(0, 0))
+
+
+def test_growth_exponent_recovers_a_power_law():
+    from drake_prepush.experiments.scaling import growth_exponent
+    sizes = np.array([3, 5, 10, 20, 40])
+    assert growth_exponent(sizes, 0.01 * sizes ** 1.7) == pytest.approx(1.7)
+    assert math.isnan(growth_exponent([3], [1.0]))
+
+
+def test_scenarios_with_more_pushers(square):
+    from drake_prepush.experiments.scaling import scenario_with_pushers
+    assert [p.name for p in scenario_with_pushers(square, 2).pushers] == ["floor", "left_wall"]
+    eight = scenario_with_pushers(square, 8)
+    assert len(eight.pushers) == 8 and len({p.name for p in eight.pushers}) == 8
+    # An inclined face meets the square at one corner: a point contact.
+    corner = eight.pushers[4].contacts
+    assert np.allclose(corner[0], corner[1])
+    with pytest.raises(common.InputError):
+        scenario_with_pushers(square, 3)
+
+
+def test_pusher_friction_and_weights_changes(square):
+    changed = common.with_weights(common.with_pusher_friction(square, 0.3), lambda_kl=0.0)
+    assert all(p.friction == 0.3 for p in changed.pushers)
+    assert changed.weights.lambda_kl == 0.0 and square.weights.lambda_kl == 0.1
+
+
+def test_budget_reading_of_raw_runs():
+    from drake_prepush.experiments.budget import distance_at
+    nlp = [{"method": "nlp", "rank": "0", "solve_time_s": "0.02", "goal_distance": "0.01"},
+           {"method": "nlp", "rank": "1", "solve_time_s": "0.5", "goal_distance": "0.03"},
+           {"method": "nlp", "rank": "2", "solve_time_s": "0.2", "goal_distance": "1e-6"}]
+    assert distance_at(nlp, 0.01, 0.05) == 0.05          # nothing fits: still at the start
+    assert distance_at(nlp, 0.1, 0.05) == 0.01
+    assert distance_at(nlp, 0.3, 0.05) == 1e-6           # the strongest run that fits, not the slowest
+    assert distance_at(nlp, 1.0, 0.05) == 1e-6
+
+
+def test_parallel_map_keeps_order_and_rejects_bad_workers():
+    assert common.parallel_map(abs, [-3, 2, -1], workers=2, label="test") == [3, 2, 1]
+    with pytest.raises(common.InputError):
+        common.parallel_map(abs, [1], workers=0)
+
+
+def test_cli_rejects_unknown_experiment_and_workers():
+    for argv, text in ((["experiment", "nosuch"], "nosuch"), (["experiment", "budget", "--workers", "0"], "--workers")):
+        done = subprocess.run([sys.executable, "-m", "drake_prepush.cli", *argv], capture_output=True, text=True)
+        assert done.returncode == 2
+        assert text in done.stderr and "error" in done.stderr
+
+
+# ----------------------------------------------------------------------------- the experiments, quick
+
+@pytest.fixture(scope="module")
+def out_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("experiments")
+
+
+def test_budget_quick(out_dir):
+    from drake_prepush.experiments import budget
+    result = run_quick("budget", out_dir, objects=["square", "t_shape"], cap_s=1.0)
+    assert_files(result)
+    header, rows = assert_table_is_csv(result, budget, 1.0, {"square": 1e-4, "t_shape": 1e-4})
+    curves = common.read_csv(result.files["csv"])
+    raw = common.read_csv(out_dir / "budget_runs.csv")
+    for obj in ("square", "t_shape"):
+        for method in ("nlp", "rrt"):
+            group = [r for r in curves if r["clock"] == "wall" and r["object"] == obj and r["method"] == method]
+            # The cap column of the table is the median over the starts at the cap, recomputed here.
+            at_cap = [float(r["goal_distance"]) for r in group if float(r["budget_s"]) == 1.0]
+            row = next(r for r in rows if r[0] == "wall" and r[1] == common.OBJECT_LABELS[obj]
+                       and r[2] == ("NLP" if method == "nlp" else "RRT-MC"))
+            assert cell_number(row[header.index("d @ 1 s")]) == pytest.approx(np.median(at_cap), rel=6e-3)
+            for instance in {r["instance"] for r in group}:
+                series = sorted((float(r["budget_s"]), float(r["goal_distance"])) for r in group
+                                if r["instance"] == instance)
+                runs = [r for r in raw if r["object"] == obj and r["method"] == method and r["instance"] == instance]
+                if method == "rrt":
+                    # Anytime best-so-far: never worse with more budget; at the cap the best node of the run.
+                    values = [d for _, d in series]
+                    assert all(b <= a + 1e-15 for a, b in zip(values, values[1:]))
+                    assert values[-1] == pytest.approx(min(float(r["goal_distance"]) for r in runs))
+                else:
+                    # Before the fastest run ends the pad is at the start.
+                    fastest = min(float(r["solve_time_s"]) for r in runs)
+                    start_d = float(runs[0]["start_distance"])
+                    assert all(d == pytest.approx(start_d) for b, d in series if b < fastest)
+
+
+def test_variables_quick(out_dir):
+    from drake_prepush.experiments import variables
+    result = run_quick("variables", out_dir)
+    assert_files(result)
+    header, rows = assert_table_is_csv(result, variables)
+    data = common.read_csv(result.files["csv"])
+    assert {r["variables"] for r in data} == set(variables.VARIABLE_SETS)
+    for row in rows:
+        key = next(k for k, v in variables.LABELS.items() if v == row[0])
+        group = [r for r in data if r["variables"] == key and r["object"] == "square"]
+        assert cell_number(row[header.index("median time (s)")]) == pytest.approx(
+            np.median([float(r["solve_time_s"]) for r in group]), rel=6e-3)
+        assert row[header.index("reached")] == f"{sum(r['reached'] == '1' for r in group)}/{len(group)}"
+
+
+def test_switching_quick(out_dir):
+    from drake_prepush.experiments import switching
+    result = run_quick("switching", out_dir, objects=["square", "t_shape"])
+    assert_files(result)
+    header, rows = assert_table_is_csv(result, switching)
+    data = common.read_csv(result.files["csv"])
+    for row in rows:
+        mu = float(row[1])
+        plans = [r for r in data if abs(float(r["mu"]) - mu) < 1e-9 and r["switches"] != ""]
+        delta = sum(int(r["switches"]) for r in plans if float(r["lambda_kl"]) == 0.0)
+        delta_kl = sum(int(r["switches"]) for r in plans if float(r["lambda_kl"]) > 0.0)
+        assert int(row[header.index("all: Delta")]) == delta
+        assert int(row[header.index("all: Delta_kl")]) == delta_kl
+        q = row[header.index("all: Q (%)")]
+        assert (q == "n/a") if delta == 0 else float(q) == pytest.approx(100 * (delta - delta_kl) / delta, abs=0.05)
+    # The switch counts are those of the plans' pusher sequences.
+    for r in data:
+        if r["pushers"]:
+            assert int(r["switches"]) == common.switches([int(v) for v in r["pushers"].split()])
+
+
+def test_exact_quick(out_dir):
+    from drake_prepush.experiments import exact
+    result = run_quick("exact", out_dir, workers=1, scip_time_s=3.0, bnb_time_s=10.0)
+    assert_files(result)
+    header, rows = assert_table_is_csv(result, exact)
+    data = common.read_csv(result.files["csv"])
+    assert rows[0][header.index("relaxed within 1%")] == \
+        f"{sum(r['within_tol'] == '1' for r in data)}/{len(data)}"
+    for r in data:
+        if r["relaxed_cost"] and r["exact_cost"]:
+            within = float(r["relaxed_cost"]) <= 1.01 * float(r["exact_cost"])
+            assert (r["within_tol"] == "1") == within
+
+
+def test_scaling_quick(out_dir):
+    from drake_prepush.experiments import scaling
+    result = run_quick("scaling", out_dir)
+    assert_files(result)
+    assert_table_is_csv(result, scaling)
+    data = common.read_csv(result.files["csv"])
+    steps = sorted({int(r["N"]) for r in data if r["sweep"] == "steps"})
+    medians = [np.median([float(r["solve_time_s"]) for r in data if r["sweep"] == "steps" and int(r["N"]) == n])
+               for n in steps]
+    slope = np.polyfit(np.log(steps), np.log(medians), 1)[0]
+    line = next(s for s in result.summary if "in N:" in s)
+    assert float(line.split("in N:")[1].split()[0]) == pytest.approx(slope, abs=0.006)
+    assert {int(r["M"]) for r in data if r["sweep"] == "pushers"} == set(scaling.QUICK_PUSHERS)
+
+
+def test_make_experiments_md(out_dir, tmp_path):
+    """EXPERIMENTS.md is regenerated from the CSVs: each of its tables is the module's table of that CSV."""
+    from drake_prepush.experiments import switching
+    target = tmp_path / "EXPERIMENTS.md"
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "make_experiments_md.py"), "--runs", str(out_dir),
+                           "--out", str(target), "--figures", str(tmp_path / "figs")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    text = target.read_text()
+    section = text.split("## Switch reduction")[1]
+    header, rows = common.parse_markdown_table(section)
+    expected_header, expected_rows = switching.table_from_csv(out_dir / "switching.csv")
+    assert (header, rows) == (expected_header, expected_rows)
+    assert (tmp_path / "figs" / "switching.png").is_file() and (tmp_path / "figs" / "switching.csv").is_file()
+    assert "prepush experiment switching --quick" in section
+
+
+@pytest.mark.slow
+def test_simulation_quick(out_dir):
+    from drake_prepush.experiments import simulation
+    result = run_quick("simulation", out_dir, rrt_budget_s=1.0)
+    assert_files(result)
+    header, rows = assert_table_is_csv(result, simulation)
+    data = common.read_csv(result.files["csv"])
+    for row in rows:
+        method = "nlp" if row[1] == "NLP" else "rrt"
+        group = [r for r in data if r["method"] == method]
+        ok = [r["failure"] == "" and r["plan_error"] == "" and r["sim_goal_distance"] != ""
+              and float(r["sim_goal_distance"]) <= 6e-3 for r in group]
+        assert row[header.index("success @ 6e-3")] == f"{sum(ok)}/{len(group)}"
