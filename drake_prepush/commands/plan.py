@@ -14,7 +14,9 @@ With no options it plans the scenario's default problem:
 
 Exit codes: 0 the rounded plan reaches the goal (goal distance <= epsilon and
 every check passes); 1 a plan was made but does not reach it (the file says
-so); 2 bad input or a failed solve.
+so, with the solver status; an NLP that stops at an iteration limit or an
+infeasible point still yields a rounded, checked plan); 2 bad input or a
+failed solve (no finite point to round: the message gives the solver status).
 """
 
 from __future__ import annotations
