@@ -37,7 +37,8 @@ def _nlp(scenario, start, goal, args):
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
-                          solver=args.solver, polish=not args.no_polish, settings=settings)
+                          solver=args.solver, polish=not args.no_polish, settings=settings,
+                          restarts=args.restarts, seed=args.seed)
     return plan
 
 
@@ -82,7 +83,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--iterations", type=int, default=100,
                         help="major iteration limit of the relaxed NLP solve (default: 100; the polish 200)")
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (rrt, minlp; default 0)")
+    parser.add_argument("--restarts", type=int, default=3,
+                        help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (nlp restart waypoints, rrt, minlp; default 0)")
     parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
     parser.add_argument("--exact-solver", choices=("bnb", "scip"), default="bnb",
                         help="minlp: branch-and-bound with local SNOPT node solves (bnb, default) or SCIP's global "
