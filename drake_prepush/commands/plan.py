@@ -120,6 +120,8 @@ def run(args) -> int:
     args.steps = parse_steps(args.steps)
     if args.tolerance <= 0 or not np.isfinite(args.tolerance):
         raise InputError(f"--tolerance {args.tolerance!r}: expected a positive number")
+    if args.restarts < 0:
+        raise InputError(f"--restarts {args.restarts!r}: expected an integer >= 0")
     if args.iterations < 1:
         raise InputError(f"--iterations {args.iterations!r}: expected an integer >= 1")
     if args.method != "nlp" and args.budget <= 0:
