@@ -122,3 +122,28 @@ def test_bad_input_is_rejected_with_a_clear_message(square):
         solve.plan_nlp(square, variables="xi")
     with pytest.raises(InputError, match="solver"):
         solve.plan_nlp(square, solver="gurobi")
+
+
+@pytest.mark.parametrize("pusher", range(4))
+def test_initial_guess_points_are_stable_pushes(square, pusher):
+    # exact_cone_point scales the edge forces so the support wrench is on the limit surface.
+    pad = np.array([0.012, -0.02])
+    lam, twist_scaled = solve.exact_cone_point(square, pusher, pad, [0.01, -0.02, 0.005], speed_limit=0.06)
+    u = mechanics.support_wrench(square, square.pushers[pusher], pad, square.grasp.friction_budget_N * lam)
+    assert mechanics.limit_surface_value(square, u) == pytest.approx(1.0, abs=1e-9)
+    assert np.all(lam >= 0)
+    twist = twist_scaled / mechanics.scaling(square)
+    assert mechanics.exact_membership(square, pusher, pad, twist).inside
+
+
+def test_restart_waypoints_visit_the_pieces_of_a_non_convex_object():
+    t_shape = load_scenario("t_shape")
+    start, goal = np.array([0.03, 0.0, 0.0]), np.array([-0.035, 0.03, 0.1])
+    points = solve.restart_waypoints(t_shape, start, goal, 3, np.random.default_rng(0))
+    centres = [piece.mean(axis=0) for piece in t_shape.pad_region.pieces]
+    assert len(points) == 3
+    assert any(np.allclose(points[0][:2], c) for c in centres)
+    assert all(t_shape.pad_region.contains(p[None, :2])[0] for p in points)
+    assert all(p[2] == pytest.approx(0.05) for p in points)
+    again = solve.restart_waypoints(t_shape, start, goal, 3, np.random.default_rng(0))
+    assert all(np.array_equal(a, b) for a, b in zip(points, again))
