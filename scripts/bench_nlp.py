@@ -7,8 +7,11 @@ variable set: median and worst solve time (wall clock, relaxed solve + polish,
 every restart included; the one-off program build is reported apart, and the
 median CPU time too, which a shared machine disturbs less), the fraction
 of plans reached (rounded rollout within epsilon and every check passing), the
-median rounded goal distance and the median over segments and instances of
-max_m p_n^m at the relaxed solution.
+median rounded goal distance, the median over segments and instances of
+max_m p_n^m at the relaxed solution, the mean number of attempts (restarts
+through waypoints while not reached) and the fraction reached on the first
+attempt by the paper's rounding alone (argmax p, Eq. 10, then the polish),
+without the fallback roundings.
 
 Examples:
   python scripts/bench_nlp.py                 # 20 starts, N = 3 (all variable sets), N = 10 and 30
@@ -34,6 +37,7 @@ def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver:
     rng = np.random.default_rng(seed)
     poses = geometry.sample_poses(scenario.pad_region, rng, starts, scenario.problem.theta_limit_rad)
     times, cpus, builds, distances, reached, max_p, attempts, failures = [], [], [], [], [], [], [], 0
+    eq10 = []
     for start in poses:
         try:
             plan, info = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=steps,
@@ -48,6 +52,8 @@ def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver:
         reached.append(plan["reached"])
         max_p.extend(np.max(info["probabilities"], axis=1).tolist())
         attempts.append(info["attempts"])
+        # Reached on the first attempt with the paper's rounding (argmax p, Eq. 10, then polish).
+        eq10.append(plan["reached"] and info["attempts"] == 1 and plan["kept"] in ("rounded", "polished-eq10"))
     return {"object": name, "N": steps, "variables": variables, "instances": starts,
             "median_s": float(np.median(times)) if times else float("nan"),
             "worst_s": float(np.max(times)) if times else float("nan"),
@@ -57,6 +63,7 @@ def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver:
             "median_d": float(np.median(distances)) if distances else float("nan"),
             "median_max_p": float(np.median(max_p)) if max_p else float("nan"),
             "mean_attempts": float(np.mean(attempts)) if attempts else float("nan"),
+            "eq10": float(np.sum(eq10)) / starts,
             "failed_solves": failures}
 
 
@@ -74,7 +81,7 @@ def main() -> None:
     starts = 5 if args.quick else args.starts
     steps_list = [3] if args.quick else (args.steps or [3, 10, 30])
     print(f"{'object':8} {'N':>3} {'variables':9} {'median s':>9} {'worst s':>8} {'med cpu s':>9} {'build s':>8} "
-          f"{'reached':>8} {'median d':>9} {'med max p':>9} {'attempts':>8}")
+          f"{'reached':>8} {'median d':>9} {'med max p':>9} {'attempts':>8} {'eq10 only':>9}")
     began = time.perf_counter()
     for steps in steps_list:
         if args.variables:
@@ -89,7 +96,7 @@ def main() -> None:
                 print(f"{row['object']:8} {row['N']:>3} {row['variables']:9} {row['median_s']:>9.3f} "
                       f"{row['worst_s']:>8.3f} {row['median_cpu_s']:>9.3f} {row['build_s']:>8.3f} "
                       f"{row['reached'] * 100:>7.0f}% {row['median_d']:>9.2e} {row['median_max_p']:>9.4f} "
-                      f"{row['mean_attempts']:>8.2f}"
+                      f"{row['mean_attempts']:>8.2f} {row['eq10'] * 100:>8.0f}%"
                       + (f"  ({row['failed_solves']} failed solves)" if row["failed_solves"] else ""),
                       flush=True)
     print(f"total wall time {time.perf_counter() - began:.1f} s ({args.solver}, seed {args.seed}, "
