@@ -167,13 +167,16 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
 
 
-def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: str = "run") -> list:
+def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: str = "run",
+                 on_result: Callable | None = None) -> list:
     """[function(task) for task in tasks] on up to `workers` spawned processes, results in task order.
 
     `function` must be a module-level function and the tasks picklable. With
     workers <= 1 (or a single task) everything runs in this process, which tests
     and debugging prefer. Long tasks first would balance better, but the order
-    is kept as given so the progress bar reads naturally.
+    is kept as given so the progress bar reads naturally. on_result(index,
+    result) is called as each task finishes (e.g. to keep a partial CSV of a
+    long run).
     """
     tasks = list(tasks)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
@@ -181,8 +184,10 @@ def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: s
     progress = Progress(label, len(tasks))
     if workers == 1 or len(tasks) <= 1:
         results = []
-        for task in tasks:
+        for index, task in enumerate(tasks):
             results.append(function(task))
+            if on_result:
+                on_result(index, results[-1])
             progress.advance()
         return results
     results: list = [None] * len(tasks)
@@ -192,6 +197,8 @@ def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: s
         from concurrent.futures import as_completed
         for future in as_completed(futures):
             results[futures[future]] = future.result()
+            if on_result:
+                on_result(futures[future], results[futures[future]])
             progress.advance()
     return results
 

@@ -197,15 +197,26 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
                 "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
                 "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
                 "theta_limit_rad": THETA_LIMIT_RAD, "min_separation_m": MIN_SEPARATION_M, "mode": "closed"}
+    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
+              for obj in settings["objects"]}
     tasks = []
-    for obj in settings["objects"]:
-        scenario = load_scenario(obj)
-        for index, (start, goal) in enumerate(pairs(scenario, settings["pairs"], common.task_seed(seed, NAME, obj))):
+    # Pair-major order: an interrupted run (see the partial CSV) still covers every object and method.
+    for index in range(settings["pairs"]):
+        for obj in settings["objects"]:
+            start, goal = chosen[obj][index]
             for method in settings["methods"]:
                 tasks.append({"object": obj, "method": method, "pair": index, "start": start.tolist(),
                               "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
                               "rrt_budget_s": settings["rrt_budget_s"]})
-    rows = common.parallel_map(_task, tasks, workers, NAME)
+    done: dict = {}
+
+    def keep_partial(index, row):
+        # Simulations are long: a partial CSV survives an interrupted run.
+        done[index] = row
+        common.write_csv(out_dir / f"{NAME}.partial.csv", [done[k] for k in sorted(done)])
+
+    rows = common.parallel_map(_task, tasks, workers, NAME, on_result=keep_partial)
+    (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
     csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
     header, table, summary, notes, figure = report(out_dir, settings, workers)
     return common.finish(NAME, out_dir, code=code, quick=quick, workers=workers, seed=seed, began=began, settings=settings,
