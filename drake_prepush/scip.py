@@ -16,7 +16,8 @@
   A Python-function evaluator (custom gradients) has no symbolic form and is
   refused with its description;
 * SCIP's objective is linear: linear costs go in directly, each nonlinear cost
-  f becomes an epigraph variable t >= f(x) in the objective.
+  term f (a cost that is a sum is split into its terms) becomes an epigraph
+  variable t >= f(x) in the objective.
 
 `solve` then runs SCIP to global optimality (within its gap tolerance) or to
 a time limit, and reports the incumbent, SCIP's *global* dual bound and the gap.
@@ -69,7 +70,7 @@ class Translation:
     objective_constant: float          # constant part of the costs (in SCIP's objective offset)
     nonlinear_costs: int
     nonlinear_constraints: int
-    epigraphs: list = field(default_factory=list)   # (SCIP variable t, cost binding) with t >= cost
+    epigraphs: list = field(default_factory=list)   # (SCIP variable t, Drake Expression f) with t >= f
 
 
 def variable_bounds(prog: MathematicalProgram) -> tuple[np.ndarray, np.ndarray]:
@@ -241,23 +242,69 @@ def translate(prog: MathematicalProgram) -> Translation:
                 float(c) * scip_of[v.get_id()] for c, v in zip(evaluator.a(), binding.variables()) if c != 0.0)
             continue
         (expression,) = _symbolic(binding, "cost")
-        value = build(expression)
-        if isinstance(value, float):
-            constant += value
-        elif _is_linear(value):
-            objective = objective + value
-        else:
-            # Epigraph: SCIP minimises a linear objective, so minimise t with t >= f(x).
-            epigraph = model.addVar(name=f"cost{number}", lb=-model.infinity(), ub=model.infinity())
-            model.addCons(epigraph - value >= 0.0, name=f"cost{number}_epigraph")
-            objective = objective + epigraph
-            epigraphs.append((epigraph, binding))
-            nonlinear_costs += 1
+        # A sum is split into one epigraph per nonlinear term: t_i >= f_i(x) for each term lets
+        # SCIP recognise each convex piece (e.g. c sqrt(dx^2 + dz^2 + eps^2) <= t is a second-order
+        # cone), where one epigraph over the whole sum hides that structure and weakens its bound.
+        offset, terms = _separable_terms(expression)
+        constant += offset
+        for part, (coefficient, base) in enumerate(terms):
+            term = coefficient * base
+            scaled_root = _scaled_sqrt(coefficient, base)
+            value = build(term) if scaled_root is None else None
+            if isinstance(value, float):
+                constant += value
+            elif value is not None and _is_linear(value):
+                objective = objective + value
+            elif scaled_root is not None:
+                # t >= c sqrt(q) with c > 0 as t >= 0 and q <= (t / c)^2: a second-order cone SCIP
+                # recognises (as sqrt(q) it would underestimate the concave sqrt by secants).
+                coefficient, argument = scaled_root
+                epigraph = model.addVar(name=f"cost{number}_{part}", lb=0.0, ub=model.infinity())
+                model.addCons(build(argument) - (epigraph * (1.0 / coefficient)) ** 2 <= 0.0,
+                              name=f"cost{number}_{part}_cone")
+                objective = objective + epigraph
+                epigraphs.append((epigraph, term))
+                nonlinear_costs += 1
+            else:
+                # Epigraph: SCIP minimises a linear objective, so minimise t with t >= f(x).
+                epigraph = model.addVar(name=f"cost{number}_{part}", lb=-model.infinity(), ub=model.infinity())
+                model.addCons(epigraph - value >= 0.0, name=f"cost{number}_{part}_epigraph")
+                objective = objective + epigraph
+                epigraphs.append((epigraph, term))
+                nonlinear_costs += 1
     # pyscipopt turns the constant into SCIP's objective offset: reported values include it.
     model.setObjective(objective + constant, "minimize")
     return Translation(model=model, variables=variables, scip_variables=scip_variables,
                        objective_constant=constant, nonlinear_costs=nonlinear_costs,
                        nonlinear_constraints=nonlinear_constraints, epigraphs=epigraphs)
+
+
+def _separable_terms(expression: Expression, coefficient: float = 1.0):
+    """(constant, [(c_i, f_i)]) with expression = constant + sum_i c_i f_i, distributing constant
+    factors over sums (c * (a + b) -> c a + c b), so each nonlinear term gets its own epigraph."""
+    kind = expression.get_kind()
+    _, args = expression.Unapply()
+    if kind == ExpressionKind.Constant:
+        return coefficient * float(args[0]), []
+    if kind == ExpressionKind.Add:
+        constant, terms = coefficient * float(args[0]), []
+        for term in args[1:]:
+            c, t = _separable_terms(term, coefficient)
+            constant += c
+            terms += t
+        return constant, terms
+    if kind == ExpressionKind.Mul and len(args) == 2:
+        return _separable_terms(args[1], coefficient * float(args[0]))
+    return 0.0, [(coefficient, expression)]
+
+
+def _scaled_sqrt(coefficient: float, base: Expression):
+    """(c, q) when c * base is c * sqrt(q) with c > 0 and q a polynomial (a smoothed norm's sum
+    of squares plus a constant); else None."""
+    if coefficient <= 0 or base.get_kind() != ExpressionKind.Sqrt:
+        return None
+    (argument,) = base.Unapply()[1]
+    return (coefficient, argument) if argument.is_polynomial() else None
 
 
 def _is_linear(value) -> bool:
@@ -359,9 +406,8 @@ def _offer_initial_guess(prog: MathematicalProgram, translation: Translation) ->
             model.setSolVal(solution, v, float(min(max(value, v.getLbOriginal()), v.getUbOriginal())))
     complete = bool(np.all(np.isfinite(guess)))
     if complete:
-        values = {v.get_id(): x for v, x in zip(translation.variables, guess)}
-        for epigraph, binding in translation.epigraphs:
-            inputs = np.array([values[v.get_id()] for v in binding.variables()])
-            model.setSolVal(solution, epigraph, float(binding.evaluator().Eval(inputs)[0]) + 1e-9)
+        environment = {v: float(x) for v, x in zip(translation.variables, guess)}
+        for epigraph, term in translation.epigraphs:
+            model.setSolVal(solution, epigraph, float(term.Evaluate(environment)) + 1e-9)
     model.addSol(solution)
     return [f"offered the program's initial guess as a {'complete' if complete else 'partial'} solution"]

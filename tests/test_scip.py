@@ -122,7 +122,10 @@ def test_translation_counts_and_bounds():
     np.testing.assert_allclose(lower, [0, 0, 0, 0.1, -2])
     np.testing.assert_allclose(upper, [1, 1, 1, 3, 2])
     assert [v.vtype() for v in translation.scip_variables] == ["BINARY"] * 3 + ["CONTINUOUS"] * 2
-    assert translation.nonlinear_constraints == 2 and translation.nonlinear_costs == 1
+    assert translation.nonlinear_constraints == 2
+    # The nonlinear cost is split into one epigraph per nonlinear term (0.3 b1 stays linear).
+    assert sorted(str(term) for _, term in translation.epigraphs) == [
+        "(b(0) * sin(y(1)))", "(log((1 + y(0))) / y(0))", "exp((-1 * y(0)))", "pow((-1 + y(1)), 2)"]
     assert translation.objective_constant == pytest.approx(1.5)
 
 
