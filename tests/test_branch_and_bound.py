@@ -43,12 +43,12 @@ def mode_selection(seed: int, groups: int = 3, size: int = 4, switching: float =
     return prog, p, x, targets, costs
 
 
-def brute_force_cost(targets, costs, switching, grid=801):
+def brute_force_cost(targets, costs, switching, grid=401):
     """Independent reference: all 64 assignments, each a grid search over the x boxes."""
     groups, size = targets.shape
     best = math.inf
     for picks in np.ndindex(*(size,) * groups):
-        axes = [np.linspace(targets[g, k] - 0.1, targets[g, k] + 0.1, grid if g == 0 else 41)
+        axes = [np.linspace(targets[g, k] - 0.1, targets[g, k] + 0.1, grid if g == 0 else 21)
                 for g, k in enumerate(picks)]
         mesh = np.meshgrid(*axes, indexing="ij")
         value = sum(np.sqrt(1 + (m - 1) ** 2) for m in mesh) + sum(

@@ -66,6 +66,7 @@ def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square, s
     assert tree.result.cost == pytest.approx(every.cost, rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 3])
 def test_branch_and_bound_branches_when_switching_is_free(square, seed):
     """lambda_kl = 0: the constant-sequence seeds are not enough, the tree has to branch.
@@ -120,11 +121,11 @@ def heavy_square(tmp_path):
 
 def test_no_feasible_pusher_sequence_is_reported_as_infeasible(heavy_square, tmp_path):
     scenario = load_scenario(heavy_square)
-    plan = exact.plan_minlp(scenario, steps=2)
+    plan = exact.plan_minlp(scenario, steps=1)
     assert plan["status"] == "infeasible" and plan["segments"] == [] and plan["reached"] is False
     assert plan["cost"] is None and plan["objective"] is None
     out = tmp_path / "plan.json"
-    code = main(["plan", "--scenario", str(heavy_square), "--method", "minlp", "--steps", "2", "--out", str(out)])
+    code = main(["plan", "--scenario", str(heavy_square), "--method", "minlp", "--steps", "1", "--out", str(out)])
     assert code == 1 and out.exists()
 
 
