@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
+from scipy.optimize import nnls
 from pydrake.systems.analysis import Simulator
 
 from drake_prepush import geometry, mechanics
@@ -49,13 +50,15 @@ class ExecutionConfig:
     max_pad_speed_mps: float = 0.01     # quasi-static push speed of the pad relative to the object
     max_angular_rate_radps: float = 0.1
     approach_speed_mps: float = 0.01
-    retract_speed_mps: float = 0.03
+    retract_speed_mps: float = 0.05
     transfer_speed_mps: float = 0.1
-    relax_s: float = 0.2
+    relax_s: float = 0.1
     preload_m: float = 0.0002           # how far past first contact the approach commands the face
     settle_s: float = 0.3               # initial hold so the pinch reaches its force
     hold_s: float = 0.15                # pause after a motion before measuring
+    final_hold_s: float = 0.05
     corrections: int = 3
+    projection_metric: str = "goal"     # "goal" (d's weights) or "cone" (mechanics.scaling), see _in_cone
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
     log_period_s: float = 0.02
     realtime_rate: float = 0.0          # 0: as fast as possible
@@ -233,13 +236,24 @@ class Executor:
         self.advance_to(end)
 
     def _in_cone(self, pusher_index: int, state, delta) -> np.ndarray:
-        """The displacement nearest `delta` (scaled metric) that the pusher's motion cone allows at
-        `state`: a push along it keeps the object at rest on the fixture, by the planner's mechanics.
-        A correction outside the cone would make the object slide or pivot on the face instead."""
-        cone = mechanics.motion_cone(self.station.scenario, pusher_index, np.asarray(state)[:2])
-        if not cone.feasible:
+        """The displacement nearest `delta` that the pusher's motion cone allows at `state`: a push
+        along it keeps the object at rest on the fixture, by the planner's mechanics (a correction
+        outside the cone would make the object slide or pivot on the face instead).
+
+        "Nearest" in the goal distance's weights (lambda_s on x, z; lambda_theta on theta), not the
+        cone's own scaled metric, which counts 0.01 rad as only 0.03 mm (r e = 3 mm) and would
+        leave the angle uncorrected.
+        """
+        scenario = self.station.scenario
+        solution = mechanics.edge_solution(scenario, scenario.pushers[pusher_index], np.asarray(state)[:2])
+        if not solution.feasible:
             return np.zeros(3)
-        return cone.project(np.asarray(delta, float))[0]
+        if self.config.projection_metric == "goal":
+            metric = np.array([self.weights.lambda_s, self.weights.lambda_s, self.weights.lambda_theta])
+        else:
+            metric = mechanics.scaling(scenario)
+        weights, _ = nnls((solution.twists * metric).T, np.asarray(delta, float) * metric)
+        return weights @ solution.twists
 
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
@@ -348,8 +362,11 @@ class Executor:
                     self.phase = f"retract {pusher.name}"
                     self._move_object_to(st.station_hover(segment.pusher),
                                          1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
+            # Measure soon after the release: held only by the pads, the object creeps in the grasp
+            # under its gravity torque (SAP's regularised friction: ~7 mrad/s at a third of the
+            # torsional limit with the default pad mesh), which no pusher can correct any more.
             self.phase = "final hold"
-            self._hold(cfg.hold_s)
+            self._hold(cfg.final_hold_s)
             final = self.in_grasp()
             result.final_state = final.tolist()
             result.goal_distance = self.weights.goal_distance(final, plan.goal)

@@ -32,7 +32,7 @@ class Layout:
     hover_x_m: float = 0.45          # object origin x at every hover pose
     hover_z_m: float = 0.30          # object origin z at every hover pose
     station_spacing_m: float = 0.12  # world y between stations
-    gap_m: float = 0.015             # clearance between the object and a slab at hover
+    gap_m: float = 0.006             # clearance between the object and a slab at hover
     slab_depth_m: float = 0.02       # slab size along the pusher normal
     slab_margin_m: float = 0.004     # slab overhang past each end of the support segment
     slab_thickness_ratio: float = 0.8  # slab y size / object thickness: the fingers straddle the slab

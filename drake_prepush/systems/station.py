@@ -91,6 +91,7 @@ class StationConfig:
     stiction_tolerance_mps: float = 1e-6
     contact_approximation: str = "lagged"
     near_rigid_threshold: float = 1.0   # SAP's beta (Drake's default 1.0)
+    near_rigid_threshold: float = 1.0   # SAP's beta (Drake's default 1.0)
     # Hydroelastic mesh resolution hint / pad radius. Measured on a floor + wall plan: 0.25 -> 0.45x
     # real time, 0.5 -> 0.83x, 1.0 -> 1.28x, all with the same final error (2.5-2.7e-4).
     pad_resolution_ratio: float = 1.0
