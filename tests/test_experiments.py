@@ -114,6 +114,15 @@ def test_budget_reading_of_raw_runs():
     assert distance_at(nlp, 0.1, 0.05) == 0.01
     assert distance_at(nlp, 0.3, 0.05) == 1e-6           # the strongest run that fits, not the slowest
     assert distance_at(nlp, 1.0, 0.05) == 1e-6
+    rrt = [{"method": "rrt", "rank": str(k), "solve_time_s": t, "goal_distance": d, "cpu_share": "0.5",
+            "status": "budget"} for k, (t, d) in enumerate((("0", "0.05"), ("1.0", "0.01"), ("2.0", "0.01")))]
+    assert distance_at(rrt, 0.5, 0.05) == 0.05
+    assert distance_at(rrt, 1.5, 0.05) == 0.01
+    assert distance_at(rrt, 0.6, 0.05, "cpu") == 0.01     # 1.0 s wall at half a core: 0.5 CPU s
+    assert math.isnan(distance_at(rrt, 1.5, 0.05, "cpu"))  # beyond the CPU time the run got
+    for row in rrt:
+        row["status"] = "reached"
+    assert distance_at(rrt, 1.5, 0.05, "cpu") == 0.01      # a run that reached the goal keeps its answer
 
 
 def test_parallel_map_keeps_order_and_rejects_bad_workers():

@@ -137,11 +137,14 @@ def distance_at(runs: list[dict], budget_s: float, start_distance: float, clock:
     """Goal distance after `budget_s` from one instance's raw runs of one method (CSV rows).
 
     NLP: the highest-ranked run (strongest setting) whose time fits the budget.
-    RRT: the last history row at or before the budget (best so far); NaN beyond
-    the end of the run (its last row), which was not measured. Before anything
-    fits: the start distance.
+    RRT: the last history row at or before the budget (best so far); on the CPU
+    clock NaN beyond the end of a run that its budget stopped (not measured).
+    Before anything fits: the start distance.
     """
-    if runs[0]["method"] == "rrt" and budget_s > _clock_time(runs[-1], clock) * (1 + 1e-9) and clock != "wall":
+    # A run cut by its budget says nothing about larger budgets (on the CPU clock its budget
+    # is wall x share, below the cap); a run that reached the goal keeps its answer.
+    if (runs[0]["method"] == "rrt" and clock != "wall" and runs[-1]["status"] != "reached"
+            and budget_s > _clock_time(runs[-1], clock) * (1 + 1e-9)):
         return math.nan
     fitting = [r for r in runs if _clock_time(r, clock) <= budget_s]
     if not fitting:
@@ -274,6 +277,8 @@ def report(out_dir, settings: dict, workers: int) -> tuple[list, list, list, lis
              "budgets (NLP: the planner's own solve CPU time; RRT-MC: wall x the run's CPU share, n/a beyond the "
              "CPU time its run got, the count in brackets says how many runs reached that budget).",
              "Cells: median [25th, 75th percentile] of the goal distance over the starts.",
+             "[P] Fig. 5: after 20 s the NLP's goal distance is about 1,000 (T, L) to 10,000 (square) times smaller "
+             "than RRT-MC's, which is still 100 times higher after 140-160 s.",
              f"{workers} worker processes; raw runs in {NAME}_runs.csv, per-budget distances in {NAME}.csv."]
     figure = plot(csv_path, cap, min(epsilon_of.values()))
     return header, rows, summary, notes, figure
