@@ -100,8 +100,9 @@ def summary_lines(summary: dict) -> list[str]:
         f"branch-and-bound {summary['bnb_reached']} of {summary['instances']}",
     ]
     if summary["scip_run"]:
+        gap = summary["median_scip_gap"]
         lines.append(f"SCIP: certified global optimum on {summary['scip_certified']} of {summary['scip_run']} "
-                     f"instances; median gap {pct(summary['median_scip_gap'])}")
+                     f"instances; median global gap {'n/a' if gap is None else f'{100 * gap:.2g}%'}")
     else:
         lines.append("SCIP: not run (install drake_prepush[exact] for a global bound)")
     return lines
