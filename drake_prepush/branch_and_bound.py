@@ -178,9 +178,28 @@ class _Node:
     warm: np.ndarray = field(compare=False)
 
 
+class _Getter:
+    """Values of original variables or expressions of them at a point of the relaxed program."""
+
+    def __init__(self, relaxed: RelaxedProgram, values: np.ndarray):
+        self.relaxed, self.values = relaxed, values
+        self._environment = None
+
+    def __call__(self, item):
+        if isinstance(item, Variable):
+            return float(self.values[self.relaxed.position(item)])
+        if isinstance(item, np.ndarray):
+            return np.vectorize(self, otypes=[float])(item)
+        if self._environment is None:
+            originals = self.relaxed.original.decision_variables()
+            self._environment = {v: float(x) for v, x in zip(originals, self.values)}
+        return float(item.Evaluate(self._environment)) if hasattr(item, "Evaluate") else float(item)
+
+
 class _Search:
-    def __init__(self, prog: MathematicalProgram, options: BnbOptions):
+    def __init__(self, prog: MathematicalProgram, options: BnbOptions, rounding=None):
         self.options = options
+        self.rounding = rounding
         self.relaxed = RelaxedProgram(prog)
         self.solver = make_solver(options.solver)
         self.solver_options = options.solver_options
@@ -210,7 +229,8 @@ class _Search:
             return None
 
     def round(self, values: np.ndarray, lower, upper) -> np.ndarray:
-        """Binary values (binary order): argmax within one-hot groups, nearest elsewhere; respects fixings."""
+        """Binary values (binary order): argmax within one-hot groups, nearest elsewhere, then the
+        caller's `rounding` overrides where they respect the node's fixings."""
         b = self.relaxed.binary_index
         out = np.clip(np.round(values[b]), lower, upper)
         where = {int(p): j for j, p in enumerate(b)}
@@ -221,6 +241,14 @@ class _Search:
             chosen = slots[int(np.argmax(scores))]
             out[slots] = 0.0
             out[chosen] = 1.0
+        if self.rounding is not None:
+            where_variable = {int(p): j for j, p in enumerate(b)}
+            overrides = self.rounding(_Getter(self.relaxed, values))
+            proposal = out.copy()
+            for variable, value in dict(overrides).items():
+                proposal[where_variable[self.relaxed.position(variable)]] = float(value)
+            if np.all((proposal >= lower) & (proposal <= upper)):
+                out = proposal
         return out
 
     def leaf(self, assignment: np.ndarray, warm: np.ndarray, extra_starts=(), warm_cost: float = math.inf) -> float:
@@ -278,7 +306,7 @@ class _Search:
 
 
 def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = None,
-                     root_starts=(), seeds=()) -> BnbResult:
+                     root_starts=(), seeds=(), rounding=None) -> BnbResult:
     """Minimises `prog` over its binary variables by best-first branch-and-bound (local node solves).
 
     The program's initial guess (continuous and binary) warm-starts the root.
@@ -291,10 +319,13 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     root (a problem-specific primal heuristic; a good incumbent early prunes most of
     the tree). A seed that covers every binary is solved as a leaf; a partial one is a
     dive: the other binaries are relaxed, the solution rounded and that leaf solved.
+    rounding: optional problem-specific rounding, called with a getter of values at a
+    node point (`get(variable or expression or array)`); it returns {binary Variable:
+    0 or 1} overrides of the default rounding (used where they respect the node's fixings).
     See the module docstring for what the bound means.
     """
     options = options or BnbOptions()
-    search = _Search(prog, options)
+    search = _Search(prog, options, rounding)
     relaxed = search.relaxed
     b = relaxed.binary_index
     count = len(b)

@@ -213,7 +213,8 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
     if exact_solver == "bnb" or warm is None:
         bnb = branch_and_bound(program.prog, BnbOptions(
             solver=solver, solver_options=solver_settings(solver), node_limit=node_limit,
-            time_limit_s=budget_s, relative_gap=relative_gap), seeds=constant_sequences(program))
+            time_limit_s=budget_s, relative_gap=relative_gap), seeds=constant_sequences(program),
+            rounding=region_rounding(program))
     else:
         bnb = warm
     if exact_solver == "bnb":
@@ -281,6 +282,30 @@ def constant_sequences(program: Program) -> list[dict]:
     """
     N, K = program.p.shape
     return [{program.p[n, k]: float(k == m) for n in range(N) for k in range(K)} for m in range(K)]
+
+
+def region_rounding(program: Program):
+    """Rounding of the region binaries psi by where the states are, or None without psi.
+
+    With psi relaxed the big-M containment is loose, so argmax(psi) often names a
+    piece the node's state is not in; the piece the state is in (the least violated
+    one) gives a leaf that keeps the node's path.
+    """
+    psi = getattr(program, "psi", None)
+    if psi is None:
+        return None
+    pieces = program.scenario.pad_region.piece_halfplanes
+
+    def rounding(get):
+        overrides = {}
+        for n in range(psi.shape[0]):
+            state = np.array([get(program.P[n + 1][0]), get(program.P[n + 1][1])])
+            violation = [float(np.max(A @ state - b)) for A, b in pieces]
+            chosen = int(np.argmin(violation))
+            overrides.update({psi[n, l]: float(l == chosen) for l in range(psi.shape[1])})
+        return overrides
+
+    return rounding
 
 
 def _finite(value: float):
