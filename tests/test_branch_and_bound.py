@@ -183,3 +183,19 @@ def test_seeds_full_and_partial():
     assert dived.cost == pytest.approx(reference.cost)
     with pytest.raises(ValueError, match="0 or 1"):
         branch_and_bound(prog, seeds=[{p[0, 0]: 0.5}])
+
+
+def test_rounding_hook_overrides_where_fixings_allow():
+    prog, p, x, _, _ = mode_selection(4)
+    reference = enumerate_binaries(prog)
+    best = reference.GetSolution(p)
+    calls = []
+
+    def propose(get):
+        calls.append(get(p[0]))                    # values at the node point are readable
+        return {v: float(best[g, k]) for g in range(3) for k in range(4) for v in [p[g, k]]}
+
+    result = branch_and_bound(prog, rounding=propose)
+    assert calls and len(calls[0]) == 4
+    assert result.history[0][1] == pytest.approx(reference.cost)   # the first leaf is the proposal
+    assert result.cost == pytest.approx(reference.cost)
