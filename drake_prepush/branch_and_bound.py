@@ -12,8 +12,14 @@ curved motion cones), so a node's "bound" is the cost of a *local* optimum of
 its relaxation, not a certified lower bound: pruning by bound and by
 "infeasible" can discard the global optimum, and a gap of 0 means "no open
 node looks better from where the local solver landed", not a certificate.
-`BnbResult.bounds_are_local` says so; `drake_prepush.scip` gives a global
-certificate for small programs.
+`BnbResult.bounds_are_local` says so, and a closed tree is reported as
+status "locally_optimal", never "optimal"; `drake_prepush.scip` gives a global
+certificate for small programs. Leaf solves are local as well: a leaf's cost
+is the best local optimum found from its warm starts.
+
+Heuristics a caller can add (`branch_and_bound` arguments): `seeds`, binary
+assignments tried before the root; `root_starts`, more initial guesses of the
+root relaxation; `rounding`, a problem-specific rounding of node points.
 
 The program is never modified: `RelaxedProgram` builds a continuous copy with
 one new variable per original decision variable and re-binds every original
