@@ -150,3 +150,16 @@ def test_exact_program_translates_and_scip_keeps_the_warm_start():
     assert result.cost <= bnb.result.cost + 1e-6
     assert result.bound <= result.cost + 1e-9
     assert outcome.extra["warm_start"] == "bnb"
+
+
+@pytest.mark.skipif(not SnoptSolver().available(), reason="the warm start comes from branch-and-bound (SNOPT)")
+def test_plan_command_with_scip(tmp_path, capsys):
+    from drake_prepush.cli import main
+
+    out = tmp_path / "scip.json"
+    code = main(["plan", "--method", "minlp", "--exact-solver", "scip", "--steps", "1", "--budget", "5",
+                 "--start", "0.01,0.0,0.0", "--goal", "0.0,-0.005,0.02", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code in (0, 1)
+    assert "method minlp (scip)" in printed and "(global)" in printed
+    assert main(["check", str(out)]) == 0
