@@ -55,6 +55,21 @@ class PlanError(PrepushError):
     """A plan file is unreadable or malformed; the message names the file and field."""
 
 
+def require_grasp(scenario: Scenario, pose, what: str) -> None:
+    """Raises PlanError unless the grasp holds the object against gravity at this pad pose.
+
+    Where it does not (|x - c_x| too large, mechanics.md 2.3) no stable push exists: the
+    object slips out of the grasp, so no planner can start or end there.
+    """
+    pose = np.asarray(pose, dtype=float)
+    if not mechanics.grasp_margin(scenario, pose[:2]) > 0:
+        half = mechanics.grasp_holding_half_width(scenario)
+        centre = scenario.object.center_of_mass[0]
+        raise PlanError(f"{what} = {pose.tolist()}: the grasp cannot hold the object against gravity there "
+                        f"(expected |x - c_x| < {half:.4g} m with the centre of mass at c_x = {centre:.4g} m, "
+                        f"i.e. x in ({centre - half:.4g}, {centre + half:.4g}) m)")
+
+
 def rollout(start, twists, durations) -> np.ndarray:
     """(N+1, 3) states of P_{n+1} = P_n + duration_n * twist_n (Eq. 6d with one pusher per segment)."""
     states = [np.asarray(start, dtype=float)]

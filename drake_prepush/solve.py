@@ -37,7 +37,7 @@ from drake_prepush.formulation import Options, Program, build_program, program_k
 # Candidate pusher-force directions for the initial guess: a simplex lattice of edge weights.
 _DIRECTIONS = np.array([(i, j, k, 4 - i - j - k) for i in range(5) for j in range(5 - i)
                         for k in range(5 - i - j)], dtype=float) / 4.0
-from drake_prepush.plan import make_plan
+from drake_prepush.plan import make_plan, require_grasp
 from drake_prepush.scenario import Scenario, check_pose
 
 SOLVERS = ("snopt", "ipopt")
@@ -260,6 +260,8 @@ def _validated_problem(scenario, start, goal, steps):
     goal = scenario.problem.goal if goal is None else np.asarray(goal, dtype=float)
     check_pose(region, start, limit, "start")
     check_pose(region, goal, limit, "goal")
+    require_grasp(scenario, start, "start")
+    require_grasp(scenario, goal, "goal")
     steps = scenario.problem.num_steps if steps is None else steps
     if isinstance(steps, bool) or int(steps) != steps or steps < 1:
         raise InputError(f"steps = {steps!r}: expected an integer N >= 1")

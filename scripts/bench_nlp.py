@@ -1,7 +1,9 @@
 """Benchmark of the entropy-relaxed NLP planner (issue 3, item 5).
 
 For each bundled object (square, t_shape, l_shape): seeded start states drawn
-uniformly from the pad region (geometry.sample_poses), the scenario's default
+uniformly from the pad region (geometry.sample_poses) among those where the
+grasp holds the object against gravity (elsewhere, e.g. the T's stem tip, no
+stable push exists and no plan can start), the scenario's default
 goal, the paper's weights and epsilon = 1e-4. Prints per object, N and
 variable set: median and worst solve time (wall clock, relaxed solve + polish,
 every restart included; the one-off program build is reported apart, and the
@@ -26,16 +28,24 @@ import time
 
 import numpy as np
 
-from drake_prepush import formulation, geometry, solve
+from drake_prepush import formulation, geometry, mechanics, solve
 from drake_prepush.scenario import load_scenario
 
 OBJECTS = ("square", "t_shape", "l_shape")
 
 
+def sample_starts(scenario, count: int, seed: int) -> np.ndarray:
+    """`count` seeded starts, uniform in the pad region, where the grasp holds the object (a pad
+    position where it slips under gravity admits no stable push: no plan can start there)."""
+    rng = np.random.default_rng(seed)
+    poses = geometry.sample_poses(scenario.pad_region, rng, 4 * count + 20, scenario.problem.theta_limit_rad)
+    holds = np.array([mechanics.grasp_margin(scenario, pose[:2]) > 0 for pose in poses])
+    return poses[holds][:count]
+
+
 def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver: str) -> dict:
     scenario = load_scenario(name)
-    rng = np.random.default_rng(seed)
-    poses = geometry.sample_poses(scenario.pad_region, rng, starts, scenario.problem.theta_limit_rad)
+    poses = sample_starts(scenario, starts, seed)
     times, cpus, builds, distances, reached, max_p, attempts, failures = [], [], [], [], [], [], [], 0
     eq10 = []
     for start in poses:

@@ -89,3 +89,10 @@ def test_check_exit_codes(tmp_path, capsys):
     assert main(["check", str(garbage)]) == 2
     assert "not valid JSON" in capsys.readouterr().err
     assert main(["check", str(tmp_path / "missing.json")]) == 2
+
+
+def test_start_where_the_grasp_slips_is_bad_input(capsys):
+    # The T's centre of mass is at x = -0.0144 m: at x = 0.037 the grasp cannot hold it.
+    assert main(["plan", "--scenario", "t_shape", "--start", "0.037,0.005,0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "grasp cannot hold" in err and "--start" in err

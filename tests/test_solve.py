@@ -8,7 +8,7 @@ from pydrake.solvers import SolutionResult
 
 from drake_prepush import mechanics, solve
 from drake_prepush.errors import InputError, ScenarioError
-from drake_prepush.plan import check_plan
+from drake_prepush.plan import PlanError, check_plan
 from drake_prepush.scenario import load_scenario
 
 SQUARE_START = [0.015, -0.012, 0.05]
@@ -118,6 +118,8 @@ def test_bad_input_is_rejected_with_a_clear_message(square):
         solve.plan_nlp(square, goal=[0.0, 0.0, 2.0])
     with pytest.raises(InputError, match="steps"):
         solve.plan_nlp(square, steps=0)
+    with pytest.raises(PlanError, match="start .* grasp cannot hold"):
+        solve.plan_nlp(load_scenario("t_shape"), start=[0.037, 0.005, 0.0])
     with pytest.raises(InputError, match="variables"):
         solve.plan_nlp(square, variables="xi")
     with pytest.raises(InputError, match="solver"):

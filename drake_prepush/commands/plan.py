@@ -115,8 +115,11 @@ def run(args) -> int:
     region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
     start = scenario.problem.start if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
     goal = scenario.problem.goal if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
-    check_pose(region, start, limit, f"--start")
-    check_pose(region, goal, limit, f"--goal")
+    check_pose(region, start, limit, "--start")
+    check_pose(region, goal, limit, "--goal")
+    from drake_prepush.plan import require_grasp
+    require_grasp(scenario, start, "--start")
+    require_grasp(scenario, goal, "--goal")
     args.steps = parse_steps(args.steps)
     if args.tolerance <= 0 or not np.isfinite(args.tolerance):
         raise InputError(f"--tolerance {args.tolerance!r}: expected a positive number")
