@@ -429,13 +429,24 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
             info["polish_build_time_s"] += polish_build
             info["polish_solve_time_s"] += polish_time
             info["polish_cpu_s"] += _run.last_cpu_s
-            polished = polisher.solution(polish_result)
-            if np.all(np.isfinite(polished["lam"])):
+            for resume in range(2):
+                polished = polisher.solution(polish_result)
+                if not np.all(np.isfinite(polished["lam"])):
+                    break
                 speeds = None if polished["speed"] is None else polished["speed"][:, 0]
                 plans.append(candidate(np.array(sequence), polished["lam"][:, 0], speeds, polished["T"],
                                        f"polished-{label}", polish_status))
-                if plans[-1]["reached"]:
+                if plans[-1]["reached"] or polish_status != "kIterationLimit" or resume == 1:
                     break
+                # Stopped by the iteration limit short of the goal: resume once from where it stopped.
+                polisher.prog.SetInitialGuessForAllVariables(polish_result.get_x_val())
+                polish_result, polish_time = _run(polisher, settings.for_polish())
+                polish_status = polish_result.get_solution_result().name
+                statuses[-1] += f"+{polish_status}"
+                info["polish_solve_time_s"] += polish_time
+                info["polish_cpu_s"] += _run.last_cpu_s
+            if plans[-1]["reached"]:
+                break
         info["polish_status"] = "/".join(statuses)
         plans[0]["polish_status"] = info["polish_status"]
         if blend_solution is not None:
