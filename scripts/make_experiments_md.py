@@ -45,6 +45,9 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
 
     lines = [f"## {title}", ""]
     meta_path = runs / f"{name}.json"
+    partial_csv = runs / f"{name}.partial.csv"
+    if not meta_path.is_file() and partial_csv.is_file():
+        return partial_section(name, title, runs, figures, out, max_figure_kb)
     if not meta_path.is_file():
         log = runs / f"{name}.log"
         last = ""
@@ -85,6 +88,43 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
         lines += [f"![{name}]({_relative(target, out.parent)})", ""]
     else:
         lines += [f"(Figure {png} is {size_kb:.0f} KB, over the {max_figure_kb:g} KB limit, so it is not copied.)", ""]
+    return lines
+
+
+def partial_section(name: str, title: str, runs: Path, figures: Path, out: Path, max_figure_kb: float) -> list[str]:
+    """A run stopped before its end: the table of the tasks it finished (NAME.partial.csv), marked PARTIAL."""
+    from drake_prepush.experiments import common
+
+    module = importlib.import_module(f"drake_prepush.experiments.{name}")
+    started = runs / f"{name}.started.json"
+    if started.is_file():
+        meta = json.loads(started.read_text())
+        origin = f"`{meta['command']}` (started {meta['started_utc']})"
+        settings, workers, total = meta["settings"], meta["workers"], meta["tasks"]
+    else:
+        # Runs started before NAME.started.json existed: the full run's default settings.
+        settings = module.settings_for(False)
+        origin, workers, total = f"`prepush experiment {name} --out {runs}` (full-run defaults)", 2, None
+    partial_dir = runs / f"{name}_partial"
+    partial_dir.mkdir(exist_ok=True)
+    shutil.copy(runs / f"{name}.partial.csv", partial_dir / f"{name}.csv")
+    done = len(common.read_csv(partial_dir / f"{name}.csv"))
+    header, rows, summary, notes, figure = module.report(partial_dir, settings, workers)
+    png = figures / f"{name}.png"
+    figures.mkdir(parents=True, exist_ok=True)
+    figure.savefig(png, dpi=100)
+    import matplotlib.pyplot as plt
+    plt.close(figure)
+    shutil.copy(partial_dir / f"{name}.csv", figures / f"{name}.partial.csv")
+    lines = [f"## {title}", "",
+             f"**PARTIAL**: {origin} was stopped when the session ended, after {done}"
+             + (f" of {total}" if total else "") + " runs; the table covers those runs only.", "",
+             common.markdown_table(header, rows), ""] + summary + [""]
+    lines += [f"Settings: {', '.join(f'{k} = {v}' for k, v in settings.items())}.", ""]
+    lines += [f"- {note}" for note in notes] + [""]
+    lines += [f"Raw data: [{name}.partial.csv]({_relative(figures / f'{name}.partial.csv', out.parent)}).", ""]
+    if png.stat().st_size / 1024 <= max_figure_kb:
+        lines += [f"![{name}]({_relative(png, out.parent)})", ""]
     return lines
 
 

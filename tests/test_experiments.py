@@ -165,10 +165,12 @@ def test_budget_quick(out_dir):
                                 if r["instance"] == instance)
                 runs = [r for r in raw if r["object"] == obj and r["method"] == method and r["instance"] == instance]
                 if method == "rrt":
-                    # Anytime best-so-far: never worse with more budget; at the cap the best node of the run.
+                    # Anytime best-so-far: never worse with more budget; at the cap the best node found by
+                    # then (an iteration that began before the cap may end after it: not counted).
                     values = [d for _, d in series]
                     assert all(b <= a + 1e-15 for a, b in zip(values, values[1:]))
-                    assert values[-1] == pytest.approx(min(float(r["goal_distance"]) for r in runs))
+                    assert values[-1] == pytest.approx(min(float(r["goal_distance"]) for r in runs
+                                                           if float(r["solve_time_s"]) <= 1.0))
                 else:
                     # Before the fastest run ends the pad is at the start.
                     fastest = min(float(r["solve_time_s"]) for r in runs)

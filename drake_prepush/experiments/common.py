@@ -325,6 +325,17 @@ def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, be
     return ExperimentResult(name=name, out_dir=out_dir, header=header, rows=rows, summary=summary, files=files)
 
 
+def write_started(out_dir: Path, name: str, *, quick: bool, workers: int, seed: int, settings: dict, code: dict,
+                  tasks: int) -> Path:
+    """NAME.started.json: what a long run is doing, so an interrupted run's partial CSV can be reported."""
+    path = out_dir / f"{name}.started.json"
+    path.write_text(json.dumps({
+        "name": name, "command": command_line(name, quick, out_dir, workers, seed), "quick": quick,
+        "workers": workers, "seed": seed, "settings": settings, "code": code, "tasks": tasks,
+        "started_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}, indent=1, default=str))
+    return path
+
+
 def code_version() -> dict:
     """The checkout the run used: HEAD and the package files modified in the working tree (other
     engineers refine the planners while experiments run, so a run records what it imported)."""

@@ -186,6 +186,14 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     return header, table, summary, notes, plot(csv_path)
 
 
+def settings_for(quick: bool, objects=None, pairs_per_object=None, methods=("nlp", "rrt"), rrt_budget_s=None) -> dict:
+    """The run's settings: the defaults of the full (or quick) run, with the given overrides."""
+    return {"objects": list(objects or (["sim_square"] if quick else OBJECTS)),
+            "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
+            "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
+            "theta_limit_rad": THETA_LIMIT_RAD, "min_separation_m": MIN_SEPARATION_M, "mode": "closed"}
+
+
 def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, pairs_per_object: int | None = None,
                    objects=None, methods=("nlp", "rrt"), rrt_budget_s: float | None = None) -> common.ExperimentResult:
     from drake_prepush.scenario import load_scenario
@@ -193,10 +201,9 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
     began = time.perf_counter()
     code = common.code_version()          # what the workers import
     out_dir = common.prepare_out_dir(out_dir)
-    settings = {"objects": list(objects or (["sim_square"] if quick else OBJECTS)),
-                "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
-                "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
-                "theta_limit_rad": THETA_LIMIT_RAD, "min_separation_m": MIN_SEPARATION_M, "mode": "closed"}
+    settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s)
+    common.write_started(out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings, code=code,
+                         tasks=settings["pairs"] * len(settings["objects"]) * len(settings["methods"]))
     chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
               for obj in settings["objects"]}
     tasks = []
