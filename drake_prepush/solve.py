@@ -1,23 +1,34 @@
 """Solve the entropy-relaxed NLP, round it (Eq. 10), polish it, and roll the rounded plan out.
 
-Pipeline of `plan_nlp`:
+Pipeline of `plan_nlp` (each step's time is reported; build apart from solve):
 
-1. build (or reuse) the program of `drake_prepush.formulation` for this
-   scenario, N and variable set, and pin the start and goal;
+1. build (or reuse: one program per scenario, N, variable set and options) the
+   program of `drake_prepush.formulation`, and pin the start and goal;
 2. the paper's initial guess: states linearly interpolated from start to goal,
-   finite-difference twists (P_{n+1} - P_n) / delta for every pusher (clipped to
-   the speed bound, with their least-squares cone weights), uniform p;
-3. solve with SNOPT (default) or IPOPT; the status reported is the solver's
-   own SolutionResult name;
-4. rounding (Eq. 10): p_n* = argmax_m p_n^m, execute only xi_n^{p_n*};
-5. polish (on by default): re-solve with the chosen pushers fixed (p = 1) and
-   the exact stable-push model added, warm-started from the relaxed solution;
-6. rollout of the rounded plan from the start: each executed twist is
-   rebuilt from its cone weights at the *rounded* state,
-   xi_n = sum_k lam_k E_k(P_n^rounded), so it lies in the polyhedral cone there
-   to rounding error, and `plan.make_plan` rolls out, measures the exact goal
-   distance and runs the independent checks. A plan is `reached` only if that
-   rounded rollout is within epsilon and passes every check.
+   finite-difference twists (P_{n+1} - P_n) / delta, uniform p. The exact cone
+   cannot hold the same twist for every pusher, so each pusher starts at its
+   exact-cone push best aligned with that twist, at the same speed;
+3. stage 1 (ours, not the paper's): the same program without the entropy and
+   KL terms, a pure blend, warm start for stage 2. At uniform p the entropy
+   term outweighs the goal term tenfold, so without it the single solve makes
+   p one-hot first and keeps whichever pusher is nearest;
+4. stage 2: Eq. 14 with SNOPT (default) or IPOPT; the status reported is the
+   solver's own SolutionResult name (loose tolerance: it only picks pushers);
+5. rounding (Eq. 10): p_n* = argmax_m p_n^m; polish (on by default): re-solve
+   with those pushers fixed (p = 1), warm-started, resumed once if stopped by
+   the iteration limit. If that sequence does not reach the goal, fallback
+   roundings are polished in turn: argmax of p * speed (the pusher that
+   carried the step) and the two argmaxes of the stage-1 blend. The plan's
+   `kept` says which was executed ("rounded", "polished-eq10", ...);
+6. while the plan does not reach the goal, up to `restarts` more attempts from
+   paths through waypoints (`restart_waypoints`);
+7. rollout of the rounded plan from the start: each executed twist is rebuilt
+   at the state the rounded plan actually reaches, as the stable push whose
+   pusher force has the direction of the solver's edge forces (exact cone,
+   `rounded_rollout`), so it is in the cone by construction; `plan.make_plan`
+   rolls out, measures the exact goal distance and runs the independent
+   checks. A plan is `reached` only if that rounded rollout is within epsilon
+   and passes every check.
 """
 
 from __future__ import annotations
