@@ -475,9 +475,19 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
         values = [v for v in values if v is not None]
         return float(np.median(values)) if values else None
 
+    def switches(sequence: str) -> int:
+        pushers = sequence.split("-") if sequence else []
+        return sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b)
+
     count = len(rows)
+    misses = [r for r in rows if not r["within_tol"] and r["relaxed_cost"] is not None]
     return {
         "instances": count,
+        # Where the relaxation misses: its rounded plan switches pushers more often than the exact
+        # plan (each switch costs lambda_kl), or, with as few switches, a worse continuous optimum.
+        "misses": len(misses),
+        "misses_with_more_switches": sum(1 for r in misses if switches(r["relaxed_sequence"])
+                                         > switches(r["bnb_sequence"])),
         "within_tol_fraction": (sum(1 for r in rows if r["within_tol"]) / count) if count else None,
         "tolerance": tolerance,
         "agree_fraction": (sum(1 for r in rows if r["agree"]) / count) if count else None,

@@ -91,7 +91,9 @@ def summary_lines(summary: dict) -> list[str]:
 
     lines = [
         f"relaxation within {100 * summary['tolerance']:.0f}% of the exact cost: {pct(summary['within_tol_fraction'])} "
-        f"of {summary['instances']} instances (same pusher sequence: {pct(summary['agree_fraction'])})",
+        f"of {summary['instances']} instances (same pusher sequence: {pct(summary['agree_fraction'])}); "
+        f"of the {summary['misses']} misses, {summary['misses_with_more_switches']} switch pushers more often "
+        f"than the exact plan",
         f"median time ratio (branch-and-bound / relaxation): {num(summary['median_time_ratio'])}; "
         f"median times: relaxation {num(summary['median_relaxed_time_s'], ' s')}, "
         f"branch-and-bound {num(summary['median_bnb_time_s'], ' s')} (local bounds); CPU: branch-and-bound "
