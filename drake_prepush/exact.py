@@ -66,6 +66,10 @@ def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
                   base: Options | None = None) -> Options:
     """Builder options of the exact program: integer p and, for non-convex objects, binary regions."""
     options = replace(base or Options(), variables=variables, num_steps=int(steps), integer=True, pushers=None)
+    if "vectorised" in {f.name for f in dataclasses.fields(Options)}:
+        # The symbolic build of the cone: SCIP needs expressions (a Python evaluator has none),
+        # and the builder measured it faster for SNOPT as well.
+        options = replace(options, vectorised=False)
     if not scenario.pad_region.is_convex:
         if not region_binaries_supported():
             raise InputError(
