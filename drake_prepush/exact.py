@@ -126,6 +126,10 @@ def _validated(scenario: Scenario, start, goal, steps):
     goal = scenario.problem.goal if goal is None else np.asarray(goal, dtype=float)
     check_pose(scenario.pad_region, start, limit, "start")
     check_pose(scenario.pad_region, goal, limit, "goal")
+    from drake_prepush import plan as plan_module
+    if hasattr(plan_module, "require_grasp"):   # as for the relaxation: no planner starts where it slips
+        plan_module.require_grasp(scenario, start, "start")
+        plan_module.require_grasp(scenario, goal, "goal")
     steps = scenario.problem.num_steps if steps is None else steps
     if isinstance(steps, bool) or int(steps) != steps or steps < 1:
         raise InputError(f"steps = {steps!r}: expected an integer N >= 1")

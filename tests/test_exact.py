@@ -111,22 +111,39 @@ def test_minlp_plan_is_checked_and_reports_bounds(square):
 
 
 @pytest.fixture()
-def heavy_square(tmp_path):
-    """The square at 5 kg: m g = 49 N exceeds the 40 N friction budget, so no grasp holds anywhere."""
-    text = (MODELS / "square.yaml").read_text().replace("mass_kg: 0.5", "mass_kg: 5.0")
-    path = tmp_path / "heavy_square.yaml"
-    path.write_text(text.replace("name: square", "name: heavy_square"))
+def barely_held_square(tmp_path):
+    """The square at a mass where m g = 0.99975 mu_s F_N: the grasp holds only for |x| < 0.13 mm,
+    with a grasp margin of at most 5e-4, below the 1e-3 every planned state must keep. A start
+    and goal at x = 0 are valid input, yet no pusher sequence is feasible."""
+    mass = 0.99975 * 40.0 / 9.81
+    text = (MODELS / "square.yaml").read_text().replace("mass_kg: 0.5", f"mass_kg: {mass!r}")
+    text = text.replace("start: [0.02, 0.01, 0.0]", "start: [0.0, 0.0, 0.0]")
+    text = text.replace("goal: [-0.025, -0.02, 0.1]", "goal: [0.0, 0.01, 0.05]")
+    path = tmp_path / "barely_held_square.yaml"
+    path.write_text(text.replace("name: square", "name: barely_held_square"))
     return path
 
 
-def test_no_feasible_pusher_sequence_is_reported_as_infeasible(heavy_square, tmp_path):
-    scenario = load_scenario(heavy_square)
+def test_no_feasible_pusher_sequence_is_reported_as_infeasible(barely_held_square, tmp_path):
+    scenario = load_scenario(barely_held_square)
     plan = exact.plan_minlp(scenario, steps=1)
     assert plan["status"] == "infeasible" and plan["segments"] == [] and plan["reached"] is False
     assert plan["cost"] is None and plan["objective"] is None
     out = tmp_path / "plan.json"
-    code = main(["plan", "--scenario", str(heavy_square), "--method", "minlp", "--steps", "1", "--out", str(out)])
+    code = main(["plan", "--scenario", str(barely_held_square), "--method", "minlp", "--steps", "1",
+                 "--out", str(out)])
     assert code == 1 and out.exists()
+
+
+def test_start_where_the_grasp_slips_is_bad_input(tmp_path):
+    """At 5 kg, m g = 49 N exceeds the 40 N friction budget: no start is valid (exit 2)."""
+    text = (MODELS / "square.yaml").read_text().replace("mass_kg: 0.5", "mass_kg: 5.0")
+    path = tmp_path / "heavy_square.yaml"
+    path.write_text(text.replace("name: square", "name: heavy_square"))
+    from drake_prepush.errors import PrepushError
+    with pytest.raises(PrepushError, match="the grasp cannot hold"):
+        exact.plan_minlp(load_scenario(path), steps=1)
+    assert main(["plan", "--scenario", str(path), "--method", "minlp", "--steps", "1"]) == 2
 
 
 def test_minlp_command_writes_a_plan_that_prepush_check_accepts(tmp_path, capsys):
