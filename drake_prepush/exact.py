@@ -242,11 +242,45 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
                  "certified": result.certified, "warm_start": "bnb" if bnb.found else "none",
                  "warm_start_time_s": bnb_time}
         name = "scip"
+    get = result.GetSolution if result.found else None
+    if exact_solver == "scip" and result.found:
+        # SCIP's point satisfies the constraints to its own tolerance (1e-6), enough for a
+        # rebuilt rollout to drift; polish it with the binaries fixed (SNOPT, warm-started
+        # there) so the plan is as precise as a branch-and-bound leaf.
+        polished = polish_leaf(program, result.solution, solver)
+        if polished is not None:
+            extra["polished_objective"] = polished[0]
+            get = _getter(program.prog, polished[1])
     elapsed, cpu = time.perf_counter() - began, time.process_time() - began_cpu
     extra["cpu_time_s"] = cpu
-    arrays = _solution_arrays(program, result.GetSolution) if result.found else None
+    arrays = _solution_arrays(program, get) if get is not None else None
     return ExactSolve(status=result.status, solver=name, found=result.found, time_s=elapsed, cpu_s=cpu, extra=extra,
                       arrays=arrays, result=result)
+
+
+def polish_leaf(program: Program, values: np.ndarray, solver: str = "snopt"):
+    """(cost, values) of the program re-solved with its binaries fixed at `values` (rounded), from
+    `values`; None when that solve fails. `values` follow program.prog.decision_variables()."""
+    from drake_prepush.branch_and_bound import _Search
+
+    search = _Search(program.prog, BnbOptions(solver=solver, solver_options=solver_settings(solver),
+                                              leaf_starts="node"))
+    start = np.asarray(values, dtype=float)
+    cost = search.leaf(np.rint(start[search.relaxed.binary_index]), start)
+    return (float(cost), search.best_x) if search.best_x is not None else None
+
+
+def _getter(prog, values: np.ndarray):
+    """GetSolution-like access to `values` (in prog.decision_variables() order)."""
+    index = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}
+
+    def get(variables):
+        if hasattr(variables, "get_id"):
+            return float(values[index[variables.get_id()]])
+        array = np.asarray(variables, dtype=object)
+        return np.vectorize(lambda v: values[index[v.get_id()]], otypes=[float])(array)
+
+    return get
 
 
 def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None, solver: str = "snopt",
@@ -445,6 +479,11 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
             row.update({"scip_status": outcome.status, "scip_time_s": outcome.result.time_s,
                         "scip_nodes": outcome.extra["nodes"], "scip_bound": outcome.extra["bound"],
                         "scip_gap": outcome.extra["gap"], "scip_certified": outcome.extra["certified"]})
+            # How far branch-and-bound's (local) answer can be from the global optimum: its
+            # objective against SCIP's global bound (same smoothed objective, SCIP's tolerances).
+            bound, local = outcome.extra["bound"], bnb.extra["objective"]
+            row["bnb_global_gap"] = (max(0.0, local - bound) / abs(local)
+                                     if bound is not None and local is not None and local != 0 else None)
             exact_costs.append(row["scip_cost"])
         exact_costs = [c for c in exact_costs if c is not None]
         best = min(exact_costs) if exact_costs else None
@@ -507,6 +546,9 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
         "scip_certified": sum(1 for r in rows if r.get("scip_certified")),
         "scip_run": sum(1 for r in rows if "scip_status" in r),
         "median_scip_gap": median(r.get("scip_gap") for r in rows if "scip_status" in r),
+        "median_bnb_global_gap": median(r.get("bnb_global_gap") for r in rows if "scip_status" in r),
+        "max_bnb_global_gap": max((r["bnb_global_gap"] for r in rows if r.get("bnb_global_gap") is not None),
+                                  default=None),
         "relaxed_reached": sum(1 for r in rows if r["relaxed_reached"]),
         "bnb_reached": sum(1 for r in rows if r["bnb_reached"]),
     }

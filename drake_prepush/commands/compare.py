@@ -36,7 +36,7 @@ COLUMNS = [
     "bnb_nodes",
     "bnb_leaf_solves", "bnb_bound", "bnb_gap",
     "scip_sequence", "scip_cost", "scip_goal_distance", "scip_reached", "scip_status", "scip_time_s",
-    "scip_nodes", "scip_bound", "scip_gap", "scip_certified",
+    "scip_nodes", "scip_bound", "scip_gap", "scip_certified", "bnb_global_gap",
     "exact_cost", "relaxed_minus_exact", "within_tol", "agree", "time_ratio", "relaxed_cpu_s", "cpu_ratio",
     "relaxed_error",
 ]
@@ -77,7 +77,7 @@ def write_csv(rows: list[dict], path: Path) -> None:
 TABLE = [("#", "instance"), ("relaxed seq", "relaxed_sequence"), ("relaxed cost", "relaxed_cost"),
          ("relaxed d", "relaxed_goal_distance"), ("B&B seq", "bnb_sequence"), ("B&B cost", "bnb_cost"),
          ("B&B d", "bnb_goal_distance"), ("SCIP cost", "scip_cost"), ("SCIP bound", "scip_bound"),
-         ("SCIP gap", "scip_gap"), ("agree", "agree"), ("within 1%", "within_tol"),
+         ("SCIP gap", "scip_gap"), ("B&B vs SCIP bound", "bnb_global_gap"), ("agree", "agree"), ("within 1%", "within_tol"),
          ("relaxed s", "relaxed_time_s"), ("B&B s", "bnb_time_s"), ("B&B nodes", "bnb_nodes"),
          ("SCIP s", "scip_time_s")]
 
@@ -105,6 +105,10 @@ def summary_lines(summary: dict) -> list[str]:
         gap = summary["median_scip_gap"]
         lines.append(f"SCIP: certified global optimum on {summary['scip_certified']} of {summary['scip_run']} "
                      f"instances; median global gap {'n/a' if gap is None else f'{100 * gap:.2g}%'}")
+        local, worst = summary["median_bnb_global_gap"], summary["max_bnb_global_gap"]
+        lines.append("branch-and-bound objective vs SCIP's global bound: median gap "
+                     f"{'n/a' if local is None else f'{100 * local:.2g}%'}, worst "
+                     f"{'n/a' if worst is None else f'{100 * worst:.2g}%'} (SCIP feasibility tolerance 1e-6)")
     else:
         lines.append("SCIP: not run (install drake_prepush[exact] for a global bound)")
     return lines
