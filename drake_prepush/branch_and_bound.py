@@ -340,6 +340,8 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     heapq.heappush(open_nodes, _Node(-math.inf, (0, next(counter)), np.zeros(count), np.ones(count),
                                      relaxed.initial_guess.copy()))
     for seed in seeds:
+        if search.elapsed() >= options.time_limit_s:
+            break
         values = np.full(count, np.nan)
         for variable, value in dict(seed).items():
             values[np.flatnonzero(b == relaxed.position(variable))[0]] = float(value)
