@@ -10,8 +10,13 @@ path length + lambda_kl * pusher switches.
 
 Writes DIR/compare_SCENARIO.csv and DIR/compare_SCENARIO.md (a table) and prints
 the summary: the fraction of instances where the relaxation's rounded plan is
-within 1% of the exact cost, and the median time ratio (branch-and-bound time /
-relaxation time).
+within 1% of the exact cost (the best of branch-and-bound and SCIP), how many
+of the misses switch pushers more often than the exact plan, and the median
+time ratio: branch-and-bound wall time / the relaxation's solve time (relaxed
+solve, polish, restarts), and the same in process CPU time, which a loaded
+machine distorts less. With SCIP: how many instances it certified, its
+global gap, and branch-and-bound's objective against SCIP's global bound (to
+SCIP's feasibility tolerance, 1e-6).
 
   prepush compare --scenario square --instances 20 --seed 1 --out results/
   prepush compare --scenario t_shape --instances 5 --no-scip
