@@ -83,11 +83,36 @@ def totals(rows: list[dict], obj=None, N=None, mu=None) -> tuple[int, int, int, 
     return delta, delta_kl, paired, failed
 
 
+def pair_switches(rows: list[dict], obj=None, N=None, mu=None) -> np.ndarray:
+    """(k, 2) switches (without KL, with KL) of the paired instances matching the filters."""
+    by_key: dict = {}
+    for r in rows:
+        if ((obj is None or r["object"] == obj) and (N is None or int(r["N"]) == N)
+                and (mu is None or abs(float(r["mu"]) - mu) < 1e-9)):
+            by_key.setdefault((r["object"], r["N"], r["mu"], r["instance"]), {})[float(r["lambda_kl"]) > 0] = r
+    pairs = [(int(p[False]["switches"]), int(p[True]["switches"])) for p in by_key.values()
+             if len(p) == 2 and p[True]["switches"] != "" and p[False]["switches"] != ""]
+    return np.array(pairs, dtype=float).reshape(-1, 2)
+
+
+def q_interval(pairs: np.ndarray, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95% bootstrap interval of Q over paired instances (resampled with replacement, seeded)."""
+    if len(pairs) == 0 or pairs[:, 0].sum() == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(pairs), size=(resamples, len(pairs)))
+    delta, delta_kl = pairs[picks, 0].sum(axis=1), pairs[picks, 1].sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = np.where(delta > 0, 100.0 * (delta - delta_kl) / np.maximum(delta, 1), np.nan)
+    low, high = np.nanpercentile(q, [2.5, 97.5])
+    return float(low), float(high)
+
+
 def table_from_csv(csv_path) -> tuple[list, list]:
     rows = common.read_csv(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     header = ["N", "mu"] + [f"{common.OBJECT_LABELS.get(o, o)} Delta / Delta_kl" for o in objects] + \
-             ["all: Delta", "all: Delta_kl", "all: Q (%)", "pairs"]
+             ["all: Delta", "all: Delta_kl", "all: Q (%)", "Q 95% CI (bootstrap)", "pairs"]
     table = []
     for N in sorted({int(r["N"]) for r in rows}):
         for mu in sorted({float(r["mu"]) for r in rows}):
@@ -96,7 +121,9 @@ def table_from_csv(csv_path) -> tuple[list, list]:
                 d, dk, _, _ = totals(rows, obj, N, mu)
                 cells.append(f"{d} / {dk}")
             d, dk, paired, failed = totals(rows, None, N, mu)
+            low, high = q_interval(pair_switches(rows, None, N, mu))
             table.append([str(N), f"{mu:.1f}"] + cells + [str(d), str(dk), common.fmt(q_metric(d, dk), "f1"),
+                                                           f"[{common.fmt(low, 'f1')}, {common.fmt(high, 'f1')}]",
                                                            f"{paired}" + (f" ({failed} failed)" if failed else "")])
     return header, table
 
@@ -112,8 +139,11 @@ def plot(csv_path):
             q = [q_metric(*totals(rows, obj, N, mu)[:2]) for mu in mus]
             axes[0][0].plot(mus, q, style, marker="o", color=f"C{k}", alpha=0.6,
                             label=f"{common.OBJECT_LABELS.get(obj, obj)}, N = {N}")
-        q_all = [q_metric(*totals(rows, None, N, mu)[:2]) for mu in mus]
+        q_all = np.array([q_metric(*totals(rows, None, N, mu)[:2]) for mu in mus])
+        band = np.array([q_interval(pair_switches(rows, None, N, mu)) for mu in mus])
         axes[0][0].plot(mus, q_all, style, marker="s", color="k", linewidth=2, label=f"all objects, N = {N}")
+        axes[0][0].fill_between(mus, band[:, 0], band[:, 1], color="k", alpha=0.12,
+                                label=f"all objects, 95% bootstrap CI")
         for lam, colour in ((False, "tab:red"), (True, "tab:blue")):
             per_plan = []
             for mu in mus:
@@ -143,14 +173,18 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     summary = []
     for N in settings["N"]:
         d, dk, paired, _ = totals(csv_rows, None, N, None)
+        low, high = q_interval(pair_switches(csv_rows, None, N, None))
         summary.append(f"N = {N}, all mu and objects: Delta = {d}, Delta_kl = {dk}, Q = {common.fmt(q_metric(d, dk), 'f1')}% "
+                       f"(95% bootstrap CI [{common.fmt(low, 'f1')}, {common.fmt(high, 'f1')}]) "
                        f"over {paired} paired instances; plans reached: "
                        f"{sum(r['reached'] == '1' for r in csv_rows if int(r['N']) == N)}/"
                        f"{sum(1 for r in csv_rows if int(r['N']) == N)}.")
     notes = ["Switches counted on the rounded, executed pusher sequence; every plan counts, reached or not "
              "(the CSV has the reached flag).",
              "Delta without the KL cost (lambda_kl = 0), Delta_kl with lambda_kl = 0.1; Q is n/a where Delta = 0.",
-             "Pusher friction mu applies to every pusher; the paper's Fig. 6 reports about 15% at mu = 0.4."]
+             "Pusher friction mu applies to every pusher; the paper's Fig. 6 reports about 15% at mu = 0.4, falling "
+             "toward 0 as mu grows.",
+             "CI: percentile interval of Q over 2000 seeded bootstrap resamples of the paired instances."]
     return header, table, summary, notes, plot(csv_path)
 
 
