@@ -10,6 +10,7 @@ For each Table II object (sim_square, sim_t_shape, sim_l_shape) it draws --pairs
   s@6e-3    the same at 6e-3 (standard)
   med d     median final goal distance of the simulations
   med track median d(final, the plan's own final state): the executor's error alone
+  rel@5e-4  as s@5e-4, measured after the retract instead (adds the grasp's creep, see simulate)
   rtf       median real-time factor of the simulations (sim time / wall time)
 
 Rows for every run go to --out (JSON). Runs one simulation at a time.
@@ -69,6 +70,7 @@ def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
     tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
                 if result.final_state else float("nan"))
     return {"final_state": result.final_state, "goal_distance": result.goal_distance,
+            "released_goal_distance": result.released_goal_distance,
             "tracking_distance": tracking, "failure": result.failure, "sim_time_s": result.sim_time_s,
             "wall_time_s": result.wall_time_s, "realtime_factor": result.realtime_factor,
             "segments": [vars(s) for s in result.segments]}
@@ -76,7 +78,7 @@ def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
 
 def summarise(rows: list) -> str:
     header = (f"{'object':<12} {'method':<6} {'runs':>4} {'planned':>7} {'s@5e-4':>7} {'s@6e-3':>7} "
-              f"{'med d':>9} {'med track':>9} {'rtf':>5}")
+              f"{'med d':>9} {'med track':>9} {'rel@5e-4':>8} {'rtf':>5}")
     lines = [header, "-" * len(header)]
     keys = sorted({(r["object"], r["method"]) for r in rows}, key=lambda k: (OBJECTS.index(k[0]), k[1]))
     for name, method in keys:
@@ -86,12 +88,14 @@ def summarise(rows: list) -> str:
         d = np.where(np.isfinite(d), d, np.inf)          # a diverged run counts as a failure
         track = np.array([r["sim"]["tracking_distance"] for r in simulated], float)
         rtf = [r["sim"]["realtime_factor"] for r in simulated]
+        released = np.array([r["sim"]["released_goal_distance"] for r in simulated], float)
         count = len(group)
         lines.append(
             f"{name:<12} {method:<6} {count:>4} {sum(r.get('reached', False) for r in group):>4}/{count:<2} "
             f"{int((d <= 5e-4).sum()):>4}/{count:<2} {int((d <= 6e-3).sum()):>4}/{count:<2} "
             f"{np.median(d) if len(d) else float('nan'):>9.2e} "
             f"{np.nanmedian(track) if len(track) else float('nan'):>9.2e} "
+            f"{int((released <= 5e-4).sum()):>5}/{count:<2} "
             f"{np.median(rtf) if rtf else float('nan'):>5.2f}")
     return "\n".join(lines)
 

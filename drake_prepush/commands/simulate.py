@@ -4,6 +4,9 @@ The station (Panda, object, one fixture slab per pusher) is built from the plan'
 --scenario; a plan made for another scenario is refused. Per segment the command prints the planned
 and achieved in-grasp state (pad centre x, z in m in the object frame, relative angle theta in rad),
 then the final goal distance d = 0.9 ||dxz|| + 0.1 |dtheta| and success at eps = 5e-4 and 6e-3.
+"Final" is the end of the plan: after the last push, the arm relaxed, the object still on the last
+face. The state after the retract is printed too (it includes the grasp's creep under gravity,
+an artefact of the simulator's regularised friction).
 
 A log of the run (per-segment report, in-grasp pose and object pose every 20 ms) is written to --log
 (default: PLAN.simlog.json next to the plan), also when the run fails.
@@ -102,8 +105,10 @@ def run(args) -> int:
     if failure is not None:
         print(f"prepush simulate: simulation diverged: {failure}", file=sys.stderr)
         return 1
-    print(f"final in-grasp state {_fmt(result.final_state)}, goal {_fmt(result.goal)}")
+    print(f"final in-grasp state {_fmt(result.final_state)}, goal {_fmt(result.goal)} "
+          f"(end of the plan, on its last face)")
     print(f"goal distance d = {result.goal_distance:.3e}")
+    print(f"after the retract {_fmt(result.released_state)}: d = {result.released_goal_distance:.3e}")
     for eps in SUCCESS_THRESHOLDS:
         print(f"success at eps = {eps:.0e}: {'yes' if result.goal_distance <= eps else 'no'}")
     if args.meshcat:

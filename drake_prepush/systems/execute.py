@@ -33,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from scipy.optimize import nnls
 from pydrake.systems.analysis import Simulator
 
 from drake_prepush import geometry, mechanics
@@ -41,7 +40,10 @@ from drake_prepush.systems.planfile import ExecutablePlan
 from drake_prepush.systems.station import (
     SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)
 
-SUCCESS_THRESHOLDS = (5e-4, 6e-3)      # strict and standard eps of [P] Sec. VI-B (mechanics.md 4.1)
+SUCCESS_THRESHOLDS = (5e-4, 6e-3)
+# Non-negative weights of a pusher's four edge wrenches, on the simplex (step 1/12): 455 rays.
+_WRENCH_LATTICE = np.array([(i, j, k, 12 - i - j - k) for i in range(13) for j in range(13 - i)
+                            for k in range(13 - i - j)], dtype=float) / 12.0      # strict and standard eps of [P] Sec. VI-B (mechanics.md 4.1)
 
 
 @dataclass(frozen=True)
@@ -83,14 +85,16 @@ class ExecutionResult:
     start: list
     goal: list
     achieved_initial: list              # after the grasp settled
-    final_state: list                   # after the last retract
-    goal_distance: float
+    final_state: list                   # at the end of the plan: after the last push, arm relaxed
+    goal_distance: float                # d(final_state, goal)
     success: dict                       # {"5e-04": bool, "6e-03": bool}
     segments: list
     sim_time_s: float
     wall_time_s: float
     realtime_factor: float
     failure: str | None = None
+    released_state: list = field(default_factory=list)   # after the retract, off every face
+    released_goal_distance: float = float("nan")
     log: list = field(default_factory=list)   # rows, see LOG_COLUMNS
 
     def to_dict(self) -> dict:
@@ -236,24 +240,30 @@ class Executor:
         self.advance_to(end)
 
     def _in_cone(self, pusher_index: int, state, delta) -> np.ndarray:
-        """The displacement nearest `delta` that the pusher's motion cone allows at `state`: a push
-        along it keeps the object at rest on the fixture, by the planner's mechanics (a correction
-        outside the cone would make the object slide or pivot on the face instead).
+        """The displacement nearest `delta` that the pusher's exact motion cone allows at `state`: a
+        push along it keeps the object at rest on the fixture, by the planner's mechanics (a
+        correction outside the cone would make the object slide or pivot on the face instead).
 
-        "Nearest" in the goal distance's weights (lambda_s on x, z; lambda_theta on theta), not the
-        cone's own scaled metric, which counts 0.01 rad as only 0.03 mm (r e = 3 mm) and would
-        leave the angle uncorrected.
+        The exact cone (mechanics.exact_cone_twists; under gravity cone{edges} is too large) is a
+        union of rays; this takes the best ray over a lattice of pusher-wrench weights and the best
+        non-negative length along it. "Best" in the goal distance's weights (lambda_s on x, z;
+        lambda_theta on theta), not the cone's scaled metric, which counts 0.01 rad as only 0.03 mm
+        (r e = 3 mm) and would leave the angle uncorrected.
         """
         scenario = self.station.scenario
-        solution = mechanics.edge_solution(scenario, scenario.pushers[pusher_index], np.asarray(state)[:2])
-        if not solution.feasible:
+        if mechanics.grasp_margin(scenario, np.asarray(state)[:2]) <= 0:
             return np.zeros(3)
         if self.config.projection_metric == "goal":
             metric = np.array([self.weights.lambda_s, self.weights.lambda_s, self.weights.lambda_theta])
         else:
             metric = mechanics.scaling(scenario)
-        weights, _ = nnls((solution.twists * metric).T, np.asarray(delta, float) * metric)
-        return weights @ solution.twists
+        rays = mechanics.exact_cone_twists(scenario, pusher_index, np.asarray(state)[:2], _WRENCH_LATTICE)
+        weighted = rays * metric
+        target = np.asarray(delta, float) * metric
+        lengths = np.maximum(weighted @ target, 0.0) / np.einsum("ij,ij->i", weighted, weighted)
+        residual = np.linalg.norm(weighted * lengths[:, None] - target, axis=1)
+        best = int(np.argmin(residual))
+        return rays[best] * lengths[best]
 
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
@@ -320,11 +330,11 @@ class Executor:
                 measured = self.in_grasp()
                 achieved_start = measured.copy()
                 if cfg.mode == "closed":
-                    # Aim at the plan's end state, along the nearest twist of this pusher's motion
-                    # cone at the measured state (the plan's own twist when nothing went wrong).
+                    # Aim at the plan's end state from the measured one: the plan's own twist
+                    # when nothing went wrong, nearly so otherwise (errors are ~1e-3 against
+                    # segments of ~1e-2); the corrections below stay strictly in the cone.
                     target_state = segment.end_state
-                    command_to = self._command_state(X_WO) + self._in_cone(
-                        segment.pusher, measured, target_state - measured)
+                    command_to = self._command_state(X_WO) + (target_state - measured)
                 else:
                     target_state = measured + segment.twist * segment.duration_s
                     command_to = target_state
@@ -359,18 +369,28 @@ class Executor:
                     # it would spring the pad back while the face still holds the object, a slip.
                     self.phase = f"relax {pusher.name}"
                     self._relax()
+                    if last:
+                        # The plan ends here, on its last face, the arm no longer pushing ([P]
+                        # measures the pose at the end of the trajectory and describes no retract).
+                        final = self.in_grasp()
+                        result.final_state = final.tolist()
+                        result.goal_distance = self.weights.goal_distance(final, plan.goal)
+                        result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps)
+                                          for eps in SUCCESS_THRESHOLDS}
                     self.phase = f"retract {pusher.name}"
                     self._move_object_to(st.station_hover(segment.pusher),
                                          1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
-            # Measure soon after the release: held only by the pads, the object creeps in the grasp
-            # under its gravity torque (SAP's regularised friction: ~7 mrad/s at a third of the
-            # torsional limit with the default pad mesh), which no pusher can correct any more.
+            # Released: held only by the pads, off every face. Measured soon, as the object creeps in
+            # the grasp under its gravity torque (an artefact of SAP's regularised friction: ~7 mrad/s
+            # at a third of the torsional limit with the default pad mesh, none in real friction).
             self.phase = "final hold"
             self._hold(cfg.final_hold_s)
-            final = self.in_grasp()
-            result.final_state = final.tolist()
-            result.goal_distance = self.weights.goal_distance(final, plan.goal)
-            result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps) for eps in SUCCESS_THRESHOLDS}
+            released = self.in_grasp()
+            result.released_state = released.tolist()
+            result.released_goal_distance = self.weights.goal_distance(released, plan.goal)
+            if not segments:
+                result.final_state, result.goal_distance = result.released_state, result.released_goal_distance
+                result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps) for eps in SUCCESS_THRESHOLDS}
         except SimulationError as error:
             result.failure = str(error)
             error.result = result
