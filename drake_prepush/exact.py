@@ -409,13 +409,13 @@ def sample_instances(scenario: Scenario, count: int, seed: int,
 
     rng = np.random.default_rng(seed)
     limit = min(theta_rad, scenario.problem.theta_limit_rad)
-    pairs = []
+    pairs, held = [], []
     while len(pairs) < count:
-        poses = sample_poses(scenario.pad_region, rng, 2 * count + 8, limit)
-        held = [pose for pose in poses if mechanics.grasp_margin(scenario, pose[:2]) > 0]
-        for a, b in zip(held[0::2], held[1::2]):
-            if len(pairs) < count:
-                pairs.append((np.asarray(a, float), np.asarray(b, float)))
+        # Fixed-size draws, so the first k instances are the same whatever the count.
+        poses = sample_poses(scenario.pad_region, rng, 16, limit)
+        held += [np.asarray(pose, float) for pose in poses if mechanics.grasp_margin(scenario, pose[:2]) > 0]
+        while len(held) >= 2 and len(pairs) < count:
+            pairs.append((held.pop(0), held.pop(0)))
     return pairs
 
 

@@ -73,8 +73,8 @@ def test_branch_and_bound_branches_when_switching_is_free(square, seed):
 
     Without a switching cost several sequences come within 1% of each other, and which
     one a local leaf solve lands on can change with the process's history (variable
-    ids). Over seeds 0-11 branch-and-bound found the enumeration's sequence on 7 and a
-    cheaper local optimum on the other 5 (its leaves are also warm-started from node
+    ids). Over seeds 0-11 branch-and-bound found the enumeration's sequence on 9 and a
+    cheaper local optimum on the other 3 (its leaves are also warm-started from node
     solutions), never a costlier one; that is what is asserted.
     """
     free = square.with_changes(weights=replace(square.weights, lambda_kl=0.0))
@@ -171,6 +171,8 @@ def test_sampled_instances_are_seeded_and_held(square):
         np.testing.assert_array_equal(a, c)
         np.testing.assert_array_equal(b, d)
     assert not np.array_equal(first[0][0], other[0][0])
+    longer = exact.sample_instances(square, 9, 3)          # a prefix of a longer run is the same
+    assert all((a == c).all() and (b == d).all() for (a, b), (c, d) in zip(first, longer[:4]))
     for start, goal in first:
         for pose in (start, goal):
             assert square.pad_region.contains(pose[None, :2])[0]
