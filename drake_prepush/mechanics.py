@@ -302,13 +302,14 @@ class Membership:
 
 
 def exact_membership(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
-                     rel_tol: float = 1e-7) -> Membership:
+                     rel_tol: float = 1e-7, strict: bool = True) -> Membership:
     """Is `twist` a stable push for this pusher at this pad position? (mechanics.md 2.6)
 
     Independent of the edge construction: the limit-surface point with normal
     xi is u_hat = A^-1 xi / sqrt(xi^T A^-1 xi); the pusher must supply
     w_p = -(mu_s F_N [u_hat]_O + w_g), which must be a non-negative combination
     of the friction-cone edge wrenches.
+    With strict=False the (costlier) strict-interior test is skipped.
     """
     if isinstance(pusher, (int, np.integer)):
         pusher = scenario.pushers[int(pusher)]
@@ -332,7 +333,8 @@ def exact_membership(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
     # Strictly inside W_p: some representation has every edge weight positive
     # (both contact forces strictly inside their friction cones). NNLS returns
     # one representation only, so ask an LP for the largest common weight floor.
-    strictly = bool(inside) and _largest_weight_floor(edges, pusher_wrench) > 1e-9 * np.linalg.norm(pusher_wrench)
+    # (strict=False skips that LP and reports strictly_inside=False: for callers that only need `inside`.)
+    strictly = bool(inside) and strict and _largest_weight_floor(edges, pusher_wrench) > 1e-9 * np.linalg.norm(pusher_wrench)
     reason = "" if inside else (
         f"the pusher wrench this motion needs is outside the {pusher.name} friction cone "
         f"(relative residual {relative:.2e})")

@@ -45,6 +45,10 @@ from drake_prepush.scenario import Scenario, check_pose
 # s. The reference integrates every edge over dt = 1 (mechanics.md 4.1). Cones are
 # scale invariant, so dt only sets the plan's speeds (about step m/s), not its geometry.
 EDGE_DURATION_S = 1.0
+# Default extension step (m of pad travel), shared by `prepush plan --method rrt` and
+# scripts/bench_rrt.py. Smaller than the reference's 0.01: the greedy test leaves the
+# tree about half a step from the goal (mechanics.md 5.1).
+DEFAULT_STEP_M = 0.005
 # Random draws are made in blocks (one Generator call per block, not per iteration);
 # the block size is part of what makes a seed reproduce a tree, so it is fixed here.
 SAMPLE_BLOCK = 512
@@ -238,7 +242,7 @@ class NodeCones:
         if not self.feasible:
             return False
         return mechanics.exact_membership(self.scenario, pusher, self.pad_xz, twist,
-                                          rel_tol=MEMBERSHIP_REL_TOL).inside
+                                          rel_tol=MEMBERSHIP_REL_TOL, strict=False).inside
 
     def _unit_rays(self, pusher: int, weights) -> np.ndarray:
         return mechanics.exact_cone_twists(self.scenario, pusher, self.pad_xz, weights) * self.scale

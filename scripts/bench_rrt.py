@@ -36,7 +36,7 @@ from drake_prepush import mechanics
 from drake_prepush.errors import PrepushError
 from drake_prepush.geometry import sample_poses
 from drake_prepush.plan import check_plan
-from drake_prepush.rrt import plan_rrt
+from drake_prepush.rrt import DEFAULT_STEP_M, plan_rrt
 from drake_prepush.scenario import load_scenario
 
 OBJECTS = ("square", "t_shape", "l_shape")
@@ -151,7 +151,8 @@ def parse_args(argv):
     parser.add_argument("--checkpoints", default="1,10,60",
                         help="budgets in s at which to read the best distance (default 1,10,60)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the start states and the RRT (default 0)")
-    parser.add_argument("--step", type=float, default=0.01, help="RRT step, m (default 0.01)")
+    parser.add_argument("--step", type=float, default=DEFAULT_STEP_M,
+                        help=f"RRT step, m (default {DEFAULT_STEP_M}, as prepush plan; the reference used 0.01)")
     parser.add_argument("--goal-bias", type=float, default=0.1, help="RRT goal bias (default 0.1)")
     parser.add_argument("--no-nlp", action="store_true", help="skip the NLP column")
     parser.add_argument("--json", metavar="FILE", help="also write every row as JSON")
