@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
+from scipy.optimize import nnls
 from pydrake.systems.analysis import Simulator
 
 from drake_prepush import geometry, mechanics
@@ -60,6 +61,7 @@ class ExecutionConfig:
     hold_s: float = 0.15                # pause after a motion before measuring
     final_hold_s: float = 0.05
     corrections: int = 3
+    correction_cone: str = "either"     # "exact" or "either" (exact, else polyhedral), see _in_cone
     projection_metric: str = "goal"     # "goal" (d's weights) or "cone" (mechanics.scaling), see _in_cone
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
     log_period_s: float = 0.02
@@ -263,7 +265,18 @@ class Executor:
         lengths = np.maximum(weighted @ target, 0.0) / np.einsum("ij,ij->i", weighted, weighted)
         residual = np.linalg.norm(weighted * lengths[:, None] - target, axis=1)
         best = int(np.argmin(residual))
-        return rays[best] * lengths[best]
+        exact_step, exact_residual = rays[best] * lengths[best], float(residual[best])
+        if self.config.correction_cone == "exact":
+            return exact_step
+        # "either": cone{edges} as well (mechanics.md 2.5, the paper's polyhedral cone), when the
+        # exact cone cannot remove half of what it can; measured better on the floor, where under
+        # gravity the exact cone leaves little room to move the pad sideways.
+        solution = mechanics.edge_solution(scenario, scenario.pushers[pusher_index], np.asarray(state)[:2])
+        weights, poly_residual = nnls((solution.twists * metric).T, target)
+        norm = float(np.linalg.norm(target))
+        if norm - exact_residual >= 0.5 * (norm - poly_residual):
+            return exact_step
+        return weights @ solution.twists
 
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
