@@ -217,7 +217,8 @@ def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *
     code = common.code_version()          # what the workers import
     out_dir = common.prepare_out_dir(out_dir)
     settings = {"objects": list(objects or (["square"] if quick else common.OBJECTS)),
-                "starts": starts or (1 if quick else 5),
+                # 3 starts per object in the full run: at N = 40 one solve takes minutes on this shared machine.
+                "starts": starts or (1 if quick else 3),
                 "N": list(steps or (QUICK_STEPS if quick else STEPS)),
                 "M": list(pushers or (QUICK_PUSHERS if quick else PUSHERS)), "variables": "xi-p-P-T"}
     tasks = []
