@@ -173,7 +173,10 @@ class Executor:
                 f"t = {t:.3f} s ({self.phase}): the object left the pinch (its mid-plane is "
                 f"{offset * 1e3:.1f} mm from the pads' mid-plane; the pads hold it within "
                 f"{scenario.object.thickness_m * 500:.1f} mm)")
-        if not geometry.contains(scenario.object.vertices, state[None, :2])[0]:
+        vertices = scenario.object.vertices
+        if (not geometry.contains(vertices, state[None, :2])[0]
+                and geometry.distance_to_boundary(vertices, state[None, :2])[0] > self.station.pads.radius_m):
+            # Off the object by more than a pad radius: the pads no longer touch it.
             raise SimulationError(
                 f"t = {t:.3f} s ({self.phase}): the object slid out of the grasp: the pad centre is at "
                 f"({state[0] * 1e3:.1f}, {state[1] * 1e3:.1f}) mm in the object frame, off the object")
