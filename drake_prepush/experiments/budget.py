@@ -218,9 +218,13 @@ def plot(csv_path, cap_s: float, epsilon: float):
             for method in ("nlp", "rrt"):
                 group = [r for r in rows if r.get("clock", "wall") == clock and r["object"] == obj
                          and r["method"] == method]
-                budgets = sorted({common.number(r["budget_s"]) for r in group})
-                stats = np.array([common.quartiles([common.number(r["goal_distance"]) for r in group
-                                                    if common.number(r["budget_s"]) == b]) for b in budgets])
+                # Only budgets every run was measured at: a median over the few RRT-MC runs that got
+                # more CPU time would be a different population.
+                values = {}
+                for r in group:
+                    values.setdefault(common.number(r["budget_s"]), []).append(common.number(r["goal_distance"]))
+                budgets = [b for b in sorted(values) if np.all(np.isfinite(values[b]))]
+                stats = np.array([common.quartiles(values[b]) for b in budgets])
                 if not len(stats):
                     continue
                 label = "NLP (ours)" if method == "nlp" else "RRT-MC"
