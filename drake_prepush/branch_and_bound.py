@@ -321,7 +321,8 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     root solve can land in a poor local optimum whose cost then (wrongly) prunes the
     tree; every root solution's rounding becomes an incumbent candidate, the best
     root solution is branched on, and the root bound is the smallest root cost.
-    seeds: binary assignments, each a mapping {binary Variable: 0 or 1}, tried before the
+    seeds: binary assignments, each a mapping {binary Variable: 0 or 1} or a pair
+    (mapping, initial guess of prog.decision_variables()) to warm-start it, tried before the
     root (a problem-specific primal heuristic; a good incumbent early prunes most of
     the tree). A seed that covers every binary is solved as a leaf; a partial one is a
     dive: the other binaries are relaxed, the solution rounded and that leaf solved.
@@ -342,6 +343,8 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     for seed in seeds:
         if search.elapsed() >= options.time_limit_s:
             break
+        seed, start = seed if isinstance(seed, tuple) else (seed, relaxed.initial_guess)
+        start = np.asarray(start, dtype=float)
         values = np.full(count, np.nan)
         for variable, value in dict(seed).items():
             values[np.flatnonzero(b == relaxed.position(variable))[0]] = float(value)
@@ -349,11 +352,11 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
         if not np.all((values[given] == 0.0) | (values[given] == 1.0)):
             raise ValueError("a seed must give binary variables the value 0 or 1")
         if np.all(given):
-            search.leaf(values, relaxed.initial_guess)
+            search.leaf(values, start)
             continue
         # A partial seed is a dive: relax the binaries it leaves free, round, solve the leaf.
         lower, upper = np.where(given, values, 0.0), np.where(given, values, 1.0)
-        result = search.solve(lower, upper, relaxed.initial_guess)
+        result = search.solve(lower, upper, start)
         if result is not None and result.get_solution_result() not in _INFEASIBLE:
             x = result.GetSolution(relaxed.variables)
             search.leaf(search.round(x, lower, upper), x,

@@ -207,13 +207,16 @@ class ExactSolve:
 
 def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "snopt", budget_s: float = 60.0,
                 node_limit: int = 1000, relative_gap: float = 1e-4, seed: int = 0,
-                warm: BnbResult | None = None) -> ExactSolve:
+                warm: BnbResult | None = None, warm_plans=()) -> ExactSolve:
     """Solves a built exact program by branch-and-bound or SCIP.
 
     SCIP alone rarely finds a feasible point of this program within a minute (its
     equality constraints are non-convex), so it starts from a branch-and-bound
     incumbent: `warm` if given, else a fresh branch-and-bound run (its time is
     counted). SCIP's incumbent is then never worse, and its dual bound is global.
+    warm_plans: plans (e.g. the relaxation's rounded plan) whose pusher sequence and
+    rollout seed branch-and-bound: a feasible plan of the exact program is an
+    incumbent candidate, so the result is never worse than it (up to the leaf solve).
     """
     if exact_solver not in EXACT_SOLVERS:
         raise InputError(f"exact solver {exact_solver!r}: expected one of {', '.join(EXACT_SOLVERS)}")
@@ -221,8 +224,9 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
     if exact_solver == "bnb" or warm is None:
         bnb = branch_and_bound(program.prog, BnbOptions(
             solver=solver, solver_options=solver_settings(solver), node_limit=node_limit,
-            time_limit_s=budget_s, relative_gap=relative_gap), seeds=constant_sequences(program),
-            rounding=region_rounding(program))
+            time_limit_s=budget_s, relative_gap=relative_gap),
+            seeds=[seed_from_plan(program, plan) for plan in warm_plans if plan and plan["segments"]]
+            + constant_sequences(program), rounding=region_rounding(program))
     else:
         bnb = warm
     if exact_solver == "bnb":
@@ -286,8 +290,13 @@ def _getter(prog, values: np.ndarray):
 def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None, solver: str = "snopt",
                exact_solver: str = "bnb", budget_s: float = 60.0, seed: int = 0,
                variables: str = "xi-p-P-T", node_limit: int = 1000, relative_gap: float = 1e-4,
-               base: Options | None = None) -> dict:
+               base: Options | None = None, seed_with_relaxation: bool = True) -> dict:
     """Plans with the exact MINLP; returns the plan dict (method "minlp").
+
+    seed_with_relaxation: also solve the relaxation (`solve.plan_nlp`) first and seed
+    branch-and-bound with its rounded plan (a feasible point of the exact program), so
+    the exact plan is never worse than the relaxation's; its time is included in
+    solve_time_s (and reported as relaxation_seed_time_s).
 
     exact_solver: "bnb" (local node solves with `solver`, default SNOPT) or "scip"
     (global, warm-started from branch-and-bound; see `solve_exact`). The plan's
@@ -304,14 +313,86 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     began = time.perf_counter()
     program = build_exact(scenario, start, goal, steps, variables, base)
     build_time = time.perf_counter() - began
+    warm_plans, seed_time = [], 0.0
+    if seed_with_relaxation:
+        from drake_prepush.errors import PrepushError
+        from drake_prepush.solve import plan_nlp
+
+        began = time.perf_counter()
+        try:
+            warm_plans = [plan_nlp(scenario, start, goal, steps=steps, variables=variables)[0]]
+        except PrepushError:
+            warm_plans = []   # the relaxation failed: branch-and-bound runs on its own seeds
+        seed_time = time.perf_counter() - began
     outcome = solve_exact(program, exact_solver, solver=solver, budget_s=budget_s, node_limit=node_limit,
-                          relative_gap=relative_gap, seed=seed)
-    extra = {**outcome.extra, "build_time_s": build_time}
+                          relative_gap=relative_gap, seed=seed, warm_plans=warm_plans)
+    outcome.time_s += seed_time
+    extra = {**outcome.extra, "build_time_s": build_time, "relaxation_seed_time_s": seed_time}
     if not outcome.found:
         return _no_plan(scenario, start, goal, solver=outcome.solver, status=outcome.status,
                         time_s=outcome.time_s, extra=extra)
     return _plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
                       time_s=outcome.time_s, extra=extra)
+
+
+def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
+    """(binary assignment, full initial guess) of the exact program from a plan's rollout.
+
+    The plan's pushers fix p; its states, horizon and executed twists give P, T and, for
+    each active pusher, the edge forces and speed of that stable push (the exact
+    membership check's force decomposition); inactive pushers get speed 0 with edge
+    forces that put the support on the limit surface; psi follows the states' pieces.
+    """
+    from drake_prepush.solve import edge_force_scale
+
+    scenario, prog = program.scenario, program.prog
+    N, K = program.p.shape
+    saved = prog.initial_guess().copy()
+    budget = scenario.grasp.friction_budget_N
+    states = np.asarray(plan["states"], dtype=float)
+    twists = np.asarray([segment["twist"] for segment in plan["segments"]], dtype=float)
+    durations = np.asarray([segment["duration_s"] for segment in plan["segments"]], dtype=float)
+    pushers = [int(segment["pusher"]) for segment in plan["segments"]]
+    horizon = float(durations.sum())
+    if not isinstance(program.T, float):
+        low, high = formulation.HORIZON_BOUNDS_S
+        prog.SetInitialGuess(program.T, min(max(horizon, low), high))
+        step = min(max(horizon, low), high) / N
+    else:
+        step = program.T / N
+    if program.options.transcription:
+        prog.SetInitialGuess(np.asarray(program.P[1:]).reshape(-1), states[1:].reshape(-1))
+    assignment = {}
+    uniform = np.full(4, 0.25)
+    for n in range(N):
+        pad = states[n, :2]
+        # The same displacement over this program's step: rescale the twist.
+        twist = twists[n] * durations[n] / step
+        for k in range(K):
+            m = int(program.pusher_ids[n, k])
+            active = m == pushers[n]
+            assignment[program.p[n, k]] = float(active)
+            if active:
+                weights = mechanics.exact_membership(scenario, m, pad, twist).edge_weights / budget
+                speed = float(np.linalg.norm(twist * program.scale))
+            else:
+                weights = edge_force_scale(scenario, m, pad, uniform) * uniform / budget
+                speed = 0.0
+            prog.SetInitialGuess(program.lam[n, k], weights)
+            prog.SetInitialGuess(program.speed[n, k], speed)
+        prog.SetInitialGuess(program.p[n], [assignment[program.p[n, k]] for k in range(K)])
+    psi = getattr(program, "psi", None)
+    if psi is not None:
+        pieces = program.scenario.pad_region.piece_halfplanes
+        for n in range(N):
+            violation = [float(np.max(A @ states[n + 1, :2] - b)) for A, b in pieces]
+            chosen = int(np.argmin(violation))
+            for piece in range(psi.shape[1]):
+                assignment[psi[n, piece]] = float(piece == chosen)
+            prog.SetInitialGuess(psi[n], [assignment[psi[n, piece]] for piece in range(psi.shape[1])])
+    guess = prog.initial_guess().copy()
+    prog.SetInitialGuessForAllVariables(saved)
+    return assignment, guess
 
 
 def constant_sequences(program: Program) -> list[dict]:
@@ -461,7 +542,7 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
         row["relaxed_cpu_s"] = relaxed_cpu
 
         program = build_exact(scenario, start, goal, steps, variables)
-        bnb = solve_exact(program, "bnb", budget_s=bnb_budget_s)
+        bnb = solve_exact(program, "bnb", budget_s=bnb_budget_s, warm_plans=[relaxed] if relaxed else [])
         bnb_plan = (_plan_from(program, bnb.arrays, start, goal, solver=bnb.solver, status=bnb.status,
                                time_s=bnb.time_s, extra=bnb.extra) if bnb.found else None)
         row.update(_plan_columns("bnb", bnb_plan))

@@ -201,3 +201,21 @@ def test_plan_cost_is_infinite_nowhere_and_counts_switches():
     expected = 0.1 * 0.2 + 0.1 * (0.03 + 0.04) + 0.1 * 1
     assert exact.plan_cost(plan) == pytest.approx(expected)
     assert math.isfinite(exact.plan_cost(plan))
+
+
+def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square):
+    """seed_from_plan turns a checked plan into a point that satisfies every constraint of the
+    exact program (the rollout, each executed push's force decomposition, idle pushers on the
+    limit surface), with the plan's cost up to the solver's smoothing."""
+    start, goal = exact.sample_instances(square, 1, 11)[0]
+    program = exact.build_exact(square, start, goal, 2)
+    plan = exact.plan_minlp(square, start, goal, steps=2, seed_with_relaxation=False)
+    assignment, guess = exact.seed_from_plan(program, plan)
+    prog = program.prog
+    position = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}
+    for variable, value in assignment.items():
+        assert guess[position[variable.get_id()]] == value
+    assert prog.CheckSatisfied(prog.GetAllConstraints(), guess, 1e-6)
+    cost = sum(binding.evaluator().Eval(guess[[position[v.get_id()] for v in binding.variables()]])[0]
+               for binding in prog.GetAllCosts())
+    assert cost == pytest.approx(plan["cost"], abs=1e-4)

@@ -3,8 +3,10 @@
 For K seeded start/goal pairs (pad positions uniform in the pad region where the
 grasp holds, |theta| <= 0.2 rad) it solves the relaxation (`prepush plan
 --method nlp`), the exact program of Eq. 6-8 by branch-and-bound (SNOPT node
-solves; LOCAL bounds) and, when SCIP is installed, by SCIP warm-started from the
-branch-and-bound incumbent (a GLOBAL bound and gap). Every cost is Eq. 6a
+solves; LOCAL bounds; seeded with one-pusher sequences and with the
+relaxation's rounded plan, a feasible point of the exact program, whose solve
+time is not counted again) and, when SCIP is installed, by SCIP warm-started
+from the branch-and-bound incumbent (a GLOBAL bound and gap). Every cost is Eq. 6a
 evaluated on the method's rounded, checked rollout: goal distance + lambda_p *
 path length + lambda_kl * pusher switches.
 
