@@ -92,7 +92,7 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
 
 
 def partial_section(name: str, title: str, runs: Path, figures: Path, out: Path, max_figure_kb: float) -> list[str]:
-    """A run stopped before its end: the table of the tasks it finished (NAME.partial.csv), marked PARTIAL."""
+    """A run that has not finished: the table of the tasks it finished (NAME.partial.csv), marked PARTIAL."""
     from drake_prepush.experiments import common
 
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
@@ -117,8 +117,9 @@ def partial_section(name: str, title: str, runs: Path, figures: Path, out: Path,
     plt.close(figure)
     shutil.copy(partial_dir / f"{name}.csv", figures / f"{name}.partial.csv")
     lines = [f"## {title}", "",
-             f"**PARTIAL**: {origin} was stopped when the session ended, after {done}"
-             + (f" of {total}" if total else "") + " runs; the table covers those runs only.", "",
+             f"**PARTIAL**: {origin} had not finished when this file was generated: {done}"
+             + (f" of {total}" if total else "") + f" runs done ({name}.partial.csv); the table covers those runs only.",
+             "",
              common.markdown_table(header, rows), ""] + summary + [""]
     lines += [f"Settings: {', '.join(f'{k} = {v}' for k, v in settings.items())}.", ""]
     lines += [f"- {note}" for note in notes] + [""]
