@@ -57,7 +57,7 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
 
 def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
     from drake_prepush.systems.execute import ExecutionConfig, Executor
-    from drake_prepush.systems.planfile import parse_plan
+    from drake_prepush.systems.planfile import parse_plan, segments_leaving_region
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station
 
     plan = parse_plan(plan_dict, "<sim_eval>")
@@ -69,7 +69,8 @@ def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
     planned_final = plan.segments[-1].end_state if plan.segments else plan.start
     tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
                 if result.final_state else float("nan"))
-    return {"final_state": result.final_state, "goal_distance": result.goal_distance,
+    return {"segments_leaving_object": segments_leaving_region(plan),
+            "final_state": result.final_state, "goal_distance": result.goal_distance,
             "released_goal_distance": result.released_goal_distance,
             "tracking_distance": tracking, "failure": result.failure, "sim_time_s": result.sim_time_s,
             "wall_time_s": result.wall_time_s, "realtime_factor": result.realtime_factor,
@@ -143,6 +144,7 @@ def main(argv=None) -> int:
                     print(f"{name} #{index} {method}: planned d {plan['goal_distance']:.2e} "
                           f"({len(plan['segments'])} segments), simulated d {sim['goal_distance']:.2e}, "
                           f"track {sim['tracking_distance']:.2e}, rtf {sim['realtime_factor']:.2f}"
+                          f"{', path of segment(s) %s leaves the object' % sim['segments_leaving_object'] if sim['segments_leaving_object'] else ''}"
                           f"{', FAILED: ' + sim['failure'] if sim['failure'] else ''}", flush=True)
                 rows.append(row)
                 with open(args.out, "w") as handle:

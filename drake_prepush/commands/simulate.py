@@ -56,7 +56,8 @@ def _fmt(state) -> str:
 
 def run(args) -> int:
     from drake_prepush.systems.execute import ExecutionConfig, Executor, SUCCESS_THRESHOLDS
-    from drake_prepush.systems.planfile import check_plan_matches, load_plan, station_scenario_for
+    from drake_prepush.systems.planfile import (
+        check_plan_matches, load_plan, segments_leaving_region, station_scenario_for)
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
     if args.realtime < 0:
@@ -67,6 +68,10 @@ def run(args) -> int:
     scenario = station_scenario_for(plan, args.scenario)
     check_plan_matches(plan, scenario)
     log_path = Path(args.log) if args.log else Path(args.plan).with_suffix(".simlog.json")
+    for index in segments_leaving_region(plan):
+        print(f"warning: segment {index}'s straight path from {_fmt(plan.segments[index].start_state)} to "
+              f"{_fmt(plan.segments[index].end_state)} leaves the pad region: the pads will leave the "
+              f"object on the way (the plan's states are on it, its path is not)", file=sys.stderr)
 
     meshcat = None
     if args.meshcat or args.record:

@@ -166,3 +166,19 @@ def station_scenario_for(plan: ExecutablePlan, name_or_path: str | None) -> Scen
         return load_scenario(plan.scenario.name)
     except ScenarioError:
         return plan.scenario
+
+
+def segments_leaving_region(plan: ExecutablePlan, samples: int = 64) -> list[int]:
+    """Indices of segments whose straight (x, z) path leaves the pad region between its states.
+
+    A segment's state path is linear in time, so on a non-convex object (T, L) it can cut across
+    the notch even when both of its states are on the object; the pads then leave the object.
+    """
+    region = plan.scenario.pad_region
+    leaving = []
+    for index, segment in enumerate(plan.segments):
+        t = np.linspace(0.0, 1.0, samples)[:, None]
+        points = (1 - t) * segment.start_state[None, :2] + t * segment.end_state[None, :2]
+        if not np.all(region.contains(points, tol=1e-9)):
+            leaving.append(index)
+    return leaving
