@@ -54,3 +54,17 @@ def test_cli_refuses_with_one_line_and_exit_2(tmp_path, square_plan, capsys):
     path.write_text(json.dumps(data))
     assert main(["simulate", str(path)]) == 2
     assert "field 'start'" in capsys.readouterr().err
+
+
+def test_segment_cutting_the_notch_of_the_l_is_reported():
+    from drake_prepush.plan import make_plan
+    from drake_prepush.systems.planfile import segments_leaving_region
+
+    scenario = load_scenario("sim_l_shape")
+    # From the vertical arm (x < -0.015) to the foot (z < -0.015): both states on the L, the straight
+    # path across the notch.
+    start, end = [-0.0225, 0.01, 0.0], [0.02, -0.0225, 0.0]
+    twist = [(end[0] - start[0]) / 2.0, (end[1] - start[1]) / 2.0, 0.0]
+    data = make_plan(scenario, start, end, method="handmade", solver="none", status="handmade",
+                     solve_time_s=0.0, pushers=[0, 0], twists=[twist, [0.0, 0.0, 0.0]], durations=[2.0, 0.5])
+    assert segments_leaving_region(parse_plan(data)) == [0]
