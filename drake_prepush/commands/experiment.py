@@ -4,14 +4,15 @@ NAME is one of:
   budget      goal distance vs computational budget, NLP and RRT-MC ([P] Fig. 5)
   variables   solve time and objective of the four variable sets ([P] Table I)
   switching   switch reduction Q vs pusher friction, with and without the KL cost ([P] Fig. 6)
-  exact       branch-and-bound and SCIP against the relaxation (needs `prepush compare`, issue 4)
+  exact       branch-and-bound and SCIP against the relaxation (drake_prepush.exact.compare, issue 4)
   scaling     NLP solve time and success vs N and the number of pushers, with growth exponents
   simulation  success of NLP and RRT-MC plans executed on the simulated Panda ([P] Sec. VI-B)
   all         every experiment above, in this order
 
 Each writes NAME.csv (raw results), NAME.md (the table), NAME.png (the figure) and
 NAME.json (command, date, settings) into --out, and shows a progress bar on stderr.
---quick runs a handful of instances (under a minute each, except simulation).
+--quick runs a handful of instances (about a minute each on an idle 2-core machine;
+simulation longer). Wall-clock times grow with the load of a shared machine, CPU times do not.
 
 Examples:
   prepush experiment budget --quick --out /tmp/exp
