@@ -46,7 +46,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="experiment seed (default 0)")
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run(args) -> int:
+    import signal
+
+    # `kill PID` of a long run stops its worker processes too (parallel_map handles the interrupt).
+    signal.signal(signal.SIGTERM, _interrupt)
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected a positive integer")
     if args.seed < 0:

@@ -192,14 +192,23 @@ def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: s
         return results
     results: list = [None] * len(tasks)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context) as pool:
+    from concurrent.futures import as_completed
+    pool = ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context)
+    try:
         futures = {pool.submit(function, task): index for index, task in enumerate(tasks)}
-        from concurrent.futures import as_completed
         for future in as_completed(futures):
             results[futures[future]] = future.result()
             if on_result:
                 on_result(futures[future], results[futures[future]])
             progress.advance()
+    except BaseException:
+        # Interrupted (Ctrl-C, SIGTERM) or a task raised: stop the workers now instead of
+        # waiting for their running tasks, so no orphaned solver keeps a core busy.
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return results
 
 
