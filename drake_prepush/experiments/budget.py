@@ -313,7 +313,8 @@ def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *,
                 tasks.append({"object": obj, "instance": index, "method": method, "start": start.tolist(),
                               "goal": goal.tolist(), "cap_s": cap, "iteration_limits": settings["iteration_limits"],
                               "seed": common.task_seed(seed, NAME, obj, index)})
-    raw = [row for rows in common.parallel_map(_run_task, tasks, workers, NAME) for row in rows]
+    results = common.parallel_map(_run_task, tasks, workers, NAME, preload=("drake_prepush.solve", "drake_prepush.rrt"))
+    raw = [row for rows in results for row in rows]
     starts_of = {(t["object"], t["instance"]): t["start"] for t in tasks}
     for row in raw:
         row["start_distance"] = start_distance[(row["object"], row["instance"])]

@@ -167,8 +167,14 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
 
 
+def _preload(modules) -> None:
+    import importlib
+    for name in modules:
+        importlib.import_module(name)
+
+
 def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: str = "run",
-                 on_result: Callable | None = None) -> list:
+                 on_result: Callable | None = None, preload: Sequence[str] = ()) -> list:
     """[function(task) for task in tasks] on up to `workers` spawned processes, results in task order.
 
     `function` must be a module-level function and the tasks picklable. With
@@ -176,7 +182,9 @@ def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: s
     and debugging prefer. Long tasks first would balance better, but the order
     is kept as given so the progress bar reads naturally. on_result(index,
     result) is called as each task finishes (e.g. to keep a partial CSV of a
-    long run).
+    long run). `preload` names modules every worker imports when it starts: the
+    package is edited while long runs go on, and a module first imported
+    mid-run could come from a newer checkout than the ones imported before it.
     """
     tasks = list(tasks)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
@@ -193,7 +201,8 @@ def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: s
     results: list = [None] * len(tasks)
     context = multiprocessing.get_context("spawn")
     from concurrent.futures import as_completed
-    pool = ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context)
+    pool = ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context,
+                               initializer=_preload, initargs=(tuple(preload),))
     try:
         futures = {pool.submit(function, task): index for index, task in enumerate(tasks)}
         for future in as_completed(futures):

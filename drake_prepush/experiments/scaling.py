@@ -233,7 +233,8 @@ def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *
                               "seed": common.task_seed(seed, NAME, obj, index)})
     # Largest programs first so the two workers finish together.
     order = sorted(range(len(tasks)), key=lambda i: -tasks[i]["N"] * tasks[i]["M"])
-    results = common.parallel_map(_task, [tasks[i] for i in order], workers, NAME)
+    results = common.parallel_map(_task, [tasks[i] for i in order], workers, NAME,
+                               preload=("drake_prepush.solve",))
     rows = [None] * len(tasks)
     for position, index in enumerate(order):
         rows[index] = results[position]

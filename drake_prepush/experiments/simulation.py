@@ -222,7 +222,9 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
         done[index] = row
         common.write_csv(out_dir / f"{NAME}.partial.csv", [done[k] for k in sorted(done)])
 
-    rows = common.parallel_map(_task, tasks, workers, NAME, on_result=keep_partial)
+    rows = common.parallel_map(_task, tasks, workers, NAME, on_result=keep_partial,
+                               preload=("drake_prepush.solve", "drake_prepush.rrt", "drake_prepush.systems.execute",
+                                        "drake_prepush.systems.planfile", "drake_prepush.systems.station"))
     (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
     csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
     header, table, summary, notes, figure = report(out_dir, settings, workers)

@@ -209,7 +209,8 @@ def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0,
                         tasks.append({"object": obj, "N": N, "mu": mu, "lambda_kl": lam, "instance": index,
                                       "start": start.tolist(), "goal": scenario.problem.goal.tolist(),
                                       "seed": common.task_seed(seed, NAME, obj, index)})
-    rows = common.parallel_map(_task, tasks, workers, NAME)
+    rows = common.parallel_map(_task, tasks, workers, NAME,
+                               preload=("drake_prepush.solve",))
     csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
     header, table, summary, notes, figure = report(out_dir, settings, workers)
     return common.finish(NAME, out_dir, code=code, quick=quick, workers=workers, seed=seed, began=began, settings=settings,
