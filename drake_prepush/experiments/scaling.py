@@ -156,6 +156,8 @@ def exponent_lines(csv_path) -> list[str]:
 
 
 def plot(csv_path):
+    from matplotlib.ticker import NullFormatter
+
     rows = common.read_csv(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     figure, axes = common.new_figure(ncols=2, nrows=2, width_in=5.0, height_in=3.0)
@@ -180,6 +182,7 @@ def plot(csv_path):
         time_axis.plot(sizes, medians, "k--", label=f"all, exponent {b:.2f}")
         for axis in (time_axis, success_axis):
             axis.set_xscale("log")
+            axis.xaxis.set_minor_formatter(NullFormatter())
             axis.set_xticks(sizes)
             axis.set_xticklabels([str(s) for s in sizes])
             axis.set_xlabel(label)
