@@ -57,6 +57,8 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
         lines += [f"Not run in {runs}." + (f" Last log line: `{last}`" if last else ""), ""]
         return lines
     meta = json.loads(meta_path.read_text())
+    # A finished run replaces what an earlier generation copied from its partial CSV.
+    (figures / f"{name}.partial.csv").unlink(missing_ok=True)
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
     header, rows, summary, notes, figure = module.report(runs, meta["settings"], meta["workers"])
     png = runs / f"{name}.png"
