@@ -13,11 +13,17 @@ Per segment (mechanics.md 6.3), on the segment pusher's station (drake_prepush.s
 Two modes:
 * `open`: each push executes twist * duration_s (stretched in time) from wherever the pad is. Errors
   (the preload's slip, the arm's deflection under the ~40 N friction load) accumulate.
-* `closed` (default): each push aims at the plan's end_state from the measured in-grasp pose, and after
-  the push up to `corrections` short pushes add the measured shortfall (the arm's PD deflection:
-  the commanded pad runs ahead of the real one by about budget / stiffness when sliding stops). This
-  is feedback on the in-grasp pose at segment ends, as a motion-capture system gives on a real robot;
-  the motion between measurements is still the plan's (linear in (x, z, theta)).
+* `closed` (default): each push aims at the plan's end_state from the measured in-grasp pose, and
+  after the push up to `corrections` short pushes add the measured shortfall, projected on the
+  pusher's motion cone at the measured state (the exact cone, or cone{edges} when the exact one
+  cannot help; see Executor._in_cone), so a correction never asks the object to leave the face.
+  The shortfall is mostly the arm's PD deflection: the commanded pad runs ahead of the real one by
+  about budget / stiffness when sliding stops. This is feedback on the in-grasp pose at segment
+  ends, as a motion-capture system gives on a real robot; the motion between measurements is still
+  the plan's (linear in (x, z, theta)).
+
+The final state is measured at the end of the plan (after the last push, the arm relaxed, the object
+still on the last face; [P] describes no retract); the state after the retract is reported as well.
 
 The in-grasp pose P = (x, z, theta) is always measured from the simulated poses: the pad centre S
 expressed in the object frame O, and the in-plane angle of R_OS (drake_prepush.systems.station).
