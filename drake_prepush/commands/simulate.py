@@ -21,10 +21,7 @@ Example:
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
-
-import numpy as np
 
 from drake_prepush.errors import InputError
 

@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.geometry import (
     AddCompliantHydroelasticProperties, AddContactMaterial, AddRigidHydroelasticProperties,
-    CollisionFilterDeclaration, Cylinder, Sphere, GeometrySet, IllustrationProperties, Meshcat,
-    MeshcatVisualizer, MeshcatVisualizerParams, ProximityProperties, Rgba, Role)
+    CollisionFilterDeclaration, Cylinder, GeometrySet, Meshcat, MeshcatVisualizer,
+    MeshcatVisualizerParams, ProximityProperties, Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsIntegrator, DifferentialInverseKinematicsParameters,
