@@ -16,6 +16,7 @@ simulation diverged counts as a failure at both thresholds.
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -64,8 +65,9 @@ def _simulate(plan_dict: dict) -> dict:
         # The run so far is kept in the error; it ends as a failure.
         result = error.result
     planned_final = plan.segments[-1].end_state if plan.segments else plan.start
+    # A run that failed before its end may have no final state ([]).
     tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
-                if result.final_state is not None else float("nan"))
+                if result.final_state is not None and len(result.final_state) == 3 else float("nan"))
     return {"sim_goal_distance": result.goal_distance, "tracking_distance": tracking,
             "failure": result.failure or "", "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
             "realtime_factor": result.realtime_factor}
@@ -91,7 +93,11 @@ def _task(task: dict) -> dict:
     row.update(reached=plan["reached"], planned_distance=plan["goal_distance"], segments=len(plan["segments"]),
                plan_time_s=time.perf_counter() - began)
     if plan["segments"]:
-        row.update(_simulate(plan))
+        try:
+            row.update(_simulate(plan))
+        except Exception as error:      # noqa: BLE001 - one broken run must not end the other 29
+            # Recorded as a failed run with its message (counted as a failure at both thresholds).
+            row["failure"] = f"{type(error).__name__}: {error}"
     else:
         row["failure"] = "the plan has no segments"
     return row
@@ -215,16 +221,32 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
                 tasks.append({"object": obj, "method": method, "pair": index, "start": start.tolist(),
                               "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
                               "rrt_budget_s": settings["rrt_budget_s"]})
+    # Resume: runs of an interrupted run with the same settings (NAME.partial.csv, same object,
+    # method, pair and seeded start) are kept, not simulated again.
     done: dict = {}
+    previous = out_dir / f"{NAME}.partial.csv"
+    if previous.is_file():
+        old_rows = {(r["object"], r["method"], r["pair"], r["start"]): r for r in common.read_csv(previous)}
+        for index, task in enumerate(tasks):
+            key = (task["object"], task["method"], str(task["pair"]), " ".join(repr(float(v)) for v in task["start"]))
+            if key in old_rows:
+                done[index] = old_rows[key]
+    todo = [i for i in range(len(tasks)) if i not in done]
 
-    def keep_partial(index, row):
+    def keep_partial(position, row):
+        index = todo[position]
         # Simulations are long: a partial CSV survives an interrupted run.
         done[index] = row
         common.write_csv(out_dir / f"{NAME}.partial.csv", [done[k] for k in sorted(done)])
 
-    rows = common.parallel_map(_task, tasks, workers, NAME, on_result=keep_partial,
+    if done:
+        print(f"[{NAME}] resuming: {len(done)} runs kept from {previous}", file=sys.stderr)
+    fresh = common.parallel_map(_task, [tasks[i] for i in todo], workers, NAME, on_result=keep_partial,
                                preload=("drake_prepush.solve", "drake_prepush.rrt", "drake_prepush.systems.execute",
                                         "drake_prepush.systems.planfile", "drake_prepush.systems.station"))
+    for position, index in enumerate(todo):
+        done[index] = fresh[position]
+    rows = [done[i] for i in range(len(tasks))]
     (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
     csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
     header, table, summary, notes, figure = report(out_dir, settings, workers)
