@@ -341,7 +341,7 @@ def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
     The plan's pushers fix p; its states, horizon and executed twists give P, T and, for
     each active pusher, the edge forces and speed of that stable push (the exact
     membership check's force decomposition); inactive pushers get speed 0 with edge
-    forces that put the support on the limit surface; psi follows the states' pieces.
+    forces that put the support on the limit surface; psi follows the segments' pieces.
     """
     from drake_prepush.solve import edge_force_scale
 
@@ -385,7 +385,9 @@ def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
     if psi is not None:
         pieces = program.scenario.pad_region.piece_halfplanes
         for n in range(N):
-            violation = [float(np.max(A @ states[n + 1, :2] - b)) for A, b in pieces]
+            # psi[n] holds segment n: the piece that holds both of its ends best.
+            violation = [max(float(np.max(A @ states[n, :2] - b)), float(np.max(A @ states[n + 1, :2] - b)))
+                         for A, b in pieces]
             chosen = int(np.argmin(violation))
             for piece in range(psi.shape[1]):
                 assignment[psi[n, piece]] = float(piece == chosen)
@@ -422,8 +424,8 @@ def region_rounding(program: Program):
     def rounding(get):
         overrides = {}
         for n in range(psi.shape[0]):
-            state = np.array([get(program.P[n + 1][0]), get(program.P[n + 1][1])])
-            violation = [float(np.max(A @ state - b)) for A, b in pieces]
+            ends = [np.array([get(program.P[i][0]), get(program.P[i][1])]) for i in (n, n + 1)]
+            violation = [max(float(np.max(A @ end - b)) for end in ends) for A, b in pieces]
             chosen = int(np.argmin(violation))
             overrides.update({psi[n, l]: float(l == chosen) for l in range(psi.shape[1])})
         return overrides

@@ -123,6 +123,8 @@ class Options:
     grasp_margin_min: float = 1e-3       # lower bound on grasp_margin(P_n) (dimensionless)
     region: str = "smooth"               # containment of a non-convex object: "smooth" (Eq. 11-12, the
                                          # conservative sigmoid blend) or "binary" (Eq. 8, psi binaries, big-M)
+    segment_samples: int = 31            # non-convex "smooth": interior points per segment that must be in
+                                         # the pad region too (states alone let a segment cut a corner)
 
     def __post_init__(self):
         if self.variables not in VARIABLE_SETS:
@@ -379,7 +381,7 @@ class Program:
     start_box: Any = None
     goal_box: Any = None
     speed: Any = None               # (N, K) scaled twist norms (exact cone), m/s
-    psi: Any = None                 # (N, L) binary piece indicators of P_1..P_N (region="binary", Eq. 8)
+    psi: Any = None                 # (N, L) binary piece of each segment P_n..P_{n+1} (region="binary", Eq. 8)
 
     @property
     def twist_variables(self) -> bool:
@@ -575,25 +577,38 @@ def _build(scenario, start, goal, options) -> Program:
     limit = scenario.problem.theta_limit_rad
     psi = None
     if options.region == "binary" and not region.is_convex:
-        # Eq. 8: psi_{l,n} = 1 puts P_n in convex piece l (sum_l psi = 1), by big-M half-planes.
+        # Eq. 8, per segment rather than per state: psi_{l,n} = 1 puts both ends of segment n
+        # (P_n and P_{n+1}) in convex piece l (sum_l psi = 1), by big-M half-planes. A convex
+        # piece then holds the whole straight segment, so the pad never cuts a corner; states
+        # on a junction belong to both neighbouring pieces, so crossing one takes a state there.
         pieces = region.piece_halfplanes
         psi = prog.NewBinaryVariables(N, len(pieces), "psi")
         corners = np.array([[region.bounds[i], region.bounds[j]] for i in (0, 2) for j in (1, 3)])
         for n in range(N):
             prog.AddLinearEqualityConstraint(np.ones((1, len(pieces))), [1.0], psi[n])
+            for end in (P[n], P[n + 1]):
+                for l, (A, b) in enumerate(pieces):
+                    # M: the largest violation of piece l's half-planes over the region's bounding box.
+                    big_m = np.max(corners @ A.T - b, axis=0) + options.containment_margin_m
+                    for i in range(len(b)):
+                        prog.AddConstraint(_as_expression(A[i, 0] * end[0] + A[i, 1] * end[1] - b[i]
+                                                          + options.containment_margin_m
+                                                          - big_m[i] * (1 - psi[n, l])), -np.inf, 0.0)
+    elif not region.is_convex:
+        # The straight segment between two states in a non-convex region can leave it (cut the
+        # corner at a junction): constrain interior points of every segment as well.
+        for n in range(N):
+            for k in range(1, options.segment_samples + 1):
+                t = k / (options.segment_samples + 1)
+                x = P[n][0] + t * (P[n + 1][0] - P[n][0])
+                z = P[n][1] + t * (P[n + 1][1] - P[n][1])
+                for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
+                    prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
     for n in range(1, N + 1):
         x, z, theta = P[n]
         if psi is None:
             for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
                 prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
-        else:
-            for l, (A, b) in enumerate(pieces):
-                # M: the largest violation of piece l's half-planes over the region's bounding box.
-                big_m = np.max(corners @ A.T - b, axis=0) + options.containment_margin_m
-                for i in range(len(b)):
-                    prog.AddConstraint(_as_expression(A[i, 0] * x + A[i, 1] * z - b[i]
-                                                      + options.containment_margin_m
-                                                      - big_m[i] * (1 - psi[n - 1, l])), -np.inf, 0.0)
         prog.AddConstraint(_as_expression(mechanics.grasp_margin(scenario, np.array([x, z], dtype=object))),
                            options.grasp_margin_min, np.inf)
         prog.AddConstraint(_as_expression(theta), -limit, limit)

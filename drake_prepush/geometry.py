@@ -127,6 +127,40 @@ def contains(vertices, points, tol: float = 1e-12) -> np.ndarray:
     return inside | (distance_to_boundary(v, p) <= tol)
 
 
+def segment_inside(vertices, a, b, tol: float = 1e-9) -> bool:
+    """Does the straight segment from a to b (m) lie in the closed polygon?
+
+    Both ends must be inside, no polygon edge may cross the segment's interior
+    properly, and the midpoints between consecutive boundary touches must be
+    inside (which catches a segment that runs outside along a reflex vertex).
+    """
+    v = np.asarray(vertices, dtype=float)
+    a, b = np.asarray(a, dtype=float)[:2], np.asarray(b, dtype=float)[:2]
+    if not np.all(contains(v, np.array([a, b]), tol)):
+        return False
+    d = b - a
+    length2 = float(d @ d)
+    if length2 == 0:
+        return True
+    cuts = [0.0, 1.0]
+    for p, q in zip(v, np.roll(v, -1, axis=0)):
+        e = q - p
+        denominator = d[0] * e[1] - d[1] * e[0]
+        if abs(denominator) > 1e-15:
+            w = p - a
+            t = (w[0] * e[1] - w[1] * e[0]) / denominator
+            u = (w[0] * d[1] - w[1] * d[0]) / denominator
+            if -1e-12 <= u <= 1 + 1e-12 and 0 < t < 1:
+                cuts.append(float(t))
+        for vertex in (p, q):  # edges parallel to the segment touch it at their vertices
+            t = float((vertex - a) @ d / length2)
+            if 0 < t < 1:
+                cuts.append(t)
+    cuts = np.unique(np.clip(cuts, 0, 1))
+    middles = a + np.outer(0.5 * (cuts[:-1] + cuts[1:]), d)
+    return bool(np.all(contains(v, middles, tol)))
+
+
 def support_segment(vertices, direction) -> np.ndarray:
     """The two ends of the polygon's extreme boundary in `direction` (m, frame O).
 

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from drake_prepush import mechanics
+from drake_prepush import geometry, mechanics
 from drake_prepush.errors import PrepushError
 from drake_prepush.scenario import Scenario, scenario_from_dict
 
@@ -330,6 +330,12 @@ def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:
         if not margin > 0:
             fail(f"state {n} = {state.tolist()}: the grasp does not hold the object against gravity "
                  f"(margin {margin:.3g})")
+    # The pad moves in a straight line during a segment: in a non-convex region the line
+    # between two states inside can still leave it (cut the corner at a junction).
+    for n in range(len(states) - 1):
+        if inside[n] and inside[n + 1] and not geometry.segment_inside(region.polygon, states[n], states[n + 1]):
+            fail(f"segment {n}: the straight pad path from {states[n][:2].tolist()} to "
+                 f"{states[n + 1][:2].tolist()} leaves the pad region")
 
     for n, segment in enumerate(plan["segments"]):
         index = segment["pusher"]

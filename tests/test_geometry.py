@@ -128,3 +128,12 @@ def test_smooth_constraints_are_generic(t_shape):
     floats = t_shape.pad_region.smooth_constraints(-0.01, 0.002, 2000.0)
     for e, f in zip(expressions, floats):
         assert e.Evaluate({x: -0.01, z: 0.002}) == pytest.approx(f, rel=1e-12)
+
+
+def test_segment_inside(t_shape):
+    region = t_shape.pad_region.polygon
+    assert geometry.segment_inside(region, (0.02, 0.0), (-0.035, 0.0))        # along the stem into the bar
+    assert geometry.segment_inside(region, (-0.035, -0.03), (-0.035, 0.03))   # along the bar
+    assert not geometry.segment_inside(region, (0.0, -0.004), (-0.035, -0.02))  # cuts the junction corner
+    assert not geometry.segment_inside(region, (0.03, 0.0), (0.05, 0.0))      # leaves through the end
+    assert geometry.segment_inside(region, (-0.03, -0.005), (0.04, -0.005))   # along the boundary
