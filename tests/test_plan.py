@@ -155,3 +155,16 @@ def test_make_plan_rejects_bad_pusher(square):
     with pytest.raises(PlanError, match="pusher index 7"):
         make_plan(square, [0, 0, 0], [0, 0, 0], method="nlp", solver="s", status="x", solve_time_s=0,
                   pushers=[7], twists=[[0, 0, 0]], durations=[1])
+
+
+def test_segment_cutting_a_corner_fails_even_when_its_states_are_inside():
+    """On the T, a straight push from the stem to the lower bar passes outside the pad region
+    near the junction although both of its states are inside."""
+    t_shape = load_scenario("t_shape")
+    start, end = np.array([0.0, -0.004, 0.0]), np.array([-0.035, -0.02, 0.0])
+    region = t_shape.pad_region
+    assert np.all(region.contains(np.array([start[:2], end[:2]])))
+    plan = make_plan(t_shape, start, end, method="nlp", solver="snopt", status="x", solve_time_s=0,
+                     pushers=[2], twists=[end - start], durations=[1.0])
+    assert any("segment 0" in f and "leaves the pad region" in f for f in check_plan(plan).failures)
+    assert plan["reached"] is False
