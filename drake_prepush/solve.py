@@ -331,19 +331,33 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
 
 
 def restart_waypoints(scenario: Scenario, start, goal, count: int, rng) -> list:
-    """Waypoints for the restarts: the centroids of the pad region's convex pieces that the
-    straight start-goal line does not already visit (a path through a non-convex object has to
-    pass them), nearest to the line's midpoint first, then seeded random points of the region."""
+    """Waypoints for the restarts. For a non-convex object: the corners of routes through each
+    junction between slabs (nearest to the start-goal midpoint first), then the centroids of the
+    pad region's convex pieces; then seeded random points of the region."""
     region = scenario.pad_region
     theta = 0.5 * (start[2] + goal[2])
     middle = 0.5 * (start[:2] + goal[:2])
     candidates = []
     if not region.is_convex:
+        # First the corners of an L-shaped route through each junction: the middle of the
+        # window two neighbouring slabs share, carried to the middle of either slab. A
+        # straight line from the start rarely passes a junction of a T or an L, and a
+        # segment must (whole segments are constrained to the region).
+        slabs = region.slabs
+        for left, right in zip(slabs[:-1], slabs[1:]):
+            x_hat = left.x1
+            window = 0.5 * (max(left.lo_at(x_hat), right.lo_at(x_hat)) + min(left.hi_at(x_hat), right.hi_at(x_hat)))
+            for slab in (left, right):
+                corner = np.array([0.5 * (slab.x0 + slab.x1), window])
+                if region.contains(corner[None, :])[0]:
+                    candidates.append(corner)
+        candidates.sort(key=lambda c: float(np.linalg.norm(c - middle)))
+        centres = []
         for piece in region.pieces:
             centre = piece.mean(axis=0)
             if region.contains(centre[None, :])[0]:
-                candidates.append(centre)
-        candidates.sort(key=lambda c: float(np.linalg.norm(c - middle)))
+                centres.append(centre)
+        candidates += sorted(centres, key=lambda c: float(np.linalg.norm(c - middle)))
     while len(candidates) < count:
         candidates.append(region.sample(rng, 1)[0])
     return [np.append(c, theta) for c in candidates[:count]]

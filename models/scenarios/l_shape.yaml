@@ -29,4 +29,4 @@ weights:                        # the paper's weights (Sec. VI)
   lambda_p: 0.1
   lambda_e: 0.1
   lambda_kl: 0.1
-  sigmoid_alpha: 2000.0           # 1/m, see t_shape.yaml
+  sigmoid_alpha: 6000.0           # 1/m, see t_shape.yaml

@@ -32,4 +32,6 @@ weights:                        # the paper's weights (Sec. VI)
   lambda_kl: 0.1
   # 1/m. The paper's 200 switches over about +/-2 cm, wider than the 1 cm pieces of
   # the pad region (the object inset by r = 1 cm), so the blend would erase the bar.
-  sigmoid_alpha: 2000.0
+  # The conservative blend gives up a band of 6/alpha (1 mm here) on the wide side of a
+  # junction; a start or goal in it cannot be planned with the smooth containment.
+  sigmoid_alpha: 6000.0
