@@ -232,6 +232,7 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
             if key in old_rows:
                 done[index] = old_rows[key]
     todo = [i for i in range(len(tasks)) if i not in done]
+    settings["resumed_runs"] = len(done)       # recorded in NAME.json and EXPERIMENTS.md
 
     def keep_partial(position, row):
         index = todo[position]
