@@ -163,8 +163,9 @@ def plot(csv_path):
     axes[0][0].set_ylabel("final goal distance d (failures at 1)")
     axes[0][0].legend(fontsize=8)
     axes[0][1].set_ylabel("success (%)")
-    axes[0][1].set_ylim(0, 105)
-    axes[0][1].legend(fontsize=7)
+    axes[0][1].set_ylim(0, 125)        # room above 100% for the legend
+    axes[0][1].set_yticks(range(0, 101, 20))
+    axes[0][1].legend(fontsize=7, ncol=4, loc="upper center")
     figure.suptitle("Simulated Panda execution (Drake, closed loop): final goal distance and success", fontsize=10)
     return figure
 
