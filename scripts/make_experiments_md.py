@@ -10,6 +10,7 @@ figure. Experiments without a finished run are listed as not run, with the
 last line of NAME.log when there is one.
 
   python scripts/make_experiments_md.py --runs /tmp/experiments_full
+  python scripts/make_experiments_md.py --runs docs/experiments     # from the committed copies
   python scripts/make_experiments_md.py --runs /tmp/exp_quick --out /tmp/EXPERIMENTS.md --figures /tmp/figs
 """
 
@@ -38,6 +39,11 @@ SECTIONS = [
 
 def _relative(path: Path, base: Path) -> str:
     return os.path.relpath(path, base)
+
+
+def _copy(source: Path, target: Path) -> None:
+    if source.resolve() != target.resolve():
+        shutil.copy(source, target)
 
 
 def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_figure_kb: float) -> list[str]:
@@ -69,8 +75,10 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
     copied = []
     for csv_file in sorted(runs.glob(f"{name}*.csv")):
         if csv_file.name.startswith(name + ".") or csv_file.name.startswith(name + "_"):
-            shutil.copy(csv_file, figures / csv_file.name)
+            _copy(csv_file, figures / csv_file.name)
             copied.append(figures / csv_file.name)
+    # With the metadata beside the CSVs, --runs docs/experiments regenerates this file from a checkout.
+    _copy(meta_path, figures / meta_path.name)
     code = meta.get("code", {})
     code_text = f"HEAD {code.get('head', 'unknown')}"
     if code.get("modified"):
@@ -86,7 +94,7 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
     size_kb = png.stat().st_size / 1024
     if size_kb <= max_figure_kb:
         target = figures / png.name
-        shutil.copy(png, target)
+        _copy(png, target)
         lines += [f"![{name}]({_relative(target, out.parent)})", ""]
     else:
         lines += [f"(Figure {png} is {size_kb:.0f} KB, over the {max_figure_kb:g} KB limit, so it is not copied.)", ""]
