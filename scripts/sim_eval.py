@@ -29,46 +29,17 @@ import time
 
 import numpy as np
 
-from drake_prepush import geometry
 from drake_prepush.errors import PrepushError
+from drake_prepush.experiments.simulation import execute, pairs, plan_pair
 from drake_prepush.scenario import load_scenario
 
 OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
 
 
-def pairs(scenario, count: int, seed: int, theta_limit: float, min_separation_m: float) -> list:
-    """Seeded (start, goal) pairs with pad centres at least `min_separation_m` apart."""
-    rng = np.random.default_rng(seed)
-    chosen = []
-    while len(chosen) < count:
-        start, goal = geometry.sample_poses(scenario.pad_region, rng, 2, theta_limit)
-        if np.hypot(*(start[:2] - goal[:2])) >= min_separation_m:
-            chosen.append((start, goal))
-    return chosen
-
-
-def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) -> dict:
-    if method == "nlp":
-        from drake_prepush.solve import plan_nlp
-        return plan_nlp(scenario, start, goal, seed=seed)[0]
-    from drake_prepush.rrt import plan_rrt
-    return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
-
-
 def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
-    from drake_prepush.systems.execute import ExecutionConfig, Executor
-    from drake_prepush.systems.planfile import parse_plan, segments_leaving_region
-    from drake_prepush.systems.station import SimulationError, StationConfig, build_station
+    from drake_prepush.systems.planfile import segments_leaving_region
 
-    plan = parse_plan(plan_dict, "<sim_eval>")
-    executor = Executor(build_station(plan.scenario, StationConfig(pad_contact=pads)), ExecutionConfig(mode=mode))
-    try:
-        result = executor.run(plan)
-    except SimulationError as error:
-        result = error.result
-    planned_final = plan.segments[-1].end_state if plan.segments else plan.start
-    tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
-                if result.final_state else float("nan"))
+    plan, result, tracking = execute(plan_dict, "<sim_eval>", mode, pads)
     return {"segments_leaving_object": segments_leaving_region(plan),
             "final_state": result.final_state, "goal_distance": result.goal_distance,
             "released_goal_distance": result.released_goal_distance,

@@ -320,6 +320,5 @@ def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *,
         row["start_distance"] = start_distance[(row["object"], row["instance"])]
         row["start"] = starts_of[(row["object"], row["instance"])]
     common.write_csv(out_dir / f"{NAME}_runs.csv", raw)
-    header, rows, summary, notes, figure = report(out_dir, settings, workers)
-    return common.finish(NAME, out_dir, code=code, quick=quick, workers=workers, seed=seed, began=began,
-                         settings=settings, notes=notes, header=header, rows=rows, summary=summary, figure=figure)
+    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
+                                    quick=quick, seed=seed, began=began)

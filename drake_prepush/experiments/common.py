@@ -343,6 +343,15 @@ def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, be
     return ExperimentResult(name=name, out_dir=out_dir, header=header, rows=rows, summary=summary, files=files)
 
 
+def report_and_finish(name: str, out_dir: Path, report: Callable, *, settings: dict, workers: int,
+                      **finish_args) -> ExperimentResult:
+    """Builds the table, summary, notes and figure from NAME.csv with the experiment's `report`
+    (the same call scripts/make_experiments_md.py makes) and writes the run's files (`finish`)."""
+    header, rows, summary, notes, figure = report(out_dir, settings, workers)
+    return finish(name, out_dir, settings=settings, workers=workers, notes=notes, header=header, rows=rows,
+                  summary=summary, figure=figure, **finish_args)
+
+
 def write_started(out_dir: Path, name: str, *, quick: bool, workers: int, seed: int, settings: dict, code: dict,
                   tasks: int) -> Path:
     """NAME.started.json: what a long run is doing, so an interrupted run's partial CSV can be reported."""

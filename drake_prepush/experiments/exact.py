@@ -181,8 +181,6 @@ def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, 
                           "bnb_time_s": settings["bnb_time_s"], "seed": common.task_seed(seed, NAME, obj, index)})
     rows = common.parallel_map(_task, tasks, workers, NAME,
                                preload=("drake_prepush.solve", "drake_prepush.exact", "drake_prepush.scip"))
-    csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
-    header, table, summary, notes, figure = report(out_dir, settings, workers)
-    return common.finish(NAME, out_dir, code=code, quick=quick, workers=workers, seed=seed, began=began,
-                         settings=settings, notes=notes, header=header, rows=table, summary=summary,
-                         figure=figure)
+    common.write_csv(out_dir / f"{NAME}.csv", rows)
+    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
+                                    quick=quick, seed=seed, began=began)

@@ -31,20 +31,23 @@ MIN_SEPARATION_M = 0.01
 RRT_BUDGET_S = 10.0
 
 
-def pairs(scenario, count: int, seed: int) -> list:
-    """Seeded (start, goal) pairs with pad centres at least MIN_SEPARATION_M apart (as sim_eval)."""
+def pairs(scenario, count: int, seed: int, theta_limit: float = THETA_LIMIT_RAD,
+          min_separation_m: float = MIN_SEPARATION_M) -> list:
+    """Seeded (start, goal) pairs with pad centres at least `min_separation_m` apart (also used by
+    scripts/sim_eval.py)."""
     from drake_prepush import geometry
 
     rng = np.random.default_rng(int(seed))
     chosen = []
     while len(chosen) < count:
-        start, goal = geometry.sample_poses(scenario.pad_region, rng, 2, THETA_LIMIT_RAD)
-        if np.hypot(*(start[:2] - goal[:2])) >= MIN_SEPARATION_M:
+        start, goal = geometry.sample_poses(scenario.pad_region, rng, 2, theta_limit)
+        if np.hypot(*(start[:2] - goal[:2])) >= min_separation_m:
             chosen.append((start, goal))
     return chosen
 
 
-def _plan(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) -> dict:
+def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) -> dict:
+    """A plan by the NLP (`method` "nlp") or RRT-MC with the evaluation's settings."""
     if method == "nlp":
         from drake_prepush.solve import plan_nlp
         return plan_nlp(scenario, start, goal, seed=seed)[0]
@@ -52,13 +55,18 @@ def _plan(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) ->
     return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
 
 
-def _simulate(plan_dict: dict) -> dict:
+def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "hydroelastic") -> tuple:
+    """Runs a plan dict on a fresh station: (parsed plan, result, tracking distance to the planned end).
+
+    A run that fails (object dropped, solver trouble) returns the result kept in its error. Shared
+    with scripts/sim_eval.py.
+    """
     from drake_prepush.systems.execute import ExecutionConfig, Executor
     from drake_prepush.systems.planfile import parse_plan
-    from drake_prepush.systems.station import SimulationError, build_station
+    from drake_prepush.systems.station import SimulationError, StationConfig, build_station
 
-    plan = parse_plan(plan_dict, "<experiment simulation>")
-    executor = Executor(build_station(plan.scenario), ExecutionConfig(mode="closed"))
+    plan = parse_plan(plan_dict, where)
+    executor = Executor(build_station(plan.scenario, StationConfig(pad_contact=pads)), ExecutionConfig(mode=mode))
     try:
         result = executor.run(plan)
     except SimulationError as error:
@@ -68,6 +76,11 @@ def _simulate(plan_dict: dict) -> dict:
     # A run that failed before its end may have no final state ([]).
     tracking = (plan.scenario.weights.goal_distance(result.final_state, planned_final)
                 if result.final_state is not None and len(result.final_state) == 3 else float("nan"))
+    return plan, result, tracking
+
+
+def _simulate(plan_dict: dict) -> dict:
+    _, result, tracking = execute(plan_dict, "<experiment simulation>")
     return {"sim_goal_distance": result.goal_distance, "tracking_distance": tracking,
             "failure": result.failure or "", "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
             "realtime_factor": result.realtime_factor}
@@ -86,7 +99,7 @@ def _task(task: dict) -> dict:
     row.update(empty)
     began = time.perf_counter()
     try:
-        plan = _plan(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"])
+        plan = plan_pair(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"])
     except PrepushError as error:
         row["plan_error"] = str(error)
         return row
@@ -250,7 +263,6 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
         done[index] = fresh[position]
     rows = [done[i] for i in range(len(tasks))]
     (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
-    csv_path = common.write_csv(out_dir / f"{NAME}.csv", rows)
-    header, table, summary, notes, figure = report(out_dir, settings, workers)
-    return common.finish(NAME, out_dir, code=code, quick=quick, workers=workers, seed=seed, began=began, settings=settings,
-                         notes=notes, header=header, rows=table, summary=summary, figure=figure)
+    common.write_csv(out_dir / f"{NAME}.csv", rows)
+    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
+                                    quick=quick, seed=seed, began=began)
