@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -279,6 +280,64 @@ def _sigmoid(y):
     return 1.0 / (1.0 + np.exp(-y))
 
 
+def _sqrt(value):
+    if isinstance(value, (float, int, np.floating, np.ndarray)):
+        return np.sqrt(value)
+    from pydrake import symbolic
+    if isinstance(value, (symbolic.Expression, symbolic.Variable)):
+        return symbolic.sqrt(value)
+    return value.sqrt()   # AutoDiffXd
+
+
+def smooth_min(a, b, smoothing: float):
+    """(a + b - sqrt((a - b)^2 + s^2)) / 2: smooth, in [min(a, b) - s/2, min(a, b)]."""
+    return 0.5 * (a + b - _sqrt((a - b) * (a - b) + smoothing * smoothing))
+
+
+def smooth_max(a, b, smoothing: float):
+    """(a + b + sqrt((a - b)^2 + s^2)) / 2 - s/2: smooth, in [max(a, b) - s/2, max(a, b)]."""
+    return 0.5 * (a + b + _sqrt((a - b) * (a - b) + smoothing * smoothing)) - 0.5 * smoothing
+
+
+def _tree(values: list, combine):
+    """Pairwise reduction (depth log2 n, so the smoothing losses add up over log2 n levels only)."""
+    values = list(values)
+    while len(values) > 1:
+        values = [combine(values[i], values[i + 1]) if i + 1 < len(values) else values[i]
+                  for i in range(0, len(values), 2)]
+    return values[0]
+
+
+def _irredundant(A: np.ndarray, b: np.ndarray, tol: float = 1e-9):
+    """Drops rows implied by the others; (None, None) if {A p <= b} has no interior."""
+    from scipy.optimize import linprog
+
+    # Chebyshev radius: max t s.t. A p + t <= b (rows have unit norm).
+    res = linprog(np.array([0.0, 0.0, -1.0]), A_ub=np.hstack([A, np.ones((len(b), 1))]), b_ub=b,
+                  bounds=[(None, None), (None, None), (0, None)], method="highs")
+    if res.status != 0 or -res.fun <= tol:
+        return None, None
+    keep = list(range(len(b)))
+    for i in range(len(b)):
+        others = [j for j in keep if j != i]
+        res = linprog(-A[i], A_ub=A[others], b_ub=b[others], bounds=[(None, None)] * 2, method="highs")
+        if res.status == 0 and -res.fun <= b[i] + tol:
+            keep = others
+    return A[keep], b[keep]
+
+
+def _inside(piece, other, tol: float = 1e-9) -> bool:
+    """Is the convex piece {A p <= b} inside the convex piece `other`?"""
+    from scipy.optimize import linprog
+
+    A, b = piece
+    for a_row, b_value in zip(*other):
+        res = linprog(-a_row, A_ub=A, b_ub=b, bounds=[(None, None)] * 2, method="highs")
+        if res.status != 0 or -res.fun > b_value + tol:
+            return False
+    return True
+
+
 @dataclass(frozen=True)
 class Region:
     """Where the pad centre may be: a polygon with its slabs and convex pieces (m, frame O)."""
@@ -314,6 +373,64 @@ class Region:
 
     def contains(self, points, tol: float = 1e-12) -> np.ndarray:
         return contains(self.polygon, points, tol)
+
+    @cached_property
+    def cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Overlapping convex pieces whose union is the region: (A_l, b_l), unit outward rows.
+
+        A convex region is its own cover. Otherwise every run of consecutive slabs
+        l..r gives the piece x0_l <= x <= x1_r with every slab's affine bounds
+        lo_j(x) <= z <= hi_j(x), j = l..r, extended over the run: convex, and inside
+        the union because at each x it meets the bounds of the slab that holds x.
+        Runs with no interior and pieces inside another piece are dropped. Unlike
+        the slabs, the pieces overlap across a junction (the T's stem runs on into
+        the bar), so a straight segment that crosses a junction inside the region
+        usually lies in one piece: `cover_value` uses that for whole segments.
+        """
+        if self.is_convex:
+            return [halfplanes(self.polygon)]
+        slabs = self.slabs
+        pieces = []
+        for first in range(len(slabs)):
+            for last in range(first, len(slabs)):
+                rows = [([-1.0, 0.0], -slabs[first].x0), ([1.0, 0.0], slabs[last].x1)]
+                for slab in slabs[first:last + 1]:
+                    for bound, sign in ((slab.lo, 1.0), (slab.hi, -1.0)):
+                        slope = (bound[1] - bound[0]) / (slab.x1 - slab.x0)
+                        # sign = +1: z >= lo(x) <=> slope x - z <= slope x0 - lo0; -1: z <= hi(x).
+                        rows.append(([sign * slope, -sign], sign * (slope * slab.x0 - bound[0])))
+                A = np.array([r[0] for r in rows])
+                b = np.array([r[1] for r in rows])
+                norms = np.hypot(A[:, 0], A[:, 1])
+                A, b = _irredundant(A / norms[:, None], b / norms)
+                if A is not None:
+                    pieces.append((A, b))
+        kept = [piece for i, piece in enumerate(pieces)
+                if not any(j != i and _inside(piece, other) and not (_inside(other, piece) and j > i)
+                           for j, other in enumerate(pieces))]
+        return kept
+
+    def cover_value(self, ends, smoothing: float, relief=None) -> Any:
+        """A smooth lower bound on how deep the straight segment through `ends` lies in one piece.
+
+        ends: points (x, z) (float, AutoDiffXd or symbolic.Expression); the value is
+        smax_l smin_{i, e} (b_li - A_li . e) (+ relief_l), with the pairwise smooth
+        min and max of `smooth_min`/`smooth_max` (each at most smoothing / 2 below the
+        exact one). Value >= 0 implies every end, and so the whole convex hull of the
+        ends, lies in one piece of the cover and hence in the region. relief: (L,)
+        added per piece (0, or a large negative number to exclude a piece).
+        """
+        values = []
+        for l, (A, b) in enumerate(self.cover):
+            slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
+            value = _tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
+            values.append(value if relief is None else value + relief[l])
+        return _tree(values, lambda u, v: smooth_max(u, v, smoothing))
+
+    def cover_membership(self, point, tol: float = 1e-9) -> np.ndarray:
+        """(L,) bool: which pieces of the cover hold the point (within tol m)."""
+        point = np.asarray(point, dtype=float)[:2]
+        return np.array([bool(np.all(A @ point <= b + tol)) for A, b in self.cover])
 
     def sample(self, rng: np.random.Generator, count: int) -> np.ndarray:
         """`count` points drawn uniformly from the region (rejection sampling, seeded by `rng`)."""

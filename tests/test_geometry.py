@@ -137,3 +137,75 @@ def test_segment_inside(t_shape):
     assert not geometry.segment_inside(region, (0.0, -0.004), (-0.035, -0.02))  # cuts the junction corner
     assert not geometry.segment_inside(region, (0.03, 0.0), (0.05, 0.0))      # leaves through the end
     assert geometry.segment_inside(region, (-0.03, -0.005), (0.04, -0.005))   # along the boundary
+
+
+def test_smooth_min_and_max_are_conservative_within_half_the_smoothing():
+    rng = np.random.default_rng(3)
+    a, b = rng.uniform(-0.01, 0.01, size=(2, 5000))
+    s = 1e-3
+    low, high = geometry.smooth_min(a, b, s), geometry.smooth_max(a, b, s)
+    assert np.all(low <= np.minimum(a, b) + 1e-15) and np.all(low >= np.minimum(a, b) - s / 2 - 1e-15)
+    assert np.all(high <= np.maximum(a, b) + 1e-15) and np.all(high >= np.maximum(a, b) - s / 2 - 1e-15)
+    # Far from a tie they are exact to second order in s.
+    assert geometry.smooth_min(0.0, 1.0, s) == pytest.approx(0.0, abs=s * s)
+    assert geometry.smooth_max(0.0, 1.0, s) == pytest.approx(1.0, abs=s)
+
+
+@pytest.mark.parametrize("name", ["square", "t_shape", "l_shape", "sim_t_shape"])
+def test_cover_pieces_are_convex_inside_the_region_and_cover_it(name):
+    from drake_prepush.scenario import load_scenario
+
+    region = load_scenario(name).pad_region
+    pieces = region.cover
+    assert len(pieces) == (1 if name == "square" else 2)
+    x0, z0, x1, z1 = region.bounds
+    rng = np.random.default_rng(4)
+    points = rng.uniform([x0 - 0.005, z0 - 0.005], [x1 + 0.005, z1 + 0.005], size=(4000, 2))
+    in_piece = np.array([np.all(points @ A.T <= b, axis=1) for A, b in pieces])
+    inside = region.contains(points)
+    np.testing.assert_array_equal(np.any(in_piece, axis=0), inside)    # the union is the region
+    for A, _ in pieces:                                                   # unit outward normals
+        np.testing.assert_allclose(np.hypot(A[:, 0], A[:, 1]), 1.0)
+    if name != "square":
+        # The pieces overlap across the junction (a segment can cross it inside one piece).
+        assert np.any(np.all(in_piece, axis=0))
+
+
+@pytest.mark.parametrize("name", ["t_shape", "l_shape"])
+def test_cover_value_implies_the_whole_segment_is_inside(name):
+    """A non-negative cover value is a certificate: the exact segment test agrees, on random segments."""
+    from drake_prepush.scenario import load_scenario
+
+    region = load_scenario(name).pad_region
+    rng = np.random.default_rng(5)
+    a = region.sample(rng, 3000)
+    b = a + rng.normal(scale=0.02, size=a.shape)
+    certified = 0
+    for p, q in zip(a, b):
+        value = region.cover_value([p, q], 1e-5)
+        exact = geometry.segment_inside(region.polygon, p, q)
+        if value >= 0:
+            assert exact, (p, q, value)
+            certified += 1
+        # The smooth value is below the exact one-piece depth by at most 1.5 levels x s / 2 ...
+        depth = max(min(np.min(bb - A @ p), np.min(bb - A @ q)) for A, bb in region.cover)
+        assert depth - 3e-5 <= value <= depth + 1e-15
+    # ... and certifies most segments that are inside.
+    inside = sum(geometry.segment_inside(region.polygon, p, q) for p, q in zip(a, b))
+    assert certified >= 0.8 * inside
+
+
+def test_cover_value_is_generic_and_excludes_a_relieved_piece(t_shape):
+    from pydrake.symbolic import Variable
+
+    region = t_shape.pad_region
+    x, z = Variable("x"), Variable("z")
+    expression = region.cover_value([(x, z), (0.0, 0.0)], 1e-5)
+    assert expression.Evaluate({x: -0.035, z: 0.001}) == pytest.approx(
+        region.cover_value([(-0.035, 0.001), (0.0, 0.0)], 1e-5), rel=1e-12)
+    # From the stem along it into the bar: one piece (the stem runs on into the bar).
+    assert region.cover_value([(0.02, 0.0), (-0.035, 0.0)], 1e-5) > 0.004
+    # Excluding that piece leaves only the bar, which does not hold the stem point.
+    assert region.cover_value([(0.02, 0.0), (-0.035, 0.0)], 1e-5, relief=[0.0, -1.0]) < 0
+    np.testing.assert_array_equal(region.cover_membership((-0.035, 0.02)), [True, False])
+    np.testing.assert_array_equal(region.cover_membership((-0.035, 0.0)), [True, True])
