@@ -46,10 +46,29 @@ edge forces generate it, as the edge twists generate the polyhedral one.
 xi = sum_k lam_k E_k(P_n) (mechanics.md 2.5), kept for parity; under gravity
 it is far too large (for the floor it spans all of R^3, see mechanics.py), so
 its plans fail the exact check. Further: the grasp holds at every state,
-grasp_margin(P_n) >= ``grasp_margin_min`` (mechanics.md 2.3); the pad stays in
-the pad region, Region.smooth_constraints(P_n) >= ``containment_margin_m``
-(exact half-planes for convex objects, the conservative sigmoid blend of
-Eq. 11-12 otherwise); |theta| <= the scenario's limit.
+grasp_margin(P_n) >= ``grasp_margin_min`` (mechanics.md 2.3); |theta| <= the
+scenario's limit; the pad stays in the pad region (Eq. 7, 11-12), with a margin
+``containment_margin_m``:
+
+* convex object: its exact half-planes at every state (a convex region holds
+  the straight segment between two of its points);
+* non-convex object, ``region="cover"`` (default): every *segment* in one piece
+  of the region's overlapping convex cover (`geometry.Region.cover`: runs of
+  slabs, so the T's stem runs on into the bar), as one smooth constraint per
+  segment, Region.cover_value(P_n, P_{n+1}) >= margin: a smooth max over pieces
+  of a smooth min of both ends' half-plane slacks, at most about
+  1.5 ``cover_smoothing_m`` more conservative than the exact test and exact away
+  from corners. States alone would let a straight push cut the corner at a
+  junction; sampled interior points (an earlier version) cost 30 times more
+  constraints and still missed the corner between samples. P_0 may lie on the
+  boundary: segment 0 is limited to the pieces that hold the start
+  (set_problem pins their reliefs);
+* ``region="sigmoid"``: also the paper's sigmoid blend of Eq. 11-12 at every
+  state, made conservative (Region.smooth_constraints). It is redundant given
+  the cover and costs a band 6/alpha wide beside each junction where no state,
+  hence no goal, can be (``bench_nlp.py --random-goals``: T and L 95 % reached,
+  against 100 % with the cover alone);
+* ``region="binary"``: Eq. 8, binary psi per segment with big-M (the MINLP).
 
 Cost (Eq. 14 with the corrected signs of mechanics.md 3.4), every term a handle
 in ``Program.terms``:
@@ -96,6 +115,8 @@ from drake_prepush.scenario import Scenario
 
 VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 CONE_MODELS = ("exact", "polyhedral")
+REGION_MODELS = ("cover", "sigmoid", "binary")
+COVER_EXCLUDED = -1.0  # m, relief of a cover piece that does not hold the start (see Program.set_problem)
 HORIZON_BOUNDS_S = (0.08, 2.8)  # T range when optimised (mechanics.md 3.4, [R])
 
 
@@ -121,10 +142,12 @@ class Options:
     path_smoothing: float = 1e-4         # m
     containment_margin_m: float = 1e-5   # m, keeps the solver's tolerance inside the pad region
     grasp_margin_min: float = 1e-3       # lower bound on grasp_margin(P_n) (dimensionless)
-    region: str = "smooth"               # containment of a non-convex object: "smooth" (Eq. 11-12, the
-                                         # conservative sigmoid blend) or "binary" (Eq. 8, psi binaries, big-M)
-    segment_samples: int = 31            # non-convex "smooth": interior points per segment that must be in
-                                         # the pad region too (states alone let a segment cut a corner)
+    region: str = "cover"                # containment of a non-convex object: "cover" (whole segments in one
+                                         # piece of the smooth convex cover), "sigmoid" (also the states by
+                                         # Eq. 11-12, the conservative sigmoid blend) or "binary" (Eq. 8, psi
+                                         # binaries, big-M)
+    cover_smoothing_m: float = 1e-5      # m, s of the smooth min/max of the cover constraint (each level of
+                                         # it is at most s/2 more conservative than the exact one)
 
     def __post_init__(self):
         if self.variables not in VARIABLE_SETS:
@@ -134,8 +157,10 @@ class Options:
             raise ValueError(f"num_steps = {self.num_steps!r}: expected an integer >= 1")
         if self.cone not in CONE_MODELS:
             raise ValueError(f"cone = {self.cone!r}: expected one of {', '.join(CONE_MODELS)}")
-        if self.region not in ("smooth", "binary"):
-            raise ValueError(f"region = {self.region!r}: expected 'smooth' or 'binary'")
+        if self.region not in REGION_MODELS:
+            raise ValueError(f"region = {self.region!r}: expected one of {', '.join(REGION_MODELS)}")
+        if not self.cover_smoothing_m > 0:
+            raise ValueError(f"cover_smoothing_m = {self.cover_smoothing_m!r}: expected a length > 0 (m)")
         if self.cone == "polyhedral" and not self.twist_variables:
             raise ValueError("cone = 'polyhedral' needs twist_variables=True")
 
@@ -382,6 +407,7 @@ class Program:
     goal_box: Any = None
     speed: Any = None               # (N, K) scaled twist norms (exact cone), m/s
     psi: Any = None                 # (N, L) binary piece of each segment P_n..P_{n+1} (region="binary", Eq. 8)
+    relief_box: Any = None          # pins the cover reliefs of segment 0 (non-convex, region cover/sigmoid)
 
     @property
     def twist_variables(self) -> bool:
@@ -399,6 +425,10 @@ class Program:
         goal = np.asarray(goal, dtype=float).reshape(3)
         self.start_box.evaluator().set_bounds(start, start)
         self.goal_box.evaluator().set_bounds(goal, goal)
+        if self.relief_box is not None:
+            held = self.scenario.pad_region.cover_membership(start)
+            relief = np.where(held, 0.0, COVER_EXCLUDED)
+            self.relief_box.evaluator().set_bounds(relief, relief)
 
     def unscaled(self, scaled_twists) -> np.ndarray:
         return np.asarray(scaled_twists, dtype=float) / self.scale
@@ -575,7 +605,7 @@ def _build(scenario, start, goal, options) -> Program:
     # grasp holds (mechanics.md 2.3), |theta| limit.
     region = scenario.pad_region
     limit = scenario.problem.theta_limit_rad
-    psi = None
+    psi = relief = relief_box = None
     if options.region == "binary" and not region.is_convex:
         # Eq. 8, per segment rather than per state: psi_{l,n} = 1 puts both ends of segment n
         # (P_n and P_{n+1}) in convex piece l (sum_l psi = 1), by big-M half-planes. A convex
@@ -596,17 +626,24 @@ def _build(scenario, start, goal, options) -> Program:
                                                           - big_m[i] * (1 - psi[n, l])), -np.inf, 0.0)
     elif not region.is_convex:
         # The straight segment between two states in a non-convex region can leave it (cut the
-        # corner at a junction): constrain interior points of every segment as well.
+        # corner at a junction), so states alone are not enough. Segment n must lie in one piece
+        # of the region's overlapping convex cover: a smooth max over pieces of the smooth min of
+        # both ends' half-plane slacks (geometry.Region.cover_value), exact up to the smoothing.
+        # P_0 is fixed, so segment 0 may only use the pieces that hold the start: `relief`
+        # (pinned by set_problem) is 0 for those and COVER_EXCLUDED for the others.
+        # This replaces sampled interior points: exact for the segment, and cheap.
+        relief = prog.NewContinuousVariables(len(region.cover), "relief")
+        relief_box = prog.AddBoundingBoxConstraint(np.zeros(len(region.cover)), np.zeros(len(region.cover)),
+                                                   relief)
         for n in range(N):
-            for k in range(1, options.segment_samples + 1):
-                t = k / (options.segment_samples + 1)
-                x = P[n][0] + t * (P[n + 1][0] - P[n][0])
-                z = P[n][1] + t * (P[n + 1][1] - P[n][1])
-                for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
-                    prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
+            # Segment 0: P_0 is in the pieces with relief 0 exactly (it may lie on their boundary,
+            # where a margin could not hold), so only P_1 is constrained; the piece is convex.
+            ends = [P[1][:2]] if n == 0 else [P[n][:2], P[n + 1][:2]]
+            g = region.cover_value(ends, options.cover_smoothing_m, relief if n == 0 else None)
+            prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
     for n in range(1, N + 1):
         x, z, theta = P[n]
-        if psi is None:
+        if psi is None and (region.is_convex or options.region == "sigmoid"):
             for g in region.smooth_constraints(x, z, weights.sigmoid_alpha):
                 prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
         prog.AddConstraint(_as_expression(mechanics.grasp_margin(scenario, np.array([x, z], dtype=object))),
@@ -635,7 +672,8 @@ def _build(scenario, start, goal, options) -> Program:
 
     program = Program(prog=prog, scenario=scenario, options=options, num_steps=N, pusher_ids=pusher_ids,
                       xi=xi, lam=lam, p=p, P=P, T=T, start=start_vars, goal=goal_vars, terms=terms,
-                      scale=scale, start_box=start_box, goal_box=goal_box, speed=speed, psi=psi)
+                      scale=scale, start_box=start_box, goal_box=goal_box, speed=speed, psi=psi,
+                      relief_box=relief_box)
     return program
 
 

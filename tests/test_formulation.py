@@ -163,6 +163,22 @@ def test_invalid_options_name_the_field():
         F.Options(num_steps=0)
     with pytest.raises(ValueError, match="cone"):
         F.Options(cone="hull")
+    with pytest.raises(ValueError, match="region = 'hull'"):
+        F.Options(region="hull")
+    with pytest.raises(ValueError, match="cover_smoothing_m = 0"):
+        F.Options(cover_smoothing_m=0)
+
+
+def test_cover_relief_follows_the_start(t_shape):
+    """Segment 0 may only use the cover pieces that hold the start (set_problem pins the reliefs)."""
+    program = F.build_program(t_shape, options=F.Options(num_steps=2))
+    box = program.relief_box.evaluator()
+    program.set_problem([-0.035, 0.02, 0.0], t_shape.problem.goal)      # in the bar only
+    np.testing.assert_array_equal(box.lower_bound(), [0.0, F.COVER_EXCLUDED])
+    np.testing.assert_array_equal(box.upper_bound(), box.lower_bound())
+    program.set_problem([0.02, 0.0, 0.0], t_shape.problem.goal)         # in the stem (and its run)
+    np.testing.assert_array_equal(box.lower_bound(), [F.COVER_EXCLUDED, 0.0])
+    assert F.build_program(load_scenario("square"), options=F.Options(num_steps=2)).relief_box is None
 
 
 def test_set_problem_updates_start_and_goal_without_rebuilding(square):

@@ -33,12 +33,13 @@ VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
 
 def _nlp(scenario, start, goal, args):
+    from drake_prepush.formulation import Options
     from drake_prepush.solve import SolverSettings, plan_nlp
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
                           solver=args.solver, polish=not args.no_polish, settings=settings,
-                          restarts=args.restarts, seed=args.seed)
+                          restarts=args.restarts, seed=args.seed, options=Options(region=args.region))
     return plan
 
 
@@ -85,6 +86,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
     parser.add_argument("--restarts", type=int, default=3,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
+    parser.add_argument("--region", choices=("cover", "sigmoid"), default="cover",
+                        help="nlp containment of a non-convex object: whole segments in one piece of the smooth "
+                        "convex cover (cover, default), or also the states by the paper's sigmoid blend, Eq. 11-12 "
+                        "made conservative (sigmoid: it leaves a band 6/alpha wide beside each junction where no "
+                        "goal can be reached); convex objects use their exact half-planes either way")
     parser.add_argument("--seed", type=int, default=0, help="random seed (nlp restart waypoints, rrt, minlp; default 0)")
     parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
     parser.add_argument("--exact-solver", choices=("bnb", "scip"), default="bnb",
