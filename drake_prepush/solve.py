@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import nnls
+from pydrake import symbolic as sym
 from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
 
 from drake_prepush import formulation, mechanics
@@ -100,6 +101,7 @@ class SolverSettings:
 
 
 BLEND_ITERATIONS = 60   # major iterations of the stage-1 blend (a warm start only)
+NEIGHBOURS = 12         # polishes of pusher sequences one segment from the roundings (`neighbour_sequences`)
 
 _CACHE: dict = {}
 _CACHE_LIMIT = 256
@@ -282,20 +284,24 @@ def _validated_problem(scenario, start, goal, steps):
 def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
              variables: str = "xi-p-P-T", solver: str = "snopt", horizon_s: float | None = None,
              polish: bool = True, restarts: int = 3, seed: int = 0, settings: SolverSettings | None = None,
-             options: Options | None = None) -> tuple[dict, dict]:
+             options: Options | None = None, neighbours: int = NEIGHBOURS) -> tuple[dict, dict]:
     """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
 
     start, goal: (3,) states (default: the scenario's problem). steps: N.
     The first attempt uses the paper's initial guess; while the rounded plan
     does not reach the goal, up to `restarts` more attempts start from a path
     through a waypoint (`restart_waypoints`: convex-piece centres of a non-convex
-    pad region, then points drawn from it, seeded by `seed`). Every attempt's
-    time counts in solve_time_s.
+    pad region, then points drawn from it, seeded by `seed`). Within an attempt,
+    when no rounding reaches the goal, up to `neighbours` pusher sequences one
+    segment away from them are polished too (`neighbour_sequences`). Every
+    attempt's time counts in solve_time_s.
     info: build and solve times (relaxed, polish), the solver statuses, the
     relaxed probabilities and cost terms, max_p (per segment), attempts, and
     whether the polished or the plainly rounded plan was kept.
     Raises SolveError when the first relaxed solve returns no usable point.
     """
+    if isinstance(neighbours, bool) or int(neighbours) != neighbours or neighbours < 0:
+        raise InputError(f"neighbours = {neighbours!r}: expected an integer >= 0")
     if variables not in formulation.VARIABLE_SETS:
         raise InputError(f"variables {variables!r}: expected one of {', '.join(formulation.VARIABLE_SETS)}")
     start, goal, steps = _validated_problem(scenario, start, goal, steps)
@@ -310,7 +316,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         waypoint = None if attempt == 0 else waypoints[attempt - 1]
         try:
             plan, attempt_info = _plan_once(scenario, start, goal, steps, variables, solver, base, settings,
-                                            polish, waypoint)
+                                            polish, waypoint, neighbours=neighbours)
         except SolveError:
             if attempt == 0:
                 raise
@@ -367,8 +373,54 @@ def _rank(plan):
     return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
 
 
+def neighbour_sequences(roundings, probabilities, limit: int) -> list:
+    """Pusher sequences one segment away from the roundings, most probable change first.
+
+    roundings: pusher sequences already tried; probabilities: (N, M) p of a relaxed
+    solve (the blend's, which has not been driven one-hot). A change of segment n to
+    pusher m scores p[n, m]. At most `limit` sequences, none of them a rounding.
+    """
+    seen = {tuple(int(m) for m in r) for r in roundings}
+    scored = []
+    for rank, rounding in enumerate(roundings):
+        for n in range(len(rounding)):
+            for m in range(probabilities.shape[1]):
+                if m != rounding[n]:
+                    sequence = tuple(int(v) for v in rounding[:n]) + (m,) + tuple(int(v) for v in rounding[n + 1:])
+                    scored.append((-float(probabilities[n, m]), rank, sequence))
+    out = []
+    for _, _, sequence in sorted(scored):
+        if sequence not in seen and len(out) < limit:
+            seen.add(sequence)
+            out.append(sequence)
+    return out
+
+
+def _sharpen_probabilities(program: Program, blend: dict) -> None:
+    """Stage 2 starts from p proportional to the share of the blended step each pusher carried.
+
+    Uniform p is a stationary point of the entropy term (its maximum) and, when the
+    pushers' contributions balance, of the whole stage-2 cost: started there, the
+    solver can stop with p uniform. The share p * speed breaks the tie towards the
+    pushers that moved the pad; each speed is rescaled to keep p * speed (capped at
+    the speed limit), so the blended step is kept where the cap allows.
+    """
+    if program.speed is None or not isinstance(program.p[0, 0], sym.Variable):
+        return
+    floor, vmax = program.options.probability_floor, program.options.speed_limit_mps
+    share = blend["p"] * blend["speed"]
+    total = share.sum(axis=1, keepdims=True)
+    K = share.shape[1]
+    uniform = np.full_like(share, 1.0 / K)
+    fraction = np.divide(share, total, out=uniform, where=total > 1e-12)
+    p = floor + (1.0 - K * floor) * fraction
+    speed = np.minimum(vmax, blend["p"] * blend["speed"] / p)
+    _set(program.prog, program.p, p)
+    _set(program.prog, program.speed, speed)
+
+
 def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint,
-               continuation=True):
+               continuation=True, neighbours: int = 0):
     program, build_time = cached_program(scenario, base)
     program.set_problem(start, goal)
     initial_guess(program, start, goal, waypoint)
@@ -391,6 +443,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
         if np.all(np.isfinite(x)):
             program.prog.SetInitialGuessForAllVariables(x)
             blend_solution = blend.solution(blend_result)
+            _sharpen_probabilities(program, blend_solution)
     result, stage_time = _run(program, settings)
     solve_time += stage_time
     relaxed_cpu += _run.last_cpu_s
@@ -440,6 +493,9 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 candidates.append(("blend-carried", blend_solution,
                                    np.argmax(blend_solution["p"] * blend_solution["speed"], axis=1)))
         tried, statuses = set(), []
+        candidates += [("neighbour", None, sequence)
+                       for sequence in neighbour_sequences([c[2] for c in candidates],
+                                                           (blend_solution or relaxed)["p"], neighbours)]
         for label, source, sequence in candidates:
             sequence = tuple(int(m) for m in sequence)
             if sequence in tried:
@@ -447,7 +503,10 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
             tried.add(sequence)
             polisher, polish_build = cached_program(scenario, replace(base, pushers=sequence))
             polisher.set_problem(start, goal)
-            _warm_start_polish(polisher, source, sequence, start, goal)
+            if source is None:   # a neighbour: from the paper's initial guess, as the relaxed solve was
+                initial_guess(polisher, start, goal, waypoint)
+            else:
+                _warm_start_polish(polisher, source, sequence, start, goal)
             polish_result, polish_time = _run(polisher, settings.for_polish())
             polish_status = polish_result.get_solution_result().name
             statuses.append(polish_status)

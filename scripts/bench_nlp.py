@@ -19,6 +19,7 @@ Examples:
   python scripts/bench_nlp.py                 # 20 starts, N = 3 (all variable sets), N = 10 and 30
   python scripts/bench_nlp.py --quick         # 5 starts, N = 3, xi-p-P-T only
   python scripts/bench_nlp.py --steps 30 --variables xi-p-P-T --starts 10
+  python scripts/bench_nlp.py --steps 3 --variables xi-p-P-T --random-goals --region sigmoid
 """
 
 from __future__ import annotations
@@ -43,15 +44,17 @@ def sample_starts(scenario, count: int, seed: int) -> np.ndarray:
     return poses[holds][:count]
 
 
-def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver: str) -> dict:
+def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver: str,
+          region: str = "cover", random_goals: bool = False) -> dict:
     scenario = load_scenario(name)
     poses = sample_starts(scenario, starts, seed)
+    goals = sample_starts(scenario, starts, seed + 1) if random_goals else [scenario.problem.goal] * len(poses)
     times, cpus, builds, distances, reached, max_p, attempts, failures = [], [], [], [], [], [], [], 0
     eq10 = []
-    for start in poses:
+    for start, goal in zip(poses, goals):
         try:
-            plan, info = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=steps,
-                                        variables=variables, solver=solver)
+            plan, info = solve.plan_nlp(scenario, start, goal, steps=steps, variables=variables, solver=solver,
+                                        options=formulation.Options(region=region))
         except solve.SolveError:
             failures += 1
             continue
@@ -87,6 +90,11 @@ def main() -> None:
                         help="variable sets for N = 3 (default: all four; larger N use xi-p-P-T)")
     parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
     parser.add_argument("--solver", default="snopt", choices=solve.SOLVERS)
+    parser.add_argument("--region", default="cover", choices=("cover", "sigmoid"),
+                        help="containment of the T and L (formulation.Options.region; default cover)")
+    parser.add_argument("--random-goals", action="store_true",
+                        help="a seeded random goal per start (drawn like the starts, seed + 1) instead of the "
+                        "object's fixed goal")
     args = parser.parse_args()
     starts = 5 if args.quick else args.starts
     steps_list = [3] if args.quick else (args.steps or [3, 10, 30])
@@ -102,7 +110,7 @@ def main() -> None:
             sets = list(formulation.VARIABLE_SETS)
         for variables in sets:
             for name in args.objects:
-                row = bench(name, steps, variables, starts, args.seed, args.solver)
+                row = bench(name, steps, variables, starts, args.seed, args.solver, args.region, args.random_goals)
                 print(f"{row['object']:8} {row['N']:>3} {row['variables']:9} {row['median_s']:>9.3f} "
                       f"{row['worst_s']:>8.3f} {row['median_cpu_s']:>9.3f} {row['build_s']:>8.3f} "
                       f"{row['reached'] * 100:>7.0f}% {row['median_d']:>9.2e} {row['median_max_p']:>9.4f} "
@@ -110,7 +118,8 @@ def main() -> None:
                       + (f"  ({row['failed_solves']} failed solves)" if row["failed_solves"] else ""),
                       flush=True)
     print(f"total wall time {time.perf_counter() - began:.1f} s ({args.solver}, seed {args.seed}, "
-          f"{starts} starts per object)")
+          f"{starts} starts per object, region {args.region}, "
+          f"{'random goals' if args.random_goals else 'fixed goal per object'})")
 
 
 if __name__ == "__main__":

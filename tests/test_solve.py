@@ -8,6 +8,7 @@ from pydrake.solvers import SolutionResult
 
 from drake_prepush import mechanics, solve
 from drake_prepush.errors import InputError, ScenarioError
+from drake_prepush.formulation import Options
 from drake_prepush.plan import PlanError, check_plan
 from drake_prepush.scenario import load_scenario
 
@@ -78,10 +79,20 @@ def test_program_is_built_once(square):
     assert again is first and rebuilt == 0.0
 
 
-@pytest.mark.parametrize("name, start", [("t_shape", [0.029, 0.003, 0.296]), ("l_shape", [-0.037, -0.039, -0.05])])
-def test_non_convex_objects(name, start):
+@pytest.mark.parametrize("name, start, region", [
+    ("t_shape", [0.029, 0.003, 0.296], "cover"),
+    ("l_shape", [-0.037, -0.039, -0.05], "cover"),
+    ("l_shape", [-0.037, -0.039, -0.05], "sigmoid"),
+    # On the junction line, in the bar beside the stem: the start is on the boundary of the
+    # only cover piece that holds it (and in the blend's band); this used to fail.
+    ("t_shape", [-0.03, -0.0169, -0.1513], "sigmoid"),
+    ("t_shape", [-0.03, 0.02, 0.0], "cover"),
+    # No rounding of the relaxed solve reaches the goal; a neighbouring sequence does.
+    ("t_shape", [0.0291, 0.0033, -0.4561], "cover"),
+])
+def test_non_convex_objects(name, start, region):
     scenario = load_scenario(name)
-    plan, info = solve.plan_nlp(scenario, start=start)
+    plan, info = solve.plan_nlp(scenario, start=start, options=Options(region=region))
     assert plan["reached"] is True, (plan["goal_distance"], plan.get("check_failures"))
     report = check_plan(plan)
     assert report.ok, report.failures
@@ -149,3 +160,38 @@ def test_restart_waypoints_visit_the_pieces_of_a_non_convex_object():
     assert all(p[2] == pytest.approx(0.05) for p in points)
     again = solve.restart_waypoints(t_shape, start, goal, 3, np.random.default_rng(0))
     assert all(np.array_equal(a, b) for a, b in zip(points, again))
+
+
+def test_neighbour_sequences_change_one_segment_most_probable_first():
+    p = np.array([[0.7, 0.2, 0.1], [0.1, 0.1, 0.8]])
+    out = solve.neighbour_sequences([(0, 2), (0, 1)], p, limit=10)
+    assert (0, 2) not in out and (0, 1) not in out                 # never a rounding again
+    assert all(sum(a != b for a, b in zip(seq, (0, 2))) == 1 or sum(a != b for a, b in zip(seq, (0, 1))) == 1
+               for seq in out)
+    assert out[0] == (1, 2)                                        # p[0, 1] = 0.2 is the largest change
+    assert len(set(out)) == len(out)
+    assert solve.neighbour_sequences([(0, 2)], p, limit=1) == [(1, 2)]
+    assert solve.neighbour_sequences([(0, 2)], p, limit=0) == []
+
+
+def test_bad_neighbours_are_rejected(square):
+    with pytest.raises(InputError, match="neighbours = -1"):
+        solve.plan_nlp(square, start=SQUARE_START, neighbours=-1)
+
+
+def test_stage_two_does_not_stall_at_uniform_probabilities():
+    """Uniform p is stationary for the entropy term; these L starts used to end there (max p 0.25)."""
+    scenario = load_scenario("l_shape")
+    for start in ([-0.0327, 0.0064, 0.4078], [-0.0337, 0.0122, -0.4705]):
+        plan, info = solve.plan_nlp(scenario, start=start)
+        assert np.median(info["max_p"]) >= 0.99, info["probabilities"]
+        assert plan["reached"]
+
+
+def test_a_goal_beside_a_junction_is_reached_with_the_cover(t_shape):
+    """0.5 mm from the junction, in the bar: inside the sigmoid blend's band, not the cover's."""
+    goal = [-0.0305, 0.02, 0.0]
+    assert t_shape.pad_region.smooth_constraints(goal[0], goal[1], t_shape.weights.sigmoid_alpha)[2] < 0
+    plan, info = solve.plan_nlp(t_shape, goal=goal)
+    assert plan["reached"], plan["goal_distance"]
+    assert check_plan(plan).ok
