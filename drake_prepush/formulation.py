@@ -364,6 +364,41 @@ class _SegmentResidual:
         return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
 
 
+class _CoverResidual:
+    """Evaluator of the cover constraint of every segment at once (Region.cover_value), with its Jacobian.
+
+    Inputs: (x, z) of P_1..P_N (2N), then the L reliefs. Outputs: g_n (N,),
+    segment 0 through the ends (P_1, P_1) with the reliefs (P_0 is pinned, see
+    _build), segment n >= 1 through (P_n, P_{n+1}). Numerically the symbolic
+    cover_value of the same ends; one vectorised call instead of N symbolic trees.
+    """
+
+    def __init__(self, region, num_steps: int, smoothing: float):
+        self.region, self.N, self.smoothing = region, num_steps, smoothing
+        self.L = len(region.cover)
+
+    def values_and_jacobian(self, x: np.ndarray):
+        N, L = self.N, self.L
+        xz = x[:2 * N].reshape(N, 2)
+        relief = np.zeros((N, L))
+        relief[0] = x[2 * N:]
+        ends = np.stack([np.vstack([xz[:1], xz[:-1]]), xz], axis=1)      # (N, 2, 2): (P_1, P_1), (P_n, P_n+1)
+        value, d_ends, d_relief = self.region.cover_value_and_gradient(ends, self.smoothing, relief)
+        jac = np.zeros((N, 2 * N + L))
+        jac[0, 0:2] = d_ends[0, 0] + d_ends[0, 1]
+        for n in range(1, N):
+            jac[n, 2 * (n - 1):2 * n] = d_ends[n, 0]
+            jac[n, 2 * n:2 * n + 2] = d_ends[n, 1]
+        jac[0, 2 * N:] = d_relief[0]
+        return value, jac
+
+    def __call__(self, x):
+        if x.dtype == object:
+            value, jac = self.values_and_jacobian(ExtractValue(x).reshape(-1))
+            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
+        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
+
+
 def smooth_abs(value, eps: float):
     """s(r) = sqrt(r^2 + eps^2) - eps: within eps of |r|, smooth at 0."""
     return sym.sqrt(value * value + eps * eps) - eps
@@ -635,12 +670,19 @@ def _build(scenario, start, goal, options) -> Program:
         relief = prog.NewContinuousVariables(len(region.cover), "relief")
         relief_box = prog.AddBoundingBoxConstraint(np.zeros(len(region.cover)), np.zeros(len(region.cover)),
                                                    relief)
-        for n in range(N):
-            # Segment 0: P_0 is in the pieces with relief 0 exactly (it may lie on their boundary,
-            # where a margin could not hold), so only P_1 is constrained; the piece is convex.
-            ends = [P[1][:2]] if n == 0 else [P[n][:2], P[n + 1][:2]]
-            g = region.cover_value(ends, options.cover_smoothing_m, relief if n == 0 else None)
-            prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
+        # Segment 0: P_0 is in the pieces with relief 0 exactly (it may lie on their boundary,
+        # where a margin could not hold), so only P_1 is constrained (as the ends P_1, P_1);
+        # the piece is convex.
+        margin = np.full(N, options.containment_margin_m)
+        if options.transcription:
+            inputs = np.concatenate([np.asarray(P[1:, :2]).reshape(-1), relief])
+            prog.AddConstraint(_CoverResidual(region, N, options.cover_smoothing_m), margin,
+                               np.full(N, np.inf), inputs, description="segments in the pad region's cover")
+        else:   # rollout states are expressions: the same function, symbolic
+            for n in range(N):
+                ends = [P[1][:2], P[1][:2]] if n == 0 else [P[n][:2], P[n + 1][:2]]
+                g = region.cover_value(ends, options.cover_smoothing_m, relief if n == 0 else None)
+                prog.AddConstraint(_as_expression(g), options.containment_margin_m, np.inf)
     for n in range(1, N + 1):
         x, z, theta = P[n]
         if psi is None and (region.is_convex or options.region == "sigmoid"):
@@ -650,25 +692,28 @@ def _build(scenario, start, goal, options) -> Program:
                            options.grasp_margin_min, np.inf)
         prog.AddConstraint(_as_expression(theta), -limit, limit)
 
-    # Cost (Eq. 14, corrected signs).
-    terms = {}
+    # Cost (Eq. 14, corrected signs). Each term is added as one cost per segment (or pair of
+    # segments): Drake differentiates an expression with respect to all of its variables, so a
+    # single sum over N segments would cost N times more per gradient than its N pieces.
     d = P[N] - goal_vars
-    terms["goal"] = (weights.lambda_s * smooth_norm(d[0], d[1], options.goal_smoothing)
-                     + weights.lambda_theta * smooth_abs(d[2], options.goal_smoothing))
-    path = sum(smooth_norm(P[n + 1][0] - P[n][0], P[n + 1][1] - P[n][1], options.path_smoothing)
-               for n in range(N))
-    terms["path"] = weights.lambda_p * path
+    pieces = {"goal": (1.0, [weights.lambda_s * smooth_norm(d[0], d[1], options.goal_smoothing)
+                             + weights.lambda_theta * smooth_abs(d[2], options.goal_smoothing)]),
+              "path": (weights.lambda_p, [smooth_norm(P[n + 1][0] - P[n][0], P[n + 1][1] - P[n][1],
+                                                      options.path_smoothing) for n in range(N)])}
     if options.pushers is None and not options.integer:
-        terms["entropy"] = weights.lambda_e * sum(entropy(p[n]) for n in range(N))
+        pieces["entropy"] = (weights.lambda_e, [entropy(p[n]) for n in range(N)])
         if N > 1:
-            terms["kl"] = weights.lambda_kl * sum(kl_divergence(p[n + 1], p[n]) for n in range(N - 1))
+            pieces["kl"] = (weights.lambda_kl, [kl_divergence(p[n + 1], p[n]) for n in range(N - 1)])
     elif options.pushers is None and options.integer and N > 1:
         # Number of switches between consecutive one-hot p (replaces KL for binary p).
-        terms["switches"] = weights.lambda_kl * sum(1 - p[n + 1] @ p[n] for n in range(N - 1))
-    for name, expression in terms.items():
-        if weights_zero(expression):
+        pieces["switches"] = (weights.lambda_kl, [1 - p[n + 1] @ p[n] for n in range(N - 1)])
+    terms = {name: weight * sum(parts) for name, (weight, parts) in pieces.items()}
+    for name, (weight, parts) in pieces.items():
+        if weight == 0:
             continue
-        prog.AddCost(_as_expression(expression))
+        for part in parts:
+            if not weights_zero(part):
+                prog.AddCost(_as_expression(weight * part))
 
     program = Program(prog=prog, scenario=scenario, options=options, num_steps=N, pusher_ids=pusher_ids,
                       xi=xi, lam=lam, p=p, P=P, T=T, start=start_vars, goal=goal_vars, terms=terms,

@@ -299,6 +299,25 @@ def smooth_max(a, b, smoothing: float):
     return 0.5 * (a + b + _sqrt((a - b) * (a - b) + smoothing * smoothing)) - 0.5 * smoothing
 
 
+COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of an object's pad region
+
+
+def _power_of_two(n: int) -> int:
+    return 1 << max(0, int(n - 1).bit_length())
+
+
+def _tree_levels(value: np.ndarray, grad: np.ndarray, smoothing: float, sign: float):
+    """Balanced pairwise smooth min (sign -1) or max (+1) over the last axis of value (..., K),
+    K a power of two, with gradients grad (..., K, D); the same pairing as `_tree`."""
+    while value.shape[-1] > 1:
+        a, b = value[..., 0::2], value[..., 1::2]
+        r = np.sqrt((a - b) ** 2 + smoothing * smoothing)
+        t = ((a - b) / r)[..., None]
+        grad = 0.5 * (1 + sign * t) * grad[..., 0::2, :] + 0.5 * (1 - sign * t) * grad[..., 1::2, :]
+        value = 0.5 * (a + b + sign * r) - (0.5 * smoothing if sign > 0 else 0.0)
+    return value[..., 0], grad[..., 0, :]
+
+
 def _tree(values: list, combine):
     """Pairwise reduction (depth log2 n, so the smoothing losses add up over log2 n levels only)."""
     values = list(values)
@@ -414,18 +433,81 @@ class Region:
         """A smooth lower bound on how deep the straight segment through `ends` lies in one piece.
 
         ends: points (x, z) (float, AutoDiffXd or symbolic.Expression); the value is
-        smax_l smin_{i, e} (b_li - A_li . e) (+ relief_l), with the pairwise smooth
+        smax_l smin_{e, i} (b_li - A_li . e) (+ relief_l), with the pairwise smooth
         min and max of `smooth_min`/`smooth_max` (each at most smoothing / 2 below the
-        exact one). Value >= 0 implies every end, and so the whole convex hull of the
+        exact one) over a balanced tree: the leaves of each piece are padded to a
+        power of two with COVER_PAD (m, deeper than any slack) and the pieces with
+        -COVER_PAD. Value >= 0 implies every end, and so the whole convex hull of the
         ends, lies in one piece of the cover and hence in the region. relief: (L,)
         added per piece (0, or a large negative number to exclude a piece).
+        `cover_value_and_gradient` is the same function, batched, with its gradient.
         """
         values = []
         for l, (A, b) in enumerate(self.cover):
             slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
+            slacks += [COVER_PAD] * (_power_of_two(len(slacks)) - len(slacks))
             value = _tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
             values.append(value if relief is None else value + relief[l])
+        values += [-COVER_PAD] * (_power_of_two(len(values)) - len(values))
         return _tree(values, lambda u, v: smooth_max(u, v, smoothing))
+
+    def cover_value_and_gradient(self, ends, smoothing: float, relief=None):
+        """`cover_value` for float ends with its exact gradient, batched over segments.
+
+        ends: (E, 2) or (B, E, 2); relief: None, (L,) or (B, L). Returns (value,
+        d value / d ends, d value / d relief) shaped (B,), (B, E, 2), (B, L) (no
+        leading B for unbatched input). The same balanced tree as cover_value, one
+        vectorised step per level, carried forward with gradients in numpy: the
+        optimiser calls it at every function evaluation, and a symbolic expression
+        of the nested tree repeats each leaf 2^depth times.
+        """
+        ends = np.asarray(ends, dtype=float)
+        single = ends.ndim == 2
+        ends = ends[None] if single else ends
+        B, E, _ = ends.shape
+        tables = self._cover_tables(E)
+        normals, offsets, mask = tables                       # (L, K, E, 2), (L, K), (L, K)
+        L, K = offsets.shape
+        D = 2 * E + L                                         # gradient layout: ends (row-major), relief
+        value = offsets[None] - np.einsum("lked,bed->blk", normals, ends)       # (B, L, K)
+        value = np.where(mask[None], value, COVER_PAD)
+        grad = np.zeros((1, L, K, D))
+        grad[0, :, :, :2 * E] = -normals.reshape(L, K, 2 * E)
+        grad = np.broadcast_to(grad, (B, L, K, D))
+        value, grad = _tree_levels(value, grad, smoothing, -1.0)              # (B, L), (B, L, D)
+        if relief is not None:
+            value = value + np.broadcast_to(np.asarray(relief, dtype=float), (B, len(self.cover)))
+            grad = grad.copy()
+            grad[:, np.arange(len(self.cover)), 2 * E + np.arange(len(self.cover))] += 1.0
+        pieces = _power_of_two(len(self.cover))
+        if pieces > len(self.cover):
+            pad = pieces - len(self.cover)
+            value = np.concatenate([value, np.full((B, pad), -COVER_PAD)], axis=1)
+            grad = np.concatenate([grad, np.zeros((B, pad, D))], axis=1)
+        value, grad = _tree_levels(value, grad, smoothing, 1.0)                # (B,), (B, D)
+        d_ends, d_relief = grad[:, :2 * E].reshape(B, E, 2), grad[:, 2 * E:2 * E + len(self.cover)]
+        if single:
+            return float(value[0]), d_ends[0], d_relief[0]
+        return value, d_ends, d_relief
+
+    def _cover_tables(self, E: int):
+        """Leaf tables of the cover tree for E ends: normals (L, K, E, 2) (zero but at the leaf's end),
+        offsets (L, K) and a mask of real (not padded) leaves, in cover_value's leaf order."""
+        cache = self.__dict__.setdefault("_cover_table_cache", {})
+        if E not in cache:
+            L = len(self.cover)
+            K = _power_of_two(max(E * len(b) for _, b in self.cover))
+            normals, offsets, mask = np.zeros((L, K, E, 2)), np.zeros((L, K)), np.zeros((L, K), bool)
+            for l, (A, b) in enumerate(self.cover):
+                I = len(b)
+                if _power_of_two(E * I) != K:
+                    raise ValueError("cover pieces with different leaf counts after padding are not supported")
+                for e in range(E):
+                    normals[l, e * I:(e + 1) * I, e] = A
+                    offsets[l, e * I:(e + 1) * I] = b
+                    mask[l, e * I:(e + 1) * I] = True
+            cache[E] = (normals, offsets, mask)
+        return cache[E]
 
     def cover_membership(self, point, tol: float = 1e-9) -> np.ndarray:
         """(L,) bool: which pieces of the cover hold the point (within tol m)."""

@@ -250,3 +250,27 @@ def test_binary_region_variables_encode_the_pieces_exactly():
                                    <= binding.evaluator().upper_bound() + 1e-12) for binding in big)
             inside = bool(np.all(A @ point <= b - program.options.containment_margin_m))
             assert satisfied == inside
+
+
+def test_cover_evaluator_matches_the_symbolic_cover_and_its_gradient(t_shape):
+    """The vectorised cover constraint (transcription) is Region.cover_value of the same ends."""
+    N = 3
+    region = t_shape.pad_region
+    evaluator = F._CoverResidual(region, N, 1e-5)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        xz = region.sample(rng, N) + rng.normal(scale=0.002, size=(N, 2))
+        relief = rng.choice([0.0, F.COVER_EXCLUDED], size=len(region.cover))
+        x = np.concatenate([xz.reshape(-1), relief])
+        value, jac = evaluator.values_and_jacobian(x)
+        expected = [region.cover_value([xz[0], xz[0]], 1e-5, relief)] + [
+            region.cover_value([xz[n - 1], xz[n]], 1e-5) for n in range(1, N)]
+        np.testing.assert_allclose(value, expected, rtol=1e-12, atol=1e-15)
+        auto = evaluator(InitializeAutoDiff(x))
+        np.testing.assert_allclose(ExtractGradient(auto), jac, rtol=1e-12, atol=1e-15)
+        h = 1e-8
+        for j in range(2 * N):   # against central differences of the symbolic-equivalent function
+            step = np.zeros_like(x)
+            step[j] = h
+            numeric = (evaluator.values_and_jacobian(x + step)[0] - evaluator.values_and_jacobian(x - step)[0]) / (2 * h)
+            np.testing.assert_allclose(jac[:, j], numeric, atol=1e-5)
