@@ -66,7 +66,7 @@ class SolverSettings:
     solver: str = "snopt"
     optimality_tol: float = 1e-3     # relaxed solve: it only has to pick the pushers, the polish refines
     feasibility_tol: float = 1e-7
-    major_iterations: int = 100      # SNOPT major iterations (IPOPT: 10 x this as max_iter), relaxed solve
+    major_iterations: int = 40       # SNOPT major iterations (IPOPT: 10 x this as max_iter), relaxed solve
     minor_iterations: int = 5000     # SNOPT total minor iterations
     polish_optimality_tol: float = 1e-4
     polish_major_iterations: int = 200
@@ -100,7 +100,7 @@ class SolverSettings:
         return solver, options
 
 
-BLEND_ITERATIONS = 60   # major iterations of the stage-1 blend (a warm start only)
+BLEND_ITERATIONS = 30   # major iterations of the stage-1 blend (a warm start only)
 NEIGHBOURS = 12         # polishes of pusher sequences one segment from the roundings (`neighbour_sequences`)
 
 _CACHE: dict = {}

@@ -81,8 +81,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default: snopt)")
     parser.add_argument("--tolerance", type=float, default=1e-3,
                         help="optimality tolerance of the relaxed NLP solve (default: 1e-3; the polish uses 1e-4)")
-    parser.add_argument("--iterations", type=int, default=100,
-                        help="major iteration limit of the relaxed NLP solve (default: 100; the polish 200)")
+    parser.add_argument("--iterations", type=int, default=40,
+                        help="major iteration limit of the relaxed NLP solve (default: 40, the stage-1 blend 30; the polish 200)")
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
     parser.add_argument("--restarts", type=int, default=3,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
