@@ -12,7 +12,7 @@ variable, constraint and cost term that they have in common:
   switches), the exact counterpart of the KL term;
 * containment: for a convex object the exact half-planes (Eq. 7); for a
   non-convex one, binary region variables psi_{l,n} (sum_l psi_{l,n} = 1) with
-  big-M containment over `Region.piece_halfplanes` (Eq. 8; the builder's
+  big-M containment over the overlapping convex pieces `Region.cover` (Eq. 8; the builder's
   ``region="binary"``). Why big-M and not the printed bilinear
   psi_l (A_l p - b_l) <= 0: for binary psi both are the same set, but big-M is
   linear in (p, psi), so the continuous relaxation a branch-and-bound node
@@ -383,7 +383,7 @@ def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
         prog.SetInitialGuess(program.p[n], [assignment[program.p[n, k]] for k in range(K)])
     psi = getattr(program, "psi", None)
     if psi is not None:
-        pieces = program.scenario.pad_region.piece_halfplanes
+        pieces = program.scenario.pad_region.cover
         for n in range(N):
             # psi[n] holds segment n: the piece that holds both of its ends best.
             violation = [max(float(np.max(A @ states[n, :2] - b)), float(np.max(A @ states[n + 1, :2] - b)))
@@ -419,7 +419,7 @@ def region_rounding(program: Program):
     psi = getattr(program, "psi", None)
     if psi is None:
         return None
-    pieces = program.scenario.pad_region.piece_halfplanes
+    pieces = program.scenario.pad_region.cover
 
     def rounding(get):
         overrides = {}

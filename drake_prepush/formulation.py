@@ -644,21 +644,24 @@ def _build(scenario, start, goal, options) -> Program:
     if options.region == "binary" and not region.is_convex:
         # Eq. 8, per segment rather than per state: psi_{l,n} = 1 puts both ends of segment n
         # (P_n and P_{n+1}) in convex piece l (sum_l psi = 1), by big-M half-planes. A convex
-        # piece then holds the whole straight segment, so the pad never cuts a corner; states
-        # on a junction belong to both neighbouring pieces, so crossing one takes a state there.
-        pieces = region.piece_halfplanes
+        # piece then holds the whole straight segment, so the pad never cuts a corner. The
+        # pieces are the region's overlapping cover (Region.cover): with the disjoint slabs a
+        # state would have to lie on the junction line inside both by the margin, which no
+        # state can, so no plan could cross a junction. P_0 (given, perhaps on a boundary)
+        # carries no margin.
+        pieces = region.cover
         psi = prog.NewBinaryVariables(N, len(pieces), "psi")
         corners = np.array([[region.bounds[i], region.bounds[j]] for i in (0, 2) for j in (1, 3)])
         for n in range(N):
             prog.AddLinearEqualityConstraint(np.ones((1, len(pieces))), [1.0], psi[n])
-            for end in (P[n], P[n + 1]):
+            for end, margin in ((P[n], 0.0 if n == 0 else options.containment_margin_m),
+                                (P[n + 1], options.containment_margin_m)):
                 for l, (A, b) in enumerate(pieces):
                     # M: the largest violation of piece l's half-planes over the region's bounding box.
-                    big_m = np.max(corners @ A.T - b, axis=0) + options.containment_margin_m
+                    big_m = np.max(corners @ A.T - b, axis=0) + margin
                     for i in range(len(b)):
                         prog.AddConstraint(_as_expression(A[i, 0] * end[0] + A[i, 1] * end[1] - b[i]
-                                                          + options.containment_margin_m
-                                                          - big_m[i] * (1 - psi[n, l])), -np.inf, 0.0)
+                                                          + margin - big_m[i] * (1 - psi[n, l])), -np.inf, 0.0)
     elif not region.is_convex:
         # The straight segment between two states in a non-convex region can leave it (cut the
         # corner at a junction), so states alone are not enough. Segment n must lie in one piece

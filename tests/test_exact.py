@@ -183,14 +183,14 @@ def test_sampled_instances_are_seeded_and_held(square):
 def test_non_convex_object_uses_region_binaries():
     scenario = load_scenario("t_shape")
     program = exact.build_exact(scenario, scenario.problem.start, scenario.problem.goal, 3)
-    pieces = len(scenario.pad_region.pieces)
+    pieces = len(scenario.pad_region.cover)
     assert pieces >= 2 and program.psi.shape == (3, pieces)
     plan = exact.plan_minlp(scenario)
     assert plan["status"] == "locally_optimal"
     assert check_plan(plan).ok
     # Every state of the plan is in some convex piece (Eq. 8).
     for state in plan["states"][1:]:
-        inside = [np.all(A @ np.array(state[:2]) <= b + 1e-9) for A, b in scenario.pad_region.piece_halfplanes]
+        inside = [np.all(A @ np.array(state[:2]) <= b + 1e-9) for A, b in scenario.pad_region.cover]
         assert any(inside)
 
 

@@ -231,7 +231,7 @@ def test_binary_region_variables_encode_the_pieces_exactly():
     t_shape = load_scenario("t_shape")
     program = F.build_program(t_shape, options=F.Options(variables="xi-p-P", num_steps=1, integer=True,
                                                          region="binary"))
-    pieces = t_shape.pad_region.piece_halfplanes
+    pieces = t_shape.pad_region.cover
     assert program.psi.shape == (1, len(pieces))
     prog = program.prog
     rng = np.random.default_rng(4)
