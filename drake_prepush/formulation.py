@@ -18,7 +18,12 @@ Variables (per push segment n = 0..N-1 and pusher m = 0..M-1):
   large twist, and the argmax rounding (Eq. 10) then drops the motion.
 * ``lam[n, m]``: the pusher's 4 friction-cone edge forces (>= 0, in units of the
   friction budget mu_s F_N, so O(1) for the solver) and
-  ``speed[n, m]`` (m/s, >= 0), the exact motion-cone model (below).
+  ``speed[n, m]`` (m/s, >= 0), the exact motion-cone model (below). With
+  ``force_margin`` f > 0 every edge force carries at least a fraction f of
+  their sum, lam_k >= f sum_j lam_j (linear): both contact forces stay strictly
+  inside their friction cones and the centre of pressure away from the ends of
+  the line contact, so the twist is strictly inside the exact motion cone, a
+  robustness margin for execution (0, the default, is [P]'s formulation).
 * ``p[n, m]``: the pusher probabilities of Eq. 9, p >= ``probability_floor``,
   sum_m p = 1 (binary with ``integer=True``, for the exact MINLP).
 * ``P[n]``, n = 0..N: the states (x m, z m, theta rad), the pad in the object
@@ -125,6 +130,8 @@ class Options:
                                          # conservative sigmoid blend) or "binary" (Eq. 8, psi binaries, big-M)
     segment_samples: int = 31            # non-convex "smooth": interior points per segment that must be in
                                          # the pad region too (states alone let a segment cut a corner)
+    force_margin: float = 0.0            # exact cone: each edge force lam_k >= force_margin * sum_j lam_j
+                                         # (fraction in [0, 0.25); 0: the paper's cone, its edges included)
 
     def __post_init__(self):
         if self.variables not in VARIABLE_SETS:
@@ -138,6 +145,15 @@ class Options:
             raise ValueError(f"region = {self.region!r}: expected 'smooth' or 'binary'")
         if self.cone == "polyhedral" and not self.twist_variables:
             raise ValueError("cone = 'polyhedral' needs twist_variables=True")
+        margin = self.force_margin
+        if (isinstance(margin, bool) or not isinstance(margin, (int, float, np.floating, np.integer))
+                or not 0.0 <= margin < 0.25):
+            # 0.25 would force all four edge forces equal: a single ray, no cone left.
+            raise ValueError(f"force_margin = {margin!r}: expected a fraction of the total edge force "
+                             f"in [0, 0.25)")
+        if margin > 0 and self.cone != "exact":
+            raise ValueError(f"force_margin = {margin!r}: applies to cone = 'exact' only (the polyhedral "
+                             f"cone's weights are not forces); got cone = {self.cone!r}")
 
     @property
     def transcription(self) -> bool:
@@ -479,6 +495,12 @@ def _build(scenario, start, goal, options) -> Program:
     lam = prog.NewContinuousVariables(N * K * 4, "lam").reshape(N, K, 4)
     lam_max = options.generator_max if options.cone == "polyhedral" else options.pusher_force_max
     prog.AddBoundingBoxConstraint(0.0, lam_max, lam.reshape(-1))
+    if options.force_margin > 0:
+        # lam_k - f sum_j lam_j >= 0 for each of a pusher's 4 edges: strictly inside the cone.
+        margin_rows = np.eye(4) - options.force_margin * np.ones((4, 4))
+        for n in range(N):
+            for k in range(K):
+                prog.AddLinearConstraint(margin_rows, np.zeros(4), np.full(4, np.inf), lam[n, k])
     # Single shooting keeps xi as variables: as expressions of lam, speed and P_n, every rollout
     # state would nest all earlier ones and the expressions would grow without bound.
     twist_variables = options.twist_variables or not options.transcription

@@ -289,6 +289,35 @@ def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
     return float(-result.fun) if result.status == 0 else -np.inf
 
 
+def edge_force_fraction(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> float:
+    """How far inside the pusher's friction cone a stable push is: the largest f such that the pusher
+    wrench `twist` needs (mechanics.md 2.6) is sum_k lam_k w_k with every lam_k >= f sum_j lam_j (an LP
+    over the representations). 0.25 at the cone's axis, 0 on its boundary (a contact force on the edge
+    of its friction cone, or the centre of pressure at an end of the line contact); -inf when the twist
+    is not in the exact cone; nan for a zero twist (no push, no pusher force to speak of).
+    formulation.Options.force_margin constrains this from below."""
+    if isinstance(pusher, (int, np.integer)):
+        pusher = scenario.pushers[int(pusher)]
+    if not np.any(np.asarray(twist, dtype=float)):
+        return float("nan")
+    member = exact_membership(scenario, pusher, pad_xz, twist, strict=False)
+    wrench = member.pusher_wrench
+    if not member.inside or not np.linalg.norm(wrench) > 0:
+        return -np.inf
+    edges = edge_wrenches(pusher)
+    # Variables (lam_1..4, s, t): edges^T lam = s * wrench, sum lam = 1, lam_k >= t; maximise t.
+    cost = np.zeros(6)
+    cost[-1] = -1.0
+    equality = np.zeros((4, 6))
+    equality[:3, :4] = edges.T
+    equality[:3, 4] = -wrench
+    equality[3, :4] = 1.0
+    floor_rows = np.hstack([-np.eye(4), np.zeros((4, 1)), np.ones((4, 1))])
+    result = linprog(cost, A_ub=floor_rows, b_ub=np.zeros(4), A_eq=equality, b_eq=[0, 0, 0, 1],
+                     bounds=[(0, None)] * 5 + [(None, 1.0)], method="highs")
+    return float(-result.fun) if result.status == 0 else -np.inf
+
+
 @dataclass(frozen=True)
 class Membership:
     """Result of the exact stable-push check (mechanics.md 2.6)."""

@@ -162,7 +162,8 @@ def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
             if program.options.cone == "exact":
                 # The finite-difference twist is rarely a stable push for every pusher: start
                 # each pusher at its best-aligned exact-cone direction with the same speed.
-                lam, xi = exact_cone_point(scenario, m, states[n, :2], twist_scaled[n], vmax)
+                lam, xi = exact_cone_point(scenario, m, states[n, :2], twist_scaled[n], vmax,
+                                           program.options.force_margin)
                 _set(prog, program.lam[n, k], lam)
                 if program.twist_variables:
                     _set(prog, program.xi[n, k], xi)
@@ -179,6 +180,12 @@ def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
     return prog.initial_guess()
 
 
+def margin_directions(force_margin: float = 0.0) -> np.ndarray:
+    """The candidate edge-weight directions (sum 1) with every weight >= force_margin: the simplex
+    lattice mapped affinely onto the smaller simplex f + (1 - 4 f) * lattice."""
+    return force_margin + (1.0 - 4.0 * force_margin) * _DIRECTIONS
+
+
 def edge_force_scale(scenario: Scenario, pusher: int, pad_xz, direction) -> float:
     """a > 0 such that pusher force a * sum_k d_k w_k puts the support on the limit surface (2.3)."""
     pusher = scenario.pushers[int(pusher)]
@@ -191,18 +198,22 @@ def edge_force_scale(scenario: Scenario, pusher: int, pad_xz, direction) -> floa
 
 
 def exact_cone_point(scenario: Scenario, pusher: int, pad_xz, target_scaled,
-                     speed_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     speed_limit: float | None = None, force_margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(edge forces lam (4,) in friction budgets, scaled twist (3,)): the exact-cone push best aligned
-    with a target scaled twist."""
+    with a target scaled twist.
+
+    force_margin f: only pusher forces whose edge weights are each at least f of their sum
+    (Options.force_margin), i.e. the candidate lattice mapped into that smaller simplex."""
     if mechanics.grasp_margin(scenario, pad_xz) <= 0:
         return np.zeros(4), np.zeros(3)
     scale = mechanics.scaling(scenario)
-    directions = mechanics.exact_cone_twists(scenario, pusher, pad_xz, _DIRECTIONS) * scale
+    candidates = margin_directions(force_margin)
+    directions = mechanics.exact_cone_twists(scenario, pusher, pad_xz, candidates) * scale
     best = int(np.argmax(directions @ np.asarray(target_scaled, float)))
     speed = float(np.linalg.norm(target_scaled))
     if speed_limit is not None:
         speed = min(speed, speed_limit)
-    d = _DIRECTIONS[best]
+    d = candidates[best]
     lam = edge_force_scale(scenario, pusher, pad_xz, d) * d / scenario.grasp.friction_budget_N
     return lam, speed * directions[best]
 
@@ -414,7 +425,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                          probabilities=relaxed["p"],
                          extra={"variables": variables, "relaxed_status": status,
                                 "polish_status": extra_status, "kept": label,
-                                "horizon_s": float(horizon)})
+                                "horizon_s": float(horizon), "force_margin": float(base.force_margin)})
 
     rows = np.arange(steps)
     # The relaxed step was p * xi; executing xi alone (p = 1) keeps that displacement by

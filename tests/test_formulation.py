@@ -234,3 +234,65 @@ def test_binary_region_variables_encode_the_pieces_exactly():
                                    <= binding.evaluator().upper_bound() + 1e-12) for binding in big)
             inside = bool(np.all(A @ point <= b - program.options.containment_margin_m))
             assert satisfied == inside
+
+
+# --- force_margin: a robustness margin on the pusher's edge forces ---------------------------------
+
+def _margin_bindings(program):
+    """The linear constraints on one pusher's 4 lam variables alone (the force-margin rows)."""
+    found = []
+    for binding in program.prog.linear_constraints():
+        names = [v.get_name() for v in binding.variables()]
+        if len(names) == 4 and all(n.startswith("lam(") for n in names):
+            found.append(binding)
+    return found
+
+
+def test_force_margin_zero_is_the_papers_program(square):
+    # The default adds nothing: same constraints, same cache key as before the option existed.
+    plain = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2))
+    zero = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2, force_margin=0.0))
+    assert len(zero.prog.GetAllConstraints()) == len(plain.prog.GetAllConstraints())
+    assert _margin_bindings(zero) == []
+    assert F.program_key(square, F.Options(force_margin=0.0)) == F.program_key(square, F.Options())
+    assert F.program_key(square, F.Options(force_margin=0.1)) != F.program_key(square, F.Options())
+
+
+@pytest.mark.parametrize("pushers", [None, (0, 3)])
+def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
+    # lam_k >= f sum_j lam_j for each pusher slot of each segment: an edge force (one lam alone)
+    # violates it, the uniform force satisfies it, and f is exactly the floor.
+    f, N = 0.15, 2
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, pushers=pushers,
+                                                        force_margin=f))
+    bindings = _margin_bindings(program)
+    K = program.pusher_ids.shape[1]
+    assert len(bindings) == N * K
+    covered = {tuple(sorted(v.get_name() for v in b.variables())) for b in bindings}
+    assert covered == {tuple(sorted(v.get_name() for v in program.lam[n, k])) for n in range(N) for k in range(K)}
+
+    def satisfied(binding, lam):
+        evaluator = binding.evaluator()
+        value = evaluator.Eval(np.asarray(lam, float))
+        return bool(np.all(value >= evaluator.lower_bound() - 1e-12) and np.all(value <= evaluator.upper_bound()))
+
+    for binding in bindings:
+        assert not satisfied(binding, [1.0, 0.0, 0.0, 0.0])
+        assert satisfied(binding, [0.5, 0.5, 0.5, 0.5])
+        floor = [f, f, f, 1 - 3 * f]                        # sum 1, the smallest share exactly f
+        assert satisfied(binding, floor)
+        assert not satisfied(binding, [f - 1e-6, f, f, 1 - 3 * f + 1e-6])
+        assert satisfied(binding, 7.0 * np.array(floor))    # homogeneous: the force's size is free
+
+
+@pytest.mark.parametrize("value", [-0.01, 0.25, 0.4, float("nan"), "0.1", True, None])
+def test_force_margin_bad_values_name_field_value_and_range(value):
+    with pytest.raises(ValueError, match=r"force_margin = .*expected a fraction .* in \[0, 0\.25\)") as error:
+        F.Options(force_margin=value)
+    assert repr(value) in str(error.value)
+
+
+def test_force_margin_needs_the_exact_cone():
+    with pytest.raises(ValueError, match="force_margin = 0.1: applies to cone = 'exact' only"):
+        F.Options(cone="polyhedral", twist_variables=True, force_margin=0.1)
+    F.Options(cone="polyhedral", twist_variables=True, force_margin=0.0)   # the default is fine

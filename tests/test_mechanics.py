@@ -373,3 +373,25 @@ def test_exact_cone_residuals_vanish_exactly_on_stable_pushes(square):
         assert np.max(np.abs(residuals)) < 1e-6
         wrong = mechanics.exact_cone_residuals(square, pusher, pad, membership.edge_weights, speed, -twist)
         assert np.max(np.abs(wrong)) > 1e-3
+
+
+def test_edge_force_fraction_measures_the_distance_from_the_cone_boundary(square):
+    """0 on an edge (a contact force on its friction cone's edge, or all force at one contact end),
+    0.25 for the uniform pusher force, at least the smallest share of any force that gives the push;
+    scale invariant; nan for no push, -inf outside the exact cone (formulation.Options.force_margin)."""
+    pad = (0.012, -0.02)
+    rng = np.random.default_rng(11)
+    for index in range(len(square.pushers)):
+        edges = mechanics.exact_cone_twists(square, index, pad, np.eye(4))
+        for twist in edges:
+            assert mechanics.edge_force_fraction(square, index, pad, twist) == pytest.approx(0.0, abs=1e-7)
+        uniform = mechanics.exact_cone_twists(square, index, pad, np.full((1, 4), 0.25))[0]
+        assert mechanics.edge_force_fraction(square, index, pad, uniform) == pytest.approx(0.25, abs=1e-7)
+        weights = rng.uniform(0, 1, size=(10, 4))
+        weights /= weights.sum(axis=1, keepdims=True)
+        for w, twist in zip(weights, mechanics.exact_cone_twists(square, index, pad, weights)):
+            fraction = mechanics.edge_force_fraction(square, index, pad, twist)
+            assert w.min() - 1e-7 <= fraction <= 0.25 + 1e-9
+            assert mechanics.edge_force_fraction(square, index, pad, 3.0 * twist) == pytest.approx(fraction, abs=1e-7)
+        assert np.isnan(mechanics.edge_force_fraction(square, index, pad, np.zeros(3)))
+        assert mechanics.edge_force_fraction(square, index, pad, -uniform) == -np.inf

@@ -149,3 +149,67 @@ def test_restart_waypoints_visit_the_pieces_of_a_non_convex_object():
     assert all(p[2] == pytest.approx(0.05) for p in points)
     again = solve.restart_waypoints(t_shape, start, goal, 3, np.random.default_rng(0))
     assert all(np.array_equal(a, b) for a, b in zip(points, again))
+
+
+# --- force_margin (formulation.Options.force_margin) ----------------------------------------------
+
+MARGIN = 0.1
+
+
+@pytest.fixture(scope="module")
+def margin_plan(square):
+    return solve.plan_nlp(square, start=SQUARE_START, options=solve.Options(force_margin=MARGIN))
+
+
+def test_force_margin_plan_keeps_every_push_inside_the_margin_and_passes_the_check(margin_plan, square):
+    # Every executed twist (the rounded rollout, rebuilt at the state the plan reaches) needs a
+    # pusher force with at least MARGIN of it on each friction-cone edge; the plan is still
+    # checked independently and reached only if its rollout is.
+    plan, info = margin_plan
+    assert plan["force_margin"] == MARGIN
+    report = check_plan(plan)
+    assert report.ok, report.failures
+    assert plan["reached"] is True, plan["goal_distance"]
+    pushes = 0
+    for segment in plan["segments"]:
+        if not np.any(segment["twist"]):
+            continue                    # a zero step needs no pusher force
+        pushes += 1
+        fraction = mechanics.edge_force_fraction(square, segment["pusher"], segment["start_state"][:2],
+                                                 segment["twist"])
+        assert fraction >= MARGIN - 1e-6, (segment, fraction)
+        assert report.segments[plan["segments"].index(segment)].strictly_inside_at_start
+    assert pushes >= 1
+
+
+def test_default_plan_records_no_margin(square_plan):
+    plan, _ = square_plan
+    assert plan["force_margin"] == 0.0
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.05, 0.2])
+def test_exact_cone_point_honours_the_margin(square, margin):
+    rng = np.random.default_rng(2)
+    pad = np.array([0.01, -0.015])
+    for pusher in range(len(square.pushers)):
+        for target in rng.normal(size=(5, 3)):
+            lam, xi = solve.exact_cone_point(square, pusher, pad, 0.01 * target, 0.06, margin)
+            assert np.all(lam >= margin * lam.sum() - 1e-12)
+            if margin == 0.0:
+                continue
+            # The guessed (scaled) twist is the stable push of that force, so strictly inside the cone.
+            twist = xi / mechanics.scaling(square)
+            assert mechanics.edge_force_fraction(square, pusher, pad, twist) >= margin - 1e-7
+    assert np.all(solve.margin_directions(margin) >= margin - 1e-15)
+    np.testing.assert_allclose(solve.margin_directions(margin).sum(axis=1), 1.0)
+
+
+def test_initial_guess_satisfies_the_margin_constraints(square):
+    program, _ = solve.cached_program(square, solve.Options(variables="xi-p-P", num_steps=3, force_margin=MARGIN))
+    program.set_problem(SQUARE_START, square.problem.goal)
+    guess = solve.initial_guess(program, SQUARE_START, square.problem.goal)
+    prog = program.prog
+    rows = [b for b in prog.linear_constraints() if all(v.get_name().startswith("lam(") for v in b.variables())]
+    assert len(rows) == 3 * len(square.pushers)
+    for binding in rows:
+        assert prog.CheckSatisfied(binding, guess, 1e-12)
