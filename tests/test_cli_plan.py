@@ -45,6 +45,10 @@ def test_negative_numbers_and_steps(tmp_path, capsys):
     (["--steps", "0"], "--steps"),
     (["--steps", "two"], "--steps"),
     (["--scenario", "triangle"], "unknown scenario"),
+    (["--force-margin", "0.25"], "--force-margin 0.25: expected a fraction of the total edge force in [0, 0.25)"),
+    (["--force-margin", "-0.1"], "--force-margin -0.1"),
+    (["--force-margin", "nan"], "--force-margin nan"),
+    (["--method", "rrt", "--force-margin", "0.1"], "applies to --method nlp only"),
 ])
 def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert main(["plan", *args]) == 2
@@ -96,3 +100,11 @@ def test_start_where_the_grasp_slips_is_bad_input(capsys):
     assert main(["plan", "--scenario", "t_shape", "--start", "0.037,0.005,0"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "grasp cannot hold" in err and "--start" in err
+
+
+def test_force_margin_option_reaches_the_plan_file(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", "square", "--start", START, "--force-margin", "0.1", "--out", str(out)])
+    assert code == 0, capsys.readouterr().out
+    plan = load_plan(out)
+    assert plan["force_margin"] == 0.1 and plan["reached"] is True and check_plan(plan).ok

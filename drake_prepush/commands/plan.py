@@ -33,12 +33,14 @@ VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
 
 def _nlp(scenario, start, goal, args):
+    from drake_prepush.formulation import Options
     from drake_prepush.solve import SolverSettings, plan_nlp
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
                           solver=args.solver, polish=not args.no_polish, settings=settings,
-                          restarts=args.restarts, seed=args.seed)
+                          restarts=args.restarts, seed=args.seed,
+                          options=Options(force_margin=args.force_margin))
     return plan
 
 
@@ -82,6 +84,10 @@ def add_arguments(parser) -> None:
                         help="optimality tolerance of the relaxed NLP solve (default: 1e-3; the polish uses 1e-4)")
     parser.add_argument("--iterations", type=int, default=100,
                         help="major iteration limit of the relaxed NLP solve (default: 100; the polish 200)")
+    parser.add_argument("--force-margin", type=float, default=0.0, metavar="F",
+                        help="nlp: every friction-cone edge force of the executed pusher carries at least "
+                        "this fraction of their sum, in [0, 0.25): pushes strictly inside the motion cone, "
+                        "a margin for execution (default 0: the paper's cone)")
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
     parser.add_argument("--restarts", type=int, default=3,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
@@ -127,6 +133,11 @@ def run(args) -> int:
         raise InputError(f"--restarts {args.restarts!r}: expected an integer >= 0")
     if args.iterations < 1:
         raise InputError(f"--iterations {args.iterations!r}: expected an integer >= 1")
+    if not (np.isfinite(args.force_margin) and 0.0 <= args.force_margin < 0.25):
+        raise InputError(f"--force-margin {args.force_margin!r}: expected a fraction of the total edge force "
+                         "in [0, 0.25)")
+    if args.method != "nlp" and args.force_margin != 0.0:
+        raise InputError(f"--force-margin {args.force_margin!r}: applies to --method nlp only")
     if args.method != "nlp" and args.budget <= 0:
         raise InputError(f"--budget {args.budget!r}: expected a positive number of seconds")
 
