@@ -2,8 +2,10 @@
 
 For each Table II object (sim_square, sim_t_shape, sim_l_shape) it draws --pairs start/goal pairs
 (geometry.sample_poses on the pad region, |theta| <= --theta-limit, seeded), plans each with the NLP
-(drake_prepush.solve.plan_nlp) and, when drake_prepush.rrt exists, with RRT-MC, simulates every plan
-(drake_prepush.systems, 1 ms step, no Meshcat) and prints per object and method:
+(drake_prepush.solve.plan_nlp, with --force-margin on the executed pusher's edge forces and the
+paper's cone as a fallback when that plan misses the goal: experiments.simulation.plan_pair) and,
+when drake_prepush.rrt exists, with RRT-MC, simulates every plan (drake_prepush.systems, 1 ms step,
+no Meshcat) and prints per object and method:
 
   planned   plans whose rounded rollout reached the goal (the planner's own verdict)
   s@5e-4    simulations ending with d(final, goal) <= 5e-4 (strict), d = 0.9 ||dxz|| + 0.1 |dtheta|
@@ -30,7 +32,7 @@ import time
 import numpy as np
 
 from drake_prepush.errors import PrepushError
-from drake_prepush.experiments.simulation import execute, pairs, plan_pair
+from drake_prepush.experiments.simulation import FORCE_MARGIN, execute, pairs, plan_pair
 from drake_prepush.scenario import load_scenario
 
 OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
@@ -81,6 +83,9 @@ def main(argv=None) -> int:
     parser.add_argument("--theta-limit", type=float, default=0.2, help="|theta| bound of the samples, rad (default 0.2)")
     parser.add_argument("--min-separation", type=float, default=0.01, help="start-goal pad distance, m (default 0.01)")
     parser.add_argument("--rrt-budget", type=float, default=10.0, help="RRT-MC time budget per plan, s (default 10)")
+    parser.add_argument("--force-margin", type=float, default=FORCE_MARGIN,
+                        help="NLP: least fraction of the total pusher force on each friction-cone edge, "
+                        f"in [0, 0.25) (default {FORCE_MARGIN:g}; 0: the paper's cone)")
     parser.add_argument("--mode", choices=("closed", "open"), default="closed", help="executor mode")
     parser.add_argument("--pads", choices=("hydroelastic", "spheres"), default="hydroelastic",
                         help="pad contact model of the station (default hydroelastic)")
@@ -88,6 +93,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     methods = [m for m in args.methods.split(",") if m]
+    if not 0.0 <= args.force_margin < 0.25:
+        parser.error(f"--force-margin {args.force_margin!r}: expected a fraction in [0, 0.25)")
     if "rrt" in methods and importlib.util.find_spec("drake_prepush.rrt") is None:
         print("drake_prepush.rrt is not available: NLP only")
         methods.remove("rrt")
@@ -101,19 +108,21 @@ def main(argv=None) -> int:
                 row = {"object": name, "method": method, "pair": index, "start": start.tolist(),
                        "goal": goal.tolist()}
                 try:
-                    plan = plan_pair(method, scenario, start, goal, args.seed + index, args.rrt_budget)
+                    plan = plan_pair(method, scenario, start, goal, args.seed + index, args.rrt_budget,
+                                     args.force_margin)
                 except PrepushError as error:
                     row["plan_error"] = str(error)
                     rows.append(row)
                     print(f"{name} #{index} {method}: no plan ({error})", flush=True)
                     continue
                 row.update(reached=bool(plan["reached"]), planned_distance=plan["goal_distance"],
-                           segments=len(plan["segments"]))
+                           segments=len(plan["segments"]), force_margin=plan.get("force_margin"))
                 if plan["segments"]:
                     row["sim"] = simulate(plan, args.mode, args.pads)
                     sim = row["sim"]
+                    margin = "" if plan.get("force_margin") is None else f", margin {plan['force_margin']:g}"
                     print(f"{name} #{index} {method}: planned d {plan['goal_distance']:.2e} "
-                          f"({len(plan['segments'])} segments), simulated d {sim['goal_distance']:.2e}, "
+                          f"({len(plan['segments'])} segments{margin}), simulated d {sim['goal_distance']:.2e}, "
                           f"track {sim['tracking_distance']:.2e}, rtf {sim['realtime_factor']:.2f}"
                           f"{', path of segment(s) %s leaves the object' % sim['segments_leaving_object'] if sim['segments_leaving_object'] else ''}"
                           f"{', FAILED: ' + sim['failure'] if sim['failure'] else ''}", flush=True)

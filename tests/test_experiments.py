@@ -272,3 +272,30 @@ def test_simulation_quick(out_dir):
         ok = [r["failure"] == "" and r["plan_error"] == "" and r["sim_goal_distance"] != ""
               and float(r["sim_goal_distance"]) <= 6e-3 for r in group]
         assert row[header.index("success @ 6e-3")] == f"{sum(ok)}/{len(group)}"
+
+
+@pytest.mark.parametrize("outcomes, expected_margins, kept", [
+    # margin -> (reached, goal distance) of the plan the NLP returns with that margin
+    ({0.1: (True, 2e-6)}, [0.1], 0.1),                                        # first reached: kept
+    ({0.1: (False, 5e-3), 0.05: (True, 3e-6)}, [0.1, 0.05], 0.05),             # half the margin
+    ({0.1: (False, 5e-3), 0.05: (False, 4e-3), 0.0: (True, 1e-6)}, [0.1, 0.05, 0.0], 0.0),
+    ({0.1: (False, 5e-3), 0.05: (False, 2e-3), 0.0: (False, 9e-3)}, [0.1, 0.05, 0.0], 0.05),  # none: nearest
+])
+def test_plan_pair_lowers_the_force_margin_only_when_the_goal_is_missed(monkeypatch, outcomes, expected_margins,
+                                                                        kept):
+    from drake_prepush import solve
+    from drake_prepush.experiments import simulation
+
+    asked = []
+
+    def fake_plan_nlp(scenario, start, goal, *, seed, options):
+        asked.append(options.force_margin)
+        reached, distance = outcomes.get(options.force_margin, (True, 1e-6))
+        return {"reached": reached, "goal_distance": distance, "force_margin": options.force_margin}, {}
+
+    monkeypatch.setattr(solve, "plan_nlp", fake_plan_nlp)
+    plan = simulation.plan_pair("nlp", None, None, None, seed=0, rrt_budget_s=1.0, force_margin=0.1)
+    assert asked == expected_margins and plan["force_margin"] == kept
+    asked.clear()
+    simulation.plan_pair("nlp", None, None, None, seed=0, rrt_budget_s=1.0, force_margin=0.0)
+    assert asked == [0.0]              # no margin: the paper's program, once

@@ -4,8 +4,9 @@ The protocol of scripts/sim_eval.py (issue 6), through the simulation layer's
 functions (drake_prepush.systems: parse_plan, build_station, Executor): for
 each Table II object (sim_square, sim_t_shape, sim_l_shape) `pairs` seeded
 start/goal pairs (geometry.sample_poses on the pad region, |theta| <= 0.2 rad,
-pad centres at least 1 cm apart), each planned with the NLP (plan_nlp
-defaults) and with RRT-MC (10 s budget, step 0.01 m, goal bias 0.1), and every
+pad centres at least 1 cm apart), each planned with the NLP (plan_nlp defaults
+with the robustness margin FORCE_MARGIN on the pusher's edge forces, see
+plan_pair) and with RRT-MC (10 s budget, step 0.01 m, goal bias 0.1), and every
 plan that has segments executed in closed-loop mode at a 1 ms step without
 Meshcat. Per run: the planner's own verdict (reached), the final goal distance
 d = 0.9 ||dxz|| + 0.1 |dtheta| of the simulated in-grasp pose, the tracking
@@ -29,6 +30,11 @@ THRESHOLDS = (5e-4, 6e-3)
 THETA_LIMIT_RAD = 0.2
 MIN_SEPARATION_M = 0.01
 RRT_BUDGET_S = 10.0
+# Each of the executed pusher's 4 friction-cone edge forces carries at least this fraction of their
+# sum (formulation.Options.force_margin): the planned twist stays strictly inside the exact motion
+# cone, so a few degrees of force error in the simulation do not make the object slide on the
+# fixture or tip about a contact end. Chosen by scripts/sim_eval.py (README, simulation).
+FORCE_MARGIN = 0.1
 
 
 def pairs(scenario, count: int, seed: int, theta_limit: float = THETA_LIMIT_RAD,
@@ -46,11 +52,28 @@ def pairs(scenario, count: int, seed: int, theta_limit: float = THETA_LIMIT_RAD,
     return chosen
 
 
-def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float) -> dict:
-    """A plan by the NLP (`method` "nlp") or RRT-MC with the evaluation's settings."""
+def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float,
+              force_margin: float = FORCE_MARGIN) -> dict:
+    """A plan by the NLP (`method` "nlp") or RRT-MC with the evaluation's settings.
+
+    NLP: planned with `force_margin` (formulation.Options.force_margin); while the plan does not
+    reach the goal, planned again with half that margin, then with the paper's cone (margin 0), and
+    the best plan is kept (reached first, then goal distance). The plan's "force_margin" says
+    which margin it was planned with.
+    """
     if method == "nlp":
+        from drake_prepush.formulation import Options
         from drake_prepush.solve import plan_nlp
-        return plan_nlp(scenario, start, goal, seed=seed)[0]
+        best = None
+        # The margin shrinks every cone: a goal that needs a push near a cone's edge is reachable
+        # only with a smaller margin, or none. Never worse than the plain plan.
+        for margin in dict.fromkeys((force_margin, 0.5 * force_margin, 0.0)):
+            plan = plan_nlp(scenario, start, goal, seed=seed, options=Options(force_margin=margin))[0]
+            if best is None or (not plan["reached"], plan["goal_distance"]) < (not best["reached"], best["goal_distance"]):
+                best = plan
+            if best["reached"]:
+                break
+        return best
     from drake_prepush.rrt import plan_rrt
     return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
 
@@ -99,7 +122,8 @@ def _task(task: dict) -> dict:
     row.update(empty)
     began = time.perf_counter()
     try:
-        plan = plan_pair(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"])
+        plan = plan_pair(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"],
+                         task.get("force_margin", FORCE_MARGIN))
     except PrepushError as error:
         row["plan_error"] = str(error)
         return row
@@ -206,22 +230,25 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     return header, table, summary, notes, plot(csv_path)
 
 
-def settings_for(quick: bool, objects=None, pairs_per_object=None, methods=("nlp", "rrt"), rrt_budget_s=None) -> dict:
+def settings_for(quick: bool, objects=None, pairs_per_object=None, methods=("nlp", "rrt"), rrt_budget_s=None,
+                 force_margin=None) -> dict:
     """The run's settings: the defaults of the full (or quick) run, with the given overrides."""
     return {"objects": list(objects or (["sim_square"] if quick else OBJECTS)),
             "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
             "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
+            "force_margin": float(FORCE_MARGIN if force_margin is None else force_margin),
             "theta_limit_rad": THETA_LIMIT_RAD, "min_separation_m": MIN_SEPARATION_M, "mode": "closed"}
 
 
 def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, pairs_per_object: int | None = None,
-                   objects=None, methods=("nlp", "rrt"), rrt_budget_s: float | None = None) -> common.ExperimentResult:
+                   objects=None, methods=("nlp", "rrt"), rrt_budget_s: float | None = None,
+                   force_margin: float | None = None) -> common.ExperimentResult:
     from drake_prepush.scenario import load_scenario
 
     began = time.perf_counter()
     code = common.code_version()          # what the workers import
     out_dir = common.prepare_out_dir(out_dir)
-    settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s)
+    settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s, force_margin)
     common.write_started(out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings, code=code,
                          tasks=settings["pairs"] * len(settings["objects"]) * len(settings["methods"]))
     chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
@@ -234,7 +261,7 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
             for method in settings["methods"]:
                 tasks.append({"object": obj, "method": method, "pair": index, "start": start.tolist(),
                               "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
-                              "rrt_budget_s": settings["rrt_budget_s"]})
+                              "rrt_budget_s": settings["rrt_budget_s"], "force_margin": settings["force_margin"]})
     # Resume: runs of an interrupted run with the same settings (NAME.partial.csv, same object,
     # method, pair and seeded start) are kept, not simulated again.
     done: dict = {}
