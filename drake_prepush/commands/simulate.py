@@ -101,7 +101,8 @@ def run(args) -> int:
     for report in result.segments:
         print(f"segment {report.index} ({report.pusher}): planned {_fmt(report.planned_end)} "
               f"achieved {_fmt(report.achieved_end)}  d = {report.deviation:.2e}"
-              f"{f'  ({report.corrections_used} corrections)' if report.corrections_used else ''}")
+              f"{f'  ({report.corrections_used} corrections)' if report.corrections_used else ''}"
+              f"{'  (no motion planned: skipped)' if report.skipped else ''}")
     print(f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
           f"real-time factor {result.realtime_factor:.2f}")
     if failure is not None:

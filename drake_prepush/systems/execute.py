@@ -72,6 +72,8 @@ class ExecutionConfig:
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
     log_period_s: float = 0.02
     realtime_rate: float = 0.0          # 0: as fast as possible
+    skip_still_segments: bool = True    # a segment that plans no motion (zero twist) is not executed: no
+                                        # transfer to its pusher, during which the object creeps in the grasp
 
 
 @dataclass
@@ -84,6 +86,7 @@ class SegmentReport:
     achieved_end: list                  # measured after the push (and its corrections)
     corrections_used: int
     deviation: float                    # d(achieved_end, planned_end)
+    skipped: bool = False               # a still segment, not executed (ExecutionConfig.skip_still_segments)
 
 
 @dataclass
@@ -287,6 +290,11 @@ class Executor:
             return exact_step
         return weights @ solution.twists
 
+    @staticmethod
+    def _still(segment) -> bool:
+        """True when the segment plans no motion of the pad (its twist is zero)."""
+        return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
+
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
         return _pose_state(X_WO.inverse() @ RigidTransform(pad_rotation(angle), position))
@@ -317,7 +325,11 @@ class Executor:
         st, cfg = self.station, self.config
         scenario = st.scenario
         segments = plan.segments
-        first = segments[0].pusher if segments else 0
+        # The segments that move the pad; a still one (the relaxation's zero step on some pusher) would
+        # only cost a transfer and an approach, off the faces, where the held object creeps (see below).
+        moving = [not (cfg.skip_still_segments and self._still(segment)) for segment in segments]
+        active = [index for index, flag in enumerate(moving) if flag]
+        first = segments[active[0]].pusher if active else 0
         reports: list = []
         result = ExecutionResult(
             scenario=scenario.name, mode=cfg.mode, start=plan.start.tolist(), goal=plan.goal.tolist(),
@@ -329,11 +341,22 @@ class Executor:
             self._hold(cfg.settle_s)
             result.achieved_initial = self.in_grasp().tolist()
             current = first
+            previous = None                     # the last executed segment
             for index, segment in enumerate(segments):
                 pusher = scenario.pushers[segment.pusher]
+                if not moving[index]:
+                    state = self.in_grasp()
+                    reports.append(SegmentReport(
+                        index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
+                        planned_end=segment.end_state.tolist(), achieved_start=state.tolist(),
+                        achieved_end=state.tolist(), corrections_used=0,
+                        deviation=self.weights.goal_distance(state, segment.end_state), skipped=True))
+                    continue
+                following = next((i for i in active if i > index), None)
                 normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
                 gap = st.config.layout.gap_m
-                contact_held = index > 0 and segments[index - 1].pusher == segment.pusher
+                contact_held = previous is not None and segments[previous].pusher == segment.pusher
+                previous = index
                 if not contact_held:
                     if segment.pusher != current:
                         self.phase = f"transfer to {pusher.name}"
@@ -384,8 +407,8 @@ class Executor:
                     planned_end=segment.end_state.tolist(), achieved_start=achieved_start.tolist(),
                     achieved_end=achieved_end.tolist(), corrections_used=used,
                     deviation=self.weights.goal_distance(achieved_end, segment.end_state)))
-                last = index == len(segments) - 1
-                if last or segments[index + 1].pusher != segment.pusher:
+                last = following is None
+                if last or segments[following].pusher != segment.pusher:
                     # Let the arm's PD deflection (the command runs ahead of the pad by about
                     # budget / stiffness) go before leaving the face: released during the retract,
                     # it would spring the pad back while the face still holds the object, a slip.
@@ -410,7 +433,7 @@ class Executor:
             released = self.in_grasp()
             result.released_state = released.tolist()
             result.released_goal_distance = self.weights.goal_distance(released, plan.goal)
-            if not segments:
+            if not active:
                 result.final_state, result.goal_distance = result.released_state, result.released_goal_distance
                 result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps) for eps in SUCCESS_THRESHOLDS}
         except SimulationError as error:

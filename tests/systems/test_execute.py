@@ -87,3 +87,22 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
     assert "simulation diverged" in capsys.readouterr().err
     written = json.loads(log.read_text())
     assert written["failure"] and len(written["log"]) == len(partial.log)
+
+
+def test_a_still_segment_is_skipped_not_executed(square):
+    # The relaxation often leaves a zero step on some pusher. Executing it would transfer the object
+    # to that pusher's station and back, off every face, where the held object creeps in the grasp;
+    # the executor skips it and reports it as skipped, with the measured state.
+    moving = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)])
+    segment = moving["segments"][0]
+    plan = make_plan(square, moving["start"], moving["goal"], method="handmade", solver="none",
+                     status="handmade", solve_time_s=0.0,
+                     pushers=[segment["pusher"], square.pusher_index("ceiling")],
+                     twists=[segment["twist"], [0.0, 0.0, 0.0]], durations=[segment["duration_s"], 0.5])
+    result = Executor(build_station(square)).run(parse_plan(plan))
+    assert result.failure is None
+    assert [s.skipped for s in result.segments] == [False, True]
+    assert result.segments[1].achieved_start == result.segments[1].achieved_end
+    phases = {row[1] for row in result.log}
+    assert not any("ceiling" in phase for phase in phases), sorted(phases)
+    assert result.success["5e-04"], result.goal_distance
