@@ -22,6 +22,13 @@ Two modes:
   ends, as a motion-capture system gives on a real robot; the motion between measurements is still
   the plan's (linear in (x, z, theta)).
 
+In closed mode the last segment's push and corrections aim at the goal itself (`last_target`), so a
+plan that stops short of it by up to its epsilon is finished by the feedback; `tracking` in
+sim_eval (the distance to the plan's own final state) then includes that difference.
+
+A segment that plans no motion (a zero twist, as the relaxation leaves on some pusher) is skipped:
+executing it would only transfer the object to that pusher's station and back, off the faces.
+
 The final state is measured at the end of the plan (after the last push, the arm relaxed, the object
 still on the last face; [P] describes no retract); the state after the retract is reported as well.
 
@@ -58,9 +65,9 @@ class ExecutionConfig:
     mode: str = "closed"                # "closed" or "open" (module docstring)
     max_pad_speed_mps: float = 0.01     # quasi-static push speed of the pad relative to the object
     max_angular_rate_radps: float = 0.1
-    approach_speed_mps: float = 0.01
+    approach_speed_mps: float = 0.02
     retract_speed_mps: float = 0.05
-    transfer_speed_mps: float = 0.1
+    transfer_speed_mps: float = 0.3     # off the faces the held object creeps in the grasp (SAP), so be quick
     relax_s: float = 0.1
     preload_m: float = 0.0002           # how far past first contact the approach commands the face
     settle_s: float = 0.3               # initial hold so the pinch reaches its force
@@ -72,6 +79,7 @@ class ExecutionConfig:
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
     log_period_s: float = 0.02
     realtime_rate: float = 0.0          # 0: as fast as possible
+    last_target: str = "goal"           # closed mode, last segment: "goal" or "plan" (its planned end state)
     skip_still_segments: bool = True    # a segment that plans no motion (zero twist) is not executed: no
                                         # transfer to its pusher, during which the object creeps in the grasp
 
@@ -139,6 +147,8 @@ class Executor:
         self.config = config or ExecutionConfig()
         if self.config.mode not in ("closed", "open"):
             raise ValueError(f"mode = {self.config.mode!r}: expected 'closed' or 'open'")
+        if self.config.last_target not in ("goal", "plan"):
+            raise ValueError(f"last_target = {self.config.last_target!r}: expected 'goal' or 'plan'")
         self.simulator = Simulator(station.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -379,6 +389,10 @@ class Executor:
                     # when nothing went wrong, nearly so otherwise (errors are ~1e-3 against
                     # segments of ~1e-2); the corrections below stay strictly in the cone.
                     target_state = segment.end_state
+                    if cfg.last_target == "goal" and following is None:
+                        # The last push and its corrections aim at the goal itself: a plan that
+                        # stops short of it (by up to epsilon) is finished by the feedback.
+                        target_state = plan.goal
                     command_to = self._command_state(X_WO) + (target_state - measured)
                 else:
                     target_state = measured + segment.twist * segment.duration_s

@@ -106,3 +106,9 @@ def test_a_still_segment_is_skipped_not_executed(square):
     phases = {row[1] for row in result.log}
     assert not any("ceiling" in phase for phase in phases), sorted(phases)
     assert result.success["5e-04"], result.goal_distance
+
+
+def test_bad_execution_settings_name_the_field(square):
+    station = build_station(square)
+    with pytest.raises(ValueError, match="last_target = 'end': expected 'goal' or 'plan'"):
+        Executor(station, ExecutionConfig(last_target="end"))
