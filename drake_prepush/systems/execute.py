@@ -22,6 +22,13 @@ Two modes:
   ends, as a motion-capture system gives on a real robot; the motion between measurements is still
   the plan's (linear in (x, z, theta)).
 
+In closed mode the last segment's push and corrections aim at the goal itself (`last_target`), so a
+plan that stops short of it by up to its epsilon is finished by the feedback; `tracking` in
+sim_eval (the distance to the plan's own final state) then includes that difference.
+
+A segment that plans no motion (a zero twist, as the relaxation leaves on some pusher) is skipped:
+executing it would only transfer the object to that pusher's station and back, off the faces.
+
 The final state is measured at the end of the plan (after the last push, the arm relaxed, the object
 still on the last face; [P] describes no retract); the state after the retract is reported as well.
 
@@ -58,9 +65,9 @@ class ExecutionConfig:
     mode: str = "closed"                # "closed" or "open" (module docstring)
     max_pad_speed_mps: float = 0.01     # quasi-static push speed of the pad relative to the object
     max_angular_rate_radps: float = 0.1
-    approach_speed_mps: float = 0.01
+    approach_speed_mps: float = 0.02
     retract_speed_mps: float = 0.05
-    transfer_speed_mps: float = 0.1
+    transfer_speed_mps: float = 0.3     # off the faces the held object creeps in the grasp (SAP), so be quick
     relax_s: float = 0.1
     preload_m: float = 0.0002           # how far past first contact the approach commands the face
     settle_s: float = 0.3               # initial hold so the pinch reaches its force
@@ -72,6 +79,9 @@ class ExecutionConfig:
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
     log_period_s: float = 0.02
     realtime_rate: float = 0.0          # 0: as fast as possible
+    last_target: str = "goal"           # closed mode, last segment: "goal" or "plan" (its planned end state)
+    skip_still_segments: bool = True    # a segment that plans no motion (zero twist) is not executed: no
+                                        # transfer to its pusher, during which the object creeps in the grasp
 
 
 @dataclass
@@ -84,6 +94,7 @@ class SegmentReport:
     achieved_end: list                  # measured after the push (and its corrections)
     corrections_used: int
     deviation: float                    # d(achieved_end, planned_end)
+    skipped: bool = False               # a still segment, not executed (ExecutionConfig.skip_still_segments)
 
 
 @dataclass
@@ -136,6 +147,8 @@ class Executor:
         self.config = config or ExecutionConfig()
         if self.config.mode not in ("closed", "open"):
             raise ValueError(f"mode = {self.config.mode!r}: expected 'closed' or 'open'")
+        if self.config.last_target not in ("goal", "plan"):
+            raise ValueError(f"last_target = {self.config.last_target!r}: expected 'goal' or 'plan'")
         self.simulator = Simulator(station.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -287,6 +300,11 @@ class Executor:
             return exact_step
         return weights @ solution.twists
 
+    @staticmethod
+    def _still(segment) -> bool:
+        """True when the segment plans no motion of the pad (its twist is zero)."""
+        return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
+
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
         return _pose_state(X_WO.inverse() @ RigidTransform(pad_rotation(angle), position))
@@ -317,7 +335,11 @@ class Executor:
         st, cfg = self.station, self.config
         scenario = st.scenario
         segments = plan.segments
-        first = segments[0].pusher if segments else 0
+        # The segments that move the pad; a still one (the relaxation's zero step on some pusher) would
+        # only cost a transfer and an approach, off the faces, where the held object creeps (see below).
+        moving = [not (cfg.skip_still_segments and self._still(segment)) for segment in segments]
+        active = [index for index, flag in enumerate(moving) if flag]
+        first = segments[active[0]].pusher if active else 0
         reports: list = []
         result = ExecutionResult(
             scenario=scenario.name, mode=cfg.mode, start=plan.start.tolist(), goal=plan.goal.tolist(),
@@ -329,11 +351,22 @@ class Executor:
             self._hold(cfg.settle_s)
             result.achieved_initial = self.in_grasp().tolist()
             current = first
+            previous = None                     # the last executed segment
             for index, segment in enumerate(segments):
                 pusher = scenario.pushers[segment.pusher]
+                if not moving[index]:
+                    state = self.in_grasp()
+                    reports.append(SegmentReport(
+                        index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
+                        planned_end=segment.end_state.tolist(), achieved_start=state.tolist(),
+                        achieved_end=state.tolist(), corrections_used=0,
+                        deviation=self.weights.goal_distance(state, segment.end_state), skipped=True))
+                    continue
+                following = next((i for i in active if i > index), None)
                 normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
                 gap = st.config.layout.gap_m
-                contact_held = index > 0 and segments[index - 1].pusher == segment.pusher
+                contact_held = previous is not None and segments[previous].pusher == segment.pusher
+                previous = index
                 if not contact_held:
                     if segment.pusher != current:
                         self.phase = f"transfer to {pusher.name}"
@@ -356,6 +389,10 @@ class Executor:
                     # when nothing went wrong, nearly so otherwise (errors are ~1e-3 against
                     # segments of ~1e-2); the corrections below stay strictly in the cone.
                     target_state = segment.end_state
+                    if cfg.last_target == "goal" and following is None:
+                        # The last push and its corrections aim at the goal itself: a plan that
+                        # stops short of it (by up to epsilon) is finished by the feedback.
+                        target_state = plan.goal
                     command_to = self._command_state(X_WO) + (target_state - measured)
                 else:
                     target_state = measured + segment.twist * segment.duration_s
@@ -384,8 +421,8 @@ class Executor:
                     planned_end=segment.end_state.tolist(), achieved_start=achieved_start.tolist(),
                     achieved_end=achieved_end.tolist(), corrections_used=used,
                     deviation=self.weights.goal_distance(achieved_end, segment.end_state)))
-                last = index == len(segments) - 1
-                if last or segments[index + 1].pusher != segment.pusher:
+                last = following is None
+                if last or segments[following].pusher != segment.pusher:
                     # Let the arm's PD deflection (the command runs ahead of the pad by about
                     # budget / stiffness) go before leaving the face: released during the retract,
                     # it would spring the pad back while the face still holds the object, a slip.
@@ -410,7 +447,7 @@ class Executor:
             released = self.in_grasp()
             result.released_state = released.tolist()
             result.released_goal_distance = self.weights.goal_distance(released, plan.goal)
-            if not segments:
+            if not active:
                 result.final_state, result.goal_distance = result.released_state, result.released_goal_distance
                 result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps) for eps in SUCCESS_THRESHOLDS}
         except SimulationError as error:
