@@ -91,7 +91,6 @@ class StationConfig:
     stiction_tolerance_mps: float = 1e-6
     contact_approximation: str = "lagged"
     near_rigid_threshold: float = 1.0   # SAP's beta (Drake's default 1.0)
-    near_rigid_threshold: float = 1.0   # SAP's beta (Drake's default 1.0)
     # Hydroelastic mesh resolution hint / pad radius. Measured on a floor + wall plan: 0.25 -> 0.45x
     # real time, 0.5 -> 0.83x, 1.0 -> 1.28x, all with the same final error (2.5-2.7e-4).
     pad_resolution_ratio: float = 1.0
@@ -100,6 +99,8 @@ class StationConfig:
     pad_sphere_radius_m: float = 0.001
     point_stiffness_N_per_m: float = 1e6
     ik_time_step_s: float = 5e-3        # DiffIK at 200 Hz: drake-notes measured 0.6 mm tracking, +25 % speed
+    # The arm's joint PD (SAP's implicit PD actuators). Measured with 3e5 / 1200 (sim_eval, 15
+    # pairs): the same 11/15 at 5e-4, one square plan dropped the object in a transfer; kept 2e4.
     arm_kp: float = 2e4                 # N m / rad
     arm_kd: float = 300.0               # N m s / rad
     arm_effort_limit_Nm: float = 300.0  # not the Panda's 12-87 N m: the long fingers' lever would saturate
