@@ -14,7 +14,7 @@ Two modes:
 * `open`: each push executes twist * duration_s (stretched in time) from wherever the pad is. Errors
   (the preload's slip, the arm's deflection under the ~40 N friction load) accumulate.
 * `closed` (default): each push aims at the plan's end_state from the measured in-grasp pose, and
-  after the push up to `corrections` short pushes add the measured shortfall, projected on the
+  after the push up to `corrections` short pushes add `correction_gain` of the measured shortfall, projected on the
   pusher's motion cone at the measured state (the exact cone, or cone{edges} when the exact one
   cannot help; see Executor._in_cone), so a correction never asks the object to leave the face.
   The shortfall is mostly the arm's PD deflection: the commanded pad runs ahead of the real one by
@@ -73,7 +73,11 @@ class ExecutionConfig:
     settle_s: float = 0.3               # initial hold so the pinch reaches its force
     hold_s: float = 0.15                # pause after a motion before measuring
     final_hold_s: float = 0.05
-    corrections: int = 3
+    corrections: int = 4
+    # Fraction of the measured error a correction aims to remove. A cone is one-sided: a shortfall can
+    # be pushed on, an overshoot often not, so undershooting corrections converge where full ones
+    # overshoot (sim_eval, 15 pairs: 0.6 with 4 corrections 13/15 at 5e-4, 1.0 with 3 11/15).
+    correction_gain: float = 0.6
     correction_cone: str = "either"     # "exact" or "either" (exact, else polyhedral), see _in_cone
     projection_metric: str = "goal"     # "goal" (d's weights) or "cone" (mechanics.scaling), see _in_cone
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
@@ -407,7 +411,7 @@ class Executor:
                         error = target_state - state
                         if self.weights.goal_distance(error, np.zeros(3)) <= cfg.correction_tolerance:
                             break
-                        step = self._in_cone(segment.pusher, state, error)
+                        step = self._in_cone(segment.pusher, state, cfg.correction_gain * error)
                         if self.weights.goal_distance(step, np.zeros(3)) <= cfg.correction_tolerance:
                             break                  # the cone allows no useful correction from here
                         used = attempt
