@@ -117,7 +117,10 @@ def summary_lines(summary: dict) -> list[str]:
                      f"{'n/a' if local is None else f'{100 * local:.2g}%'}, worst "
                      f"{'n/a' if worst is None else f'{100 * worst:.2g}%'} (SCIP feasibility tolerance 1e-6)")
     else:
-        lines.append("SCIP: not run (install drake_prepush[exact] for a global bound)")
+        from drake_prepush import scip
+        reason = ("--no-scip" if scip.available()
+                  else "install drake_prepush[exact] for a global bound")
+        lines.append(f"SCIP: not run ({reason})")
     return lines
 
 
