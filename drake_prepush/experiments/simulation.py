@@ -223,9 +223,12 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
                        f"at 5e-4 and {int((d <= 6e-3).sum())}/{len(d)} at 6e-3 "
                        f"({sum(r['plan_error'] != '' for r in group)} without a plan, "
                        f"{sum(r['failure'] != '' for r in group)} failed simulations).")
+    from drake_prepush.systems.execute import ExecutionConfig
+    _EXECUTION = ExecutionConfig()
     notes = ["Paper (MuJoCo): NLP 100% at 5e-4 and 6e-3, RRT-MC 0% and 100%.",
              f"RRT-MC budget {settings['rrt_budget_s']:g} s per plan; the executor (closed mode) re-measures the "
-             "in-grasp pose at segment ends and adds up to 3 short corrective pushes (drake_prepush.systems.execute).",
+             f"in-grasp pose at segment ends and adds up to {_EXECUTION.corrections} short corrective pushes, "
+             f"each aiming at {_EXECUTION.correction_gain:g} of the measured error (drake_prepush.systems.execute).",
              "rtf: simulated time / wall time on the shared machine, two simulations at a time."]
     return header, table, summary, notes, plot(csv_path)
 
