@@ -92,7 +92,9 @@ class StationConfig:
     contact_approximation: str = "lagged"
     near_rigid_threshold: float = 1.0   # SAP's beta (Drake's default 1.0)
     # Hydroelastic mesh resolution hint / pad radius. Measured on a floor + wall plan: 0.25 -> 0.45x
-    # real time, 0.5 -> 0.83x, 1.0 -> 1.28x, all with the same final error (2.5-2.7e-4).
+    # real time, 0.5 -> 0.83x, 1.0 -> 1.28x, all with the same final error (2.5-2.7e-4). The held
+    # object's creep in the grasp grows with it (sim_square at rest: 1.2 / 2.5 / 6.1 mrad/s at
+    # 0.5 / 1.0 / 2.0), so 2.0, though 1.2-1.6x real time, fails the grasp-hold test.
     pad_resolution_ratio: float = 1.0
     pad_contact: str = "hydroelastic"   # or "spheres": a ring of point contacts per pad
     pad_sphere_count: int = 6
