@@ -435,17 +435,18 @@ class Region:
         ends: points (x, z) (float, AutoDiffXd or symbolic.Expression); the value is
         smax_l smin_{e, i} (b_li - A_li . e) (+ relief_l), with the pairwise smooth
         min and max of `smooth_min`/`smooth_max` (each at most smoothing / 2 below the
-        exact one) over a balanced tree: the leaves of each piece are padded to a
-        power of two with COVER_PAD (m, deeper than any slack) and the pieces with
+        exact one) over a balanced tree: the leaves of every piece are padded to the
+        same power of two with COVER_PAD (m, deeper than any slack) and the pieces with
         -COVER_PAD. Value >= 0 implies every end, and so the whole convex hull of the
         ends, lies in one piece of the cover and hence in the region. relief: (L,)
         added per piece (0, or a large negative number to exclude a piece).
         `cover_value_and_gradient` is the same function, batched, with its gradient.
         """
         values = []
+        leaves = _power_of_two(max(len(ends) * len(b) for _, b in self.cover))   # the same for every piece
         for l, (A, b) in enumerate(self.cover):
             slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
-            slacks += [COVER_PAD] * (_power_of_two(len(slacks)) - len(slacks))
+            slacks += [COVER_PAD] * (leaves - len(slacks))
             value = _tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
             values.append(value if relief is None else value + relief[l])
         values += [-COVER_PAD] * (_power_of_two(len(values)) - len(values))
@@ -500,8 +501,6 @@ class Region:
             normals, offsets, mask = np.zeros((L, K, E, 2)), np.zeros((L, K)), np.zeros((L, K), bool)
             for l, (A, b) in enumerate(self.cover):
                 I = len(b)
-                if _power_of_two(E * I) != K:
-                    raise ValueError("cover pieces with different leaf counts after padding are not supported")
                 for e in range(E):
                     normals[l, e * I:(e + 1) * I, e] = A
                     offsets[l, e * I:(e + 1) * I] = b

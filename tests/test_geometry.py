@@ -209,3 +209,19 @@ def test_cover_value_is_generic_and_excludes_a_relieved_piece(t_shape):
     assert region.cover_value([(0.02, 0.0), (-0.035, 0.0)], 1e-5, relief=[0.0, -1.0]) < 0
     np.testing.assert_array_equal(region.cover_membership((-0.035, 0.02)), [True, False])
     np.testing.assert_array_equal(region.cover_membership((-0.035, 0.0)), [True, True])
+
+
+def test_cover_of_a_slanted_object_has_pieces_of_different_sizes_and_both_forms_agree():
+    """A vertically convex polygon with slanted edges: pieces with different half-plane counts."""
+    vertices = [[-0.05, -0.05], [0.0, -0.05], [0.0, -0.01], [0.05, -0.02], [0.05, 0.02], [0.0, 0.01],
+                [0.0, 0.05], [-0.05, 0.05]]
+    region = Region.inset(vertices, 0.005)
+    sizes = {len(b) for _, b in region.cover}
+    assert len(region.cover) >= 2 and len(sizes) >= 2
+    rng = np.random.default_rng(8)
+    ends = region.sample(rng, 40).reshape(20, 2, 2)
+    value, _, _ = region.cover_value_and_gradient(ends, 1e-5)
+    np.testing.assert_allclose(value, [region.cover_value(list(e), 1e-5) for e in ends], rtol=1e-12, atol=1e-15)
+    for e, v in zip(ends, value):
+        if v >= 0:
+            assert geometry.segment_inside(region.polygon, e[0], e[1])
