@@ -61,11 +61,12 @@ scenario's limit; the pad stays in the pad region (Eq. 7, 11-12), with a margin
   of the region's overlapping convex cover (`geometry.Region.cover`: runs of
   slabs, so the T's stem runs on into the bar), as one smooth constraint per
   segment, Region.cover_value(P_n, P_{n+1}) >= margin: a smooth max over pieces
-  of a smooth min of both ends' half-plane slacks, at most about
-  1.5 ``cover_smoothing_m`` more conservative than the exact test and exact away
-  from corners. States alone would let a straight push cut the corner at a
-  junction; sampled interior points (an earlier version) cost 30 times more
-  constraints and still missed the corner between samples. P_0 may lie on the
+  of a smooth min of both ends' half-plane slacks, never looser than the exact
+  test, at most ``cover_smoothing_m`` / 2 per level of the tree tighter (2 s,
+  2e-5 m, for the T and L; tested within 3e-5 m) and exact away from corners.
+  States alone would let a straight push cut the corner at a junction; sampled
+  interior points (an earlier version: 31 points x 4 sigmoid constraints per
+  segment instead of one constraint) still missed the corner between samples. P_0 may lie on the
   boundary: segment 0 is limited to the pieces that hold the start
   (set_problem pins their reliefs);
 * ``region="sigmoid"``: also the paper's sigmoid blend of Eq. 11-12 at every
@@ -402,9 +403,10 @@ class _CoverResidual:
         value, d_ends, d_relief = self.region.cover_value_and_gradient(ends, self.smoothing, relief)
         jac = np.zeros((N, 2 * N + L))
         jac[0, 0:2] = d_ends[0, 0] + d_ends[0, 1]
-        for n in range(1, N):
-            jac[n, 2 * (n - 1):2 * n] = d_ends[n, 0]
-            jac[n, 2 * n:2 * n + 2] = d_ends[n, 1]
+        rows = np.arange(1, N)[:, None]
+        columns = 2 * rows + np.arange(2)[None, :]               # x, z of P_{n+1} (input n)
+        jac[rows, columns - 2] = d_ends[1:, 0]
+        jac[rows, columns] = d_ends[1:, 1]
         jac[0, 2 * N:] = d_relief[0]
         return value, jac
 

@@ -18,8 +18,10 @@ Pipeline of `plan_nlp` (each step's time is reported; build apart from solve):
    with those pushers fixed (p = 1), warm-started, resumed once if stopped by
    the iteration limit. If that sequence does not reach the goal, fallback
    roundings are polished in turn: argmax of p * speed (the pusher that
-   carried the step) and the two argmaxes of the stage-1 blend. The plan's
-   `kept` says which was executed ("rounded", "polished-eq10", ...);
+   carried the step) and the two argmaxes of the stage-1 blend; then up to
+   `neighbours` sequences one segment away from those (`neighbour_sequences`),
+   each from the paper's initial guess. The plan's `kept` says which was
+   executed ("rounded", "polished-eq10", "polished-neighbour", ...);
 6. while the plan does not reach the goal, up to `restarts` more attempts from
    paths through waypoints (`restart_waypoints`);
 7. rollout of the rounded plan from the start: each executed twist is rebuilt
