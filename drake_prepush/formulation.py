@@ -24,6 +24,24 @@ Variables (per push segment n = 0..N-1 and pusher m = 0..M-1):
   inside their friction cones and the centre of pressure away from the ends of
   the line contact, so the twist is strictly inside the exact motion cone, a
   robustness margin for execution (0, the default, is [P]'s formulation).
+  In the relaxed program (continuous p, xi as expressions; ``edge_pairs``, on
+  by default) the variables are instead each pusher's 3 *pair forces*
+  ``c[n, m]`` = (lam_1 + lam_2, lam_3 + lam_4, lam_1 - lam_2 + lam_3 - lam_4),
+  in friction budgets: contact 1's and contact 2's total and the net tangential
+  part. The two ends of a line contact lie on a line along its tangent, so
+  their tangential edges have the same wrench and the pusher wrench depends on
+  c alone (`mechanics.edge_pair_generators`); the fourth direction of lam is
+  flat. The cone lam >= 0 becomes c_1, c_2 >= 0, |c_3| <= c_1 + c_2, and the
+  force margin f becomes c_1, c_2 >= 2 f S, |c_3| <= (1 - 4 f) S with
+  S = c_1 + c_2 (linear), exactly the pair forces of the lam that meet it;
+  c_1, c_2 <= ``pusher_force_max`` (a bound on each contact's total, never
+  active at the O(1) forces of a push). The solution's "lam" is the canonical
+  split `mechanics.edge_pair_split` (in the cone, with the margin).
+  There too (``carried_steps``, on by default) the variable is the *carried
+  speed* ``w[n, m]`` = p speed (m/s, 0 <= w <= vmax p, linear), so the
+  dynamics hold w u rather than p speed u; speed = w / p (p >= floor > 0) is
+  an expression and the solution's "speed". Exactly equivalent, and the
+  dynamics' degree drops by one.
 * ``p[n, m]``: the pusher probabilities of Eq. 9, p >= ``probability_floor``,
   sum_m p = 1 (binary with ``integer=True``, for the exact MINLP).
 * ``P[n]``, n = 0..N: the states (x m, z m, theta rad), the pad in the object
@@ -156,6 +174,11 @@ class Options:
                                          # it is at most s/2 more conservative than the exact one)
     force_margin: float = 0.0            # exact cone: each edge force lam_k >= force_margin * sum_j lam_j
                                          # (fraction in [0, 0.25); 0: the paper's cone, its edges included)
+    edge_pairs: bool = True              # exact cone, continuous p, xi as expressions: each pusher's force as
+                                         # 3 pair forces instead of 4 edge forces (the 4th changes no wrench)
+    carried_steps: bool = True           # exact cone, transcription, continuous p, xi as expressions: the
+                                         # carried speed w = p * speed is the variable (0 <= w <= vmax p),
+                                         # speed = w / p (exactly equivalent; lowers the dynamics' degree)
 
     def __post_init__(self):
         if self.variables not in VARIABLE_SETS:
@@ -448,7 +471,7 @@ class Program:
     num_steps: int
     pusher_ids: np.ndarray          # (N, K) scenario pusher index of each (segment, slot)
     xi: np.ndarray                  # (N, K, 3) scaled twists
-    lam: np.ndarray                 # (N, K, 4)
+    lam: np.ndarray                 # (N, K, 4) edge forces, or None with pair forces (`pairs`)
     p: np.ndarray                   # (N, K) variables, or constant 1.0 with fixed pushers
     P: np.ndarray                   # (N+1, 3) Variables (transcription) or Expressions (rollout)
     T: Any                          # Variable or float, s
@@ -461,6 +484,35 @@ class Program:
     speed: Any = None               # (N, K) scaled twist norms (exact cone), m/s
     psi: Any = None                 # (N, L) binary piece of each segment P_n..P_{n+1} (region="binary", Eq. 8)
     relief_box: Any = None          # pins the cover reliefs of segment 0 (non-convex, region cover/sigmoid)
+    carried: Any = None             # (N, K) carried speeds w = p * speed (Options.carried_steps), m/s; then
+                                    # `speed` holds the Expressions w / p
+
+    pairs: Any = None               # (N, K, 3) pair forces (Options.edge_pairs), friction budgets; then
+                                    # `lam` is None and the solution's "lam" is their canonical split
+
+    def set_lam_guess(self, n: int, k: int, lam) -> None:
+        """Initial guess of the 4 edge forces of segment n, slot k (friction budgets)."""
+        lam = np.asarray(lam, dtype=float)
+        if self.pairs is None:
+            self.prog.SetInitialGuess(self.lam[n, k], lam)
+        else:
+            self.prog.SetInitialGuess(self.pairs[n, k], mechanics.PAIR_MAP @ lam)
+
+    def lam_values(self, get) -> np.ndarray:
+        """(N, K, 4) edge forces at a solution, `get(variables) -> values`."""
+        if self.pairs is None:
+            return get(self.lam.reshape(-1)).reshape(self.lam.shape)
+        pairs = get(self.pairs.reshape(-1)).reshape(self.pairs.shape)
+        return mechanics.edge_pair_split(pairs, self.options.force_margin)
+
+    def set_speed_guess(self, speed, p=None) -> None:
+        """Initial guess of the speeds (N, K) m/s; with carried speeds also needs p (N, K), w = p speed."""
+        speed = np.asarray(speed, dtype=float).reshape(self.num_steps, -1)
+        if self.carried is None:
+            self.prog.SetInitialGuess(self.speed.reshape(-1), speed.reshape(-1))
+        else:
+            p = np.asarray(p, dtype=float).reshape(speed.shape)
+            self.prog.SetInitialGuess(self.carried.reshape(-1), (p * speed).reshape(-1))
 
     @property
     def twist_variables(self) -> bool:
@@ -501,8 +553,10 @@ class Program:
         p = np.array([[self.value(result, e) for e in row] for row in self.p])
         return {
             "xi": self.unscaled(np.array([self.value(result, e) for e in self.xi.reshape(-1)]).reshape(self.xi.shape)),
-            "lam": get(self.lam.reshape(-1)).reshape(self.lam.shape),
-            "speed": None if self.speed is None else get(self.speed.reshape(-1)).reshape(self.speed.shape),
+            "lam": self.lam_values(get),
+            "speed": None if self.speed is None else (
+                get(self.speed.reshape(-1)).reshape(self.speed.shape) if self.carried is None
+                else get(self.carried.reshape(-1)).reshape(self.carried.shape) / p),
             "p": p,
             "P": states,
             "T": self.value(result, self.T),
@@ -559,28 +613,48 @@ def _build(scenario, start, goal, options) -> Program:
     delta = T / N
 
     vmax = options.speed_limit_mps
-    lam = prog.NewContinuousVariables(N * K * 4, "lam").reshape(N, K, 4)
-    lam_max = options.generator_max if options.cone == "polyhedral" else options.pusher_force_max
-    prog.AddBoundingBoxConstraint(0.0, lam_max, lam.reshape(-1))
-    if options.force_margin > 0:
-        # lam_k - f sum_j lam_j >= 0 for each of a pusher's 4 edges: strictly inside the cone.
-        margin_rows = np.eye(4) - options.force_margin * np.ones((4, 4))
-        for n in range(N):
-            for k in range(K):
-                prog.AddLinearConstraint(margin_rows, np.zeros(4), np.full(4, np.inf), lam[n, k])
     # Single shooting keeps xi as variables: as expressions of lam, speed and P_n, every rollout
     # state would nest all earlier ones and the expressions would grow without bound.
     twist_variables = options.twist_variables or not options.transcription
+    relaxed_p = options.pushers is None and not options.integer
+    generators = None
+    if (options.edge_pairs and options.cone == "exact" and relaxed_p and not twist_variables
+            and not options.vectorised):
+        generators = [mechanics.edge_pair_generators(scenario.pushers[int(m)]) for m in pusher_ids[0]]
+        if any(g is None for g in generators):
+            generators = None
+    lam = pairs = None
+    lam_max = options.generator_max if options.cone == "polyhedral" else options.pusher_force_max
+    f = options.force_margin
+    if generators is not None:
+        # Pair forces c = (lam_1 + lam_2, lam_3 + lam_4, lam_1 - lam_2 + lam_3 - lam_4) (mechanics.
+        # edge_pair_generators): c_1, c_2 in [2 f S, lam_max] and |c_3| <= (1 - 4 f) S, S = c_1 + c_2, is
+        # exactly the set of pair forces of the 4 edge forces with lam_k >= f sum_j lam_j
+        # (mechanics.edge_pair_split gives such a lam), with each contact's total c_i <= lam_max.
+        pairs = prog.NewContinuousVariables(N * K * 3, "c").reshape(N, K, 3)
+        prog.AddBoundingBoxConstraint(np.tile([0.0, 0.0, -2 * lam_max], N * K),
+                                      np.tile([lam_max, lam_max, 2 * lam_max], N * K), pairs.reshape(-1))
+        rows = [[1 - 4 * f, 1 - 4 * f, -1.0], [1 - 4 * f, 1 - 4 * f, 1.0]]
+        if f > 0:
+            rows += [[1 - 2 * f, -2 * f, 0.0], [-2 * f, 1 - 2 * f, 0.0]]
+        rows = np.array(rows)
+        for n in range(N):
+            for k in range(K):
+                prog.AddLinearConstraint(rows, np.zeros(len(rows)), np.full(len(rows), np.inf), pairs[n, k])
+    else:
+        lam = prog.NewContinuousVariables(N * K * 4, "lam").reshape(N, K, 4)
+        prog.AddBoundingBoxConstraint(0.0, lam_max, lam.reshape(-1))
+        if f > 0:
+            # lam_k - f sum_j lam_j >= 0 for each of a pusher's 4 edges: strictly inside the cone.
+            margin_rows = np.eye(4) - f * np.ones((4, 4))
+            for n in range(N):
+                for k in range(K):
+                    prog.AddLinearConstraint(margin_rows, np.zeros(4), np.full(4, np.inf), lam[n, k])
     if twist_variables:
         xi = prog.NewContinuousVariables(N * K * 3, "xi").reshape(N, K, 3)
         prog.AddBoundingBoxConstraint(-vmax, vmax, xi.reshape(-1))
     else:
         xi = np.empty((N, K, 3), dtype=object)   # filled with expressions below
-    speed = None
-    if options.cone == "exact":
-        speed = prog.NewContinuousVariables(N * K, "speed").reshape(N, K)
-        prog.AddBoundingBoxConstraint(0.0, vmax, speed.reshape(-1))   # |xi_scaled| = speed <= vmax
-
     if options.pushers is not None:
         p = np.ones((N, K))
     elif options.integer:
@@ -591,6 +665,24 @@ def _build(scenario, start, goal, options) -> Program:
     if options.pushers is None:
         for n in range(N):
             prog.AddLinearEqualityConstraint(np.ones((1, K)), [1.0], p[n])   # Eq. 6e / 9
+
+    speed = carried = None
+    # The carried speed w = p * speed replaces speed as the variable where the product p * speed
+    # appears only in the dynamics (p continuous and >= floor > 0, xi an expression).
+    use_carried = (options.carried_steps and options.cone == "exact" and options.transcription
+                   and not twist_variables and not options.vectorised
+                   and options.pushers is None and not options.integer)
+    if use_carried:
+        carried = prog.NewContinuousVariables(N * K, "w").reshape(N, K)
+        prog.AddBoundingBoxConstraint(0.0, vmax, carried.reshape(-1))
+        # w <= vmax p, i.e. speed = w / p <= vmax (linear).
+        prog.AddLinearConstraint(np.hstack([np.eye(N * K), -vmax * np.eye(N * K)]), np.full(N * K, -np.inf),
+                                 np.zeros(N * K), np.concatenate([carried.reshape(-1), p.reshape(-1)]))
+        speed = np.array([[carried[n, k] / p[n, k] for k in range(K)] for n in range(N)], dtype=object)
+    elif options.cone == "exact":
+        speed = prog.NewContinuousVariables(N * K, "speed").reshape(N, K)
+        prog.AddBoundingBoxConstraint(0.0, vmax, speed.reshape(-1))   # |xi_scaled| = speed <= vmax
+    steps = np.empty((N, K, 3), dtype=object) if use_carried else None   # p xi, scaled (carried steps)
 
     budget = scenario.grasp.friction_budget_N
     re = scenario.grasp.torsion_radius_m
@@ -606,13 +698,20 @@ def _build(scenario, start, goal, options) -> Program:
                 for residual in residuals:
                     prog.AddConstraint(_as_expression(residual), 0.0, 0.0)
             else:
-                u = mechanics.support_wrench(scenario, pusher, pad, budget * lam[n, k])
+                if pairs is not None:
+                    u = mechanics.support_wrench_of(scenario, pad, budget * (pairs[n, k] @ generators[k]))
+                else:
+                    u = mechanics.support_wrench(scenario, pusher, pad, budget * lam[n, k])
                 prog.AddConstraint(_as_expression(mechanics.limit_surface_value(scenario, u)), 1.0, 1.0)
                 # The scaled twist is the limit-surface normal times the speed (see exact_cone_residuals).
                 xi[n, k] = np.array([speed[n, k] * u[0], speed[n, k] * u[1], speed[n, k] * u[2] / re])
+                if steps is not None:   # p xi = w (u_f, u_tau / (r e)), no division in the program
+                    steps[n, k] = np.array([carried[n, k] * u[0], carried[n, k] * u[1], carried[n, k] * u[2] / re])
 
     def rate(n):
         # Blended state rate of segment n (Eq. 9): sum_m p xi, unscaled.
+        if steps is not None:
+            return sum(steps[n, k] for k in range(K)) / scale
         return sum(p[n, k] * xi[n, k] for k in range(K)) / scale
 
     if options.transcription:
@@ -745,7 +844,7 @@ def _build(scenario, start, goal, options) -> Program:
     program = Program(prog=prog, scenario=scenario, options=options, num_steps=N, pusher_ids=pusher_ids,
                       xi=xi, lam=lam, p=p, P=P, T=T, start=start_vars, goal=goal_vars, terms=terms,
                       scale=scale, start_box=start_box, goal_box=goal_box, speed=speed, psi=psi,
-                      relief_box=relief_box)
+                      relief_box=relief_box, carried=carried, pairs=pairs)
     return program
 
 

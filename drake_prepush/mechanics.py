@@ -386,11 +386,57 @@ def support_wrench(scenario: Scenario, pusher: Pusher, pad_xz, edge_weights_N):
     wrench sum_k lambda_k w_k (lambda in N) and gravity. The push is a stable sliding push iff
     u^T A u = 1 (on the limit surface); the twist is then c A u for some speed c >= 0.
     Generic over float, AutoDiffXd and Expression (pad and weights)."""
-    pad_xz = np.asarray(pad_xz)
     edges = edge_wrenches(pusher)
+    return support_wrench_of(scenario, pad_xz, sum(edge_weights_N[k] * edges[k] for k in range(len(edges))))
+
+
+def support_wrench_of(scenario: Scenario, pad_xz, pusher_wrench_N):
+    """u of `support_wrench` for a given pusher wrench (3,) about O (N, N m). Generic scalars."""
     budget = scenario.grasp.friction_budget_N
-    total = gravity_wrench(scenario) + sum(edge_weights_N[k] * edges[k] for k in range(len(edges)))
-    return -_about_pad(total, pad_xz) / budget
+    total = gravity_wrench(scenario) + np.asarray(pusher_wrench_N)
+    return -_about_pad(total, np.asarray(pad_xz)) / budget
+
+
+# Edge pairs: pair forces c = PAIR_MAP @ lam = (lam_1 + lam_2, lam_3 + lam_4, lam_1 - lam_2 + lam_3 - lam_4).
+PAIR_MAP = np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0]])
+
+
+def edge_pair_generators(pusher: Pusher, tol: float = 1e-12):
+    """(3, 3) wrenches G (rows, about O) with sum_k lam_k w_k = (PAIR_MAP @ lam) @ G, or None.
+
+    With the edges of `edge_wrenches`, w_{1,2} = a_1 +- b_1 and w_{3,4} = a_2 +- b_2 where
+    a_i = cos(beta) (n, c_i x n) is contact i's normal part and b_i = sin(beta) (t, c_i x t) its
+    tangential part. The contacts of a line contact lie on a line along t, so c_1 x t = c_2 x t
+    and b_1 = b_2 = b: the pusher wrench is c_1 a_1 + c_2 a_2 + c_3 b, a function of the three pair
+    forces alone (the fourth direction of lam, moving tangential force from one end to the
+    other, changes nothing). The wrench cone {lam >= 0} is then {c_1, c_2 >= 0, |c_3| <= c_1 + c_2}.
+    None when b_1 != b_2 (beyond `tol`, relative), which a line contact never gives.
+    """
+    W = edge_wrenches(pusher)
+    b1, b2 = 0.5 * (W[0] - W[1]), 0.5 * (W[2] - W[3])
+    if not np.allclose(b1, b2, rtol=0.0, atol=tol * max(1.0, float(np.abs(W).max()))):
+        return None
+    return np.array([0.5 * (W[0] + W[1]), 0.5 * (W[2] + W[3]), 0.5 * (b1 + b2)])
+
+
+def edge_pair_split(pairs, force_margin: float = 0.0) -> np.ndarray:
+    """Canonical edge forces lam (..., 4) of pair forces c (..., 3): PAIR_MAP @ lam = c (floats).
+
+    The tangential part c_3 is shared between the contacts in proportion to their slack
+    r_i = c_i - 2 f (c_1 + c_2) (f = force_margin): whenever c is in the pair cone with margin,
+    c_1, c_2 >= 2 f S and |c_3| <= (1 - 4 f) S with S = c_1 + c_2 (`Options.force_margin`),
+    every lam_k >= f sum_j lam_j = f S, so lam meets the 4-edge constraints.
+    """
+    c = np.asarray(pairs, dtype=float)
+    c1, c2, c3 = c[..., 0], c[..., 1], c[..., 2]
+    total = c1 + c2
+    r1 = np.maximum(c1 - 2 * force_margin * total, 0.0)
+    r2 = np.maximum(c2 - 2 * force_margin * total, 0.0)
+    slack = r1 + r2
+    share = np.divide(r1, slack, out=np.full_like(slack, 0.5), where=slack > 0)
+    d1 = c3 * share
+    d2 = c3 - d1
+    return np.stack([0.5 * (c1 + d1), 0.5 * (c1 - d1), 0.5 * (c2 + d2), 0.5 * (c2 - d2)], axis=-1)
 
 
 def limit_surface_value(scenario: Scenario, wrench):

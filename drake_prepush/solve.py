@@ -160,6 +160,7 @@ def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
     vmax = program.options.speed_limit_mps
     twist_scaled = np.clip((states[1:] - states[:-1]) / delta * program.scale, -vmax, vmax)
     K = program.pusher_ids.shape[1]
+    speeds = np.zeros((N, K))
     for n in range(N):
         for k in range(K):
             m = int(program.pusher_ids[n, k])
@@ -168,19 +169,19 @@ def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
                 # each pusher at its best-aligned exact-cone direction with the same speed.
                 lam, xi = exact_cone_point(scenario, m, states[n, :2], twist_scaled[n], vmax,
                                            program.options.force_margin)
-                _set(prog, program.lam[n, k], lam)
+                program.set_lam_guess(n, k, lam)
                 if program.twist_variables:
                     _set(prog, program.xi[n, k], xi)
-                prog.SetInitialGuess(program.speed[n, k], float(np.linalg.norm(xi)))
+                speeds[n, k] = float(np.linalg.norm(xi))
             else:
                 cone = mechanics.motion_cone(scenario, m, states[n, :2])
                 weights = nnls(cone.scaled_edges.T, twist_scaled[n])[0] if cone.feasible else np.zeros(4)
                 _set(prog, program.lam[n, k], np.minimum(weights, program.options.generator_max))
                 _set(prog, program.xi[n, k], twist_scaled[n])
-    if isinstance(program.p[0, 0], float):
-        pass
-    else:
+    if not isinstance(program.p[0, 0], float):
         _set(prog, program.p, np.full(program.p.shape, 1.0 / K))
+    if program.speed is not None:
+        program.set_speed_guess(speeds, np.full((N, K), 1.0 / K))
     return prog.initial_guess()
 
 
@@ -429,7 +430,7 @@ def _sharpen_probabilities(program: Program, blend: dict) -> None:
     p = floor + (1.0 - K * floor) * fraction
     speed = np.minimum(vmax, blend["p"] * blend["speed"] / p)
     _set(program.prog, program.p, p)
-    _set(program.prog, program.speed, speed)
+    program.set_speed_guess(speed, p)
 
 
 def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint,

@@ -302,9 +302,10 @@ def test_force_margin_zero_is_the_papers_program(square):
 def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
     # lam_k >= f sum_j lam_j for each pusher slot of each segment: an edge force (one lam alone)
     # violates it, the uniform force satisfies it, and f is exactly the floor.
+    # (The 4-edge form: with pushers=None the default is the pair form, tested below.)
     f, N = 0.15, 2
     program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, pushers=pushers,
-                                                        force_margin=f))
+                                                        force_margin=f, edge_pairs=False))
     bindings = _margin_bindings(program)
     K = program.pusher_ids.shape[1]
     assert len(bindings) == N * K
@@ -336,3 +337,138 @@ def test_force_margin_needs_the_exact_cone():
     with pytest.raises(ValueError, match="force_margin = 0.1: applies to cone = 'exact' only"):
         F.Options(cone="polyhedral", twist_variables=True, force_margin=0.1)
     F.Options(cone="polyhedral", twist_variables=True, force_margin=0.0)   # the default is fine
+
+
+# --- pair forces and carried speeds (Options.edge_pairs, Options.carried_steps) ---------------------
+
+BUNDLED = ("square", "t_shape", "l_shape")
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_pair_generators_give_every_pushers_edge_wrench(name):
+    # sum_k lam_k w_k = (PAIR_MAP lam) G for every pusher: the 4th direction of lam changes no wrench.
+    scenario = load_scenario(name)
+    rng = np.random.default_rng(5)
+    for pusher in scenario.pushers:
+        generators = mechanics.edge_pair_generators(pusher)
+        assert generators is not None
+        edges = mechanics.edge_wrenches(pusher)
+        for lam in rng.uniform(0.0, 2.0, size=(20, 4)):
+            np.testing.assert_allclose((mechanics.PAIR_MAP @ lam) @ generators, lam @ edges, atol=1e-12)
+        flat = np.array([1.0, -1.0, -1.0, 1.0])             # moves tangential force between the ends
+        np.testing.assert_allclose(mechanics.PAIR_MAP @ flat, 0.0, atol=1e-15)
+        np.testing.assert_allclose(flat @ edges, 0.0, atol=1e-12)
+
+
+def test_pair_generators_refuse_contacts_off_the_tangent_line(square):
+    import dataclasses
+    pusher = square.pushers[0]
+    bent = dataclasses.replace(pusher, contacts=np.array(pusher.contacts) + np.array([[0.0, 0.0], [0.0, 0.0]])
+                               + 0.01 * np.outer([0.0, 1.0], pusher.normal))
+    assert mechanics.edge_pair_generators(bent) is None
+
+
+def _lam_exists(c, f):
+    """LP: is there lam >= 0 with PAIR_MAP lam = c and lam_k >= f sum lam?"""
+    from scipy.optimize import linprog
+    rows = -(np.eye(4) - f * np.ones((4, 4)))
+    result = linprog(np.zeros(4), A_ub=rows, b_ub=np.zeros(4), A_eq=mechanics.PAIR_MAP, b_eq=c,
+                     bounds=[(0, None)] * 4, method="highs")
+    return result.status == 0
+
+
+@pytest.mark.parametrize("f", [0.0, 0.1, 0.2])
+def test_pair_cone_rows_are_exactly_the_image_of_the_edge_cone(square, f):
+    # The program's linear rows on c hold iff some lam with lam_k >= f sum lam has those pair forces,
+    # and the canonical split is such a lam.
+    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=1, force_margin=f))
+    assert program.lam is None and program.pairs.shape == (1, len(square.pushers), 3)
+    names = {v.get_name() for v in program.pairs[0, 0]}
+    rows = [b for b in program.prog.linear_constraints() if {v.get_name() for v in b.variables()} == names]
+    assert len(rows) == 1
+
+    def holds(c):
+        evaluator = rows[0].evaluator()
+        value = evaluator.Eval(np.asarray(c, float))
+        return bool(np.all(value >= evaluator.lower_bound() - 1e-12) and np.all(value <= evaluator.upper_bound()))
+
+    rng = np.random.default_rng(7)
+    c12 = rng.uniform(0, 1, size=(400, 2))
+    candidates = np.column_stack([c12, rng.uniform(-1.2, 1.2, 400) * c12.sum(axis=1)])
+    inside = 0
+    for c in candidates:
+        # Keep clear of the boundary, where the LP and the rows differ only by rounding.
+        total = c[0] + c[1]
+        slack = min(c[0] - 2 * f * total, c[1] - 2 * f * total, (1 - 4 * f) * total - abs(c[2]))
+        if abs(slack) < 1e-6:
+            continue
+        assert holds(c) == _lam_exists(c, f)
+        if holds(c):
+            inside += 1
+            lam = mechanics.edge_pair_split(c, f)
+            np.testing.assert_allclose(mechanics.PAIR_MAP @ lam, c, atol=1e-12)
+            assert np.all(lam >= f * lam.sum() - 1e-12)
+    assert 10 < inside < 390
+    # Edge forces that meet the margin map into the rows.
+    for lam in rng.uniform(0, 1, size=(50, 4)):
+        lam = f * lam.sum() + (1 - 4 * f) * lam
+        assert holds(mechanics.PAIR_MAP @ lam)
+
+
+def _expression_values(program, values_by_name):
+    """Values of every ExpressionConstraint and ExpressionCost of `program` at named variable values."""
+    prog = program.prog
+    x = np.array([values_by_name[v.get_name()] for v in prog.decision_variables()])
+    constraints = [prog.EvalBinding(b, x) for b in prog.GetAllConstraints()
+                   if type(b.evaluator()).__name__ == "ExpressionConstraint"]
+    costs = [prog.EvalBinding(b, x) for b in prog.GetAllCosts()]
+    return np.concatenate(constraints), np.concatenate(costs)
+
+
+@pytest.mark.parametrize("name", ["square", "l_shape"])
+def test_pairs_and_carried_speeds_are_the_four_edge_program_at_mapped_points(name):
+    # Same limit-surface values, dynamics residuals and costs at random points, with c = PAIR_MAP lam
+    # and w = p speed: the same twist set, the same program.
+    scenario = load_scenario(name)
+    N = 3
+    old = F.build_program(scenario, options=F.Options(num_steps=N, edge_pairs=False, carried_steps=False))
+    new = F.build_program(scenario, options=F.Options(num_steps=N))
+    assert old.pairs is None and old.carried is None and new.lam is None
+    K = new.pusher_ids.shape[1]
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        lam = rng.uniform(0, 1.5, size=(N, K, 4))
+        speed = rng.uniform(0, 0.06, size=(N, K))
+        p = rng.dirichlet(np.ones(K), size=N)
+        values = {}
+        for v in old.prog.decision_variables():
+            values[v.get_name()] = rng.uniform(-0.03, 0.03)
+        for n in range(N):
+            for k in range(K):
+                values.update({v.get_name(): x for v, x in zip(old.lam[n, k], lam[n, k])})
+                values.update({v.get_name(): x for v, x in zip(new.pairs[n, k], mechanics.PAIR_MAP @ lam[n, k])})
+                values[old.speed[n, k].get_name()] = speed[n, k]
+                values[new.carried[n, k].get_name()] = p[n, k] * speed[n, k]
+                values[old.p[n, k].get_name()] = p[n, k]
+        values[old.T.get_name()] = rng.uniform(0.5, 2.5)
+        constraints_old, costs_old = _expression_values(old, values)
+        constraints_new, costs_new = _expression_values(new, values)
+        np.testing.assert_allclose(constraints_new, constraints_old, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(costs_new, costs_old, rtol=1e-12, atol=1e-15)
+
+
+def test_relaxed_solution_reports_edge_forces_and_speeds(square):
+    # Program.solution gives the 4 edge forces (canonical split) and speed = w / p, as before.
+    from drake_prepush import solve
+    program = F.build_program(square, options=F.Options(num_steps=2, force_margin=0.1))
+    start, goal = np.array([0.01, 0.0, 0.0]), square.problem.goal
+    program.set_problem(start, goal)
+    solve.initial_guess(program, start, goal)
+    result = solve.SnoptSolver().Solve(program.prog, program.prog.initial_guess(), None)
+    solution = program.solution(result)
+    pairs = result.GetSolution(program.pairs.reshape(-1)).reshape(program.pairs.shape)
+    np.testing.assert_allclose(np.einsum("ce,nke->nkc", mechanics.PAIR_MAP, solution["lam"]), pairs, atol=1e-12)
+    assert np.all(solution["lam"] >= 0.1 * solution["lam"].sum(axis=2, keepdims=True) - 1e-6)
+    carried = result.GetSolution(program.carried.reshape(-1)).reshape(program.carried.shape)
+    np.testing.assert_allclose(solution["speed"] * solution["p"], carried, rtol=1e-12)
+    assert np.all(solution["speed"] <= 0.06 + 1e-6)

@@ -255,7 +255,9 @@ def test_initial_guess_satisfies_the_margin_constraints(square):
     program.set_problem(SQUARE_START, square.problem.goal)
     guess = solve.initial_guess(program, SQUARE_START, square.problem.goal)
     prog = program.prog
-    rows = [b for b in prog.linear_constraints() if all(v.get_name().startswith("lam(") for v in b.variables())]
+    # The relaxed program holds pair forces c (formulation.Options.edge_pairs): one block of rows per pusher.
+    assert program.pairs is not None
+    rows = [b for b in prog.linear_constraints() if all(v.get_name().startswith("c(") for v in b.variables())]
     assert len(rows) == 3 * len(square.pushers)
     for binding in rows:
         assert prog.CheckSatisfied(binding, guess, 1e-12)
