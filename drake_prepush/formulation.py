@@ -176,6 +176,10 @@ class Options:
                                          # (fraction in [0, 0.25); 0: the paper's cone, its edges included)
     edge_pairs: bool = True              # exact cone, continuous p, xi as expressions: each pusher's force as
                                          # 3 pair forces instead of 4 edge forces (the 4th changes no wrench)
+    variable_scaling: bool = True        # solver scaling (MathematicalProgram.SetVariableScaling): the states
+                                         # in units of half the pad region's extent (x, z, and theta in rad by
+                                         # the same number, as measured best), speeds and carried speeds in
+                                         # units of speed_limit_mps; the program's values are unchanged
     carried_steps: bool = True           # exact cone, transcription, continuous p, xi as expressions: the
                                          # carried speed w = p * speed is the variable (0 <= w <= vmax p),
                                          # speed = w / p (exactly equivalent; lowers the dynamics' degree)
@@ -683,6 +687,10 @@ def _build(scenario, start, goal, options) -> Program:
         speed = prog.NewContinuousVariables(N * K, "speed").reshape(N, K)
         prog.AddBoundingBoxConstraint(0.0, vmax, speed.reshape(-1))   # |xi_scaled| = speed <= vmax
     steps = np.empty((N, K, 3), dtype=object) if use_carried else None   # p xi, scaled (carried steps)
+    if options.variable_scaling:
+        speed_variables = carried if use_carried else (speed if options.cone == "exact" else None)
+        for v in ([] if speed_variables is None else speed_variables.reshape(-1)):
+            prog.SetVariableScaling(v, vmax)
 
     budget = scenario.grasp.friction_budget_N
     re = scenario.grasp.torsion_radius_m
@@ -717,6 +725,12 @@ def _build(scenario, start, goal, options) -> Program:
     if options.transcription:
         P_vars = prog.NewContinuousVariables(N, 3, "P")
         P = np.vstack([start_vars[None, :], P_vars])
+        if options.variable_scaling:
+            # SNOPT sees O(1) states (m and rad are 20-100 times smaller than the other variables).
+            bounds = scenario.pad_region.bounds
+            state_scale = 0.5 * float(max(bounds[2] - bounds[0], bounds[3] - bounds[1]))
+            for v in P_vars.reshape(-1):
+                prog.SetVariableScaling(v, state_scale)
         fast = options.cone == "exact" and options.vectorised and not twist_variables
         for n in range(N):
             if options.cone == "exact":

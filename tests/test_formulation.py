@@ -472,3 +472,20 @@ def test_relaxed_solution_reports_edge_forces_and_speeds(square):
     carried = result.GetSolution(program.carried.reshape(-1)).reshape(program.carried.shape)
     np.testing.assert_allclose(solution["speed"] * solution["p"], carried, rtol=1e-12)
     assert np.all(solution["speed"] <= 0.06 + 1e-6)
+
+
+def test_variable_scaling_covers_states_and_speeds(square):
+    # Solver scaling only (SetVariableScaling): states by half the pad region's extent, speeds by vmax.
+    vmax = F.Options().speed_limit_mps
+    for options in (F.Options(num_steps=3), F.Options(num_steps=3, pushers=(0, 1, 2))):
+        program = F.build_program(square, options=options)
+        scaling = program.prog.GetVariableScaling()
+        index = program.prog.FindDecisionVariableIndex
+        for v in np.asarray(program.P[1:]).reshape(-1):
+            assert scaling[index(v)] == pytest.approx(0.04)
+        speeds = program.carried if program.carried is not None else program.speed
+        for v in speeds.reshape(-1):
+            assert scaling[index(v)] == pytest.approx(vmax)
+        assert len(scaling) == program.P[1:].size + speeds.size
+    plain = F.build_program(square, options=F.Options(num_steps=3, variable_scaling=False))
+    assert plain.prog.GetVariableScaling() == {}
