@@ -141,7 +141,7 @@ def _solution_arrays(program: Program, get) -> dict:
     p = np.rint(get(program.p)).astype(float)
     speed = None if program.speed is None else get(program.speed)
     T = float(program.T) if isinstance(program.T, float) else float(get(program.T))
-    return {"p": p, "lam": get(program.lam), "speed": speed, "T": T}
+    return {"p": p, "lam": program.lam_values(get), "speed": speed, "T": T}
 
 
 def _plan_from(program: Program, arrays: dict, start, goal, *, solver: str, status: str, time_s: float,
@@ -378,7 +378,7 @@ def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
             else:
                 weights = edge_force_scale(scenario, m, pad, uniform) * uniform / budget
                 speed = 0.0
-            prog.SetInitialGuess(program.lam[n, k], weights)
+            program.set_lam_guess(n, k, weights)
             prog.SetInitialGuess(program.speed[n, k], speed)
         prog.SetInitialGuess(program.p[n], [assignment[program.p[n, k]] for k in range(K)])
     psi = getattr(program, "psi", None)

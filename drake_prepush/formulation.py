@@ -175,7 +175,8 @@ class Options:
     force_margin: float = 0.0            # exact cone: each edge force lam_k >= force_margin * sum_j lam_j
                                          # (fraction in [0, 0.25); 0: the paper's cone, its edges included)
     edge_pairs: bool = True              # exact cone, continuous p, xi as expressions: each pusher's force as
-                                         # 3 pair forces instead of 4 edge forces (the 4th changes no wrench)
+                                         # 3 pair forces instead of 4 edge forces (the 4th changes no wrench;
+                                         # measured no faster in the polish, which keeps lam)
     variable_scaling: bool = True        # solver scaling (MathematicalProgram.SetVariableScaling): the states
                                          # in units of half the pad region's extent (x, z, and theta in rad by
                                          # the same number, as measured best), speeds and carried speeds in
@@ -624,8 +625,9 @@ def _build(scenario, start, goal, options) -> Program:
     generators = None
     if (options.edge_pairs and options.cone == "exact" and relaxed_p and not twist_variables
             and not options.vectorised):
-        generators = [mechanics.edge_pair_generators(scenario.pushers[int(m)]) for m in pusher_ids[0]]
-        if any(g is None for g in generators):
+        generators = {int(m): mechanics.edge_pair_generators(scenario.pushers[int(m)])
+                      for m in np.unique(pusher_ids)}
+        if any(g is None for g in generators.values()):
             generators = None
     lam = pairs = None
     lam_max = options.generator_max if options.cone == "polyhedral" else options.pusher_force_max
@@ -707,7 +709,8 @@ def _build(scenario, start, goal, options) -> Program:
                     prog.AddConstraint(_as_expression(residual), 0.0, 0.0)
             else:
                 if pairs is not None:
-                    u = mechanics.support_wrench_of(scenario, pad, budget * (pairs[n, k] @ generators[k]))
+                    u = mechanics.support_wrench_of(scenario, pad,
+                                                    budget * (pairs[n, k] @ generators[int(pusher_ids[n, k])]))
                 else:
                     u = mechanics.support_wrench(scenario, pusher, pad, budget * lam[n, k])
                 prog.AddConstraint(_as_expression(mechanics.limit_surface_value(scenario, u)), 1.0, 1.0)

@@ -241,7 +241,7 @@ def _warm_start_polish(polish: Program, relaxed: dict, chosen, start, goal) -> N
         if polish.twist_variables:
             _set(prog, polish.xi[n, 0], np.clip(relaxed["p"][n, m] * twist * polish.scale,
                                                 -polish.options.speed_limit_mps, polish.options.speed_limit_mps))
-        _set(prog, polish.lam[n, 0], relaxed["lam"][n, m])
+        polish.set_lam_guess(n, 0, relaxed["lam"][n, m])
         if polish.speed is not None:
             prog.SetInitialGuess(polish.speed[n, 0], relaxed["p"][n, m] * relaxed["speed"][n, m])
 
