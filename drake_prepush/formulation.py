@@ -114,6 +114,11 @@ becomes lambda_kl * (number of switches) = lambda_kl * sum_n (1 - p_{n+1} . p_n)
 With ``pushers`` (a fixed pusher per segment, used by the polish and by a
 branch-and-bound leaf) each segment keeps only that pusher with p = 1.
 
+Solver scaling (``variable_scaling``, on by default; values unchanged): SNOPT
+sees the states P_1..P_N in units of half the pad region's extent and the
+speeds (or carried speeds) in units of the speed limit, O(1) like p, the
+forces and T (MathematicalProgram.SetVariableScaling).
+
 Derivatives are exact: linear, bilinear and smooth terms are symbolic
 expressions that Drake differentiates and evaluates in C++; the motion-cone
 exact cone is polynomial (symbolic); the polyhedral cone, which needs the
@@ -491,7 +496,6 @@ class Program:
     relief_box: Any = None          # pins the cover reliefs of segment 0 (non-convex, region cover/sigmoid)
     carried: Any = None             # (N, K) carried speeds w = p * speed (Options.carried_steps), m/s; then
                                     # `speed` holds the Expressions w / p
-
     pairs: Any = None               # (N, K, 3) pair forces (Options.edge_pairs), friction budgets; then
                                     # `lam` is None and the solution's "lam" is their canonical split
 
