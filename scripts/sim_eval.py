@@ -38,7 +38,7 @@ from drake_prepush.scenario import load_scenario
 OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
 
 
-def simulate(plan_dict: dict, mode: str, pads: str = "hydroelastic") -> dict:
+def simulate(plan_dict: dict, mode: str, pads: str = "spheres") -> dict:
     from drake_prepush.systems.planfile import segments_leaving_region
 
     plan, result, tracking = execute(plan_dict, "<sim_eval>", mode, pads)
@@ -87,8 +87,8 @@ def main(argv=None) -> int:
                         help="NLP: least fraction of the total pusher force on each friction-cone edge, "
                         f"in [0, 0.25) (default {FORCE_MARGIN:g}; 0: the paper's cone)")
     parser.add_argument("--mode", choices=("closed", "open"), default="closed", help="executor mode")
-    parser.add_argument("--pads", choices=("hydroelastic", "spheres"), default="hydroelastic",
-                        help="pad contact model of the station (default hydroelastic)")
+    parser.add_argument("--pads", choices=("spheres", "hydroelastic"), default="spheres",
+                        help="pad contact model of the station (default spheres)")
     parser.add_argument("--out", default="sim_eval.json", help="per-run rows (default sim_eval.json)")
     args = parser.parse_args(argv)
 

@@ -41,9 +41,9 @@ def add_arguments(parser) -> None:
                              "correct the shortfall (default); open: replay twist * duration")
     parser.add_argument("--time-step", type=float, default=1e-3, metavar="S",
                         help="plant time step in s (default 1e-3)")
-    parser.add_argument("--pads", choices=("hydroelastic", "spheres"), default="hydroelastic",
-                        help="pad contact model: compliant-hydroelastic discs (default) or a ring of point "
-                             "contacts at radius e r (about 2x faster, more creep under gravity torque)")
+    parser.add_argument("--pads", choices=("spheres", "hydroelastic"), default="spheres",
+                        help="pad contact model: a ring of 24 point contacts per pad at radius e r (default) "
+                             "or compliant-hydroelastic discs (about 1.5x slower, somewhat more creep)")
     parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
 
 

@@ -78,7 +78,7 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
     return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
 
 
-def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "hydroelastic") -> tuple:
+def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "spheres") -> tuple:
     """Runs a plan dict on a fresh station: (parsed plan, result, tracking distance to the planned end).
 
     A run that fails (object dropped, solver trouble) returns the result kept in its error. Shared

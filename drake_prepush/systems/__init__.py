@@ -3,7 +3,7 @@
 Modules, in the order they build on each other:
   panda     -- the primitive Panda URDF generated from the FCI kinematics (no mesh files needed);
   models    -- the object (extruded scenario polygon) and the fixture slabs (one per pusher);
-  station   -- the diagram: discrete SAP MultibodyPlant + SceneGraph, hydroelastic pads, force-limited
+  station   -- the diagram: discrete SAP MultibodyPlant + SceneGraph, point-contact pads, force-limited
                pinch, joint PD, DifferentialInverseKinematicsIntegrator, optional MeshcatVisualizer;
   planfile  -- plan files read for execution and checked against the station's scenario;
   execute   -- plan -> gripper motion (transfer, approach, push, retract), the in-grasp pose log.

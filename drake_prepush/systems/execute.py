@@ -26,6 +26,15 @@ In closed mode the last segment's push and corrections aim at the goal itself (`
 plan that stops short of it by up to its epsilon is finished by the feedback; `tracking` in
 sim_eval (the distance to the plan's own final state) then includes that difference.
 
+Short correction pushes move the pad less than commanded (the arm's PD deflection takes up part of a
+short command: measured 20-70 %); with `correction_adapt` each correction is scaled by the inverse of
+the fraction the previous one achieved (at most 3x). When the last pusher's cone cannot close the
+remaining error (more than `finish_tolerance`), but another pusher's cone at the measured state holds a
+displacement that removes at least half of it, the executor finishes there: retract, transfer,
+approach, corrections aimed at the goal (`finish_elsewhere`, Executor._finish_elsewhere, recorded in
+ExecutionResult.finish). Measured on the 15 sim_eval plans (24-sphere pads): success at 5e-4 13/15
+with neither, 13/15 with the finish alone, 12/15 with the scaling alone, 14/15 with both.
+
 A segment that plans no motion (a zero twist, as the relaxation leaves on some pusher) is skipped:
 executing it would only transfer the object to that pusher's station and back, off the faces.
 
@@ -78,6 +87,7 @@ class ExecutionConfig:
     # be pushed on, an overshoot often not, so undershooting corrections converge where full ones
     # overshoot (sim_eval, 15 pairs: 0.6 with 4 corrections 13/15 at 5e-4, 1.0 with 3 11/15).
     correction_gain: float = 0.6
+    correction_adapt: bool = True       # scale each correction by the previous one's achieved fraction (_correct)
     correction_cone: str = "either"     # "exact" or "either" (exact, else polyhedral), see _in_cone
     projection_metric: str = "goal"     # "goal" (d's weights) or "cone" (mechanics.scaling), see _in_cone
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
@@ -86,6 +96,9 @@ class ExecutionConfig:
     last_target: str = "goal"           # closed mode, last segment: "goal" or "plan" (its planned end state)
     skip_still_segments: bool = True    # a segment that plans no motion (zero twist) is not executed: no
                                         # transfer to its pusher, during which the object creeps in the grasp
+    finish_elsewhere: bool = True       # closed mode: finish on another pusher when the last one's cone
+                                        # cannot close the remaining error (Executor._finish_elsewhere)
+    finish_tolerance: float = 2.5e-4    # goal-distance units (m): below this the plan is finished as it is
 
 
 @dataclass
@@ -118,6 +131,7 @@ class ExecutionResult:
     failure: str | None = None
     released_state: list = field(default_factory=list)   # after the retract, off every face
     released_goal_distance: float = float("nan")
+    finish: dict = field(default_factory=dict)   # the final correction on another pusher, if one ran
     log: list = field(default_factory=list)   # rows, see LOG_COLUMNS
 
     def to_dict(self) -> dict:
@@ -153,6 +167,8 @@ class Executor:
             raise ValueError(f"mode = {self.config.mode!r}: expected 'closed' or 'open'")
         if self.config.last_target not in ("goal", "plan"):
             raise ValueError(f"last_target = {self.config.last_target!r}: expected 'goal' or 'plan'")
+        if not self.config.finish_tolerance >= 0:
+            raise ValueError(f"finish_tolerance = {self.config.finish_tolerance!r}: expected a goal distance >= 0")
         self.simulator = Simulator(station.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -304,6 +320,95 @@ class Executor:
             return exact_step
         return weights @ solution.twists
 
+    def _correct(self, pusher_index: int, target_state, X_WO: RigidTransform, y_offset: float,
+                 label: str) -> tuple[int, list]:
+        """Up to `corrections` short pushes towards `target_state` on the pusher's face, each
+        `correction_gain` of the measured error projected on the motion cone at the measured state
+        (`_in_cone`). With `correction_adapt`, a push is scaled by the inverse of the fraction of its
+        command that the previous one achieved (along its command, clipped to [1/3, 1]): short
+        commands move the pad less than commanded while the arm's PD deflection builds up.
+        Returns (corrections used, goal distance to the target before each)."""
+        cfg = self.config
+        used, trace, efficiency = 0, [], 1.0
+        zero = np.zeros(3)
+        metric = np.array([self.weights.lambda_s, self.weights.lambda_s, self.weights.lambda_theta])
+        for attempt in range(1, cfg.corrections + 1):
+            state = self.in_grasp()
+            error = target_state - state
+            trace.append(float(self.weights.goal_distance(error, zero)))
+            if trace[-1] <= cfg.correction_tolerance:
+                break
+            step = self._in_cone(pusher_index, state, cfg.correction_gain * error)
+            if self.weights.goal_distance(step, zero) <= cfg.correction_tolerance:
+                break                  # the cone allows no useful correction from here
+            used = attempt
+            self.phase = f"{label} correction {used}"
+            command = self._command_state(X_WO)
+            scaled = step / efficiency
+            self._push(X_WO, command, command + scaled, y_offset)
+            self._hold(cfg.hold_s)
+            if cfg.correction_adapt:
+                moved = (self.in_grasp() - state) * metric
+                asked = scaled * metric
+                efficiency = float(np.clip(moved @ asked / (asked @ asked), 1.0 / 3.0, 1.0))
+        return used, trace
+
+    def _go_to_face(self, pusher_index: int, current: int) -> None:
+        """Transfer to `pusher_index`'s station (if the object is at another one), approach its face
+        with the preload and let the contact settle."""
+        st, cfg = self.station, self.config
+        pusher = st.scenario.pushers[pusher_index]
+        if pusher_index != current:
+            self.phase = f"transfer to {pusher.name}"
+            distance = float(np.linalg.norm(st.station_hover(pusher_index) - self.object_pose().translation()))
+            self._move_object_to(st.station_hover(pusher_index), 1.5 * distance / cfg.transfer_speed_mps)
+        self.phase = f"approach {pusher.name}"
+        normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
+        gap = st.config.layout.gap_m
+        self._move_object_to(st.station_hover(pusher_index) - normal_W * (gap + cfg.preload_m),
+                             1.5 * (gap + cfg.preload_m) / cfg.approach_speed_mps)
+        self._hold(cfg.hold_s)
+
+    def _finish_elsewhere(self, goal, pusher_index: int, result: "ExecutionResult") -> int:
+        """After the last segment (closed mode): when the measured state is still more than
+        `finish_tolerance` from the goal and the motion cone of another pusher, at that state, holds
+        a displacement that removes at least half of the error (the last pusher's corrections stopped
+        where its own cone could not), retract, transfer to that pusher, approach its face and push up
+        to `corrections` corrections (each `correction_gain` of the measured error, projected on its
+        cone) aimed at the goal, then relax. Returns the pusher whose face the object ends on.
+        Recorded in result.finish."""
+        cfg, st = self.config, self.station
+        pushers = st.scenario.pushers
+        state = self.in_grasp()
+        error = np.asarray(goal, float) - state
+        before = self.weights.goal_distance(error, np.zeros(3))
+        if before <= cfg.finish_tolerance:
+            return pusher_index
+        options = [(self.weights.goal_distance(error - self._in_cone(m, state, error), np.zeros(3)), m)
+                   for m in range(len(pushers)) if m != pusher_index]
+        if not options:
+            return pusher_index
+        predicted, chosen = min(options)
+        if predicted > 0.5 * before:
+            return pusher_index
+        gap = st.config.layout.gap_m
+        self.phase = f"retract {pushers[pusher_index].name}"
+        self._move_object_to(st.station_hover(pusher_index), 1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
+        self._go_to_face(chosen, pusher_index)
+        X_WO = self.object_pose()
+        y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
+        arrived = self.in_grasp()
+        used, trace = self._correct(chosen, np.asarray(goal, float), X_WO, y_offset,
+                                    f"finish ({pushers[chosen].name})")
+        self.phase = f"relax {pushers[chosen].name}"
+        self._relax()
+        result.finish = {"pusher": pushers[chosen].name, "distance_before": float(before),
+                         "predicted": float(predicted),
+                         "distance_on_arrival": float(self.weights.goal_distance(arrived, goal)),
+                         "corrections_used": used, "distances": trace,
+                         "distance_after": float(self.weights.goal_distance(self.in_grasp(), goal))}
+        return chosen
+
     @staticmethod
     def _still(segment) -> bool:
         """True when the segment plans no motion of the pad (its twist is zero)."""
@@ -367,22 +472,12 @@ class Executor:
                         deviation=self.weights.goal_distance(state, segment.end_state), skipped=True))
                     continue
                 following = next((i for i in active if i > index), None)
-                normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
                 gap = st.config.layout.gap_m
                 contact_held = previous is not None and segments[previous].pusher == segment.pusher
                 previous = index
                 if not contact_held:
-                    if segment.pusher != current:
-                        self.phase = f"transfer to {pusher.name}"
-                        distance = float(np.linalg.norm(st.station_hover(segment.pusher)
-                                                        - self.object_pose().translation()))
-                        self._move_object_to(st.station_hover(segment.pusher),
-                                             1.5 * distance / cfg.transfer_speed_mps)
-                        current = segment.pusher
-                    self.phase = f"approach {pusher.name}"
-                    target = st.station_hover(segment.pusher) - normal_W * (gap + cfg.preload_m)
-                    self._move_object_to(target, 1.5 * (gap + cfg.preload_m) / cfg.approach_speed_mps)
-                    self._hold(cfg.hold_s)
+                    self._go_to_face(segment.pusher, current)
+                    current = segment.pusher
                 self.phase = f"push {index} ({pusher.name})"
                 X_WO = self.object_pose()
                 y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
@@ -406,19 +501,8 @@ class Executor:
                 self._hold(cfg.hold_s)
                 used = 0
                 if cfg.mode == "closed":
-                    for attempt in range(1, cfg.corrections + 1):
-                        state = self.in_grasp()
-                        error = target_state - state
-                        if self.weights.goal_distance(error, np.zeros(3)) <= cfg.correction_tolerance:
-                            break
-                        step = self._in_cone(segment.pusher, state, cfg.correction_gain * error)
-                        if self.weights.goal_distance(step, np.zeros(3)) <= cfg.correction_tolerance:
-                            break                  # the cone allows no useful correction from here
-                        used = attempt
-                        self.phase = f"push {index} ({pusher.name}) correction {used}"
-                        command = self._command_state(X_WO)
-                        self._push(X_WO, command, command + step, y_offset)
-                        self._hold(cfg.hold_s)
+                    used, _ = self._correct(segment.pusher, target_state, X_WO, y_offset,
+                                            f"push {index} ({pusher.name})")
                 achieved_end = self.in_grasp()
                 reports.append(SegmentReport(
                     index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
@@ -432,6 +516,9 @@ class Executor:
                     # it would spring the pad back while the face still holds the object, a slip.
                     self.phase = f"relax {pusher.name}"
                     self._relax()
+                    at = segment.pusher
+                    if last and cfg.mode == "closed" and cfg.finish_elsewhere:
+                        at = self._finish_elsewhere(plan.goal, segment.pusher, result)
                     if last:
                         # The plan ends here, on its last face, the arm no longer pushing ([P]
                         # measures the pose at the end of the trajectory and describes no retract).
@@ -440,9 +527,8 @@ class Executor:
                         result.goal_distance = self.weights.goal_distance(final, plan.goal)
                         result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps)
                                           for eps in SUCCESS_THRESHOLDS}
-                    self.phase = f"retract {pusher.name}"
-                    self._move_object_to(st.station_hover(segment.pusher),
-                                         1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
+                    self.phase = f"retract {scenario.pushers[at].name}"
+                    self._move_object_to(st.station_hover(at), 1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
             # Released: held only by the pads, off every face. Measured soon, as the object creeps in
             # the grasp under its gravity torque (an artefact of SAP's regularised friction: ~7 mrad/s
             # at a third of the torsional limit with the default pad mesh, none in real friction).

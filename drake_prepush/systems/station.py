@@ -5,14 +5,25 @@
 
 Settings follow drake-notes.md, which measured them on this kind of machine:
 * discrete MultibodyPlant, SAP (`lagged`), 1 ms step, `hydroelastic_with_fallback`;
-* pads are compliant-hydroelastic discs (torsional friction comes from the pressure patch; a point
-  contact per pad has none and fails), the object is rigid-hydroelastic, the fixture slabs compliant
-  (E = 1e8 Pa) so that object-fixture contact never falls back to rigid-rigid point contact;
+* pads: by default a ring of 24 point contacts (small spheres) per pad at radius e r, whose torsional
+  limit is exactly the planner's mu F e r (a single point contact per pad has no torsional friction and
+  fails); `pad_contact="hydroelastic"` makes them compliant-hydroelastic discs instead (torsion from the
+  pressure patch). The object is rigid-hydroelastic and the fixture slabs compliant (E = 1e8 Pa), so
+  object-fixture contact is hydroelastic (a line contact with its pressure patch), never rigid-rigid;
 * the arm's own PD actuators (implicit in SAP, so stiff gains are stable) track DiffIK's positions;
   gravity is disabled on the robot in place of the Panda's gravity compensation;
 * the pinch: both fingers are driven towards closed by a PD whose effort limit is the per-finger
   normal force, so each pad presses with F = friction_budget / (2 mu_s) and the grasp's friction
   budget 2 mu_s F equals the planner's mu_s F_N (Eq. 3).
+
+Creep in the grasp: SAP regularises friction (its sigma, fixed inside Drake), so a sticking contact
+slips at a speed proportional to the tangential force it carries. A held object under its gravity torque
+therefore turns slowly in the grasp, at a rate inversely proportional to the number of contact points the
+pads' force is spread over: measured at rest on sim_square, 6.4 / 3.2 / 1.6 / 0.8 mrad/s with 6 / 12 / 24 /
+48 spheres per pad, and 1.2 / 2.5 / 6.1 mrad/s for hydroelastic pads with pad_resolution_ratio 0.5 / 1.0 /
+2.0 (coarser mesh, fewer contact polygons). The contact stiffness, stiction tolerance and near-rigid
+threshold do not change it. 24 spheres creep less than the hydroelastic pads' default mesh and simulate
+about 1.5x faster than them (sim_eval: 1.4-1.5x against 0.9-1.1x real time, with the same success).
 
 Pad size: for a uniform-pressure disc of radius a the largest torque is mu F (2/3) a per pad, while the
 planner's limit surface allows budget * e * r (mechanics.md 2.1). The simulated pad radius is therefore
@@ -96,8 +107,8 @@ class StationConfig:
     # object's creep in the grasp grows with it (sim_square at rest: 1.2 / 2.5 / 6.1 mrad/s at
     # 0.5 / 1.0 / 2.0), so 2.0, though 1.2-1.6x real time, fails the grasp-hold test.
     pad_resolution_ratio: float = 1.0
-    pad_contact: str = "hydroelastic"   # or "spheres": a ring of point contacts per pad
-    pad_sphere_count: int = 6
+    pad_contact: str = "spheres"        # a ring of point contacts per pad, or "hydroelastic" discs
+    pad_sphere_count: int = 24          # per pad; the creep in the grasp falls as 1 / count (docstring)
     pad_sphere_radius_m: float = 0.001
     point_stiffness_N_per_m: float = 1e6
     ik_time_step_s: float = 5e-3        # DiffIK at 200 Hz: drake-notes measured 0.6 mm tracking, +25 % speed
@@ -286,6 +297,8 @@ def build_station(scenario: Scenario, config: StationConfig | None = None,
     object_instance = plant.AddModelInstance("object")
     object_body = plant.AddRigidBody("object", object_instance, models.object_spatial_inertia(scenario))
     object_props = _contact_properties(_OBJECT_FRICTION, None, 0.005, config.dissipation_s_per_m)
+    if config.pad_contact == "spheres":   # pad-object point contacts: both sides' stiffness set (combined in series)
+        object_props.AddProperty("material", "point_contact_stiffness", config.point_stiffness_N_per_m)
     for index, (X_OG, shape) in enumerate(models.object_shapes(scenario)):
         plant.RegisterCollisionGeometry(object_body, X_OG, shape, f"piece{index}", object_props)
         plant.RegisterVisualGeometry(object_body, X_OG, shape, f"piece{index}", [0.2, 0.45, 0.85, 1.0])

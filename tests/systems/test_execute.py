@@ -112,3 +112,33 @@ def test_bad_execution_settings_name_the_field(square):
     station = build_station(square)
     with pytest.raises(ValueError, match="last_target = 'end': expected 'goal' or 'plan'"):
         Executor(station, ExecutionConfig(last_target="end"))
+
+
+def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(square):
+    # The floor segment ends 1 mm below the goal: the floor can only push the pad down in the object
+    # (towards itself), the ceiling can push it up. With last_target="plan" the floor push aims at its
+    # own planned end, so the remaining 1 mm is left to the finish.
+    moving = handmade_plan(square, [0.0, 0.004, 0.0], [("floor", 0.006, 0.5, 0.0, 0.0)])
+    segment = moving["segments"][0]
+    end = np.array(segment["end_state"])
+    goal = end + np.array([0.0, 0.001, 0.0])
+    plan = make_plan(square, moving["start"], goal, method="handmade", solver="none", status="handmade",
+                     solve_time_s=0.0, pushers=[segment["pusher"]], twists=[segment["twist"]],
+                     durations=[segment["duration_s"]])
+    result = Executor(build_station(square), ExecutionConfig(last_target="plan")).run(parse_plan(plan))
+    assert result.failure is None
+    assert result.finish["pusher"] == "ceiling", result.finish
+    assert result.finish["distance_before"] > 5e-4
+    assert result.goal_distance < 0.5 * result.finish["distance_before"], result.finish
+    assert result.goal_distance == pytest.approx(result.finish["distance_after"], abs=5e-5)
+    phases = [row[1] for row in result.log]
+    assert any(phase.startswith("finish (ceiling) correction") for phase in phases)
+    # Without the finish the error stays.
+    plain = Executor(build_station(square), ExecutionConfig(last_target="plan", finish_elsewhere=False))
+    unfinished = plain.run(parse_plan(plan))
+    assert unfinished.finish == {} and unfinished.goal_distance > 5e-4
+
+
+def test_bad_finish_tolerance_names_the_field(square):
+    with pytest.raises(ValueError, match="finish_tolerance = -1.0: expected a goal distance >= 0"):
+        Executor(build_station(square), ExecutionConfig(finish_tolerance=-1.0))
