@@ -15,11 +15,14 @@ no Meshcat) and prints per object and method:
   rel@5e-4  as s@5e-4, measured after the retract instead (adds the grasp's creep, see simulate)
   rtf       median real-time factor of the simulations (sim time / wall time)
 
-Rows for every run go to --out (JSON). Runs one simulation at a time.
+Rows for every run go to --out (JSON). Runs one simulation at a time. With --pads spheres,hydroelastic
+each plan is simulated with both pad contact models, one after the other, so their real-time factors
+are compared side by side under the same load.
 
 Examples:
   python scripts/sim_eval.py                       # 5 pairs per object, NLP and RRT-MC
   python scripts/sim_eval.py --pairs 2 --methods nlp --objects sim_square
+  python scripts/sim_eval.py --methods nlp --pads spheres,hydroelastic
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from drake_prepush.experiments.simulation import FORCE_MARGIN, execute, pairs, p
 from drake_prepush.scenario import load_scenario
 
 OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
+PAD_MODELS = ("spheres", "hydroelastic")
 
 
 def simulate(plan_dict: dict, mode: str, pads: str = "spheres") -> dict:
@@ -51,12 +55,15 @@ def simulate(plan_dict: dict, mode: str, pads: str = "spheres") -> dict:
 
 
 def summarise(rows: list) -> str:
-    header = (f"{'object':<12} {'method':<6} {'runs':>4} {'planned':>7} {'s@5e-4':>7} {'s@6e-3':>7} "
+    header = (f"{'object':<12} {'method':<6} {'pads':<12} {'runs':>4} {'planned':>7} {'s@5e-4':>7} {'s@6e-3':>7} "
               f"{'med d':>9} {'med track':>9} {'rel@5e-4':>8} {'rtf':>5}")
     lines = [header, "-" * len(header)]
-    keys = sorted({(r["object"], r["method"]) for r in rows}, key=lambda k: (OBJECTS.index(k[0]), k[1]))
-    for name, method in keys:
-        group = [r for r in rows if r["object"] == name and r["method"] == method]
+    order = {name: i for i, name in enumerate(OBJECTS)}
+    keys = sorted({(r["object"], r["method"], r.get("pads", "spheres")) for r in rows},
+                  key=lambda k: (order.get(k[0], len(order)), k[0], k[1], k[2]))
+    for name, method, model in keys:
+        group = [r for r in rows if r["object"] == name and r["method"] == method
+                 and r.get("pads", "spheres") == model]
         simulated = [r for r in group if "sim" in r]
         d = np.array([r["sim"]["goal_distance"] for r in simulated], float)
         d = np.where(np.isfinite(d), d, np.inf)          # a diverged run counts as a failure
@@ -65,7 +72,7 @@ def summarise(rows: list) -> str:
         released = np.array([r["sim"]["released_goal_distance"] for r in simulated], float)
         count = len(group)
         lines.append(
-            f"{name:<12} {method:<6} {count:>4} {sum(r.get('reached', False) for r in group):>4}/{count:<2} "
+            f"{name:<12} {method:<6} {model:<12} {count:>4} {sum(r.get('reached', False) for r in group):>4}/{count:<2} "
             f"{int((d <= 5e-4).sum()):>4}/{count:<2} {int((d <= 6e-3).sum()):>4}/{count:<2} "
             f"{np.median(d) if len(d) else float('nan'):>9.2e} "
             f"{np.nanmedian(track) if len(track) else float('nan'):>9.2e} "
@@ -87,12 +94,17 @@ def main(argv=None) -> int:
                         help="NLP: least fraction of the total pusher force on each friction-cone edge, "
                         f"in [0, 0.25) (default {FORCE_MARGIN:g}; 0: the paper's cone)")
     parser.add_argument("--mode", choices=("closed", "open"), default="closed", help="executor mode")
-    parser.add_argument("--pads", choices=("spheres", "hydroelastic"), default="spheres",
-                        help="pad contact model of the station (default spheres)")
+    parser.add_argument("--pads", default="spheres",
+                        help="pad contact model(s) of the station, comma-separated: spheres (default) and/or "
+                             "hydroelastic; with both, each plan runs on both, one after the other")
     parser.add_argument("--out", default="sim_eval.json", help="per-run rows (default sim_eval.json)")
     args = parser.parse_args(argv)
 
     methods = [m for m in args.methods.split(",") if m]
+    pad_models = [m for m in args.pads.split(",") if m]
+    for model in pad_models:
+        if model not in PAD_MODELS:
+            parser.error(f"--pads {model!r}: expected {' and/or '.join(PAD_MODELS)}, comma-separated")
     if not 0.0 <= args.force_margin < 0.25:
         parser.error(f"--force-margin {args.force_margin!r}: expected a fraction in [0, 0.25)")
     if "rrt" in methods and importlib.util.find_spec("drake_prepush.rrt") is None:
@@ -112,21 +124,25 @@ def main(argv=None) -> int:
                                      args.force_margin)
                 except PrepushError as error:
                     row["plan_error"] = str(error)
-                    rows.append(row)
+                    rows.extend(dict(row, pads=model) for model in pad_models)
                     print(f"{name} #{index} {method}: no plan ({error})", flush=True)
                     continue
                 row.update(reached=bool(plan["reached"]), planned_distance=plan["goal_distance"],
                            segments=len(plan["segments"]), force_margin=plan.get("force_margin"))
-                if plan["segments"]:
-                    row["sim"] = simulate(plan, args.mode, args.pads)
-                    sim = row["sim"]
-                    margin = "" if plan.get("force_margin") is None else f", margin {plan['force_margin']:g}"
-                    print(f"{name} #{index} {method}: planned d {plan['goal_distance']:.2e} "
-                          f"({len(plan['segments'])} segments{margin}), simulated d {sim['goal_distance']:.2e}, "
-                          f"track {sim['tracking_distance']:.2e}, rtf {sim['realtime_factor']:.2f}"
-                          f"{', path of segment(s) %s leaves the object' % sim['segments_leaving_object'] if sim['segments_leaving_object'] else ''}"
-                          f"{', FAILED: ' + sim['failure'] if sim['failure'] else ''}", flush=True)
-                rows.append(row)
+                # The same plan on every pad model, one after the other: their real-time factors
+                # are measured side by side, under the same load.
+                for model in pad_models:
+                    run = dict(row, pads=model)
+                    if plan["segments"]:
+                        run["sim"] = simulate(plan, args.mode, model)
+                        sim = run["sim"]
+                        margin = "" if plan.get("force_margin") is None else f", margin {plan['force_margin']:g}"
+                        print(f"{name} #{index} {method} ({model}): planned d {plan['goal_distance']:.2e} "
+                              f"({len(plan['segments'])} segments{margin}), simulated d {sim['goal_distance']:.2e}, "
+                              f"track {sim['tracking_distance']:.2e}, rtf {sim['realtime_factor']:.2f}"
+                              f"{', path of segment(s) %s leaves the object' % sim['segments_leaving_object'] if sim['segments_leaving_object'] else ''}"
+                              f"{', FAILED: ' + sim['failure'] if sim['failure'] else ''}", flush=True)
+                    rows.append(run)
                 with open(args.out, "w") as handle:
                     json.dump(rows, handle, indent=1)
     print()
