@@ -50,7 +50,7 @@ def simulate(plan_dict: dict, mode: str, pads: str = "spheres") -> dict:
             "final_state": result.final_state, "goal_distance": result.goal_distance,
             "released_goal_distance": result.released_goal_distance,
             "tracking_distance": tracking, "failure": result.failure, "sim_time_s": result.sim_time_s,
-            "wall_time_s": result.wall_time_s, "realtime_factor": result.realtime_factor,
+            "wall_time_s": result.wall_time_s, "realtime_factor": result.realtime_factor, "finish": result.finish,
             "segments": [vars(s) for s in result.segments]}
 
 
