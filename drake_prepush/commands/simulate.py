@@ -103,6 +103,11 @@ def run(args) -> int:
               f"achieved {_fmt(report.achieved_end)}  d = {report.deviation:.2e}"
               f"{f'  ({report.corrections_used} corrections)' if report.corrections_used else ''}"
               f"{'  (no motion planned: skipped)' if report.skipped else ''}")
+    if result.finish:
+        finish = result.finish
+        print(f"finish on {finish['pusher']} (the last pusher's cone could not close the error): "
+              f"d = {finish['distance_before']:.2e} -> {finish['distance_after']:.2e} "
+              f"({finish['corrections_used']} corrections)")
     print(f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
           f"real-time factor {result.realtime_factor:.2f}")
     if failure is not None:
