@@ -14,6 +14,7 @@ from drake_prepush import mechanics
 from drake_prepush.mechanics import (cross2, edge_solution, edge_wrenches, exact_membership,
                                      grasp_holding_half_width, grasp_margin, motion_cone)
 from tests.conftest import vary
+from drake_prepush.scenario import load_scenario
 
 MIRROR = np.diag([-1.0, 1.0, -1.0])
 
@@ -395,3 +396,41 @@ def test_edge_force_fraction_measures_the_distance_from_the_cone_boundary(square
             assert mechanics.edge_force_fraction(square, index, pad, 3.0 * twist) == pytest.approx(fraction, abs=1e-7)
         assert np.isnan(mechanics.edge_force_fraction(square, index, pad, np.zeros(3)))
         assert mechanics.edge_force_fraction(square, index, pad, -uniform) == -np.inf
+
+
+def _weight_floor_by_lp(edges, wrench):
+    """The LP the closed form replaces: max t with edges^T lam = wrench, lam >= 0, lam >= t."""
+    from scipy.optimize import linprog
+
+    count = len(edges)
+    cost = np.zeros(count + 1)
+    cost[-1] = -1.0
+    result = linprog(cost, A_ub=np.hstack([-np.eye(count), np.ones((count, 1))]), b_ub=np.zeros(count),
+                     A_eq=np.hstack([edges.T, np.zeros((3, 1))]), b_eq=wrench,
+                     bounds=[(0, None)] * count + [(None, np.abs(wrench).sum() + 1.0)], method="highs")
+    return float(-result.fun) if result.status == 0 else -np.inf
+
+
+@pytest.mark.parametrize("name", ["square", "t_shape", "l_shape"])
+def test_largest_weight_floor_closed_form_equals_the_lp(name):
+    # Wrenches from edge weights of both signs: inside the cone (a floor > 0), on its boundary and
+    # outside (-inf), for every pusher.
+    scenario = load_scenario(name)
+    rng = np.random.default_rng(7)
+    seen_inside = seen_outside = 0
+    for pusher in scenario.pushers:
+        edges = edge_wrenches(pusher)
+        for _ in range(60):
+            weights = rng.uniform(-0.5, 1.5, 4)
+            if rng.random() < 0.2:
+                weights[rng.integers(4)] = 0.0
+            wrench = edges.T @ weights * rng.uniform(0.1, 30.0)
+            expected = _weight_floor_by_lp(edges, wrench)
+            got = mechanics._largest_weight_floor(edges, wrench)
+            if np.isinf(expected):
+                assert got == -np.inf
+                seen_outside += 1
+            else:
+                assert got == pytest.approx(expected, rel=1e-9, abs=1e-9)
+                seen_inside += expected > 1e-9
+    assert seen_inside > 20 and seen_outside > 20
