@@ -26,14 +26,17 @@ In closed mode the last segment's push and corrections aim at the goal itself (`
 plan that stops short of it by up to its epsilon is finished by the feedback; `tracking` in
 sim_eval (the distance to the plan's own final state) then includes that difference.
 
-Short correction pushes move the pad less than commanded (the arm's PD deflection takes up part of a
-short command: measured 20-70 %); with `correction_adapt` each correction is scaled by the inverse of
-the fraction the previous one achieved (at most 3x). When the last pusher's cone cannot close the
-remaining error (more than `finish_tolerance`), but another pusher's cone at the measured state holds a
-displacement that removes at least half of it, the executor finishes there: retract, transfer,
-approach, corrections aimed at the goal (`finish_elsewhere`, Executor._finish_elsewhere, recorded in
-ExecutionResult.finish). Measured on the 15 sim_eval plans (24-sphere pads): success at 5e-4 13/15
-with neither, 13/15 with the finish alone, 12/15 with the scaling alone, 14/15 with both.
+When the last pusher's cone cannot close the remaining error (more than `finish_tolerance`, by
+default the plan's epsilon), but another pusher's cone at the measured state holds a displacement that
+removes at least half of it, the executor finishes there: retract, transfer, approach, corrections
+aimed at the goal (`finish_elsewhere`, Executor._finish_elsewhere, recorded in ExecutionResult.finish).
+Those corrections start from a fresh approach, where short commands move the pad less than commanded
+(20-70 % measured) while the arm's PD deflection builds up, so each is scaled by the inverse of the
+fraction the previous one achieved (at most 3x; `correction_adapt`: "finish" by default, "always" for
+every segment's corrections, "never"). Measured on 30 plans (the 15 of sim_eval and the 15 of `prepush
+experiment simulation`, 24-sphere pads): success at 5e-4 26/30 without the finish, 27/30 with it (the
+default), 27/30 with the scaling on every correction too; a transfer itself moves the state by up to
+3e-4 (the held object creeps off the faces), so a finish below the plan's epsilon would risk a success.
 
 A segment that plans no motion (a zero twist, as the relaxation leaves on some pusher) is skipped:
 executing it would only transfer the object to that pusher's station and back, off the faces.
@@ -87,7 +90,8 @@ class ExecutionConfig:
     # be pushed on, an overshoot often not, so undershooting corrections converge where full ones
     # overshoot (sim_eval, 15 pairs: 0.6 with 4 corrections 13/15 at 5e-4, 1.0 with 3 11/15).
     correction_gain: float = 0.6
-    correction_adapt: bool = True       # scale each correction by the previous one's achieved fraction (_correct)
+    correction_adapt: str = "finish"    # scale each correction by the previous one's achieved fraction
+                                        # (_correct): "never", "finish" (the finish's corrections only) or "always"
     correction_cone: str = "either"     # "exact" or "either" (exact, else polyhedral), see _in_cone
     projection_metric: str = "goal"     # "goal" (d's weights) or "cone" (mechanics.scaling), see _in_cone
     correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
@@ -98,7 +102,8 @@ class ExecutionConfig:
                                         # transfer to its pusher, during which the object creeps in the grasp
     finish_elsewhere: bool = True       # closed mode: finish on another pusher when the last one's cone
                                         # cannot close the remaining error (Executor._finish_elsewhere)
-    finish_tolerance: float = 2.5e-4    # goal-distance units (m): below this the plan is finished as it is
+    finish_tolerance: float | None = None  # goal-distance units (m): at or below this the run is done as it
+                                        # is; None: the plan's epsilon (its scenario's problem.epsilon)
 
 
 @dataclass
@@ -167,8 +172,12 @@ class Executor:
             raise ValueError(f"mode = {self.config.mode!r}: expected 'closed' or 'open'")
         if self.config.last_target not in ("goal", "plan"):
             raise ValueError(f"last_target = {self.config.last_target!r}: expected 'goal' or 'plan'")
-        if not self.config.finish_tolerance >= 0:
-            raise ValueError(f"finish_tolerance = {self.config.finish_tolerance!r}: expected a goal distance >= 0")
+        if self.config.finish_tolerance is not None and not self.config.finish_tolerance >= 0:
+            raise ValueError(f"finish_tolerance = {self.config.finish_tolerance!r}: expected a goal distance >= 0 "
+                             f"or None (the plan's epsilon)")
+        if self.config.correction_adapt not in ("never", "finish", "always"):
+            raise ValueError(f"correction_adapt = {self.config.correction_adapt!r}: expected 'never', 'finish' "
+                             f"or 'always'")
         self.simulator = Simulator(station.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -321,12 +330,12 @@ class Executor:
         return weights @ solution.twists
 
     def _correct(self, pusher_index: int, target_state, X_WO: RigidTransform, y_offset: float,
-                 label: str) -> tuple[int, list]:
+                 label: str, adapt: bool = False) -> tuple[int, list]:
         """Up to `corrections` short pushes towards `target_state` on the pusher's face, each
         `correction_gain` of the measured error projected on the motion cone at the measured state
-        (`_in_cone`). With `correction_adapt`, a push is scaled by the inverse of the fraction of its
-        command that the previous one achieved (along its command, clipped to [1/3, 1]): short
-        commands move the pad less than commanded while the arm's PD deflection builds up.
+        (`_in_cone`). With `adapt`, a push is scaled by the inverse of the fraction of its command
+        that the previous one achieved (along its command, clipped to [1/3, 1]): short commands move
+        the pad less than commanded while the arm's PD deflection builds up.
         Returns (corrections used, goal distance to the target before each)."""
         cfg = self.config
         used, trace, efficiency = 0, [], 1.0
@@ -347,7 +356,7 @@ class Executor:
             scaled = step / efficiency
             self._push(X_WO, command, command + scaled, y_offset)
             self._hold(cfg.hold_s)
-            if cfg.correction_adapt:
+            if adapt:
                 moved = (self.in_grasp() - state) * metric
                 asked = scaled * metric
                 efficiency = float(np.clip(moved @ asked / (asked @ asked), 1.0 / 3.0, 1.0))
@@ -382,7 +391,8 @@ class Executor:
         state = self.in_grasp()
         error = np.asarray(goal, float) - state
         before = self.weights.goal_distance(error, np.zeros(3))
-        if before <= cfg.finish_tolerance:
+        tolerance = st.scenario.problem.epsilon if cfg.finish_tolerance is None else cfg.finish_tolerance
+        if before <= tolerance:
             return pusher_index
         options = [(self.weights.goal_distance(error - self._in_cone(m, state, error), np.zeros(3)), m)
                    for m in range(len(pushers)) if m != pusher_index]
@@ -398,8 +408,9 @@ class Executor:
         X_WO = self.object_pose()
         y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
         arrived = self.in_grasp()
+        # These corrections start from a fresh approach, with no PD deflection built up by a push.
         used, trace = self._correct(chosen, np.asarray(goal, float), X_WO, y_offset,
-                                    f"finish ({pushers[chosen].name})")
+                                    f"finish ({pushers[chosen].name})", cfg.correction_adapt != "never")
         self.phase = f"relax {pushers[chosen].name}"
         self._relax()
         result.finish = {"pusher": pushers[chosen].name, "distance_before": float(before),
@@ -502,7 +513,7 @@ class Executor:
                 used = 0
                 if cfg.mode == "closed":
                     used, _ = self._correct(segment.pusher, target_state, X_WO, y_offset,
-                                            f"push {index} ({pusher.name})")
+                                            f"push {index} ({pusher.name})", cfg.correction_adapt == "always")
                 achieved_end = self.in_grasp()
                 reports.append(SegmentReport(
                     index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
