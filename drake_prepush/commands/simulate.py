@@ -41,9 +41,9 @@ def add_arguments(parser) -> None:
                              "correct the shortfall (default); open: replay twist * duration")
     parser.add_argument("--time-step", type=float, default=1e-3, metavar="S",
                         help="plant time step in s (default 1e-3)")
-    parser.add_argument("--pads", choices=("hydroelastic", "spheres"), default="hydroelastic",
-                        help="pad contact model: compliant-hydroelastic discs (default) or a ring of point "
-                             "contacts at radius e r (about 2x faster, more creep under gravity torque)")
+    parser.add_argument("--pads", choices=("spheres", "hydroelastic"), default="spheres",
+                        help="pad contact model: a ring of 24 point contacts per pad at radius e r (default) "
+                             "or compliant-hydroelastic discs (about 1.5x slower, somewhat more creep)")
     parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
 
 
@@ -103,6 +103,11 @@ def run(args) -> int:
               f"achieved {_fmt(report.achieved_end)}  d = {report.deviation:.2e}"
               f"{f'  ({report.corrections_used} corrections)' if report.corrections_used else ''}"
               f"{'  (no motion planned: skipped)' if report.skipped else ''}")
+    if result.finish:
+        finish = result.finish
+        print(f"finish on {finish['pusher']} (the last pusher's cone could not close the error): "
+              f"d = {finish['distance_before']:.2e} -> {finish['distance_after']:.2e} "
+              f"({finish['corrections_used']} corrections)")
     print(f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
           f"real-time factor {result.realtime_factor:.2f}")
     if failure is not None:
