@@ -104,6 +104,8 @@ class SolverSettings:
 
 BLEND_ITERATIONS = 30   # major iterations of the stage-1 blend (a warm start only)
 NEIGHBOURS = 12         # polishes of pusher sequences one segment from the roundings (`neighbour_sequences`)
+SWITCH_POLISHES = 0     # after a plan reaches the goal: polishes of sequences with fewer switches next to it
+                        # (off by default: it would mask the KL term's own effect, `prepush experiment switching`)
 
 _CACHE: dict = {}
 _CACHE_LIMIT = 256
@@ -298,7 +300,8 @@ def _validated_problem(scenario, start, goal, steps):
 def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
              variables: str = "xi-p-P-T", solver: str = "snopt", horizon_s: float | None = None,
              polish: bool = True, restarts: int = 3, seed: int = 0, settings: SolverSettings | None = None,
-             options: Options | None = None, neighbours: int = NEIGHBOURS) -> tuple[dict, dict]:
+             options: Options | None = None, neighbours: int = NEIGHBOURS,
+             switch_polishes: int = SWITCH_POLISHES) -> tuple[dict, dict]:
     """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
 
     start, goal: (3,) states (default: the scenario's problem). steps: N.
@@ -307,7 +310,10 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     through a waypoint (`restart_waypoints`: convex-piece centres of a non-convex
     pad region, then points drawn from it, seeded by `seed`). Within an attempt,
     when no rounding reaches the goal, up to `neighbours` pusher sequences one
-    segment away from them are polished too (`neighbour_sequences`). Every
+    segment away from them are polished too (`neighbour_sequences`). Once a plan
+    reaches the goal, up to `switch_polishes` (default 0) sequences next to it with
+    fewer pusher switches are polished as well (`fewer_switch_sequences`), and of
+    the plans that reach the goal the one of lowest Eq. 6a cost is kept. Every
     attempt's time counts in solve_time_s.
     info: build and solve times (relaxed, polish), the solver statuses, the
     relaxed probabilities and cost terms, max_p (per segment), attempts, and
@@ -316,6 +322,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     """
     if isinstance(neighbours, bool) or int(neighbours) != neighbours or neighbours < 0:
         raise InputError(f"neighbours = {neighbours!r}: expected an integer >= 0")
+    if isinstance(switch_polishes, bool) or int(switch_polishes) != switch_polishes or switch_polishes < 0:
+        raise InputError(f"switch_polishes = {switch_polishes!r}: expected an integer >= 0")
     if variables not in formulation.VARIABLE_SETS:
         raise InputError(f"variables {variables!r}: expected one of {', '.join(formulation.VARIABLE_SETS)}")
     start, goal, steps = _validated_problem(scenario, start, goal, steps)
@@ -330,7 +338,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         waypoint = None if attempt == 0 else waypoints[attempt - 1]
         try:
             plan, attempt_info = _plan_once(scenario, start, goal, steps, variables, solver, base, settings,
-                                            polish, waypoint, neighbours=neighbours)
+                                            polish, waypoint, neighbours=neighbours,
+                                            switch_polishes=switch_polishes)
         except SolveError:
             if attempt == 0:
                 raise
@@ -338,7 +347,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         spent["solve"] += plan["solve_time_s"]
         spent["build"] += plan["build_time_s"]
         spent["cpu"] += attempt_info["relaxed_cpu_s"] + attempt_info["polish_cpu_s"]
-        if best is None or _rank(plan) < _rank(best):
+        rank = _rank_by_cost if switch_polishes else _rank
+        if best is None or rank(plan) < rank(best):
             best, info = plan, attempt_info
         if best["reached"]:
             break
@@ -385,6 +395,43 @@ def restart_waypoints(scenario: Scenario, start, goal, count: int, rng) -> list:
 
 def _rank(plan):
     return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
+
+
+def _rank_by_cost(plan):
+    """As _rank, but plans that reach the goal by their Eq. 6a cost (goal distance, path,
+    switches: exact.plan_cost), used with switch polishes."""
+    from drake_prepush.exact import plan_cost
+
+    reached = plan["reached"]
+    return (not reached, "check_failures" in plan, plan_cost(plan) if reached else plan["goal_distance"])
+
+
+def _same(plan, sequence) -> bool:
+    return tuple(segment["pusher"] for segment in plan["segments"]) == tuple(sequence)
+
+
+def _switches(sequence) -> int:
+    return sum(1 for a, b in zip(sequence[:-1], sequence[1:]) if a != b)
+
+
+def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
+    """Sequences one segment from `sequence` with fewer pusher switches: a segment takes the
+    pusher of the segment before or after it. Most probable first (p[n, m] of the relaxed solve);
+    at most `limit`."""
+    sequence = tuple(int(m) for m in sequence)
+    scored = []
+    for n in range(len(sequence)):
+        for m in {sequence[n - 1] if n > 0 else None, sequence[n + 1] if n + 1 < len(sequence) else None}:
+            if m is None or m == sequence[n]:
+                continue
+            changed = sequence[:n] + (m,) + sequence[n + 1:]
+            if _switches(changed) < _switches(sequence):
+                scored.append((-float(probabilities[n, m]), changed))
+    out = []
+    for _, changed in sorted(scored):
+        if changed not in out and len(out) < limit:
+            out.append(changed)
+    return out
 
 
 def neighbour_sequences(roundings, probabilities, limit: int) -> list:
@@ -434,7 +481,7 @@ def _sharpen_probabilities(program: Program, blend: dict) -> None:
 
 
 def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint,
-               continuation=True, neighbours: int = 0):
+               continuation=True, neighbours: int = 0, switch_polishes: int = 0):
     program, build_time = cached_program(scenario, base)
     program.set_problem(start, goal)
     initial_guess(program, start, goal, waypoint)
@@ -507,14 +554,18 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 candidates.append(("blend-carried", blend_solution,
                                    np.argmax(blend_solution["p"] * blend_solution["speed"], axis=1)))
         tried, statuses = set(), []
+        scores = (blend_solution or relaxed)["p"]
         candidates += [("neighbour", None, sequence)
-                       for sequence in neighbour_sequences([c[2] for c in candidates],
-                                                           (blend_solution or relaxed)["p"], neighbours)]
-        for label, source, sequence in candidates:
+                       for sequence in neighbour_sequences([c[2] for c in candidates], scores, neighbours)]
+        pruned, k = False, 0
+        while k < len(candidates):
+            label, source, sequence = candidates[k]
+            k += 1
             sequence = tuple(int(m) for m in sequence)
-            if sequence in tried:
+            key = (sequence, "guess") if label == "fewer-switches-guess" else sequence
+            if key in tried or (key != sequence and any(p["reached"] and _same(p, sequence) for p in plans)):
                 continue
-            tried.add(sequence)
+            tried.add(key)
             polisher, polish_build = cached_program(scenario, replace(base, pushers=sequence))
             polisher.set_problem(start, goal)
             if source is None:   # a neighbour: from the paper's initial guess, as the relaxed solve was
@@ -543,15 +594,24 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 statuses[-1] += f"+{polish_status}"
                 info["polish_solve_time_s"] += polish_time
                 info["polish_cpu_s"] += _run.last_cpu_s
-            if plans[-1]["reached"]:
-                break
+            if plans[-1]["reached"] and not pruned:
+                # The first plan that reaches the goal ends the search for one; then the
+                # sequences with fewer switches next to it are polished too (Eq. 6a charges
+                # lambda_kl per switch; the rounding of p often keeps a needless one) and the
+                # plan of lowest Eq. 6a cost among those reaching the goal is kept (_rank_by_cost).
+                pruned = True
+                # Each from the relaxed solution and, failing that, from the paper's guess.
+                fewer = fewer_switch_sequences(sequence, scores, switch_polishes)
+                candidates = candidates[:k] + [(label, source, s) for s in fewer
+                                               for label, source in (("fewer-switches", relaxed),
+                                                                     ("fewer-switches-guess", None))]
         info["polish_status"] = "/".join(statuses)
         plans[0]["polish_status"] = info["polish_status"]
         if blend_solution is not None:
             info["blend_probabilities"] = blend_solution["p"]
 
     # Keep the polished plan if it is valid (or better), else the plainly rounded one.
-    best = min(plans, key=_rank)
+    best = min(plans, key=_rank_by_cost if switch_polishes else _rank)
     total = info["build_time_s"] + solve_time + info["polish_build_time_s"] + info["polish_solve_time_s"]
     best["solve_time_s"] = float(solve_time + info["polish_solve_time_s"])
     best["build_time_s"] = float(info["build_time_s"] + info["polish_build_time_s"])

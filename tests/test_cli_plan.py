@@ -49,6 +49,8 @@ def test_negative_numbers_and_steps(tmp_path, capsys):
     (["--force-margin", "-0.1"], "--force-margin -0.1"),
     (["--force-margin", "nan"], "--force-margin nan"),
     (["--method", "rrt", "--force-margin", "0.1"], "applies to --method nlp only"),
+    (["--switch-polishes", "-1"], "--switch-polishes -1: expected an integer >= 0"),
+    (["--method", "rrt", "--switch-polishes", "2"], "--switch-polishes 2: applies to --method nlp only"),
 ])
 def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert main(["plan", *args]) == 2

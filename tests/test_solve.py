@@ -261,3 +261,29 @@ def test_initial_guess_satisfies_the_margin_constraints(square):
     assert len(rows) == 3 * len(square.pushers)
     for binding in rows:
         assert prog.CheckSatisfied(binding, guess, 1e-12)
+
+
+def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():
+    p = np.full((3, 4), 0.25)
+    p[2, 0] = 0.9
+    assert solve.fewer_switch_sequences((0, 0, 2), p, 4) == [(0, 0, 0)]
+    sequences = solve.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 4)
+    assert set(sequences) == {(2, 1, 1), (1, 1, 0), (2, 2, 0), (2, 0, 0)}
+    assert all(solve._switches(s) < 2 and sum(a != b for a, b in zip(s, (2, 1, 0))) == 1 for s in sequences)
+    assert len(solve.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 2)) == 2
+    assert solve.fewer_switch_sequences((1, 1, 1), p, 4) == []
+
+
+def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
+    from drake_prepush.exact import plan_cost
+
+    scenario = load_scenario("square")
+    start = [0.013649953175490427, 0.011775160925940005, -0.04342149630186276]   # bench_nlp square start 11
+    plain, _ = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=3)
+    pruned, _ = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=4)
+    switches = [solve._switches([s["pusher"] for s in plan["segments"]]) for plan in (plain, pruned)]
+    assert plain["reached"] and pruned["reached"]
+    assert switches[1] < switches[0], switches
+    assert plan_cost(pruned) < plan_cost(plain)
+    with pytest.raises(InputError, match="switch_polishes = -1: expected an integer >= 0"):
+        solve.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=-1)

@@ -39,7 +39,7 @@ def _nlp(scenario, start, goal, args):
                               major_iterations=args.iterations)
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
                           solver=args.solver, polish=not args.no_polish, settings=settings,
-                          restarts=args.restarts, seed=args.seed,
+                          restarts=args.restarts, seed=args.seed, switch_polishes=args.switch_polishes,
                           options=Options(region=args.region, force_margin=args.force_margin))
     return plan
 
@@ -89,6 +89,9 @@ def add_arguments(parser) -> None:
                         "this fraction of their sum, in [0, 0.25): pushes strictly inside the motion cone, "
                         "a margin for execution (default 0: the paper's cone)")
     parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
+    parser.add_argument("--switch-polishes", type=int, default=0, metavar="K",
+                        help="nlp: once a plan reaches the goal, also polish up to K pusher sequences next to it "
+                        "with fewer switches and keep the lowest Eq. 6a cost (default 0: the paper's rounding)")
     parser.add_argument("--restarts", type=int, default=3,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
     parser.add_argument("--region", choices=("cover", "sigmoid"), default="cover",
@@ -138,6 +141,10 @@ def run(args) -> int:
         raise InputError(f"--restarts {args.restarts!r}: expected an integer >= 0")
     if args.iterations < 1:
         raise InputError(f"--iterations {args.iterations!r}: expected an integer >= 1")
+    if args.switch_polishes < 0:
+        raise InputError(f"--switch-polishes {args.switch_polishes!r}: expected an integer >= 0")
+    if args.method != "nlp" and args.switch_polishes:
+        raise InputError(f"--switch-polishes {args.switch_polishes!r}: applies to --method nlp only")
     if not (np.isfinite(args.force_margin) and 0.0 <= args.force_margin < 0.25):
         raise InputError(f"--force-margin {args.force_margin!r}: expected a fraction of the total edge force "
                          "in [0, 0.25)")
