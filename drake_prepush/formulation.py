@@ -291,7 +291,22 @@ def edge_twists_and_jacobian(model: EdgeModel, pad_xz) -> tuple[np.ndarray, np.n
     return u_hat * model.out_scale, d_u_hat * model.out_scale[:, None], -gamma
 
 
-class _ConeResidual:
+class _Evaluator:
+    """A Python constraint evaluator with its own exact Jacobian: subclasses define
+    values_and_jacobian(x) -> (values, d values / d x); called with AutoDiffXd inputs (as SNOPT
+    does) it chains that Jacobian with the inputs' gradients, with floats it returns the values."""
+
+    def values_and_jacobian(self, x: np.ndarray):
+        raise NotImplementedError
+
+    def __call__(self, x):
+        if x.dtype == object:
+            value, jac = self.values_and_jacobian(ExtractValue(x).reshape(-1))
+            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
+        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
+
+
+class _ConeResidual(_Evaluator):
     """Evaluator of r = xi - sum_k lam_k E_k(s) for one segment (all its pushers), with its Jacobian.
 
     Inputs, in order: the variables that define the segment's start position s
@@ -318,17 +333,10 @@ class _ConeResidual:
             jac[3 * i:3 * i + 3, ns + 3 * k + 4 * i:ns + 3 * k + 4 * i + 4] = block[i]
         return value.reshape(-1), jac
 
-    def __call__(self, x):
-        if x.dtype == object:
-            values = ExtractValue(x).reshape(-1)
-            value, jac = self.values_and_jacobian(values)
-            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
-        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
-
 
 # ----------------------------------------------------------------------------------------------------
 
-class _SegmentResidual:
+class _SegmentResidual(_Evaluator):
     """Exact cone (Eq. 6b) and dynamics (Eq. 6d) of one transcribed segment, with analytic Jacobian.
 
     The same equations as the symbolic path (mechanics.support_wrench,
@@ -407,14 +415,8 @@ class _SegmentResidual:
             jac[K:, col] = -rate / self.N
         return values, jac
 
-    def __call__(self, x):
-        if x.dtype == object:
-            value, jac = self.values_and_jacobian(ExtractValue(x).reshape(-1))
-            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
-        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
 
-
-class _CoverResidual:
+class _CoverResidual(_Evaluator):
     """Evaluator of the cover constraint of every segment at once (Region.cover_value), with its Jacobian.
 
     Inputs: (x, z) of P_1..P_N (2N), then the L reliefs. Outputs: g_n (N,),
@@ -442,12 +444,6 @@ class _CoverResidual:
         jac[rows, columns] = d_ends[1:, 1]
         jac[0, 2 * N:] = d_relief[0]
         return value, jac
-
-    def __call__(self, x):
-        if x.dtype == object:
-            value, jac = self.values_and_jacobian(ExtractValue(x).reshape(-1))
-            return InitializeAutoDiff(value, jac @ ExtractGradient(x))
-        return self.values_and_jacobian(np.asarray(x, dtype=float))[0]
 
 
 def smooth_abs(value, eps: float):

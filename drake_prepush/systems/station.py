@@ -22,8 +22,9 @@ therefore turns slowly in the grasp, at a rate inversely proportional to the num
 pads' force is spread over: measured at rest on sim_square, 6.4 / 3.2 / 1.6 / 0.8 mrad/s with 6 / 12 / 24 /
 48 spheres per pad, and 1.2 / 2.5 / 6.1 mrad/s for hydroelastic pads with pad_resolution_ratio 0.5 / 1.0 /
 2.0 (coarser mesh, fewer contact polygons). The contact stiffness, stiction tolerance and near-rigid
-threshold do not change it. 24 spheres creep less than the hydroelastic pads' default mesh and simulate
-about 1.5x faster than them (sim_eval: 1.4-1.5x against 0.9-1.1x real time, with the same success).
+threshold do not change it. 24 spheres creep less than the hydroelastic pads' default mesh on sim_square
+(1.6 against 2.5 mrad/s), more on sim_l_shape (0.81 against 0.46), and simulate about 1.5x faster than
+them (sim_eval side by side: 1.33-1.41x against 0.84-1.04x real time, both 15/15 at 5e-4).
 
 Pad size: for a uniform-pressure disc of radius a the largest torque is mu F (2/3) a per pad, while the
 planner's limit surface allows budget * e * r (mechanics.md 2.1). The simulated pad radius is therefore
