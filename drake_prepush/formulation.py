@@ -296,9 +296,6 @@ class _Evaluator:
     values_and_jacobian(x) -> (values, d values / d x); called with AutoDiffXd inputs (as SNOPT
     does) it chains that Jacobian with the inputs' gradients, with floats it returns the values."""
 
-    def values_and_jacobian(self, x: np.ndarray):
-        raise NotImplementedError
-
     def __call__(self, x):
         if x.dtype == object:
             value, jac = self.values_and_jacobian(ExtractValue(x).reshape(-1))

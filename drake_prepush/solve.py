@@ -602,9 +602,8 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 pruned = True
                 # Each from the relaxed solution and, failing that, from the paper's guess.
                 fewer = fewer_switch_sequences(sequence, scores, switch_polishes)
-                candidates = candidates[:k] + [(label, source, s) for s in fewer
-                                               for label, source in (("fewer-switches", relaxed),
-                                                                     ("fewer-switches-guess", None))]
+                starts = (("fewer-switches", relaxed), ("fewer-switches-guess", None))
+                candidates = candidates[:k] + [(name, start_from, s) for s in fewer for name, start_from in starts]
         info["polish_status"] = "/".join(statuses)
         plans[0]["polish_status"] = info["polish_status"]
         if blend_solution is not None:
