@@ -248,12 +248,21 @@ def _warm_start_polish(polish: Program, relaxed: dict, chosen, start, goal) -> N
             prog.SetInitialGuess(polish.speed[n, 0], relaxed["p"][n, m] * relaxed["speed"][n, m])
 
 
-def _run(program: Program, settings: SolverSettings):
+# When a list, every solve of plan_nlp appends a record here: {"stage": "blend" | "relaxed" | "polish",
+# "variables": number of decision variables, "wall_s", "cpu_s", "status"} (scripts/profile_nlp.py).
+SOLVE_LOG: list | None = None
+
+
+def _run(program: Program, settings: SolverSettings, stage: str):
     solver, options = settings.drake_options()
     began, cpu = time.perf_counter(), time.process_time()
     result = solver.Solve(program.prog, program.prog.initial_guess(), options)
     _run.last_cpu_s = time.process_time() - cpu   # CPU time: steadier than wall time on a shared machine
-    return result, time.perf_counter() - began
+    wall = time.perf_counter() - began
+    if SOLVE_LOG is not None:
+        SOLVE_LOG.append({"stage": stage, "variables": program.prog.num_vars(), "wall_s": wall,
+                          "cpu_s": _run.last_cpu_s, "status": result.get_solution_result().name})
+    return result, wall
 
 
 def rounded_rollout(scenario: Scenario, start, pushers, lam, speeds, durations,
@@ -496,7 +505,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
         blend, blend_build = cached_program(scenario.with_changes(weights=weights), base)
         blend.set_problem(start, goal)
         blend.prog.SetInitialGuessForAllVariables(program.prog.initial_guess())
-        blend_result, blend_time = _run(blend, replace(settings, major_iterations=BLEND_ITERATIONS))
+        blend_result, blend_time = _run(blend, replace(settings, major_iterations=BLEND_ITERATIONS), "blend")
         build_time += blend_build
         solve_time += blend_time
         relaxed_cpu += _run.last_cpu_s
@@ -505,7 +514,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
             program.prog.SetInitialGuessForAllVariables(x)
             blend_solution = blend.solution(blend_result)
             _sharpen_probabilities(program, blend_solution)
-    result, stage_time = _run(program, settings)
+    result, stage_time = _run(program, settings, "relaxed")
     solve_time += stage_time
     relaxed_cpu += _run.last_cpu_s
     status = result.get_solution_result().name
@@ -572,7 +581,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 initial_guess(polisher, start, goal, waypoint)
             else:
                 _warm_start_polish(polisher, source, sequence, start, goal)
-            polish_result, polish_time = _run(polisher, settings.for_polish())
+            polish_result, polish_time = _run(polisher, settings.for_polish(), "polish")
             polish_status = polish_result.get_solution_result().name
             statuses.append(polish_status)
             info["polish_build_time_s"] += polish_build
@@ -589,7 +598,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                     break
                 # Stopped by the iteration limit short of the goal: resume once from where it stopped.
                 polisher.prog.SetInitialGuessForAllVariables(polish_result.get_x_val())
-                polish_result, polish_time = _run(polisher, settings.for_polish())
+                polish_result, polish_time = _run(polisher, settings.for_polish(), "polish")
                 polish_status = polish_result.get_solution_result().name
                 statuses[-1] += f"+{polish_status}"
                 info["polish_solve_time_s"] += polish_time

@@ -287,3 +287,19 @@ def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
     assert plan_cost(pruned) < plan_cost(plain)
     with pytest.raises(InputError, match="switch_polishes = -1: expected an integer >= 0"):
         solve.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=-1)
+
+
+def test_solve_log_records_every_solve_of_a_plan(square):
+    """solve.SOLVE_LOG (scripts/profile_nlp.py): one record per solve, in pipeline order, whose
+    times add up to the plan's solve time; off (None) by default."""
+    assert solve.SOLVE_LOG is None
+    solve.SOLVE_LOG = log = []
+    try:
+        plan, info = solve.plan_nlp(square, start=SQUARE_START)
+    finally:
+        solve.SOLVE_LOG = None
+    stages = [record["stage"] for record in log]
+    assert stages[:2] == ["blend", "relaxed"] and set(stages[2:]) == {"polish"}
+    assert log[1]["status"] == info["relaxed_status"]
+    assert sum(record["wall_s"] for record in log) == pytest.approx(plan["solve_time_s"], rel=1e-9)
+    assert log[1]["variables"] > log[2]["variables"]   # the polish keeps one pusher per segment
