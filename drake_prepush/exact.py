@@ -51,7 +51,7 @@ from drake_prepush import formulation, mechanics
 from drake_prepush.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
 from drake_prepush.errors import InputError
 from drake_prepush.formulation import Options, Program, build_program
-from drake_prepush.plan import make_plan
+from drake_prepush.plan import make_plan, switch_count
 from drake_prepush.scenario import Scenario, check_pose
 
 EXACT_SOLVERS = ("bnb", "scip")
@@ -116,8 +116,7 @@ def plan_cost(plan: dict) -> float:
     distance = weights["lambda_s"] * math.hypot(delta[0], delta[1]) + weights["lambda_theta"] * abs(delta[2])
     path = float(np.sum(np.hypot(*(states[1:, :2] - states[:-1, :2]).T))) if len(states) > 1 else 0.0
     pushers = [segment["pusher"] for segment in plan["segments"]]
-    switches = sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b)
-    return float(distance + weights["lambda_p"] * path + weights["lambda_kl"] * switches)
+    return float(distance + weights["lambda_p"] * path + weights["lambda_kl"] * switch_count(pushers))
 
 
 def _validated(scenario: Scenario, start, goal, steps):
@@ -466,8 +465,7 @@ def enumerate_sequences(scenario: Scenario, start=None, goal=None, *, steps: int
         initial_guess(program, start, goal)
         began = time.perf_counter()
         result = node_solver.Solve(program.prog, program.prog.initial_guess(), options)
-        switches = sum(1 for a, b in zip(sequence[:-1], sequence[1:]) if a != b)
-        objective = result.get_optimal_cost() + scenario.weights.lambda_kl * switches
+        objective = result.get_optimal_cost() + scenario.weights.lambda_kl * switch_count(sequence)
         # As in branch-and-bound: a point left at the iteration limit counts if it is feasible.
         usable = result.is_success() or (
             result.get_solution_result() == SolutionResult.kIterationLimit
@@ -606,8 +604,7 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
         return float(np.median(values)) if values else None
 
     def switches(sequence: str) -> int:
-        pushers = sequence.split("-") if sequence else []
-        return sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b)
+        return switch_count(sequence.split("-") if sequence else [])
 
     count = len(rows)
     misses = [r for r in rows if not r["within_tol"] and r["relaxed_cost"] is not None]

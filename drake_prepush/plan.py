@@ -70,6 +70,12 @@ def require_grasp(scenario: Scenario, pose, what: str) -> None:
                         f"i.e. x in ({centre - half:.4g}, {centre + half:.4g}) m)")
 
 
+def switch_count(pushers) -> int:
+    """Pusher changes along a sequence of segment pushers (what Eq. 6a charges lambda_kl each)."""
+    pushers = list(pushers)
+    return int(sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b))
+
+
 def rollout(start, twists, durations) -> np.ndarray:
     """(N+1, 3) states of P_{n+1} = P_n + duration_n * twist_n (Eq. 6d with one pusher per segment)."""
     states = [np.asarray(start, dtype=float)]

@@ -51,7 +51,7 @@ from drake_prepush.formulation import Options, Program, build_program, program_k
 # Candidate pusher-force directions for the initial guess: a simplex lattice of edge weights.
 _DIRECTIONS = np.array([(i, j, k, 4 - i - j - k) for i in range(5) for j in range(5 - i)
                         for k in range(5 - i - j)], dtype=float) / 4.0
-from drake_prepush.plan import make_plan, require_grasp
+from drake_prepush.plan import make_plan, require_grasp, switch_count
 from drake_prepush.scenario import Scenario, check_pose
 
 SOLVERS = ("snopt", "ipopt")
@@ -419,10 +419,6 @@ def _same(plan, sequence) -> bool:
     return tuple(segment["pusher"] for segment in plan["segments"]) == tuple(sequence)
 
 
-def _switches(sequence) -> int:
-    return sum(1 for a, b in zip(sequence[:-1], sequence[1:]) if a != b)
-
-
 def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
     """Sequences one segment from `sequence` with fewer pusher switches: a segment takes the
     pusher of the segment before or after it. Most probable first (p[n, m] of the relaxed solve);
@@ -434,7 +430,7 @@ def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
             if m is None or m == sequence[n]:
                 continue
             changed = sequence[:n] + (m,) + sequence[n + 1:]
-            if _switches(changed) < _switches(sequence):
+            if switch_count(changed) < switch_count(sequence):
                 scored.append((-float(probabilities[n, m]), changed))
     out = []
     for _, changed in sorted(scored):

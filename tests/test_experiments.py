@@ -19,6 +19,7 @@ import pytest
 
 from drake_prepush import mechanics
 from drake_prepush.experiments import common
+from drake_prepush.plan import switch_count
 from drake_prepush.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -74,8 +75,8 @@ def test_task_seeds_are_stable_and_distinct():
 
 def test_switch_count_and_q_metric():
     from drake_prepush.experiments.switching import q_metric
-    assert common.switches([0, 0, 1, 1, 2]) == 2
-    assert common.switches([3]) == 0
+    assert switch_count([0, 0, 1, 1, 2]) == 2
+    assert switch_count([3]) == 0 and switch_count([]) == 0 and switch_count("1-1-2".split("-")) == 1
     assert q_metric(20, 17) == pytest.approx(15.0)
     assert math.isnan(q_metric(0, 0))
 
@@ -211,7 +212,7 @@ def test_switching_quick(out_dir):
     # The switch counts are those of the plans' pusher sequences.
     for r in data:
         if r["pushers"]:
-            assert int(r["switches"]) == common.switches([int(v) for v in r["pushers"].split()])
+            assert int(r["switches"]) == switch_count([int(v) for v in r["pushers"].split()])
 
 
 def test_exact_quick(out_dir):

@@ -9,7 +9,7 @@ from pydrake.solvers import SolutionResult
 from drake_prepush import mechanics, solve
 from drake_prepush.errors import InputError, ScenarioError
 from drake_prepush.formulation import Options
-from drake_prepush.plan import PlanError, check_plan
+from drake_prepush.plan import PlanError, check_plan, switch_count
 from drake_prepush.scenario import load_scenario
 
 SQUARE_START = [0.015, -0.012, 0.05]
@@ -269,7 +269,7 @@ def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():
     assert solve.fewer_switch_sequences((0, 0, 2), p, 4) == [(0, 0, 0)]
     sequences = solve.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 4)
     assert set(sequences) == {(2, 1, 1), (1, 1, 0), (2, 2, 0), (2, 0, 0)}
-    assert all(solve._switches(s) < 2 and sum(a != b for a, b in zip(s, (2, 1, 0))) == 1 for s in sequences)
+    assert all(switch_count(s) < 2 and sum(a != b for a, b in zip(s, (2, 1, 0))) == 1 for s in sequences)
     assert len(solve.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 2)) == 2
     assert solve.fewer_switch_sequences((1, 1, 1), p, 4) == []
 
@@ -281,7 +281,7 @@ def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
     start = [0.013649953175490427, 0.011775160925940005, -0.04342149630186276]   # bench_nlp square start 11
     plain, _ = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=3)
     pruned, _ = solve.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=4)
-    switches = [solve._switches([s["pusher"] for s in plan["segments"]]) for plan in (plain, pruned)]
+    switches = [switch_count([s["pusher"] for s in plan["segments"]]) for plan in (plain, pruned)]
     assert plain["reached"] and pruned["reached"]
     assert switches[1] < switches[0], switches
     assert plan_cost(pruned) < plan_cost(plain)

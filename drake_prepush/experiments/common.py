@@ -112,11 +112,6 @@ def with_weights(scenario, **weights):
     return scenario.with_changes(weights=dataclasses.replace(scenario.weights, **weights))
 
 
-def switches(pushers: Sequence[int]) -> int:
-    """Number of pusher changes along a sequence of segment pushers."""
-    return int(sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b))
-
-
 def plan_pushers(plan: dict) -> list:
     return [int(segment["pusher"]) for segment in plan["segments"]]
 

@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from drake_prepush.experiments import common
+from drake_prepush.plan import switch_count
 
 NAME = "switching"
 MU_GRID = tuple(np.round(np.linspace(0.2, 1.0, 9), 2))
@@ -48,7 +49,7 @@ def _task(task: dict) -> dict:
                    status=str(error))
         return row
     pushers = common.plan_pushers(plan)
-    row.update(switches=common.switches(pushers), pushers=pushers, goal_distance=plan["goal_distance"],
+    row.update(switches=switch_count(pushers), pushers=pushers, goal_distance=plan["goal_distance"],
                reached=plan["reached"], solve_time_s=plan["solve_time_s"], status=plan["status"])
     return row
 
