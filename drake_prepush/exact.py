@@ -569,6 +569,7 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
         exact_costs = [c for c in exact_costs if c is not None]
         best = min(exact_costs) if exact_costs else None
         row["exact_cost"] = best
+        row["exact_reached"] = exact_reached(row)
         row["within_tol"] = (row["relaxed_cost"] is not None and best is not None
                              and row["relaxed_cost"] <= (1.0 + tolerance) * best)
         row["relaxed_minus_exact"] = (None if row["relaxed_cost"] is None or best is None
@@ -582,6 +583,19 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
         if progress:
             progress(row)
     return rows
+
+
+def exact_reached(row: dict) -> bool:
+    """Whether the exact plan, the lower-cost one of branch-and-bound's and SCIP's (row["exact_cost"]),
+    reaches the goal. With the paper's weights a switch costs lambda_kl = 0.1, more than stopping a few
+    centimetres short (lambda_s = 0.9 per metre), so Eq. 6a's optimum often stops short."""
+    best = row.get("exact_cost")
+    if best is None:
+        return False
+    for prefix in ("bnb", "scip"):
+        if row.get(f"{prefix}_cost") is not None and row[f"{prefix}_cost"] <= best:
+            return bool(row.get(f"{prefix}_reached"))
+    return False
 
 
 def _plan_columns(prefix: str, plan: dict | None) -> dict:
@@ -608,8 +622,14 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
 
     count = len(rows)
     misses = [r for r in rows if not r["within_tol"] and r["relaxed_cost"] is not None]
+    reaching = [r for r in rows if exact_reached(r)]
     return {
         "instances": count,
+        # Eq. 6a's optimum need not reach the goal (a switch costs more than stopping short); the
+        # relaxed pipeline always aims to. Where the exact plan reaches it, the two aim alike.
+        "exact_reached": len(reaching),
+        "within_tol_where_exact_reached": sum(1 for r in reaching if r["within_tol"]),
+        "misses_exact_short": sum(1 for r in misses if not exact_reached(r)),
         # Where the relaxation misses: its rounded plan switches pushers more often than the exact
         # plan (each switch costs lambda_kl), or, with as few switches, a worse continuous optimum.
         "misses": len(misses),

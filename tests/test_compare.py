@@ -66,3 +66,22 @@ def test_command_rejects_bad_input(capsys):
     assert main(["compare", "--instances", "0"]) == 2
     assert "--instances 0: expected an integer K >= 1" in capsys.readouterr().err
     assert main(["compare", "--scip-time", "-1"]) == 2
+
+
+def test_exact_reached_is_the_reach_of_the_lower_cost_exact_plan():
+    row = {"exact_cost": 0.2, "bnb_cost": 0.3, "bnb_reached": True, "scip_cost": 0.2, "scip_reached": False}
+    assert exact.exact_reached(row) is False            # SCIP's plan is the exact one, and stops short
+    assert exact.exact_reached({**row, "scip_cost": 0.4, "exact_cost": 0.3}) is True
+    assert exact.exact_reached({"exact_cost": None, "bnb_cost": None, "bnb_reached": False}) is False
+
+
+def test_summary_separates_misses_where_the_exact_optimum_stops_short():
+    base = {"relaxed_cost": 0.1, "relaxed_reached": True, "relaxed_sequence": "0-1", "bnb_sequence": "0-0",
+            "agree": False, "time_ratio": 1.0, "bnb_time_s": 1.0, "bnb_cpu_s": 1.0, "cpu_ratio": 1.0,
+            "relaxed_time_s": 1.0, "bnb_reached": False}
+    rows = [{**base, "within_tol": False, "bnb_cost": 0.01, "exact_cost": 0.01},                     # short
+            {**base, "within_tol": False, "bnb_cost": 0.05, "exact_cost": 0.05, "bnb_reached": True},
+            {**base, "within_tol": True, "bnb_cost": 0.1, "exact_cost": 0.1, "bnb_reached": True}]
+    summary = exact.summarise(rows)
+    assert summary["misses"] == 2 and summary["misses_exact_short"] == 1
+    assert summary["exact_reached"] == 2 and summary["within_tol_where_exact_reached"] == 1

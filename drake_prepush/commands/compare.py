@@ -44,7 +44,7 @@ COLUMNS = [
     "bnb_leaf_solves", "bnb_bound", "bnb_gap",
     "scip_sequence", "scip_cost", "scip_goal_distance", "scip_reached", "scip_status", "scip_time_s",
     "scip_nodes", "scip_bound", "scip_gap", "scip_certified", "bnb_global_gap",
-    "exact_cost", "relaxed_minus_exact", "within_tol", "agree", "time_ratio", "relaxed_cpu_s", "cpu_ratio",
+    "exact_cost", "exact_reached", "relaxed_minus_exact", "within_tol", "agree", "time_ratio", "relaxed_cpu_s", "cpu_ratio",
     "relaxed_error",
 ]
 
@@ -107,6 +107,10 @@ def summary_lines(summary: dict) -> list[str]:
         f"{num(summary['median_bnb_cpu_s'], ' s')}, ratio {num(summary['median_cpu_ratio'])}",
         f"goal reached (<= epsilon): relaxation {summary['relaxed_reached']}, "
         f"branch-and-bound {summary['bnb_reached']} of {summary['instances']}",
+        f"where the exact plan reaches the goal ({summary['exact_reached']} instances) the relaxation is within "
+        f"{100 * summary['tolerance']:.0f}% on {summary['within_tol_where_exact_reached']}; in "
+        f"{summary['misses_exact_short']} of the {summary['misses']} misses the exact optimum stops short of the "
+        f"goal rather than switch pushers (Eq. 6a: a switch costs lambda_kl)",
     ]
     if summary["scip_run"]:
         gap = summary["median_scip_gap"]

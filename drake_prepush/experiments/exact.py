@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from drake_prepush.experiments import common
+from drake_prepush.plan import switch_count
 
 NAME = "exact"
 
@@ -55,6 +56,20 @@ def _task(task: dict) -> dict:
 
 def _flag(text: str) -> bool:
     return text in ("1", "True", "yes")
+
+
+def _exact_reached(row: dict) -> bool:
+    """exact.exact_reached on a CSV row (strings)."""
+    typed = {"exact_cost": None if row["exact_cost"] == "" else common.number(row["exact_cost"])}
+    for prefix in ("bnb", "scip"):
+        cost = row.get(f"{prefix}_cost", "")
+        typed[f"{prefix}_cost"] = None if cost == "" else common.number(cost)
+        typed[f"{prefix}_reached"] = _flag(row.get(f"{prefix}_reached", ""))
+    return _exact_module().exact_reached(typed)
+
+
+def _switches(sequence: str) -> int:
+    return switch_count(sequence.split("-") if sequence else [])
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
@@ -144,7 +159,16 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
                f"{sum(_flag(r['within_tol']) for r in csv_rows)}/{n} instances, with the same pusher sequence on "
                f"{sum(_flag(r['agree']) for r in csv_rows)}/{n}; median time ratio B&B / relaxation "
                f"{common.fmt(common.quartiles(ratios)[1], 's')}."]
+    reaching = [r for r in csv_rows if _exact_reached(r)]
     worse = [r for r in csv_rows if not _flag(r["within_tol"])]
+    short = [r for r in worse if not _exact_reached(r)]
+    switching = [r for r in short if _flag(r["relaxed_reached"])
+                 and _switches(r["relaxed_sequence"]) > _switches(r["bnb_sequence"])]
+    summary.append(f"Where the exact plan reaches the goal ({len(reaching)}/{n} instances) the relaxation is within "
+                   f"1% on {sum(_flag(r['within_tol']) for r in reaching)}/{len(reaching)}. In {len(short)} of the "
+                   f"{len(worse)} misses the exact optimum stops short of the goal (a switch costs lambda_kl in "
+                   f"Eq. 6a, more than the distance left); in {len(switching)} of those the relaxed plan switches "
+                   f"pushers more often than the exact plan and reaches the goal.")
     if worse:
         summary.append("Not within 1%: " + "; ".join(
             f"{common.OBJECT_LABELS.get(r['object'], r['object'])} #{r['instance']} relaxed "
@@ -153,7 +177,7 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     notes = ["Branch-and-bound bounds are local (non-convex node problems, SNOPT); SCIP's bounds are global "
              f"(time limit {settings['scip_time_s']:g} s per instance), so 'certified' means a global optimum.",
              "Costs: Eq. 6a on each method's rounded rollout (exact.plan_cost); exact cost: the best of B&B and SCIP.",
-             "Times: wall clock on the shared 2-core machine, two instances at a time."]
+             f"Times: wall clock on the shared 2-core machine, {workers} instance(s) at a time."]
     return header, table, summary, notes, plot(csv_path)
 
 

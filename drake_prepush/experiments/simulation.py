@@ -229,7 +229,7 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
              f"RRT-MC budget {settings['rrt_budget_s']:g} s per plan; the executor (closed mode) re-measures the "
              f"in-grasp pose at segment ends and adds up to {_EXECUTION.corrections} short corrective pushes, "
              f"each aiming at {_EXECUTION.correction_gain:g} of the measured error (drake_prepush.systems.execute).",
-             "rtf: simulated time / wall time on the shared machine, two simulations at a time."]
+             f"rtf: simulated time / wall time on the shared machine, {workers} simulation(s) at a time."]
     return header, table, summary, notes, plot(csv_path)
 
 
