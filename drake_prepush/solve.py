@@ -18,7 +18,10 @@ Pipeline of `plan_nlp` (each step's time is reported; build apart from solve):
    with those pushers fixed (p = 1), warm-started, resumed once if stopped by
    the iteration limit. If that sequence does not reach the goal, fallback
    roundings are polished in turn: argmax of p * speed (the pusher that
-   carried the step) and the two argmaxes of the stage-1 blend; then up to
+   carried the step), the single-pusher sequences (up to `constant_sequences`,
+   the pushers that carried most of the blend first: no switch, and the
+   entropy term often settles on one pusher, not always one that can reach)
+   and the two argmaxes of the stage-1 blend; then up to
    `neighbours` sequences one segment away from those (`neighbour_sequences`),
    each from the paper's initial guess. The plan's `kept` says which was
    executed ("rounded", "polished-eq10", "polished-neighbour", ...);
@@ -104,6 +107,8 @@ class SolverSettings:
 
 BLEND_ITERATIONS = 30   # major iterations of the stage-1 blend (a warm start only)
 NEIGHBOURS = 12         # polishes of pusher sequences one segment from the roundings (`neighbour_sequences`)
+CONSTANT_SEQUENCES = 4  # polishes of single-pusher sequences when the Eq. 10 rounding misses (`plan_nlp`)
+CONSTANT_MAJOR_ITERATIONS = 100  # their SNOPT major-iteration limit (no resume)
 SWITCH_POLISHES = 0     # after a plan reaches the goal: polishes of sequences with fewer switches next to it
                         # (off by default: it would mask the KL term's own effect, `prepush experiment switching`)
 
@@ -310,7 +315,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
              variables: str = "xi-p-P-T", solver: str = "snopt", horizon_s: float | None = None,
              polish: bool = True, restarts: int = 3, seed: int = 0, settings: SolverSettings | None = None,
              options: Options | None = None, neighbours: int = NEIGHBOURS,
-             switch_polishes: int = SWITCH_POLISHES) -> tuple[dict, dict]:
+             switch_polishes: int = SWITCH_POLISHES,
+             constant_sequences: int = CONSTANT_SEQUENCES) -> tuple[dict, dict]:
     """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
 
     start, goal: (3,) states (default: the scenario's problem). steps: N.
@@ -319,7 +325,10 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     through a waypoint (`restart_waypoints`: convex-piece centres of a non-convex
     pad region, then points drawn from it, seeded by `seed`). Within an attempt,
     when no rounding reaches the goal, up to `neighbours` pusher sequences one
-    segment away from them are polished too (`neighbour_sequences`). Once a plan
+    segment away from them are polished too (`neighbour_sequences`); before the
+    blend's roundings, up to `constant_sequences` single-pusher sequences (default 4:
+    every pusher of the bundled scenarios, most carried in the blend first; first attempt
+    only, at most CONSTANT_MAJOR_ITERATIONS major iterations each). Once a plan
     reaches the goal, up to `switch_polishes` (default 0) sequences next to it with
     fewer pusher switches are polished as well (`fewer_switch_sequences`), and of
     the plans that reach the goal the one of lowest Eq. 6a cost is kept. Every
@@ -333,6 +342,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         raise InputError(f"neighbours = {neighbours!r}: expected an integer >= 0")
     if isinstance(switch_polishes, bool) or int(switch_polishes) != switch_polishes or switch_polishes < 0:
         raise InputError(f"switch_polishes = {switch_polishes!r}: expected an integer >= 0")
+    if isinstance(constant_sequences, bool) or int(constant_sequences) != constant_sequences or constant_sequences < 0:
+        raise InputError(f"constant_sequences = {constant_sequences!r}: expected an integer >= 0")
     if variables not in formulation.VARIABLE_SETS:
         raise InputError(f"variables {variables!r}: expected one of {', '.join(formulation.VARIABLE_SETS)}")
     start, goal, steps = _validated_problem(scenario, start, goal, steps)
@@ -348,7 +359,9 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         try:
             plan, attempt_info = _plan_once(scenario, start, goal, steps, variables, solver, base, settings,
                                             polish, waypoint, neighbours=neighbours,
-                                            switch_polishes=switch_polishes)
+                                            switch_polishes=switch_polishes,
+                                            # single-pusher fallbacks on the first attempt only
+                                            constant_sequences=constant_sequences if attempt == 0 else 0)
         except SolveError:
             if attempt == 0:
                 raise
@@ -439,14 +452,15 @@ def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
     return out
 
 
-def neighbour_sequences(roundings, probabilities, limit: int) -> list:
+def neighbour_sequences(roundings, probabilities, limit: int, exclude=()) -> list:
     """Pusher sequences one segment away from the roundings, most probable change first.
 
     roundings: pusher sequences already tried; probabilities: (N, M) p of a relaxed
     solve (the blend's, which has not been driven one-hot). A change of segment n to
-    pusher m scores p[n, m]. At most `limit` sequences, none of them a rounding.
+    pusher m scores p[n, m]. At most `limit` sequences, none of them a rounding or in
+    `exclude` (sequences tried too, whose neighbours are not wanted).
     """
-    seen = {tuple(int(m) for m in r) for r in roundings}
+    seen = {tuple(int(m) for m in r) for r in list(roundings) + list(exclude)}
     scored = []
     for rank, rounding in enumerate(roundings):
         for n in range(len(rounding)):
@@ -486,7 +500,7 @@ def _sharpen_probabilities(program: Program, blend: dict) -> None:
 
 
 def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint,
-               continuation=True, neighbours: int = 0, switch_polishes: int = 0):
+               continuation=True, neighbours: int = 0, switch_polishes: int = 0, constant_sequences: int = 0):
     program, build_time = cached_program(scenario, base)
     program.set_problem(start, goal)
     initial_guess(program, start, goal, waypoint)
@@ -554,14 +568,24 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
         candidates = [("eq10", relaxed, chosen)]
         if base.cone == "exact":
             candidates.append(("carried", relaxed, np.argmax(relaxed["p"] * relaxed["speed"], axis=1)))
+            if blend_solution is not None and constant_sequences:
+                # Single-pusher sequences (no switch, which Eq. 6a charges lambda_kl each), the
+                # pushers that carried most of the blend's steps first: the entropy term often
+                # settles on one pusher for every segment, but not always on one that can reach.
+                share = (blend_solution["p"] * blend_solution["speed"]).sum(axis=0)
+                candidates += [("constant", blend_solution, np.full(steps, m))
+                               for m in np.argsort(-share, kind="stable")[:constant_sequences]]
             if blend_solution is not None:
                 candidates.append(("blend", blend_solution, np.argmax(blend_solution["p"], axis=1)))
                 candidates.append(("blend-carried", blend_solution,
                                    np.argmax(blend_solution["p"] * blend_solution["speed"], axis=1)))
         tried, statuses = set(), []
         scores = (blend_solution or relaxed)["p"]
+        # Neighbours of the roundings only (a single-pusher fallback is no rounding of p).
+        roundings = [c[2] for c in candidates if c[0] != "constant"]
+        constants = [c[2] for c in candidates if c[0] == "constant"]
         candidates += [("neighbour", None, sequence)
-                       for sequence in neighbour_sequences([c[2] for c in candidates], scores, neighbours)]
+                       for sequence in neighbour_sequences(roundings, scores, neighbours, exclude=constants)]
         pruned, k = False, 0
         while k < len(candidates):
             label, source, sequence = candidates[k]
@@ -577,7 +601,14 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 initial_guess(polisher, start, goal, waypoint)
             else:
                 _warm_start_polish(polisher, source, sequence, start, goal)
-            polish_result, polish_time = _run(polisher, settings.for_polish(), "polish")
+            # A single-pusher fallback gets fewer iterations and no resume: it is a guess that
+            # either reaches the goal quickly or cannot (that pusher's cone does not lead there).
+            fallback = label == "constant"
+            polish_settings = settings.for_polish()
+            if fallback:
+                polish_settings = replace(polish_settings, major_iterations=min(
+                    polish_settings.major_iterations, CONSTANT_MAJOR_ITERATIONS))
+            polish_result, polish_time = _run(polisher, polish_settings, "polish")
             polish_status = polish_result.get_solution_result().name
             statuses.append(polish_status)
             info["polish_build_time_s"] += polish_build
@@ -590,7 +621,7 @@ def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, 
                 speeds = None if polished["speed"] is None else polished["speed"][:, 0]
                 plans.append(candidate(np.array(sequence), polished["lam"][:, 0], speeds, polished["T"],
                                        f"polished-{label}", polish_status))
-                if plans[-1]["reached"] or polish_status != "kIterationLimit" or resume == 1:
+                if plans[-1]["reached"] or polish_status != "kIterationLimit" or resume == 1 or fallback:
                     break
                 # Stopped by the iteration limit short of the goal: resume once from where it stopped.
                 polisher.prog.SetInitialGuessForAllVariables(polish_result.get_x_val())

@@ -303,3 +303,23 @@ def test_solve_log_records_every_solve_of_a_plan(square):
     assert log[1]["status"] == info["relaxed_status"]
     assert sum(record["wall_s"] for record in log) == pytest.approx(plan["solve_time_s"], rel=1e-9)
     assert log[1]["variables"] > log[2]["variables"]   # the polish keeps one pusher per segment
+
+
+def test_single_pusher_fallback_avoids_a_needless_switch(square):
+    """prepush compare --seed 1, instance 0: the relaxed solve settles on pusher 1 for every segment,
+    which cannot reach the goal; pusher 2 alone can (the exact program's optimum). Without the
+    single-pusher fallbacks the plan that reaches the goal switches pushers."""
+    start, goal = [0.000946, 0.036037, -0.04397], [-0.028467, 0.035892, 0.189877]
+    with_constants, info = solve.plan_nlp(square, start=start, goal=goal)
+    without, _ = solve.plan_nlp(square, start=start, goal=goal, constant_sequences=0)
+    assert info["chosen"] == [1, 1, 1]
+    assert with_constants["reached"] and without["reached"]
+    assert with_constants["kept"] == "polished-constant"
+    assert [s["pusher"] for s in with_constants["segments"]] == [2, 2, 2]
+    assert switch_count([s["pusher"] for s in without["segments"]]) >= 1
+    assert check_plan(with_constants).ok
+
+
+def test_bad_constant_sequences_are_rejected(square):
+    with pytest.raises(InputError, match="constant_sequences = -1"):
+        solve.plan_nlp(square, start=SQUARE_START, constant_sequences=-1)

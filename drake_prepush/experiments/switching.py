@@ -43,7 +43,9 @@ def _task(task: dict) -> dict:
     row = {key: task[key] for key in ("object", "N", "mu", "lambda_kl", "instance")}
     began = time.perf_counter()
     try:
-        plan, _ = plan_nlp(scenario, start, goal, steps=task["N"], seed=task["seed"])
+        # Without the single-pusher fallbacks (plan_nlp's constant_sequences), which would hide
+        # the KL term's effect whenever the Eq. 10 rounding misses.
+        plan, _ = plan_nlp(scenario, start, goal, steps=task["N"], seed=task["seed"], constant_sequences=0)
     except SolveError as error:
         row.update(switches="", pushers="", goal_distance="", reached=False, solve_time_s=time.perf_counter() - began,
                    status=str(error))
@@ -185,7 +187,9 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
              "Delta without the KL cost (lambda_kl = 0), Delta_kl with lambda_kl = 0.1; Q is n/a where Delta = 0.",
              "Pusher friction mu applies to every pusher; the paper's Fig. 6 reports about 15% at mu = 0.4, falling "
              "toward 0 as mu grows.",
-             "CI: percentile interval of Q over 2000 seeded bootstrap resamples of the paired instances."]
+             "CI: percentile interval of Q over 2000 seeded bootstrap resamples of the paired instances.",
+             "plan_nlp without its single-pusher fallbacks (constant_sequences=0), which would give a switch-free "
+             "plan whenever the Eq. 10 rounding misses, with or without the KL cost."]
     return header, table, summary, notes, plot(csv_path)
 
 
