@@ -51,6 +51,8 @@ def test_negative_numbers_and_steps(tmp_path, capsys):
     (["--method", "rrt", "--force-margin", "0.1"], "applies to --method nlp only"),
     (["--switch-polishes", "-1"], "--switch-polishes -1: expected an integer >= 0"),
     (["--method", "rrt", "--switch-polishes", "2"], "--switch-polishes 2: applies to --method nlp only"),
+    (["--constant-sequences", "-2"], "--constant-sequences -2: expected an integer >= 0"),
+    (["--method", "rrt", "--constant-sequences", "0"], "--constant-sequences 0: applies to --method nlp only"),
 ])
 def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert main(["plan", *args]) == 2

@@ -40,6 +40,7 @@ def _nlp(scenario, start, goal, args):
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
                           solver=args.solver, polish=not args.no_polish, settings=settings,
                           restarts=args.restarts, seed=args.seed, switch_polishes=args.switch_polishes,
+                          **({} if args.constant_sequences is None else {"constant_sequences": args.constant_sequences}),
                           options=Options(region=args.region, force_margin=args.force_margin))
     return plan
 
@@ -92,6 +93,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--switch-polishes", type=int, default=0, metavar="K",
                         help="nlp: once a plan reaches the goal, also polish up to K pusher sequences next to it "
                         "with fewer switches and keep the lowest Eq. 6a cost (default 0: the paper's rounding)")
+    parser.add_argument("--constant-sequences", type=int, default=None, metavar="K",
+                        help="nlp: when the Eq. 10 rounding misses the goal, polish up to K single-pusher "
+                        "sequences before the blend's roundings (default: solve.CONSTANT_SEQUENCES, 4; 0: only the "
+                        "roundings and their neighbours)")
     parser.add_argument("--restarts", type=int, default=3,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
     parser.add_argument("--region", choices=("cover", "sigmoid"), default="cover",
@@ -145,6 +150,10 @@ def run(args) -> int:
         raise InputError(f"--switch-polishes {args.switch_polishes!r}: expected an integer >= 0")
     if args.method != "nlp" and args.switch_polishes:
         raise InputError(f"--switch-polishes {args.switch_polishes!r}: applies to --method nlp only")
+    if args.constant_sequences is not None and args.constant_sequences < 0:
+        raise InputError(f"--constant-sequences {args.constant_sequences!r}: expected an integer >= 0")
+    if args.method != "nlp" and args.constant_sequences is not None:
+        raise InputError(f"--constant-sequences {args.constant_sequences!r}: applies to --method nlp only")
     if not (np.isfinite(args.force_margin) and 0.0 <= args.force_margin < 0.25):
         raise InputError(f"--force-margin {args.force_margin!r}: expected a fraction of the total edge force "
                          "in [0, 0.25)")
