@@ -227,6 +227,14 @@ def prepare_out_dir(out_dir) -> Path:
     return path
 
 
+def report_inputs(out_dir, name: str, table_from_csv: Callable) -> tuple[Path, list, list, list]:
+    """What every experiment's report() starts from: (csv path, table header, table rows, CSV rows as
+    dicts of strings) of out_dir/NAME.csv, the table made by the experiment's table_from_csv."""
+    csv_path = prepare_out_dir(out_dir) / f"{name}.csv"
+    header, table = table_from_csv(csv_path)
+    return csv_path, header, table, read_csv(csv_path)
+
+
 def _cell(value) -> Any:
     if isinstance(value, (bool, np.bool_)):
         return int(bool(value))

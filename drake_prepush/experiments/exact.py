@@ -149,10 +149,7 @@ def _has_tick_labels() -> bool:
 def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     """(header, rows, summary, notes, figure) from NAME.csv in out_dir: what run_exact writes, and what
     scripts/make_experiments_md.py regenerates from a finished run."""
-    out_dir = common.prepare_out_dir(out_dir)
-    csv_path = out_dir / f"{NAME}.csv"
-    header, table = table_from_csv(csv_path)
-    csv_rows = common.read_csv(csv_path)
+    csv_path, header, table, csv_rows = common.report_inputs(out_dir, NAME, table_from_csv)
     n = len(csv_rows)
     ratios = common.numbers(csv_rows, "time_ratio")
     summary = [f"All objects: the relaxation's rounded plan is within 1% of the exact cost on "

@@ -199,9 +199,7 @@ def plot(csv_path):
 def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     """(header, rows, summary, notes, figure) from NAME.csv in out_dir: what run_scaling writes, and what
     scripts/make_experiments_md.py regenerates from a finished run."""
-    out_dir = common.prepare_out_dir(out_dir)
-    csv_path = out_dir / f"{NAME}.csv"
-    header, table = table_from_csv(csv_path)
+    csv_path, header, table, _ = common.report_inputs(out_dir, NAME, table_from_csv)
     summary = exponent_lines(csv_path)
     notes = ["Solve time: relaxed + polish + restarts, wall clock on a shared 2-core machine; CPU: process CPU "
              "seconds of the plan_nlp call (the relaxed program built before it, common.timed_plan_nlp); build CPU: "

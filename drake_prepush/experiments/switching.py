@@ -169,10 +169,7 @@ def plot(csv_path):
 def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     """(header, rows, summary, notes, figure) from NAME.csv in out_dir: what run_switching writes, and what
     scripts/make_experiments_md.py regenerates from a finished run."""
-    out_dir = common.prepare_out_dir(out_dir)
-    csv_path = out_dir / f"{NAME}.csv"
-    header, table = table_from_csv(csv_path)
-    csv_rows = common.read_csv(csv_path)
+    csv_path, header, table, csv_rows = common.report_inputs(out_dir, NAME, table_from_csv)
     summary = []
     for N in settings["N"]:
         d, dk, paired, _ = totals(csv_rows, None, N, None)

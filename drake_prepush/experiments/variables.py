@@ -119,9 +119,7 @@ def plot(csv_path):
 def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     """(header, rows, summary, notes, figure) from NAME.csv in out_dir: what run_variables writes, and what
     scripts/make_experiments_md.py regenerates from a finished run."""
-    out_dir = common.prepare_out_dir(out_dir)
-    csv_path = out_dir / f"{NAME}.csv"
-    header, table = table_from_csv(csv_path)
+    csv_path, header, table, _ = common.report_inputs(out_dir, NAME, table_from_csv)
     notes = ["Time: relaxed solve + polish, every restart included (wall clock, shared 2-core machine); the "
              "program is built once per object and variable set and reused (build time in the CSV). CPU: process "
              "CPU seconds of the plan_nlp call (rollout and checks included), the relaxed program built before "
