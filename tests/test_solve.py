@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pydrake.solvers import SolutionResult
@@ -323,3 +327,16 @@ def test_single_pusher_fallback_avoids_a_needless_switch(square):
 def test_bad_constant_sequences_are_rejected(square):
     with pytest.raises(InputError, match="constant_sequences = -1"):
         solve.plan_nlp(square, start=SQUARE_START, constant_sequences=-1)
+
+
+def test_profile_script_runs_and_accounts_for_every_stage():
+    """scripts/profile_nlp.py on one square start: a table row per pipeline stage it ran."""
+    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_nlp.py"
+    done = subprocess.run([sys.executable, str(script), "--starts", "1", "--objects", "square"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert any(line.startswith("square, N = 3: 1 plans, 1 reached") for line in lines), done.stdout
+    rows = {line.split()[0]: line.split() for line in lines if line.strip().split(" ")[0] in ("blend", "relaxed", "polish")}
+    assert set(rows) == {"blend", "relaxed", "polish"}, done.stdout
+    assert all(int(row[4]) >= 1 for row in rows.values())          # evaluations were counted
