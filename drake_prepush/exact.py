@@ -585,6 +585,11 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
     return rows
 
 
+def sequence_switches(sequence: str) -> int:
+    """switch_count of a row's pusher sequence as written ("0-3-3"; "" for no plan)."""
+    return switch_count(sequence.split("-") if sequence else [])
+
+
 def exact_reached(row: dict) -> bool:
     """Whether the exact plan, the lower-cost one of branch-and-bound's and SCIP's (row["exact_cost"]),
     reaches the goal. With the paper's weights a switch costs lambda_kl = 0.1, more than stopping a few
@@ -617,9 +622,6 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
         values = [v for v in values if v is not None]
         return float(np.median(values)) if values else None
 
-    def switches(sequence: str) -> int:
-        return switch_count(sequence.split("-") if sequence else [])
-
     count = len(rows)
     misses = [r for r in rows if not r["within_tol"] and r["relaxed_cost"] is not None]
     reaching = [r for r in rows if exact_reached(r)]
@@ -633,8 +635,8 @@ def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
         # Where the relaxation misses: its rounded plan switches pushers more often than the exact
         # plan (each switch costs lambda_kl), or, with as few switches, a worse continuous optimum.
         "misses": len(misses),
-        "misses_with_more_switches": sum(1 for r in misses if switches(r["relaxed_sequence"])
-                                         > switches(r["bnb_sequence"])),
+        "misses_with_more_switches": sum(1 for r in misses if sequence_switches(r["relaxed_sequence"])
+                                         > sequence_switches(r["bnb_sequence"])),
         "within_tol_fraction": (sum(1 for r in rows if r["within_tol"]) / count) if count else None,
         "tolerance": tolerance,
         "agree_fraction": (sum(1 for r in rows if r["agree"]) / count) if count else None,

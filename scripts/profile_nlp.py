@@ -5,7 +5,8 @@ goal twice: a first pass builds every program the plans need (one per
 scenario, N and pusher sequence; `solve.cached_program`), then every cached
 program gets a zero cost that counts the solver's function evaluations (its
 value and gradient are 0, so the iterates are unchanged; it adds one Python
-call, about 10 us, to each evaluation), and the second pass is measured
+call to each evaluation, which the solver's share below includes), and the
+second pass is measured
 through `solve.SOLVE_LOG`. Per stage (blend = stage 1, relaxed = stage 2,
 polish) it prints the solves per plan, the median wall time of a solve, the
 median number of evaluations, the median wall time per evaluation, what evaluating
@@ -66,17 +67,21 @@ class _Log(list):
 
 
 def _eval_time(bindings, repeats: int = 50) -> float:
-    """Seconds to evaluate every binding once with AutoDiffXd (at random points near the guess)."""
+    """Seconds to evaluate every binding once with AutoDiffXd (at a random point within 0.1 % of the guess):
+    per binding the fastest of 5 batches of `repeats` calls, the least disturbed by other jobs."""
     rng = np.random.default_rng(0)
     total = 0.0
     for binding, x in bindings:
         evaluator = binding.evaluator()
-        point = InitializeAutoDiff(x + 1e-3 * rng.standard_normal(x.shape))
+        point = InitializeAutoDiff(x * (1.0 + 1e-3 * rng.standard_normal(x.shape)))   # keeps signs (log p)
         evaluator.Eval(point)
-        began = time.perf_counter()
-        for _ in range(repeats):
-            evaluator.Eval(point)
-        total += (time.perf_counter() - began) / repeats
+        batches = []
+        for _ in range(5):
+            began = time.perf_counter()
+            for _ in range(repeats):
+                evaluator.Eval(point)
+            batches.append((time.perf_counter() - began) / repeats)
+        total += min(batches)
     return total
 
 
@@ -85,7 +90,7 @@ def _call_overhead() -> float:
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(2)
     binding = prog.AddConstraint(x[0] * x[1] + x[0] * x[0] * x[1], -1.0, 1.0)
-    return _eval_time([(binding, np.array([0.3, 0.4]))], repeats=2000)
+    return _eval_time([(binding, np.array([0.3, 0.4]))], repeats=400)
 
 
 def evaluation_cost(program, overhead: float) -> float:
@@ -102,6 +107,15 @@ def evaluation_cost(program, overhead: float) -> float:
     return max(_eval_time(bindings) - overhead * len(bindings), 0.0)
 
 
+def _stage(program) -> str:
+    """Which stage of plan_nlp solves this cached program: the blend is the relaxation without the
+    entropy and KL terms (solve._plan_once), a polish has one pusher per segment."""
+    if program.options.pushers is not None:
+        return "polish"
+    weights = program.scenario.weights
+    return "blend" if weights.lambda_e == 0 and weights.lambda_kl == 0 else "relaxed"
+
+
 def profile(name: str, steps: int, starts: int, seed: int, overhead: float) -> None:
     scenario = load_scenario(name)
     poses = sample_starts(scenario, starts, seed)
@@ -109,11 +123,12 @@ def profile(name: str, steps: int, starts: int, seed: int, overhead: float) -> N
     solve.clear_cache()
     for start in poses:                       # first pass: builds every program the plans use
         solve.plan_nlp(scenario, start, goal, steps=steps)
+    per_eval = defaultdict(list)              # per stage, measured before the counters are added
+    for program in solve._CACHE.values():
+        per_eval[_stage(program)].append(evaluation_cost(program, overhead))
     counter = _Counter()
-    costs = {}
-    for program in list(solve._CACHE.values()):
+    for program in solve._CACHE.values():
         program.prog.AddCost(counter, vars=[program.prog.decision_variables()[0]])
-        costs[program.prog.num_vars(), program.options.pushers is None] = program
     log = solve.SOLVE_LOG = _Log()
     plans = []
     try:
@@ -123,9 +138,6 @@ def profile(name: str, steps: int, starts: int, seed: int, overhead: float) -> N
             plans.append((time.perf_counter() - began, plan["solve_time_s"], plan["reached"]))
     finally:
         solve.SOLVE_LOG = None
-    per_eval = {}
-    for (variables, relaxed), program in costs.items():
-        per_eval.setdefault(relaxed, []).append(evaluation_cost(program, overhead))
     by_stage = defaultdict(list)
     for record in log:
         by_stage[record["stage"]].append(record)
@@ -141,7 +153,7 @@ def profile(name: str, steps: int, starts: int, seed: int, overhead: float) -> N
             continue
         wall = np.array([r["wall_s"] for r in records])
         evals = np.array([max(r["evaluations"], 1) for r in records])
-        cost = float(np.median(per_eval.get(stage != "polish", [np.nan])))
+        cost = float(np.median(per_eval.get(stage) or [np.nan]))
         share = max(float(np.median(1.0 - evals * cost / wall)), 0.0)
         print(f"  {stage:8} {int(np.median([r['variables'] for r in records])):>5} {len(records) / len(plans):>11.2f} "
               f"{np.median(wall) * 1e3:>9.1f} {int(np.median(evals)):>6} {np.median(wall / evals) * 1e6:>8.0f} "

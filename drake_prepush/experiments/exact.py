@@ -19,7 +19,6 @@ import time
 import numpy as np
 
 from drake_prepush.experiments import common
-from drake_prepush.plan import switch_count
 
 NAME = "exact"
 
@@ -66,10 +65,6 @@ def _exact_reached(row: dict) -> bool:
         typed[f"{prefix}_cost"] = None if cost == "" else common.number(cost)
         typed[f"{prefix}_reached"] = _flag(row.get(f"{prefix}_reached", ""))
     return _exact_module().exact_reached(typed)
-
-
-def _switches(sequence: str) -> int:
-    return switch_count(sequence.split("-") if sequence else [])
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
@@ -160,7 +155,8 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     worse = [r for r in csv_rows if not _flag(r["within_tol"])]
     short = [r for r in worse if not _exact_reached(r)]
     switching = [r for r in short if _flag(r["relaxed_reached"])
-                 and _switches(r["relaxed_sequence"]) > _switches(r["bnb_sequence"])]
+                 and _exact_module().sequence_switches(r["relaxed_sequence"])
+                 > _exact_module().sequence_switches(r["bnb_sequence"])]
     summary.append(f"Where the exact plan reaches the goal ({len(reaching)}/{n} instances) the relaxation is within "
                    f"1% on {sum(_flag(r['within_tol']) for r in reaching)}/{len(reaching)}. In {len(short)} of the "
                    f"{len(worse)} misses the exact optimum stops short of the goal (a switch costs lambda_kl in "
