@@ -488,13 +488,14 @@ def exact_cone_twists(scenario: Scenario, pusher: Pusher | int, pad_xz, directio
     return twists / np.linalg.norm(scaled, axis=1)[:, None]
 
 
-def _simplex_lattice(parts: int) -> np.ndarray:
+def simplex_lattice(parts: int) -> np.ndarray:
+    """(K, 4) weights of four edges on the simplex, each a multiple of 1/parts, in a fixed order."""
     points = [(i, j, k, parts - i - j - k) for i in range(parts + 1) for j in range(parts + 1 - i)
               for k in range(parts + 1 - i - j)]
     return np.array(points, dtype=float) / parts
 
 
-_LATTICE = _simplex_lattice(8)
+_LATTICE = simplex_lattice(8)
 
 
 def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tuple[np.ndarray, float]:

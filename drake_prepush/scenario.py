@@ -22,7 +22,7 @@ This module is the YAML format's documentation. A scenario file looks like::
       start: [0.0, 0.0, 0.0]           # (x m, z m, theta rad): pad centre in O, relative angle
       goal: [-0.03, -0.02, 0.1]
       num_steps: 3                     # N push segments
-      horizon_s: 2.0                   # T; delta = T / N (see drake_prepush.formulation)
+      horizon_s: 2.0                   # T; delta = T / N (see drake_prepush.nlp.program)
       epsilon: 1.0e-4                  # goal threshold on d(P_N, P_g)
       theta_limit_rad: 0.5             # |theta| bound of the pad's relative angle
     weights:

@@ -1,6 +1,6 @@
 """Benchmark issue 4: relaxation vs exact MINLP on every bundled numerical-study object.
 
-For each object it runs `drake_prepush.exact.compare` (the same rows as
+For each object it runs `drake_prepush.minlp.exact.compare` (the same rows as
 `prepush compare`) on K seeded instances at N = 3 with the scenario's four
 pushers, and prints one summary line per object: the fraction of instances
 where the relaxation's rounded plan is within 1% of the exact cost, the misses
@@ -24,7 +24,7 @@ import argparse
 import json
 import sys
 
-from drake_prepush import exact, scip
+from drake_prepush.minlp import exact, scip
 from drake_prepush.commands.compare import summary_lines
 from drake_prepush.scenario import load_scenario
 

@@ -29,7 +29,8 @@ import time
 
 import numpy as np
 
-from drake_prepush import formulation, geometry, mechanics, solve
+from drake_prepush import geometry, mechanics
+from drake_prepush.nlp import program as formulation, relax as solve
 from drake_prepush.scenario import load_scenario
 
 OBJECTS = ("square", "t_shape", "l_shape")

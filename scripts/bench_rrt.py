@@ -10,7 +10,7 @@ samples and accepted nodes come in a fixed order, so a shorter run would have
 stopped on the same tree, up to wall-time jitter. Starts where the grasp cannot
 hold the object (part of the T's stem) are reported and skipped.
 
-If drake_prepush.solve.plan_nlp is importable, the NLP's rounded goal distance
+If drake_prepush.nlp.relax.plan_nlp is importable, the NLP's rounded goal distance
 on the same instance is printed beside it (use --no-nlp to skip).
 
 Distances are the paper's d = 0.9 ||dxz|| + 0.1 |dtheta| (m-weighted). Wall-time
@@ -43,9 +43,9 @@ OBJECTS = ("square", "t_shape", "l_shape")
 
 
 def load_nlp():
-    """drake_prepush.solve.plan_nlp, or None when the NLP is not available."""
+    """drake_prepush.nlp.relax.plan_nlp, or None when the NLP is not available."""
     try:
-        from drake_prepush.solve import plan_nlp
+        from drake_prepush.nlp.relax import plan_nlp
     except ImportError:
         return None
     return plan_nlp

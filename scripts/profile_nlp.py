@@ -34,7 +34,7 @@ import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
-from drake_prepush import solve
+from drake_prepush.nlp import relax as solve
 from drake_prepush.scenario import load_scenario
 
 from bench_nlp import OBJECTS, sample_starts

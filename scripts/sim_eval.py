@@ -2,7 +2,7 @@
 
 For each Table II object (sim_square, sim_t_shape, sim_l_shape) it draws --pairs start/goal pairs
 (geometry.sample_poses on the pad region, |theta| <= --theta-limit, seeded), plans each with the NLP
-(drake_prepush.solve.plan_nlp, with --force-margin on the executed pusher's edge forces and the
+(drake_prepush.nlp.relax.plan_nlp, with --force-margin on the executed pusher's edge forces and the
 paper's cone as a fallback when that plan misses the goal: experiments.simulation.plan_pair) and,
 when drake_prepush.rrt exists, with RRT-MC, simulates every plan (drake_prepush.systems, 1 ms step,
 no Meshcat) and prints per object and method:

@@ -7,7 +7,7 @@ import pytest
 from pydrake import symbolic as sym
 from pydrake.solvers import MathematicalProgram, SnoptSolver
 
-from drake_prepush.branch_and_bound import (BnbOptions, RelaxedProgram, assignments, branch_and_bound,
+from drake_prepush.minlp.branch_and_bound import (BnbOptions, RelaxedProgram, assignments, branch_and_bound,
                                             enumerate_binaries)
 
 pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is not in this Drake build")

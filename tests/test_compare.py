@@ -5,7 +5,7 @@ import csv
 import pytest
 from pydrake.solvers import SnoptSolver
 
-from drake_prepush import exact
+from drake_prepush.minlp import exact
 from drake_prepush.cli import main
 from drake_prepush.commands.compare import COLUMNS
 from drake_prepush.scenario import load_scenario

@@ -9,8 +9,8 @@ import pytest
 from pydrake.solvers import SnoptSolver
 from pydrake.symbolic import Variable
 
-from drake_prepush import exact
-from drake_prepush.branch_and_bound import BnbOptions, enumerate_binaries
+from drake_prepush.minlp import exact
+from drake_prepush.minlp.branch_and_bound import BnbOptions, enumerate_binaries
 from drake_prepush.cli import main
 from drake_prepush.plan import check_plan
 from drake_prepush.scenario import load_scenario

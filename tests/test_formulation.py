@@ -7,7 +7,7 @@ import pytest
 from pydrake import symbolic as sym
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from drake_prepush import formulation as F
+from drake_prepush.nlp import program as F
 from drake_prepush import mechanics
 from drake_prepush.scenario import load_scenario
 
@@ -459,7 +459,7 @@ def test_pairs_and_carried_speeds_are_the_four_edge_program_at_mapped_points(nam
 
 def test_relaxed_solution_reports_edge_forces_and_speeds(square):
     # Program.solution gives the 4 edge forces (canonical split) and speed = w / p, as before.
-    from drake_prepush import solve
+    from drake_prepush.nlp import relax as solve
     program = F.build_program(square, options=F.Options(num_steps=2, force_margin=0.1))
     start, goal = np.array([0.01, 0.0, 0.0]), square.problem.goal
     program.set_problem(start, goal)

@@ -9,8 +9,8 @@ from pydrake.solvers import MathematicalProgram, SnoptSolver
 
 pytest.importorskip("pyscipopt", reason="SCIP is the optional extra drake_prepush[exact] (pip install pyscipopt)")
 
-from drake_prepush import scip  # noqa: E402
-from drake_prepush.branch_and_bound import enumerate_binaries  # noqa: E402
+from drake_prepush.minlp import scip  # noqa: E402
+from drake_prepush.minlp.branch_and_bound import enumerate_binaries  # noqa: E402
 
 
 def test_global_minimum_where_a_local_solver_stops_at_a_local_one():
@@ -134,7 +134,7 @@ def test_exact_program_translates_and_scip_keeps_the_warm_start():
     """The exact MINLP of the square (N = 2) goes to SCIP as is: every variable is boxed, every
     term symbolic. Warm-started from branch-and-bound, SCIP's incumbent is no worse and its
     bound (global) is below it."""
-    from drake_prepush import exact
+    from drake_prepush.minlp import exact
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario("square")

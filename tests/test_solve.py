@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from pydrake.solvers import SolutionResult
 
-from drake_prepush import mechanics, solve
+from drake_prepush import mechanics
+from drake_prepush.nlp import relax as solve
 from drake_prepush.errors import InputError, ScenarioError
-from drake_prepush.formulation import Options
+from drake_prepush.nlp.program import Options
 from drake_prepush.plan import PlanError, check_plan, switch_count
 from drake_prepush.scenario import load_scenario
 
@@ -279,7 +280,7 @@ def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():
 
 
 def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
-    from drake_prepush.exact import plan_cost
+    from drake_prepush.minlp.exact import plan_cost
 
     scenario = load_scenario("square")
     start = [0.013649953175490427, 0.011775160925940005, -0.04342149630186276]   # bench_nlp square start 11

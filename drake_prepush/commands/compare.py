@@ -121,7 +121,7 @@ def summary_lines(summary: dict) -> list[str]:
                      f"{'n/a' if local is None else f'{100 * local:.2g}%'}, worst "
                      f"{'n/a' if worst is None else f'{100 * worst:.2g}%'} (SCIP feasibility tolerance 1e-6)")
     else:
-        from drake_prepush import scip
+        from drake_prepush.minlp import scip
         reason = ("--no-scip" if scip.available()
                   else "install drake_prepush[exact] for a global bound")
         lines.append(f"SCIP: not run ({reason})")
@@ -140,7 +140,7 @@ def write_table(rows: list[dict], summary: dict, scenario_name: str, path: Path)
 
 
 def run(args) -> int:
-    from drake_prepush import exact, scip
+    from drake_prepush.minlp import exact, scip
 
     if args.instances < 1:
         raise InputError(f"--instances {args.instances}: expected an integer K >= 1")

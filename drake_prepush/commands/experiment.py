@@ -4,7 +4,7 @@ NAME is one of:
   budget      goal distance vs computational budget, NLP and RRT-MC ([P] Fig. 5)
   variables   solve time and objective of the four variable sets ([P] Table I)
   switching   switch reduction Q vs pusher friction, with and without the KL cost ([P] Fig. 6)
-  exact       branch-and-bound and SCIP against the relaxation (drake_prepush.exact.compare, issue 4)
+  exact       branch-and-bound and SCIP against the relaxation (drake_prepush.minlp.exact.compare, issue 4)
   scaling     NLP solve time and success vs N and the number of pushers, with growth exponents
   simulation  success of NLP and RRT-MC plans executed on the simulated Panda ([P] Sec. VI-B)
   all         every experiment above, in this order

@@ -33,8 +33,8 @@ VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
 
 def _nlp(scenario, start, goal, args):
-    from drake_prepush.formulation import Options
-    from drake_prepush.solve import SolverSettings, plan_nlp
+    from drake_prepush.nlp.program import Options
+    from drake_prepush.nlp.relax import SolverSettings, plan_nlp
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
@@ -52,7 +52,7 @@ def _rrt(scenario, start, goal, args):
 
 
 def _minlp(scenario, start, goal, args):
-    module = _optional("drake_prepush.exact", "plan_minlp", "minlp")
+    module = _optional("drake_prepush.minlp.exact", "plan_minlp", "minlp")
     return module.plan_minlp(scenario, start, goal, steps=args.steps, solver=args.solver,
                              exact_solver=args.exact_solver, budget_s=args.budget, seed=args.seed,
                              variables=args.variables)

@@ -70,7 +70,7 @@ def iteration_limited(settings_class, limit: int):
 
 def _nlp_task(task: dict) -> list[dict]:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.solve import SolveError, SolverSettings, plan_nlp
+    from drake_prepush.nlp.relax import SolveError, SolverSettings, plan_nlp
 
     scenario = load_scenario(task["object"])
     start, goal = np.array(task["start"]), np.array(task["goal"])
@@ -313,7 +313,7 @@ def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *,
                 tasks.append({"object": obj, "instance": index, "method": method, "start": start.tolist(),
                               "goal": goal.tolist(), "cap_s": cap, "iteration_limits": settings["iteration_limits"],
                               "seed": common.task_seed(seed, NAME, obj, index)})
-    results = common.parallel_map(_run_task, tasks, workers, NAME, preload=("drake_prepush.solve", "drake_prepush.rrt"))
+    results = common.parallel_map(_run_task, tasks, workers, NAME, preload=("drake_prepush.nlp.relax", "drake_prepush.rrt"))
     raw = [row for rows in results for row in rows]
     starts_of = {(t["object"], t["instance"]): t["start"] for t in tasks}
     for row in raw:

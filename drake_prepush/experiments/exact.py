@@ -1,8 +1,8 @@
 """exact: the exact mixed-integer program (branch-and-bound, SCIP) against the entropy relaxation.
 
 Per object (square, T, L), `instances` seeded start/goal pairs from
-`drake_prepush.exact.sample_instances` (pad positions where the grasp holds,
-|theta| <= 0.2 rad), each run through `drake_prepush.exact.compare` (issue 4,
+`drake_prepush.minlp.exact.sample_instances` (pad positions where the grasp holds,
+|theta| <= 0.2 rad), each run through `drake_prepush.minlp.exact.compare` (issue 4,
 the function behind `prepush compare`): the relaxation (`plan_nlp`, rounded and
 polished), the exact program of Eq. 6-8 by branch-and-bound (SNOPT node
 solves, LOCAL bounds) and, when pyscipopt is installed, by SCIP warm-started
@@ -24,16 +24,16 @@ NAME = "exact"
 
 
 def _exact_module():
-    """drake_prepush.exact with its compare(), or a clear error naming what is missing."""
+    """drake_prepush.minlp.exact with its compare(), or a clear error naming what is missing."""
     try:
-        from drake_prepush import exact
+        from drake_prepush.minlp import exact
     except ImportError as error:
         raise common.ExperimentUnavailable(
-            f"experiment exact needs drake_prepush.exact (issue 4), which does not import here: {error}") from None
+            f"experiment exact needs drake_prepush.minlp.exact (issue 4), which does not import here: {error}") from None
     for name in ("compare", "sample_instances"):
         if not hasattr(exact, name):
             raise common.ExperimentUnavailable(
-                f"experiment exact needs drake_prepush.exact.{name} (issue 4), which is not in this checkout yet")
+                f"experiment exact needs drake_prepush.minlp.exact.{name} (issue 4), which is not in this checkout yet")
     return exact
 
 
@@ -177,7 +177,7 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
 def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, instances: int | None = None,
               objects=None, scip_time_s: float | None = None, bnb_time_s: float | None = None,
               steps: int = 3) -> common.ExperimentResult:
-    from drake_prepush import scip
+    from drake_prepush.minlp import scip
     from drake_prepush.scenario import load_scenario
 
     exact = _exact_module()
@@ -197,7 +197,7 @@ def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, 
                           "steps": steps, "scip": settings["scip"], "scip_time_s": settings["scip_time_s"],
                           "bnb_time_s": settings["bnb_time_s"], "seed": common.task_seed(seed, NAME, obj, index)})
     rows = common.parallel_map(_task, tasks, workers, NAME,
-                               preload=("drake_prepush.solve", "drake_prepush.exact", "drake_prepush.scip"))
+                               preload=("drake_prepush.nlp.relax", "drake_prepush.minlp.exact", "drake_prepush.minlp.scip"))
     common.write_csv(out_dir / f"{NAME}.csv", rows)
     return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
                                     quick=quick, seed=seed, began=began)

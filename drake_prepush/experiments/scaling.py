@@ -66,7 +66,7 @@ def scenario_with_pushers(scenario, count: int):
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.solve import SolveError
+    from drake_prepush.nlp.relax import SolveError
 
     scenario = scenario_with_pushers(load_scenario(task["object"]), task["M"])
     start, goal = np.array(task["start"]), np.array(task["goal"])
@@ -235,7 +235,7 @@ def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *
     # Largest programs first so the two workers finish together.
     order = sorted(range(len(tasks)), key=lambda i: -tasks[i]["N"] * tasks[i]["M"])
     results = common.parallel_map(_task, [tasks[i] for i in order], workers, NAME,
-                               preload=("drake_prepush.solve",))
+                               preload=("drake_prepush.nlp.relax",))
     rows = [None] * len(tasks)
     for position, index in enumerate(order):
         rows[index] = results[position]

@@ -62,8 +62,8 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
     which margin it was planned with.
     """
     if method == "nlp":
-        from drake_prepush.formulation import Options
-        from drake_prepush.solve import plan_nlp
+        from drake_prepush.nlp.program import Options
+        from drake_prepush.nlp.relax import plan_nlp
         best = None
         # The margin shrinks every cone: a goal that needs a push near a cone's edge is reachable
         # only with a smaller margin, or none. Never worse than the plain plan.
@@ -284,7 +284,7 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
     if done:
         print(f"[{NAME}] resuming: {len(done)} runs kept from {previous}", file=sys.stderr)
     fresh = common.parallel_map(_task, [tasks[i] for i in todo], workers, NAME, on_result=keep_partial,
-                               preload=("drake_prepush.solve", "drake_prepush.rrt", "drake_prepush.systems.execute",
+                               preload=("drake_prepush.nlp.relax", "drake_prepush.rrt", "drake_prepush.systems.execute",
                                         "drake_prepush.systems.planfile", "drake_prepush.systems.station"))
     for position, index in enumerate(todo):
         done[index] = fresh[position]

@@ -35,7 +35,7 @@ LAMBDA_KL = 0.1
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.solve import SolveError, plan_nlp
+    from drake_prepush.nlp.relax import SolveError, plan_nlp
 
     base = load_scenario(task["object"])
     scenario = common.with_weights(common.with_pusher_friction(base, task["mu"]), lambda_kl=task["lambda_kl"])
@@ -212,7 +212,7 @@ def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0,
                                       "start": start.tolist(), "goal": scenario.problem.goal.tolist(),
                                       "seed": common.task_seed(seed, NAME, obj, index)})
     rows = common.parallel_map(_task, tasks, workers, NAME,
-                               preload=("drake_prepush.solve",))
+                               preload=("drake_prepush.nlp.relax",))
     common.write_csv(out_dir / f"{NAME}.csv", rows)
     return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
                                     quick=quick, seed=seed, began=began)

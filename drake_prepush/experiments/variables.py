@@ -1,6 +1,6 @@
 """variables ([P] Table I): solve time and objective for the four variable sets, on the three objects.
 
-Variable sets (drake_prepush.formulation): (xi, p) and (xi, p, T) are single
+Variable sets (drake_prepush.nlp.program): (xi, p) and (xi, p, T) are single
 shooting (the states are a rollout of the twists), (xi, p, P) and
 (xi, p, P, T) direct transcription (the states are variables tied by the
 dynamics); "T" makes the horizon a variable. Each object gets `starts` seeded
@@ -33,7 +33,7 @@ LABELS = {"xi-p": "(xi, p)", "xi-p-T": "(xi, p, T)", "xi-p-P": "(xi, p, P)", "xi
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.solve import SolveError
+    from drake_prepush.nlp.relax import SolveError
 
     scenario = load_scenario(task["object"])
     start, goal = np.array(task["start"]), np.array(task["goal"])
@@ -153,7 +153,7 @@ def run_variables(out_dir, quick: bool = False, workers: int = 2, seed: int = 0,
                               "goal": scenario.problem.goal.tolist(), "steps": steps,
                               "seed": common.task_seed(seed, NAME, obj, index)})
     rows = common.parallel_map(_task, tasks, workers, NAME,
-                               preload=("drake_prepush.solve",))
+                               preload=("drake_prepush.nlp.relax",))
     common.write_csv(out_dir / f"{NAME}.csv", rows)
     return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
                                     quick=quick, seed=seed, began=began)

@@ -68,8 +68,7 @@ from drake_prepush.systems.station import (
 
 SUCCESS_THRESHOLDS = (5e-4, 6e-3)
 # Non-negative weights of a pusher's four edge wrenches, on the simplex (step 1/12): 455 rays.
-_WRENCH_LATTICE = np.array([(i, j, k, 12 - i - j - k) for i in range(13) for j in range(13 - i)
-                            for k in range(13 - i - j)], dtype=float) / 12.0      # strict and standard eps of [P] Sec. VI-B (mechanics.md 4.1)
+_WRENCH_LATTICE = mechanics.simplex_lattice(12)      # strict and standard eps of [P] Sec. VI-B (mechanics.md 4.1)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ its relaxation, not a certified lower bound: pruning by bound and by
 "infeasible" can discard the global optimum, and a gap of 0 means "no open
 node looks better from where the local solver landed", not a certificate.
 `BnbResult.bounds_are_local` says so, and a closed tree is reported as
-status "locally_optimal", never "optimal"; `drake_prepush.scip` gives a global
+status "locally_optimal", never "optimal"; `drake_prepush.minlp.scip` gives a global
 certificate for small programs. Leaf solves are local as well: a leaf's cost
 is the best local optimum found from its warm starts.
 

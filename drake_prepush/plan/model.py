@@ -76,6 +76,22 @@ def switch_count(pushers) -> int:
     return int(sum(1 for a, b in zip(pushers[:-1], pushers[1:]) if a != b))
 
 
+def plan_cost(plan: dict) -> float:
+    """Eq. 6a on a plan's rollout, unsmoothed: d(P_N, P_g) + lambda_p * sum ||dxz|| + lambda_kl * switches.
+
+    The one ruler for every method's plan (the solvers' objectives are smoothed and,
+    for the relaxation, include entropy and KL terms).
+    """
+    weights = plan["weights"]
+    states = np.asarray(plan["states"], dtype=float)
+    goal = np.asarray(plan["goal"], dtype=float)
+    delta = states[-1] - goal
+    distance = weights["lambda_s"] * math.hypot(delta[0], delta[1]) + weights["lambda_theta"] * abs(delta[2])
+    path = float(np.sum(np.hypot(*(states[1:, :2] - states[:-1, :2]).T))) if len(states) > 1 else 0.0
+    pushers = [segment["pusher"] for segment in plan["segments"]]
+    return float(distance + weights["lambda_p"] * path + weights["lambda_kl"] * switch_count(pushers))
+
+
 def rollout(start, twists, durations) -> np.ndarray:
     """(N+1, 3) states of P_{n+1} = P_n + duration_n * twist_n (Eq. 6d with one pusher per segment)."""
     states = [np.asarray(start, dtype=float)]

@@ -47,11 +47,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 from pydrake.solvers import SolutionResult
 
-from drake_prepush import formulation, mechanics
-from drake_prepush.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
+from drake_prepush import mechanics
+from drake_prepush.nlp import program as formulation
+from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
 from drake_prepush.errors import InputError
-from drake_prepush.formulation import Options, Program, build_program
-from drake_prepush.plan import make_plan, switch_count
+from drake_prepush.nlp.program import Options, Program, build_program
+from drake_prepush.plan import make_plan, plan_cost, switch_count
 from drake_prepush.scenario import Scenario, check_pose
 
 EXACT_SOLVERS = ("bnb", "scip")
@@ -82,7 +83,7 @@ def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
 def build_exact(scenario: Scenario, start, goal, steps: int, variables: str = "xi-p-P-T",
                 base: Options | None = None) -> Program:
     """The MINLP of Eq. 6-8 for one problem, with state bounds for SCIP and the paper's initial guess."""
-    from drake_prepush.solve import initial_guess
+    from drake_prepush.nlp.relax import initial_guess
 
     program = build_program(scenario, start, goal, exact_options(scenario, steps, variables, base))
     add_state_bounds(program)
@@ -101,22 +102,6 @@ def add_state_bounds(program: Program) -> None:
     lower = np.tile([x0, z0, -limit], len(states))
     upper = np.tile([x1, z1, limit], len(states))
     program.prog.AddBoundingBoxConstraint(lower, upper, states.reshape(-1))
-
-
-def plan_cost(plan: dict) -> float:
-    """Eq. 6a on a plan's rollout, unsmoothed: d(P_N, P_g) + lambda_p * sum ||dxz|| + lambda_kl * switches.
-
-    The one ruler for every method's plan (the solvers' objectives are smoothed and,
-    for the relaxation, include entropy and KL terms).
-    """
-    weights = plan["weights"]
-    states = np.asarray(plan["states"], dtype=float)
-    goal = np.asarray(plan["goal"], dtype=float)
-    delta = states[-1] - goal
-    distance = weights["lambda_s"] * math.hypot(delta[0], delta[1]) + weights["lambda_theta"] * abs(delta[2])
-    path = float(np.sum(np.hypot(*(states[1:, :2] - states[:-1, :2]).T))) if len(states) > 1 else 0.0
-    pushers = [segment["pusher"] for segment in plan["segments"]]
-    return float(distance + weights["lambda_p"] * path + weights["lambda_kl"] * switch_count(pushers))
 
 
 def _validated(scenario: Scenario, start, goal, steps):
@@ -146,7 +131,7 @@ def _solution_arrays(program: Program, get) -> dict:
 def _plan_from(program: Program, arrays: dict, start, goal, *, solver: str, status: str, time_s: float,
                extra: dict) -> dict:
     """The executed plan of a binary solution: rebuild each twist at its rolled-out state, then check."""
-    from drake_prepush.solve import rounded_rollout
+    from drake_prepush.nlp.relax import rounded_rollout
 
     scenario, steps = program.scenario, program.num_steps
     pushers = np.argmax(arrays["p"], axis=1)
@@ -183,7 +168,7 @@ NODE_MINOR_ITERATIONS = 50000
 
 def solver_settings(solver: str = "snopt"):
     """SolverOptions of the node and leaf solves (see the NODE_* constants)."""
-    from drake_prepush.solve import SolverSettings
+    from drake_prepush.nlp.relax import SolverSettings
 
     return SolverSettings(solver=solver, optimality_tol=NODE_OPTIMALITY_TOL, feasibility_tol=NODE_FEASIBILITY_TOL,
                           major_iterations=NODE_MAJOR_ITERATIONS,
@@ -234,7 +219,7 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
                  "bounds_are_local": True, "unreliable_nodes": bnb.unreliable_nodes}
         result, name = bnb, f"bnb/{solver}"
     else:
-        from drake_prepush import scip
+        from drake_prepush.minlp import scip
 
         bnb_time = time.perf_counter() - began
         if bnb.found:
@@ -264,7 +249,7 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
 def polish_leaf(program: Program, values: np.ndarray, solver: str = "snopt"):
     """(cost, values) of the program re-solved with its binaries fixed at `values` (rounded), from
     `values`; None when that solve fails. `values` follow program.prog.decision_variables()."""
-    from drake_prepush.branch_and_bound import _Search
+    from drake_prepush.minlp.branch_and_bound import _Search
 
     search = _Search(program.prog, BnbOptions(solver=solver, solver_options=solver_settings(solver),
                                               leaf_starts="node"))
@@ -315,7 +300,7 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     warm_plans, seed_time = [], 0.0
     if seed_with_relaxation:
         from drake_prepush.errors import PrepushError
-        from drake_prepush.solve import plan_nlp
+        from drake_prepush.nlp.relax import plan_nlp
 
         began = time.perf_counter()
         try:
@@ -342,7 +327,7 @@ def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
     membership check's force decomposition); inactive pushers get speed 0 with edge
     forces that put the support on the limit surface; psi follows the segments' pieces.
     """
-    from drake_prepush.solve import edge_force_scale
+    from drake_prepush.nlp.relax import edge_force_scale
 
     scenario, prog = program.scenario, program.prog
     N, K = program.p.shape
@@ -450,8 +435,8 @@ def enumerate_sequences(scenario: Scenario, start=None, goal=None, *, steps: int
     """
     import itertools
 
-    from drake_prepush.solve import initial_guess
-    from drake_prepush.branch_and_bound import make_solver
+    from drake_prepush.nlp.relax import initial_guess
+    from drake_prepush.minlp.branch_and_bound import make_solver
 
     start, goal, steps = _validated(scenario, start, goal, steps)
     indices = range(len(scenario.pushers)) if pushers is None else pushers
@@ -520,11 +505,11 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
     pairs: explicit (start, goal) pairs instead of sampled ones.
     """
     from drake_prepush.errors import PrepushError
-    from drake_prepush.solve import plan_nlp
+    from drake_prepush.nlp.relax import plan_nlp
 
     steps = int(steps or scenario.problem.num_steps)
     if scip_solver is None:
-        from drake_prepush import scip
+        from drake_prepush.minlp import scip
         scip_solver = scip.available()
     pairs = sample_instances(scenario, instances, seed) if pairs is None else pairs
     rows = []

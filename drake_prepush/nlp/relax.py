@@ -3,7 +3,7 @@
 Pipeline of `plan_nlp` (each step's time is reported; build apart from solve):
 
 1. build (or reuse: one program per scenario, N, variable set and options) the
-   program of `drake_prepush.formulation`, and pin the start and goal;
+   program of `drake_prepush.nlp.program`, and pin the start and goal;
 2. the paper's initial guess: states linearly interpolated from start to goal,
    finite-difference twists (P_{n+1} - P_n) / delta, uniform p. The exact cone
    cannot hold the same twist for every pusher, so each pusher starts at its
@@ -47,14 +47,14 @@ from scipy.optimize import nnls
 from pydrake import symbolic as sym
 from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
 
-from drake_prepush import formulation, mechanics
+from drake_prepush import mechanics
+from drake_prepush.nlp import program as formulation
 from drake_prepush.errors import InputError, PrepushError
-from drake_prepush.formulation import Options, Program, build_program, program_key
+from drake_prepush.nlp.program import Options, Program, build_program, program_key
 
 # Candidate pusher-force directions for the initial guess: a simplex lattice of edge weights.
-_DIRECTIONS = np.array([(i, j, k, 4 - i - j - k) for i in range(5) for j in range(5 - i)
-                        for k in range(5 - i - j)], dtype=float) / 4.0
-from drake_prepush.plan import make_plan, require_grasp, switch_count
+_DIRECTIONS = mechanics.simplex_lattice(4)
+from drake_prepush.plan import make_plan, plan_cost, require_grasp, switch_count
 from drake_prepush.scenario import Scenario, check_pose
 
 SOLVERS = ("snopt", "ipopt")
@@ -422,7 +422,6 @@ def _rank(plan):
 def _rank_by_cost(plan):
     """As _rank, but plans that reach the goal by their Eq. 6a cost (goal distance, path,
     switches: exact.plan_cost), used with switch polishes."""
-    from drake_prepush.exact import plan_cost
 
     reached = plan["reached"]
     return (not reached, "check_failures" in plan, plan_cost(plan) if reached else plan["goal_distance"])
