@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import csv
 import importlib
-import importlib.util
 import numbers
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -90,7 +90,11 @@ def run_campaign(function: Callable[[object], dict], tasks: Sequence, *, key: Ca
 # ----------------------------------------------------------------------------- arguments
 
 def ray_available() -> bool:
-    return importlib.util.find_spec("ray") is not None
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def _choose_backend(backend: str, workers) -> str:
@@ -162,7 +166,8 @@ class CsvSink:
         self.fields = [TASK, *self.columns]
         self._extend(name for row in rows for name in row)
         if ERROR in self.fields and not any(row.get(ERROR) for row in rows):
-            self.fields.remove(ERROR)
+            self.fields.remove(ERROR)           # every failed task succeeded on resume
+            rows = [{name: text for name, text in row.items() if name != ERROR} for row in rows]
         self.rows = rows
         self._rewrite(rows)
 
@@ -215,7 +220,8 @@ def _attempt(function: Callable, task, preload: Sequence[str] = ()) -> tuple[boo
 
 
 def one_line(error: BaseException, limit: int = 300) -> str:
-    text = " ".join(f"{type(error).__name__}: {error}".split())
+    # Ray colours its messages: drop the terminal escapes, keep the text.
+    text = " ".join(re.sub(r"\x1b\[[0-9;]*m", "", f"{type(error).__name__}: {error}").split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
