@@ -43,7 +43,7 @@ TASK, ERROR = "task", "error"
 
 
 class ClusterUnavailable(PrepushError):
-    """The Ray backend was asked for and Ray is not installed."""
+    """The Ray backend was asked for and Ray is not installed, or no cluster answers at --address."""
 
 
 def run_campaign(function: Callable[[object], dict], tasks: Sequence, *, key: Callable[[object], str],
@@ -57,11 +57,15 @@ def run_campaign(function: Callable[[object], dict], tasks: Sequence, *, key: Ca
     found on disk and agree with the file. `columns` fixes the order of the
     first columns after ``task`` (columns a row adds come after them). `preload`
     names modules every worker imports before its first task (see
-    `common.parallel_map`). Raises InputError for bad arguments and
-    ClusterUnavailable when backend="ray" and Ray is not installed.
+    `common.parallel_map`). backend="auto" runs in this process when
+    workers == 1 and no address is given (starting Ray takes seconds). With an
+    address, the cluster's CPUs, not `workers`, decide how many tasks run at
+    once, and every node needs this package installed. Raises InputError for bad
+    arguments and ClusterUnavailable when backend="ray" and Ray is not
+    installed or no cluster answers at `address`.
     """
     tasks = list(tasks)
-    backend = _choose_backend(backend, workers)
+    backend = _choose_backend(backend, workers, address)
     keys = [str(key(task)) for task in tasks]
     _check_unique(keys)
     sink = CsvSink(Path(csv_path), columns or (), resume=resume)
@@ -97,12 +101,14 @@ def ray_available() -> bool:
     return True
 
 
-def _choose_backend(backend: str, workers) -> str:
+def _choose_backend(backend: str, workers, address: str | None = None) -> str:
     if backend not in BACKENDS:
         raise InputError(f"--backend {backend!r}: expected one of {', '.join(BACKENDS)}")
     if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise InputError(f"--workers {workers!r}: expected a positive integer")
     if backend == "auto":
+        if workers == 1 and not address:
+            return "serial"
         return "ray" if ray_available() else "process"
     if backend == "ray" and not ray_available():
         raise ClusterUnavailable("--backend ray: Ray is not installed; install it with pip install '.[cluster]'")
@@ -131,9 +137,9 @@ class CsvSink:
             with open(path, newline="") as stream:
                 reader = csv.DictReader(stream)
                 self.rows = [dict(row) for row in reader]
-                self._extend(reader.fieldnames or ())
-            if self.rows and TASK not in self.rows[0]:
+            if reader.fieldnames and TASK not in reader.fieldnames:
                 raise InputError(f"--resume: {path} has no '{TASK}' column; expected a campaign's CSV")
+            self._extend(reader.fieldnames or ())
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
         self._rewrite(self.rows)
@@ -297,11 +303,26 @@ def _start_ray(ray, workers: int, address: str | None) -> None:
     if not address:
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
         return
+    _check_reachable(address)
     try:
         ray.init(address=address, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
     except (ConnectionError, ValueError, RuntimeError) as error:
         raise ClusterUnavailable(f"--address {address!r}: cannot join a Ray cluster there ({one_line(error)}); "
                                  "expected the address `ray start --head` printed, or 'auto'") from None
+
+
+def _check_reachable(address: str) -> None:
+    """Fails at once for a HOST:PORT nobody listens on (Ray itself retries a missing cluster for a minute)."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    if "://" in address or not host or not port.isdigit():
+        return                      # "auto", "ray://HOST:PORT" (Ray client): left to Ray
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except OSError as error:
+        raise ClusterUnavailable(f"--address {address!r}: no Ray cluster answers there ({error.strerror or error}); "
+                                 "expected the address `ray start --head` printed") from None
 
 
 # ----------------------------------------------------------------------------- progress

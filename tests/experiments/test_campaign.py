@@ -147,6 +147,7 @@ def test_missing_ray_is_one_clear_error_and_auto_falls_back_to_processes(monkeyp
     with pytest.raises(ClusterUnavailable, match=r"--backend ray: Ray is not installed; .*pip install '\.\[cluster\]'"):
         campaign_in(tmp_path, "ray")
     assert campaign._choose_backend("auto", 2) == "process"
+    assert campaign._choose_backend("auto", 1) == "serial"
 
 
 @pytest.mark.parametrize("options, message", [
@@ -192,3 +193,19 @@ def test_ray_campaign_resumed_after_a_partial_run_gives_the_same_table(tmp_path,
     campaign_in(tmp_path, "ray", resume=True)
     assert table(tmp_path / "toy.csv") == reference
     assert calls(tmp_path) == {i: 2 if i == 6 else 1 for i in range(COUNT)}
+
+
+def test_an_address_where_no_cluster_listens_fails_at_once():
+    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install '.[cluster]')")
+    import socket
+    with socket.socket() as probe:          # a port that was free a moment ago: nobody listens there
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with pytest.raises(ClusterUnavailable, match=rf"--address '127.0.0.1:{port}': no Ray cluster answers there"):
+        campaign._start_ray(ray, 2, f"127.0.0.1:{port}")
+
+
+def test_resume_refuses_a_csv_that_is_not_a_campaigns(tmp_path):
+    (tmp_path / "toy.csv").write_text("index,draw\n0,1.5\n")
+    with pytest.raises(InputError, match=r"--resume: .*toy.csv has no 'task' column"):
+        campaign_in(tmp_path, "serial", resume=True)
