@@ -16,6 +16,7 @@ pad position, never on theta (mechanics.md 2.2).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import linprog, nnls
@@ -498,13 +499,51 @@ def simplex_lattice(parts: int) -> np.ndarray:
 _LATTICE = simplex_lattice(8)
 
 
+class ExactRay(NamedTuple):
+    """The best ray of the exact cone for a target (`best_exact_ray`)."""
+
+    index: int              # row of the lattice whose pusher force gives the ray
+    twist: np.ndarray       # (3,) the ray's unit twist (unit norm in scaled coordinates, mechanics.scaling)
+    length: float           # >= 0, the multiple of `twist` nearest the target in the metric
+    residual: float         # distance from length * twist to the target in the metric
+
+
+def best_exact_ray(scenario: Scenario, pusher: Pusher | int, pad_xz, target, lattice,
+                   metric=None) -> ExactRay | None:
+    """The ray of the exact motion cone, over a lattice of pusher-force directions, nearest a target.
+
+    The exact cone is a union of rays xi_hat(lambda) (`exact_cone_twists`); this searches the rays of
+    the edge weights `lattice` (K, 4). `target` is the wanted twist in the metric's coordinates
+    (twist * metric). With `metric` None the metric is the cone's own scaling, where every ray has
+    unit norm: the best ray is the one most aligned with the target (the nearest whenever one points
+    towards it; the least misaligned otherwise). With a `metric` (3,) the rays are weighted by it and
+    the best is the one whose nearest non-negative multiple is nearest the target. None when the
+    grasp does not hold at `pad_xz` (no stable push exists).
+    """
+    if grasp_margin(scenario, pad_xz) <= 0:
+        return None
+    target = np.asarray(target, dtype=float)
+    rays = exact_cone_twists(scenario, pusher, pad_xz, lattice)
+    if metric is None:
+        directions = rays * scaling(scenario)
+        best = int(np.argmax(directions @ target))
+        length = max(float(directions[best] @ target), 0.0)
+        residual = float(np.linalg.norm(directions[best] * length - target))
+        return ExactRay(best, rays[best], length, residual)
+    weighted = rays * metric
+    lengths = np.maximum(weighted @ target, 0.0) / np.einsum("ij,ij->i", weighted, weighted)
+    residuals = np.linalg.norm(weighted * lengths[:, None] - target, axis=1)
+    best = int(np.argmin(residuals))
+    return ExactRay(best, rays[best], float(lengths[best]), float(residuals[best]))
+
+
 def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tuple[np.ndarray, float]:
     """Closest point of the exact motion cone to `twist` in scaled coordinates: (projection, distance).
 
     The cone is a union of rays c * xi_hat(lambda); the closest point on a ray is
     max(0, xi_hat . xi) xi_hat, so this maximises xi_hat(lambda) . xi over the simplex of
-    edge weights (lattice search, then a local refinement). Returns a zero twist when no
-    stable push exists or every direction of the cone points away from `twist`.
+    edge weights (`best_exact_ray` on a lattice, then a local refinement). Returns a zero twist
+    when no stable push exists or every direction of the cone points away from `twist`.
     """
     from scipy.optimize import minimize
 
@@ -515,8 +554,8 @@ def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tu
     norm = float(np.linalg.norm(target))
     if grasp_margin(scenario, pad_xz) <= 0 or norm == 0:
         return np.zeros(3), norm
-    directions = exact_cone_twists(scenario, pusher, pad_xz, _LATTICE) * scale
-    best = int(np.argmax(directions @ target))
+    ray = best_exact_ray(scenario, pusher, pad_xz, target, _LATTICE)
+    best = ray.index
 
     def negative_alignment(logits):
         weights = np.exp(logits - logits.max())
@@ -528,7 +567,7 @@ def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tu
                       options={"xatol": 1e-6, "fatol": 1e-12 * norm, "maxiter": 400})
     weights = np.exp(result.x - result.x.max())
     weights /= weights.sum()
-    candidates = [(_LATTICE[best], -float(directions[best] @ target)), (weights, float(result.fun))]
+    candidates = [(_LATTICE[best], -float(ray.twist * scale @ target)), (weights, float(result.fun))]
     weights, value = min(candidates, key=lambda c: c[1])
     alignment = max(0.0, -value)
     direction = exact_cone_twists(scenario, pusher, pad_xz, weights[None, :])[0]

@@ -1,4 +1,5 @@
-"""Benchmark of the entropy-relaxed NLP planner (issue 3, item 5).
+"""Benchmark of the entropy-relaxed NLP planner (issue 3, item 5); the protocol is
+drake_prepush.experiments.nlp_speed.bench.
 
 For each bundled object (square, t_shape, l_shape): seeded start states drawn
 uniformly from the pad region (geometry.sample_poses) among those where the
@@ -27,58 +28,9 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
-from drake_prepush import geometry, mechanics
-from drake_prepush.nlp import program as formulation, relax as solve
-from drake_prepush.scenario import load_scenario
-
-OBJECTS = ("square", "t_shape", "l_shape")
-
-
-def sample_starts(scenario, count: int, seed: int) -> np.ndarray:
-    """`count` seeded starts, uniform in the pad region, where the grasp holds the object (a pad
-    position where it slips under gravity admits no stable push: no plan can start there)."""
-    rng = np.random.default_rng(seed)
-    poses = geometry.sample_poses(scenario.pad_region, rng, 4 * count + 20, scenario.problem.theta_limit_rad)
-    holds = np.array([mechanics.grasp_margin(scenario, pose[:2]) > 0 for pose in poses])
-    return poses[holds][:count]
-
-
-def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver: str,
-          region: str = "cover", random_goals: bool = False) -> dict:
-    scenario = load_scenario(name)
-    poses = sample_starts(scenario, starts, seed)
-    goals = sample_starts(scenario, starts, seed + 1) if random_goals else [scenario.problem.goal] * len(poses)
-    times, cpus, builds, distances, reached, max_p, attempts, failures = [], [], [], [], [], [], [], 0
-    eq10 = []
-    for start, goal in zip(poses, goals):
-        try:
-            plan, info = solve.plan_nlp(scenario, start, goal, steps=steps, variables=variables, solver=solver,
-                                        options=formulation.Options(region=region))
-        except solve.SolveError:
-            failures += 1
-            continue
-        times.append(plan["solve_time_s"])
-        cpus.append(plan["solve_cpu_s"])
-        builds.append(plan["build_time_s"])
-        distances.append(plan["goal_distance"])
-        reached.append(plan["reached"])
-        max_p.extend(np.max(info["probabilities"], axis=1).tolist())
-        attempts.append(info["attempts"])
-        # Reached on the first attempt with the paper's rounding (argmax p, Eq. 10, then polish).
-        eq10.append(plan["reached"] and info["attempts"] == 1 and plan["kept"] in ("rounded", "polished-eq10"))
-    return {"object": name, "N": steps, "variables": variables, "instances": starts,
-            "median_s": float(np.median(times)) if times else float("nan"),
-            "worst_s": float(np.max(times)) if times else float("nan"),
-            "median_cpu_s": float(np.median(cpus)) if cpus else float("nan"),
-            "build_s": float(np.max(builds)) if builds else float("nan"),
-            "reached": float(np.sum(reached)) / starts,
-            "median_d": float(np.median(distances)) if distances else float("nan"),
-            "median_max_p": float(np.median(max_p)) if max_p else float("nan"),
-            "mean_attempts": float(np.mean(attempts)) if attempts else float("nan"),
-            "eq10": float(np.sum(eq10)) / starts,
-            "failed_solves": failures}
+from drake_prepush import nlp
+from drake_prepush.experiments.common import OBJECTS
+from drake_prepush.experiments.nlp_speed import bench
 
 
 def main() -> None:
@@ -87,12 +39,12 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=20, help="start states per object (default 20)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, nargs="*", help="N values (default: 3 10 30)")
-    parser.add_argument("--variables", nargs="*", choices=formulation.VARIABLE_SETS,
+    parser.add_argument("--variables", nargs="*", choices=nlp.VARIABLE_SETS,
                         help="variable sets for N = 3 (default: all four; larger N use xi-p-P-T)")
     parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
-    parser.add_argument("--solver", default="snopt", choices=solve.SOLVERS)
+    parser.add_argument("--solver", default="snopt", choices=nlp.SOLVERS)
     parser.add_argument("--region", default="cover", choices=("cover", "sigmoid"),
-                        help="containment of the T and L (formulation.Options.region; default cover)")
+                        help="containment of the T and L (nlp.Options.region; default cover)")
     parser.add_argument("--random-goals", action="store_true",
                         help="a seeded random goal per start (drawn like the starts, seed + 1) instead of the "
                         "object's fixed goal")
@@ -108,7 +60,7 @@ def main() -> None:
         elif args.quick or steps != 3:
             sets = ["xi-p-P-T"]
         else:
-            sets = list(formulation.VARIABLE_SETS)
+            sets = list(nlp.VARIABLE_SETS)
         for variables in sets:
             for name in args.objects:
                 row = bench(name, steps, variables, starts, args.seed, args.solver, args.region, args.random_goals)

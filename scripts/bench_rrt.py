@@ -45,7 +45,7 @@ OBJECTS = ("square", "t_shape", "l_shape")
 def load_nlp():
     """drake_prepush.nlp.relax.plan_nlp, or None when the NLP is not available."""
     try:
-        from drake_prepush.nlp.relax import plan_nlp
+        from drake_prepush.nlp import plan_nlp
     except ImportError:
         return None
     return plan_nlp

@@ -1,13 +1,14 @@
-"""Where the NLP planner's time goes: solves per plan, SNOPT function evaluations, and their cost.
+"""Where the NLP planner's time goes: solves per plan, SNOPT function evaluations, and their cost
+(the protocol is drake_prepush.experiments.nlp_speed.profile).
 
-For each object and N, plans from bench_nlp's seeded starts to the object's
+For each object and N, plans from seeded starts (nlp_speed.sample_starts, as bench_nlp) to the object's
 goal twice: a first pass builds every program the plans need (one per
-scenario, N and pusher sequence; `solve.cached_program`), then every cached
+scenario, N and pusher sequence; `nlp.cached_program`), then every cached
 program gets a zero cost that counts the solver's function evaluations (its
 value and gradient are 0, so the iterates are unchanged; it adds one Python
 call to each evaluation, which the solver's share below includes), and the
 second pass is measured
-through `solve.SOLVE_LOG`. Per stage (blend = stage 1, relaxed = stage 2,
+through `nlp.solver.SOLVE_LOG`. Per stage (blend = stage 1, relaxed = stage 2,
 polish) it prints the solves per plan, the median wall time of a solve, the
 median number of evaluations, the median wall time per evaluation, what evaluating
 all of the program's nonlinear costs and constraints once costs (Drake's C++
@@ -27,137 +28,9 @@ Examples:
 from __future__ import annotations
 
 import argparse
-import time
-from collections import defaultdict
 
-import numpy as np
-from pydrake.autodiffutils import InitializeAutoDiff
-from pydrake.solvers import MathematicalProgram
-
-from drake_prepush.nlp import relax as solve
-from drake_prepush.scenario import load_scenario
-
-from bench_nlp import OBJECTS, sample_starts
-
-_LINEAR = ("LinearConstraint", "LinearEqualityConstraint", "BoundingBoxConstraint", "LinearCost")
-STAGES = ("blend", "relaxed", "polish")
-
-
-class _Counter:
-    """A zero cost that counts its evaluations."""
-
-    calls = 0
-
-    def __call__(self, x):
-        _Counter.calls += 1
-        return x[0] * 0.0
-
-
-class _Log(list):
-    """solve.SOLVE_LOG that stamps each record with the evaluations counted during its solve."""
-
-    def __init__(self):
-        super().__init__()
-        self.mark = 0
-
-    def append(self, record):
-        record["evaluations"] = _Counter.calls - self.mark
-        self.mark = _Counter.calls
-        super().append(record)
-
-
-def _eval_time(bindings, repeats: int = 50) -> float:
-    """Seconds to evaluate every binding once with AutoDiffXd (at a random point within 0.1 % of the guess):
-    per binding the fastest of 5 batches of `repeats` calls, the least disturbed by other jobs."""
-    rng = np.random.default_rng(0)
-    total = 0.0
-    for binding, x in bindings:
-        evaluator = binding.evaluator()
-        point = InitializeAutoDiff(x * (1.0 + 1e-3 * rng.standard_normal(x.shape)))   # keeps signs (log p)
-        evaluator.Eval(point)
-        batches = []
-        for _ in range(5):
-            began = time.perf_counter()
-            for _ in range(repeats):
-                evaluator.Eval(point)
-            batches.append((time.perf_counter() - began) / repeats)
-        total += min(batches)
-    return total
-
-
-def _call_overhead() -> float:
-    """Seconds a trivial symbolic constraint takes per Eval called from Python (subtracted)."""
-    prog = MathematicalProgram()
-    x = prog.NewContinuousVariables(2)
-    binding = prog.AddConstraint(x[0] * x[1] + x[0] * x[0] * x[1], -1.0, 1.0)
-    return _eval_time([(binding, np.array([0.3, 0.4]))], repeats=400)
-
-
-def evaluation_cost(program, overhead: float) -> float:
-    """Seconds per evaluation of the program's nonlinear costs and constraints (no linear ones: SNOPT
-    holds those as a constant matrix)."""
-    prog = program.prog
-    guess = prog.initial_guess()
-    bindings = []
-    for binding in list(prog.GetAllConstraints()) + list(prog.GetAllCosts()):
-        if type(binding.evaluator()).__name__ in _LINEAR:
-            continue
-        x = np.array([guess[prog.FindDecisionVariableIndex(v)] for v in binding.variables()])
-        bindings.append((binding, x))
-    return max(_eval_time(bindings) - overhead * len(bindings), 0.0)
-
-
-def _stage(program) -> str:
-    """Which stage of plan_nlp solves this cached program: the blend is the relaxation without the
-    entropy and KL terms (solve._plan_once), a polish has one pusher per segment."""
-    if program.options.pushers is not None:
-        return "polish"
-    weights = program.scenario.weights
-    return "blend" if weights.lambda_e == 0 and weights.lambda_kl == 0 else "relaxed"
-
-
-def profile(name: str, steps: int, starts: int, seed: int, overhead: float) -> None:
-    scenario = load_scenario(name)
-    poses = sample_starts(scenario, starts, seed)
-    goal = scenario.problem.goal
-    solve.clear_cache()
-    for start in poses:                       # first pass: builds every program the plans use
-        solve.plan_nlp(scenario, start, goal, steps=steps)
-    per_eval = defaultdict(list)              # per stage, measured before the counters are added
-    for program in solve._CACHE.values():
-        per_eval[_stage(program)].append(evaluation_cost(program, overhead))
-    counter = _Counter()
-    for program in solve._CACHE.values():
-        program.prog.AddCost(counter, vars=[program.prog.decision_variables()[0]])
-    log = solve.SOLVE_LOG = _Log()
-    plans = []
-    try:
-        for start in poses:
-            began = time.perf_counter()
-            plan, _ = solve.plan_nlp(scenario, start, goal, steps=steps)
-            plans.append((time.perf_counter() - began, plan["solve_time_s"], plan["reached"]))
-    finally:
-        solve.SOLVE_LOG = None
-    by_stage = defaultdict(list)
-    for record in log:
-        by_stage[record["stage"]].append(record)
-    solve_times = [p[1] for p in plans]
-    print(f"\n{name}, N = {steps}: {len(plans)} plans, {sum(p[2] for p in plans)} reached; median solve time "
-          f"{np.median(solve_times) * 1e3:.1f} ms (all solves of a plan), median plan wall time "
-          f"{np.median([p[0] for p in plans]) * 1e3:.1f} ms (with the rollout and checks)")
-    print(f"  {'stage':8} {'vars':>5} {'solves/plan':>11} {'median ms':>9} {'evals':>6} {'us/eval':>8} "
-          f"{'eval us':>8} {'solver share':>12}")
-    for stage in STAGES:
-        records = by_stage.get(stage, [])
-        if not records:
-            continue
-        wall = np.array([r["wall_s"] for r in records])
-        evals = np.array([max(r["evaluations"], 1) for r in records])
-        cost = float(np.median(per_eval.get(stage) or [np.nan]))
-        share = max(float(np.median(1.0 - evals * cost / wall)), 0.0)
-        print(f"  {stage:8} {int(np.median([r['variables'] for r in records])):>5} {len(records) / len(plans):>11.2f} "
-              f"{np.median(wall) * 1e3:>9.1f} {int(np.median(evals)):>6} {np.median(wall / evals) * 1e6:>8.0f} "
-              f"{cost * 1e6:>8.0f} {share * 100:>11.0f}%")
+from drake_prepush.experiments.common import OBJECTS
+from drake_prepush.experiments.nlp_speed import call_overhead, profile
 
 
 def main() -> None:
@@ -167,7 +40,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, nargs="*", default=[3], help="N values (default: 3)")
     parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
     args = parser.parse_args()
-    overhead = _call_overhead()
+    overhead = call_overhead()
     print(f"Python overhead per Eval of a trivial constraint (subtracted): {overhead * 1e6:.1f} us")
     for steps in args.steps:
         for name in args.objects:

@@ -284,7 +284,7 @@ def test_simulation_quick(out_dir):
 ])
 def test_plan_pair_lowers_the_force_margin_only_when_the_goal_is_missed(monkeypatch, outcomes, expected_margins,
                                                                         kept):
-    from drake_prepush.nlp import relax as solve
+    from drake_prepush import nlp as solve
     from drake_prepush.experiments import simulation
 
     asked = []

@@ -33,8 +33,8 @@ VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
 
 def _nlp(scenario, start, goal, args):
-    from drake_prepush.nlp.program import Options
-    from drake_prepush.nlp.relax import SolverSettings, plan_nlp
+    from drake_prepush.nlp import Options
+    from drake_prepush.nlp import SolverSettings, plan_nlp
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
     plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,

@@ -70,7 +70,7 @@ def iteration_limited(settings_class, limit: int):
 
 def _nlp_task(task: dict) -> list[dict]:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.nlp.relax import SolveError, SolverSettings, plan_nlp
+    from drake_prepush.nlp import SolveError, SolverSettings, plan_nlp
 
     scenario = load_scenario(task["object"])
     start, goal = np.array(task["start"]), np.array(task["goal"])

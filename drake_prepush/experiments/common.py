@@ -411,7 +411,7 @@ def timed_plan_nlp(scenario, start, goal, *, steps: int, variables: str = "xi-p-
     checks, and the build of any polish program not cached yet). CPU time,
     unlike wall time, does not grow with the load of a shared machine.
     """
-    from drake_prepush.nlp import program as formulation, relax as solve
+    from drake_prepush import nlp as formulation, nlp as solve
 
     before = time.process_time()
     solve.cached_program(scenario, formulation.Options(variables=variables, num_steps=int(steps)))

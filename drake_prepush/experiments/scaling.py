@@ -66,7 +66,7 @@ def scenario_with_pushers(scenario, count: int):
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.nlp.relax import SolveError
+    from drake_prepush.nlp import SolveError
 
     scenario = scenario_with_pushers(load_scenario(task["object"]), task["M"])
     start, goal = np.array(task["start"]), np.array(task["goal"])

@@ -62,8 +62,8 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
     which margin it was planned with.
     """
     if method == "nlp":
-        from drake_prepush.nlp.program import Options
-        from drake_prepush.nlp.relax import plan_nlp
+        from drake_prepush.nlp import Options
+        from drake_prepush.nlp import plan_nlp
         best = None
         # The margin shrinks every cone: a goal that needs a push near a cone's edge is reachable
         # only with a smaller margin, or none. Never worse than the plain plan.

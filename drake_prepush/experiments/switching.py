@@ -35,7 +35,7 @@ LAMBDA_KL = 0.1
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.nlp.relax import SolveError, plan_nlp
+    from drake_prepush.nlp import SolveError, plan_nlp
 
     base = load_scenario(task["object"])
     scenario = common.with_weights(common.with_pusher_friction(base, task["mu"]), lambda_kl=task["lambda_kl"])

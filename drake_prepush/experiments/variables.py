@@ -33,7 +33,7 @@ LABELS = {"xi-p": "(xi, p)", "xi-p-T": "(xi, p, T)", "xi-p-P": "(xi, p, P)", "xi
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
-    from drake_prepush.nlp.relax import SolveError
+    from drake_prepush.nlp import SolveError
 
     scenario = load_scenario(task["object"])
     start, goal = np.array(task["start"]), np.array(task["goal"])

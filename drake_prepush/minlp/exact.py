@@ -48,10 +48,10 @@ import numpy as np
 from pydrake.solvers import SolutionResult
 
 from drake_prepush import mechanics
-from drake_prepush.nlp import program as formulation
+from drake_prepush import nlp as formulation
 from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
 from drake_prepush.errors import InputError
-from drake_prepush.nlp.program import Options, Program, build_program
+from drake_prepush.nlp import Options, Program, build_program
 from drake_prepush.plan import make_plan, plan_cost, switch_count
 from drake_prepush.scenario import Scenario, check_pose
 
@@ -83,7 +83,7 @@ def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
 def build_exact(scenario: Scenario, start, goal, steps: int, variables: str = "xi-p-P-T",
                 base: Options | None = None) -> Program:
     """The MINLP of Eq. 6-8 for one problem, with state bounds for SCIP and the paper's initial guess."""
-    from drake_prepush.nlp.relax import initial_guess
+    from drake_prepush.nlp import initial_guess
 
     program = build_program(scenario, start, goal, exact_options(scenario, steps, variables, base))
     add_state_bounds(program)
@@ -131,7 +131,7 @@ def _solution_arrays(program: Program, get) -> dict:
 def _plan_from(program: Program, arrays: dict, start, goal, *, solver: str, status: str, time_s: float,
                extra: dict) -> dict:
     """The executed plan of a binary solution: rebuild each twist at its rolled-out state, then check."""
-    from drake_prepush.nlp.relax import rounded_rollout
+    from drake_prepush.nlp import rounded_rollout
 
     scenario, steps = program.scenario, program.num_steps
     pushers = np.argmax(arrays["p"], axis=1)
@@ -168,7 +168,7 @@ NODE_MINOR_ITERATIONS = 50000
 
 def solver_settings(solver: str = "snopt"):
     """SolverOptions of the node and leaf solves (see the NODE_* constants)."""
-    from drake_prepush.nlp.relax import SolverSettings
+    from drake_prepush.nlp import SolverSettings
 
     return SolverSettings(solver=solver, optimality_tol=NODE_OPTIMALITY_TOL, feasibility_tol=NODE_FEASIBILITY_TOL,
                           major_iterations=NODE_MAJOR_ITERATIONS,
@@ -300,7 +300,7 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     warm_plans, seed_time = [], 0.0
     if seed_with_relaxation:
         from drake_prepush.errors import PrepushError
-        from drake_prepush.nlp.relax import plan_nlp
+        from drake_prepush.nlp import plan_nlp
 
         began = time.perf_counter()
         try:
@@ -327,7 +327,7 @@ def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:
     membership check's force decomposition); inactive pushers get speed 0 with edge
     forces that put the support on the limit surface; psi follows the segments' pieces.
     """
-    from drake_prepush.nlp.relax import edge_force_scale
+    from drake_prepush.nlp import edge_force_scale
 
     scenario, prog = program.scenario, program.prog
     N, K = program.p.shape
@@ -435,7 +435,7 @@ def enumerate_sequences(scenario: Scenario, start=None, goal=None, *, steps: int
     """
     import itertools
 
-    from drake_prepush.nlp.relax import initial_guess
+    from drake_prepush.nlp import initial_guess
     from drake_prepush.minlp.branch_and_bound import make_solver
 
     start, goal, steps = _validated(scenario, start, goal, steps)
@@ -505,7 +505,7 @@ def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: in
     pairs: explicit (start, goal) pairs instead of sampled ones.
     """
     from drake_prepush.errors import PrepushError
-    from drake_prepush.nlp.relax import plan_nlp
+    from drake_prepush.nlp import plan_nlp
 
     steps = int(steps or scenario.problem.num_steps)
     if scip_solver is None:

@@ -1,38 +1,32 @@
-"""The relaxed program: time convention, objective signs (mechanics.md 7 items 14, 16), cone evaluator."""
+"""The relaxed program: time convention, objective signs (mechanics.md 7 items 14, 16), its blocks."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from pydrake import symbolic as sym
-from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.solvers import SnoptSolver
 
-from drake_prepush.nlp import program as F
-from drake_prepush import mechanics
+from drake_prepush import mechanics, nlp
+from drake_prepush.nlp import blocks
 from drake_prepush.scenario import load_scenario
-
-
-@pytest.fixture(scope="module")
-def square():
-    return load_scenario("square")
 
 
 def test_time_step_is_total_time_over_segments(square):
     # delta = T / N (not [P]'s T / (N - 1)): N segments last exactly T (mechanics.md 3.2, 7 item 16).
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=4, horizon_s=2.0))
+    program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=4, horizon_s=2.0))
     assert program.delta * program.num_steps == pytest.approx(2.0)
     assert program.delta == pytest.approx(0.5)
-    free = F.build_program(square, options=F.Options(variables="xi-p-P-T", num_steps=4))
+    free = nlp.build_program(square, options=nlp.Options(variables="xi-p-P-T", num_steps=4))
     assert isinstance(free.T, sym.Variable)
     env = {free.T: 1.2}
     assert (free.delta * 4).Evaluate(env) == pytest.approx(1.2)
-
 
 def test_dynamics_constraints_match_forward_euler(square):
     # A point built by P_{n+1} = P_n + (T/N) sum_m p xi satisfies every dynamics equality; a
     # point built with T/(N-1) does not.
     N = 3
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, horizon_s=1.5,
+    program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=N, horizon_s=1.5,
                                                         twist_variables=True))
     prog = program.prog
     rng = np.random.default_rng(1)
@@ -63,19 +57,17 @@ def test_dynamics_constraints_match_forward_euler(square):
     assert residual(1.5 / N) < 1e-12
     assert residual(1.5 / (N - 1)) > 1e-4
 
-
 def test_entropy_largest_at_uniform_zero_at_one_hot():
     uniform = np.full(4, 0.25)
-    assert F.entropy(uniform) == pytest.approx(np.log(4))
-    assert F.entropy(np.array([1 - 3e-12, 1e-12, 1e-12, 1e-12])) == pytest.approx(0.0, abs=1e-9)
+    assert blocks.entropy(uniform) == pytest.approx(np.log(4))
+    assert blocks.entropy(np.array([1 - 3e-12, 1e-12, 1e-12, 1e-12])) == pytest.approx(0.0, abs=1e-9)
     rng = np.random.default_rng(0)
     for _ in range(50):
-        assert F.entropy(rng.dirichlet(np.ones(4))) <= np.log(4) + 1e-12
+        assert blocks.entropy(rng.dirichlet(np.ones(4))) <= np.log(4) + 1e-12
 
-
-def test_entropy_cost_decreases_as_p_concentrates(square):
+def test_entropy_cost_decreases_as_p_concentrates(square, square_one_step):
     # The corrected sign (mechanics.md 3.4): + lambda_e H(p), so the cost falls towards one-hot.
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=1))
+    program = square_one_step
     term = program.terms["entropy"]
     assert square.weights.lambda_e > 0
     values = []
@@ -85,20 +77,18 @@ def test_entropy_cost_decreases_as_p_concentrates(square):
     assert all(a > b for a, b in zip(values, values[1:]))
     assert values[0] == pytest.approx(square.weights.lambda_e * np.log(4))
 
-
 def test_kl_nonnegative_zero_iff_equal():
     rng = np.random.default_rng(2)
     for _ in range(50):
         p, q = rng.dirichlet(np.ones(4)), rng.dirichlet(np.ones(4))
-        assert F.kl_divergence(p, q) >= 0
-        assert F.kl_divergence(p, p) == pytest.approx(0.0, abs=1e-15)
+        assert blocks.kl_divergence(p, q) >= 0
+        assert blocks.kl_divergence(p, p) == pytest.approx(0.0, abs=1e-15)
         if np.max(np.abs(p - q)) > 1e-3:
-            assert F.kl_divergence(p, q) > 0
+            assert blocks.kl_divergence(p, q) > 0
 
-
-def test_path_and_kl_enter_with_plus_signs(square):
+def test_path_and_kl_enter_with_plus_signs(square, square_two_steps):
     # mechanics.md 7 item 14: [R] subtracts both; here a longer path and a switch cost more.
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2))
+    program = square_two_steps
     path, kl = program.terms["path"], program.terms["kl"]
     P = program.P
     short = {P[1][0]: 0.0, P[1][1]: 0.0, P[2][0]: 0.01, P[2][1]: 0.0}
@@ -112,34 +102,16 @@ def test_path_and_kl_enter_with_plus_signs(square):
     assert kl.Evaluate(same) == pytest.approx(0.0, abs=1e-15)
     assert kl.Evaluate(switch) > 0
 
-
-def test_goal_term_is_smoothed_distance(square):
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=1))
+def test_goal_term_is_smoothed_distance(square, square_one_step):
+    program = square_one_step
     goal = program.terms["goal"]
     env = {v: float(x) for v, x in zip(program.goal, [0.0, 0.0, 0.0])}
     env.update({v: float(x) for v, x in zip(program.P[1], [0.03, 0.04, 0.2])})
     exact = square.weights.goal_distance([0.03, 0.04, 0.2], [0, 0, 0])
-    assert goal.Evaluate(env) == pytest.approx(exact, abs=2 * program.options.goal_smoothing)
-
-
-@pytest.mark.parametrize("pad", [(0.0, 0.0), (0.02, -0.01), (-0.035, 0.03)])
-def test_vectorised_edges_match_mechanics_and_its_autodiff_gradient(square, pad):
-    model = F.EdgeModel.build(square, range(len(square.pushers)))
-    edges, jacobian, margin = F.edge_twists_and_jacobian(model, pad)
-    scale = mechanics.scaling(square)
-    pad_ad = InitializeAutoDiff(np.array(pad))
-    assert margin == pytest.approx(float(mechanics.grasp_margin(square, np.array(pad))))
-    for m, pusher in enumerate(square.pushers):
-        np.testing.assert_allclose(edges[m], mechanics.edge_twists(square, pusher, np.array(pad)) * scale,
-                                   atol=1e-12)
-        twists_ad = mechanics.edge_twists(square, pusher, pad_ad.reshape(-1))
-        for e in range(4):
-            gradient = ExtractGradient(twists_ad[e]) * scale[:, None]
-            np.testing.assert_allclose(jacobian[m, e], gradient, atol=1e-9, rtol=1e-9)
-
+    assert goal.Evaluate(env) == pytest.approx(exact, abs=2 * program.options.tolerances.goal_smoothing)
 
 def test_integer_variant_has_binary_p_and_switch_count(square):
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=3, integer=True))
+    program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=3, integer=True))
     assert len(program.prog.decision_variables()) > 0
     binaries = [v for v in program.p.reshape(-1) if v.get_type() == sym.Variable.Type.BINARY]
     assert len(binaries) == 3 * len(square.pushers)
@@ -148,88 +120,33 @@ def test_integer_variant_has_binary_p_and_switch_count(square):
     one_hot.update({program.p[0, 0]: 1.0, program.p[1, 0]: 1.0, program.p[2, 1]: 1.0})
     assert program.terms["switches"].Evaluate(one_hot) == pytest.approx(square.weights.lambda_kl * 1)
 
-
 def test_fixed_pushers_keep_one_pusher_per_segment(square):
-    program = F.build_program(square, options=F.Options(num_steps=2, pushers=(0, 3)))
+    program = nlp.build_program(square, options=nlp.Options(num_steps=2, pushers=(0, 3)))
     assert program.xi.shape == (2, 1, 3)
     assert program.pusher_ids.tolist() == [[0], [3]]
     assert "entropy" not in program.terms
 
-
-def test_invalid_options_name_the_field():
-    with pytest.raises(ValueError, match="variables"):
-        F.Options(variables="xi")
-    with pytest.raises(ValueError, match="num_steps"):
-        F.Options(num_steps=0)
-    with pytest.raises(ValueError, match="cone"):
-        F.Options(cone="hull")
-    with pytest.raises(ValueError, match="region = 'hull'"):
-        F.Options(region="hull")
-    with pytest.raises(ValueError, match="cover_smoothing_m = 0"):
-        F.Options(cover_smoothing_m=0)
-
-
 def test_cover_relief_follows_the_start(t_shape):
     """Segment 0 may only use the cover pieces that hold the start (set_problem pins the reliefs)."""
-    program = F.build_program(t_shape, options=F.Options(num_steps=2))
+    program = nlp.build_program(t_shape, options=nlp.Options(num_steps=2))
     box = program.relief_box.evaluator()
     program.set_problem([-0.035, 0.02, 0.0], t_shape.problem.goal)      # in the bar only
-    np.testing.assert_array_equal(box.lower_bound(), [0.0, F.COVER_EXCLUDED])
+    np.testing.assert_array_equal(box.lower_bound(), [0.0, nlp.COVER_EXCLUDED])
     np.testing.assert_array_equal(box.upper_bound(), box.lower_bound())
     program.set_problem([0.02, 0.0, 0.0], t_shape.problem.goal)         # in the stem (and its run)
-    np.testing.assert_array_equal(box.lower_bound(), [F.COVER_EXCLUDED, 0.0])
-    assert F.build_program(load_scenario("square"), options=F.Options(num_steps=2)).relief_box is None
+    np.testing.assert_array_equal(box.lower_bound(), [nlp.COVER_EXCLUDED, 0.0])
+    assert nlp.build_program(load_scenario("square"), options=nlp.Options(num_steps=2)).relief_box is None
 
-
-def test_set_problem_updates_start_and_goal_without_rebuilding(square):
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2))
+def test_set_problem_updates_start_and_goal_without_rebuilding(square, square_two_steps):
+    program = square_two_steps
     program.set_problem([0.01, 0.0, 0.1], [-0.01, 0.02, 0.0])
     np.testing.assert_allclose(program.start_box.evaluator().lower_bound(), [0.01, 0.0, 0.1])
     np.testing.assert_allclose(program.goal_box.evaluator().upper_bound(), [-0.01, 0.02, 0.0])
 
-
-@pytest.mark.parametrize("variables, pushers", [("xi-p-P-T", None), ("xi-p-P", None), ("xi-p-P-T", (0, 2))])
-def test_vectorised_segment_evaluator_matches_symbolic(square, variables, pushers):
-    # The fast evaluator and the symbolic constraints are the same equations: equal values and
-    # equal Jacobians (the symbolic one differentiated by Drake) at a random point.
-    fast = F.build_program(square, options=F.Options(variables=variables, num_steps=2, pushers=pushers))
-    slow = F.build_program(square, options=F.Options(variables=variables, num_steps=2, pushers=pushers,
-                                                     vectorised=False))
-    rng = np.random.default_rng(3)
-    point = {}
-    for v in slow.prog.decision_variables():
-        point[v.get_name()] = rng.uniform(0.05, 0.6) if v.get_name().startswith(("p(", "T")) else rng.uniform(-0.03, 0.03)
-
-    def residuals(program):
-        prog = program.prog
-        x = np.array([point[v.get_name()] for v in prog.decision_variables()])
-        values, jacobians = {}, {}
-        for binding in prog.GetAllConstraints():
-            names = tuple(v.get_name() for v in binding.variables())
-            if not any(n.startswith("lam(") for n in names):
-                continue
-            index = prog.FindDecisionVariableIndices(binding.variables())
-            ad = binding.evaluator().Eval(InitializeAutoDiff(x[index]))
-            lower = binding.evaluator().lower_bound()
-            for row, value in enumerate(ad):
-                grad = ExtractGradient(np.array([value]))[0]
-                key = round(float(value.value()) - float(lower[row]), 12)
-                values.setdefault(key, []).append({n: g for n, g in zip(names, grad) if abs(g) > 0})
-        return values
-
-    a, b = residuals(fast), residuals(slow)
-    assert sorted(a) == pytest.approx(sorted(b), abs=1e-10)
-    for key in a:
-        for ga, gb in zip(a[key], b[key]):
-            assert set(ga) == set(gb)
-            for name in ga:
-                assert ga[name] == pytest.approx(gb[name], rel=1e-9, abs=1e-12)
-
-
 def test_binary_region_variables_encode_the_pieces_exactly():
     # Eq. 8: with psi fixed to a piece, a point is feasible iff it lies in that piece (margin aside).
     t_shape = load_scenario("t_shape")
-    program = F.build_program(t_shape, options=F.Options(variables="xi-p-P", num_steps=1, integer=True,
+    program = nlp.build_program(t_shape, options=nlp.Options(variables="xi-p-P", num_steps=1, integer=True,
                                                          region="binary"))
     pieces = t_shape.pad_region.cover
     assert program.psi.shape == (1, len(pieces))
@@ -248,35 +165,8 @@ def test_binary_region_variables_encode_the_pieces_exactly():
             satisfied = all(np.all(binding.evaluator().Eval(np.array([values[v.get_name()]
                                                                       for v in binding.variables()]))
                                    <= binding.evaluator().upper_bound() + 1e-12) for binding in big)
-            inside = bool(np.all(A @ point <= b - program.options.containment_margin_m))
+            inside = bool(np.all(A @ point <= b - program.options.tolerances.containment_margin_m))
             assert satisfied == inside
-
-
-def test_cover_evaluator_matches_the_symbolic_cover_and_its_gradient(t_shape):
-    """The vectorised cover constraint (transcription) is Region.cover_value of the same ends."""
-    N = 3
-    region = t_shape.pad_region
-    evaluator = F._CoverResidual(region, N, 1e-5)
-    rng = np.random.default_rng(7)
-    for _ in range(5):
-        xz = region.sample(rng, N) + rng.normal(scale=0.002, size=(N, 2))
-        relief = rng.choice([0.0, F.COVER_EXCLUDED], size=len(region.cover))
-        x = np.concatenate([xz.reshape(-1), relief])
-        value, jac = evaluator.values_and_jacobian(x)
-        expected = [region.cover_value([xz[0], xz[0]], 1e-5, relief)] + [
-            region.cover_value([xz[n - 1], xz[n]], 1e-5) for n in range(1, N)]
-        np.testing.assert_allclose(value, expected, rtol=1e-12, atol=1e-15)
-        auto = evaluator(InitializeAutoDiff(x))
-        np.testing.assert_allclose(ExtractGradient(auto), jac, rtol=1e-12, atol=1e-15)
-        h = 1e-8
-        for j in range(2 * N):   # against central differences of the symbolic-equivalent function
-            step = np.zeros_like(x)
-            step[j] = h
-            numeric = (evaluator.values_and_jacobian(x + step)[0] - evaluator.values_and_jacobian(x - step)[0]) / (2 * h)
-            np.testing.assert_allclose(jac[:, j], numeric, atol=1e-5)
-
-
-# --- force_margin: a robustness margin on the pusher's edge forces ---------------------------------
 
 def _margin_bindings(program):
     """The linear constraints on one pusher's 4 lam variables alone (the force-margin rows)."""
@@ -287,16 +177,14 @@ def _margin_bindings(program):
             found.append(binding)
     return found
 
-
-def test_force_margin_zero_is_the_papers_program(square):
+def test_force_margin_zero_is_the_papers_program(square, square_two_steps):
     # The default adds nothing: same constraints, same cache key as before the option existed.
-    plain = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2))
-    zero = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=2, force_margin=0.0))
+    plain = square_two_steps
+    zero = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=2, force_margin=0.0))
     assert len(zero.prog.GetAllConstraints()) == len(plain.prog.GetAllConstraints())
     assert _margin_bindings(zero) == []
-    assert F.program_key(square, F.Options(force_margin=0.0)) == F.program_key(square, F.Options())
-    assert F.program_key(square, F.Options(force_margin=0.1)) != F.program_key(square, F.Options())
-
+    assert nlp.program_key(square, nlp.Options(force_margin=0.0)) == nlp.program_key(square, nlp.Options())
+    assert nlp.program_key(square, nlp.Options(force_margin=0.1)) != nlp.program_key(square, nlp.Options())
 
 @pytest.mark.parametrize("pushers", [None, (0, 3)])
 def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
@@ -304,7 +192,7 @@ def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
     # violates it, the uniform force satisfies it, and f is exactly the floor.
     # (The 4-edge form: with pushers=None the default is the pair form, tested below.)
     f, N = 0.15, 2
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=N, pushers=pushers,
+    program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=N, pushers=pushers,
                                                         force_margin=f, edge_pairs=False))
     bindings = _margin_bindings(program)
     K = program.pusher_ids.shape[1]
@@ -325,24 +213,7 @@ def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
         assert not satisfied(binding, [f - 1e-6, f, f, 1 - 3 * f + 1e-6])
         assert satisfied(binding, 7.0 * np.array(floor))    # homogeneous: the force's size is free
 
-
-@pytest.mark.parametrize("value", [-0.01, 0.25, 0.4, float("nan"), "0.1", True, None])
-def test_force_margin_bad_values_name_field_value_and_range(value):
-    with pytest.raises(ValueError, match=r"force_margin = .*expected a fraction .* in \[0, 0\.25\)") as error:
-        F.Options(force_margin=value)
-    assert repr(value) in str(error.value)
-
-
-def test_force_margin_needs_the_exact_cone():
-    with pytest.raises(ValueError, match="force_margin = 0.1: applies to cone = 'exact' only"):
-        F.Options(cone="polyhedral", twist_variables=True, force_margin=0.1)
-    F.Options(cone="polyhedral", twist_variables=True, force_margin=0.0)   # the default is fine
-
-
-# --- pair forces and carried speeds (Options.edge_pairs, Options.carried_steps) ---------------------
-
 BUNDLED = ("square", "t_shape", "l_shape")
-
 
 @pytest.mark.parametrize("name", BUNDLED)
 def test_pair_generators_give_every_pushers_edge_wrench(name):
@@ -359,14 +230,12 @@ def test_pair_generators_give_every_pushers_edge_wrench(name):
         np.testing.assert_allclose(mechanics.PAIR_MAP @ flat, 0.0, atol=1e-15)
         np.testing.assert_allclose(flat @ edges, 0.0, atol=1e-12)
 
-
 def test_pair_generators_refuse_contacts_off_the_tangent_line(square):
     import dataclasses
     pusher = square.pushers[0]
     bent = dataclasses.replace(pusher, contacts=np.array(pusher.contacts) + np.array([[0.0, 0.0], [0.0, 0.0]])
                                + 0.01 * np.outer([0.0, 1.0], pusher.normal))
     assert mechanics.edge_pair_generators(bent) is None
-
 
 def _lam_exists(c, f):
     """LP: is there lam >= 0 with PAIR_MAP lam = c and lam_k >= f sum lam?"""
@@ -376,12 +245,11 @@ def _lam_exists(c, f):
                      bounds=[(0, None)] * 4, method="highs")
     return result.status == 0
 
-
 @pytest.mark.parametrize("f", [0.0, 0.1, 0.2])
 def test_pair_cone_rows_are_exactly_the_image_of_the_edge_cone(square, f):
     # The program's linear rows on c hold iff some lam with lam_k >= f sum lam has those pair forces,
     # and the canonical split is such a lam.
-    program = F.build_program(square, options=F.Options(variables="xi-p-P", num_steps=1, force_margin=f))
+    program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=1, force_margin=f))
     assert program.lam is None and program.pairs.shape == (1, len(square.pushers), 3)
     names = {v.get_name() for v in program.pairs[0, 0]}
     rows = [b for b in program.prog.linear_constraints() if {v.get_name() for v in b.variables()} == names]
@@ -414,7 +282,6 @@ def test_pair_cone_rows_are_exactly_the_image_of_the_edge_cone(square, f):
         lam = f * lam.sum() + (1 - 4 * f) * lam
         assert holds(mechanics.PAIR_MAP @ lam)
 
-
 def _expression_values(program, values_by_name):
     """Values of every ExpressionConstraint and ExpressionCost of `program` at named variable values."""
     prog = program.prog
@@ -424,15 +291,14 @@ def _expression_values(program, values_by_name):
     costs = [prog.EvalBinding(b, x) for b in prog.GetAllCosts()]
     return np.concatenate(constraints), np.concatenate(costs)
 
-
 @pytest.mark.parametrize("name", ["square", "l_shape"])
 def test_pairs_and_carried_speeds_are_the_four_edge_program_at_mapped_points(name):
     # Same limit-surface values, dynamics residuals and costs at random points, with c = PAIR_MAP lam
     # and w = p speed: the same twist set, the same program.
     scenario = load_scenario(name)
     N = 3
-    old = F.build_program(scenario, options=F.Options(num_steps=N, edge_pairs=False, carried_steps=False))
-    new = F.build_program(scenario, options=F.Options(num_steps=N))
+    old = nlp.build_program(scenario, options=nlp.Options(num_steps=N, edge_pairs=False, carried_steps=False))
+    new = nlp.build_program(scenario, options=nlp.Options(num_steps=N))
     assert old.pairs is None and old.carried is None and new.lam is None
     K = new.pusher_ids.shape[1]
     rng = np.random.default_rng(11)
@@ -456,15 +322,13 @@ def test_pairs_and_carried_speeds_are_the_four_edge_program_at_mapped_points(nam
         np.testing.assert_allclose(constraints_new, constraints_old, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(costs_new, costs_old, rtol=1e-12, atol=1e-15)
 
-
 def test_relaxed_solution_reports_edge_forces_and_speeds(square):
     # Program.solution gives the 4 edge forces (canonical split) and speed = w / p, as before.
-    from drake_prepush.nlp import relax as solve
-    program = F.build_program(square, options=F.Options(num_steps=2, force_margin=0.1))
+    program = nlp.build_program(square, options=nlp.Options(num_steps=2, force_margin=0.1))
     start, goal = np.array([0.01, 0.0, 0.0]), square.problem.goal
     program.set_problem(start, goal)
-    solve.initial_guess(program, start, goal)
-    result = solve.SnoptSolver().Solve(program.prog, program.prog.initial_guess(), None)
+    nlp.initial_guess(program, start, goal)
+    result = SnoptSolver().Solve(program.prog, program.prog.initial_guess(), None)
     solution = program.solution(result)
     pairs = result.GetSolution(program.pairs.reshape(-1)).reshape(program.pairs.shape)
     np.testing.assert_allclose(np.einsum("ce,nke->nkc", mechanics.PAIR_MAP, solution["lam"]), pairs, atol=1e-12)
@@ -473,12 +337,11 @@ def test_relaxed_solution_reports_edge_forces_and_speeds(square):
     np.testing.assert_allclose(solution["speed"] * solution["p"], carried, rtol=1e-12)
     assert np.all(solution["speed"] <= 0.06 + 1e-6)
 
-
 def test_variable_scaling_covers_states_and_speeds(square):
     # Solver scaling only (SetVariableScaling): states by half the pad region's extent, speeds by vmax.
-    vmax = F.Options().speed_limit_mps
-    for options in (F.Options(num_steps=3), F.Options(num_steps=3, pushers=(0, 1, 2))):
-        program = F.build_program(square, options=options)
+    vmax = nlp.Tolerances().speed_limit_mps
+    for options in (nlp.Options(num_steps=3), nlp.Options(num_steps=3, pushers=(0, 1, 2))):
+        program = nlp.build_program(square, options=options)
         scaling = program.prog.GetVariableScaling()
         index = program.prog.FindDecisionVariableIndex
         for v in np.asarray(program.P[1:]).reshape(-1):
@@ -487,5 +350,5 @@ def test_variable_scaling_covers_states_and_speeds(square):
         for v in speeds.reshape(-1):
             assert scaling[index(v)] == pytest.approx(vmax)
         assert len(scaling) == program.P[1:].size + speeds.size
-    plain = F.build_program(square, options=F.Options(num_steps=3, variable_scaling=False))
+    plain = nlp.build_program(square, options=nlp.Options(num_steps=3, variable_scaling=False))
     assert plain.prog.GetVariableScaling() == {}

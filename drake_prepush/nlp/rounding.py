@@ -1,0 +1,137 @@
+"""Rounding of a relaxed solve (Eq. 10) and the pusher sequences the pipeline polishes, in order.
+
+`polish_candidates` lists what `relax` polishes after a relaxed solve: the Eq. 10 rounding (argmax p),
+then, with the exact cone, each generator of `EXACT_ROUNDINGS` in turn (the argmax of p * speed, the
+single-pusher sequences, the two roundings of the stage-1 blend), then the sequences one segment away
+from the roundings (`neighbour_sequences`). Once a plan reaches the goal, `fewer_switch_sequences`
+gives the ones next to it with fewer switches. `rounded_rollout` rebuilds the executed twists.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_prepush import mechanics
+from drake_prepush.plan import switch_count
+from drake_prepush.scenario import Scenario
+
+
+def rounded_rollout(scenario: Scenario, start, pushers, lam, speeds, durations,
+                    cone: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    """Rebuilds each executed twist at the state the rounded plan actually reaches, and rolls out.
+
+    Exact cone: twist n = speed_n * xi_hat(lam_n, P_n), the stable push whose pusher
+    force has the direction of the solver's edge forces lam_n (4,), at the rounded
+    state P_n, with the solver's scaled speed (mechanics.exact_cone_twists). It is a
+    stable push there by construction, not to the solver's tolerance.
+    Polyhedral: twist n = sum_k lam_nk E_k(P_n). Returns (twists (N, 3), states (N+1, 3)).
+    """
+    state = np.asarray(start, dtype=float).copy()
+    twists, states = [], [state.copy()]
+    for n, m in enumerate(pushers):
+        weights = np.maximum(np.asarray(lam[n], float), 0.0)
+        if mechanics.grasp_margin(scenario, state[:2]) <= 0 or not np.any(weights):
+            twist = np.zeros(3)
+        elif cone == "exact":
+            direction = mechanics.exact_cone_twists(scenario, int(m), state[:2], weights / weights.sum())[0]
+            twist = float(speeds[n]) * direction
+        else:
+            twist = weights @ mechanics.motion_cone(scenario, int(m), state[:2]).edges
+        twists.append(twist)
+        state = state + durations[n] * twist
+        states.append(state.copy())
+    return np.array(twists), np.array(states)
+
+
+
+def carried_rounding(relaxed: dict, blend: dict | None, constant_sequences: int) -> list:
+    """The pushers that carried the largest share of each relaxed step (p * speed: a low-probability
+    pusher may have moved the pad in the blend)."""
+    return [("carried", relaxed, np.argmax(relaxed["p"] * relaxed["speed"], axis=1))]
+
+
+def constant_roundings(relaxed: dict, blend: dict | None, constant_sequences: int) -> list:
+    """Single-pusher sequences (no switch, which Eq. 6a charges lambda_kl each), the pushers that
+    carried most of the blend's steps first: the entropy term often settles on one pusher for every
+    segment, but not always on one that can reach."""
+    if blend is None or not constant_sequences:
+        return []
+    steps = blend["p"].shape[0]
+    share = (blend["p"] * blend["speed"]).sum(axis=0)
+    return [("constant", blend, np.full(steps, m)) for m in np.argsort(-share, kind="stable")[:constant_sequences]]
+
+
+def blend_roundings(relaxed: dict, blend: dict | None, constant_sequences: int) -> list:
+    """The Eq. 10 and the carried rounding of the stage-1 blend (no entropy), which shows which
+    pushers are useful before the entropy term picks one."""
+    if blend is None:
+        return []
+    return [("blend", blend, np.argmax(blend["p"], axis=1)),
+            ("blend-carried", blend, np.argmax(blend["p"] * blend["speed"], axis=1))]
+
+
+# After Eq. 10, with the exact cone (the polyhedral cone has no speeds): these generators, in order.
+EXACT_ROUNDINGS = (carried_rounding, constant_roundings, blend_roundings)
+
+
+def polish_candidates(relaxed: dict, chosen, blend: dict | None, cone: str, constant_sequences: int,
+                      neighbours: int) -> list:
+    """(label, solution to warm-start from or None, pusher sequence) to polish, in order: Eq. 10
+    (`chosen`), the `EXACT_ROUNDINGS`, then up to `neighbours` sequences one segment from the
+    roundings (from the paper's initial guess: no solution). `kept` of a plan records the label."""
+    candidates = [("eq10", relaxed, chosen)]
+    if cone == "exact":
+        for generator in EXACT_ROUNDINGS:
+            candidates += generator(relaxed, blend, constant_sequences)
+    scores = (blend or relaxed)["p"]
+    # Neighbours of the roundings only (a single-pusher fallback is no rounding of p).
+    roundings = [c[2] for c in candidates if c[0] != "constant"]
+    constants = [c[2] for c in candidates if c[0] == "constant"]
+    candidates += [("neighbour", None, sequence)
+                   for sequence in neighbour_sequences(roundings, scores, neighbours, exclude=constants)]
+    return candidates
+
+
+def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
+    """Sequences one segment from `sequence` with fewer pusher switches: a segment takes the
+    pusher of the segment before or after it. Most probable first (p[n, m] of the relaxed solve);
+    at most `limit`."""
+    sequence = tuple(int(m) for m in sequence)
+    scored = []
+    for n in range(len(sequence)):
+        for m in {sequence[n - 1] if n > 0 else None, sequence[n + 1] if n + 1 < len(sequence) else None}:
+            if m is None or m == sequence[n]:
+                continue
+            changed = sequence[:n] + (m,) + sequence[n + 1:]
+            if switch_count(changed) < switch_count(sequence):
+                scored.append((-float(probabilities[n, m]), changed))
+    out = []
+    for _, changed in sorted(scored):
+        if changed not in out and len(out) < limit:
+            out.append(changed)
+    return out
+
+
+def neighbour_sequences(roundings, probabilities, limit: int, exclude=()) -> list:
+    """Pusher sequences one segment away from the roundings, most probable change first.
+
+    roundings: pusher sequences already tried; probabilities: (N, M) p of a relaxed
+    solve (the blend's, which has not been driven one-hot). A change of segment n to
+    pusher m scores p[n, m]. At most `limit` sequences, none of them a rounding or in
+    `exclude` (sequences tried too, whose neighbours are not wanted).
+    """
+    seen = {tuple(int(m) for m in r) for r in list(roundings) + list(exclude)}
+    scored = []
+    for rank, rounding in enumerate(roundings):
+        for n in range(len(rounding)):
+            for m in range(probabilities.shape[1]):
+                if m != rounding[n]:
+                    sequence = tuple(int(v) for v in rounding[:n]) + (m,) + tuple(int(v) for v in rounding[n + 1:])
+                    scored.append((-float(probabilities[n, m]), rank, sequence))
+    out = []
+    for _, _, sequence in sorted(scored):
+        if sequence not in seen and len(out) < limit:
+            seen.add(sequence)
+            out.append(sequence)
+    return out
+

@@ -1,0 +1,74 @@
+"""Rounding (Eq. 10): the rounded rollout, neighbour and fewer-switch sequences, single-pusher fallbacks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_prepush import mechanics, nlp
+from drake_prepush.errors import InputError
+from drake_prepush.plan import check_plan, switch_count
+from drake_prepush.scenario import load_scenario
+
+
+def test_rounded_rollout_is_what_is_reported(square_plan, square):
+    # mechanics.md 7 item 15: the executed twist of each segment is a stable push of the argmax
+    # pusher at the *rounded* state, and the reported distance is the rounded rollout's.
+    plan, info = square_plan
+    assert plan["kept"] in ("rounded", "polished-eq10")   # the argmax sequence, not a fallback
+    state = np.array(plan["start"])
+    for n, segment in enumerate(plan["segments"]):
+        assert segment["pusher"] == int(np.argmax(info["probabilities"][n]))   # Eq. 10
+        np.testing.assert_allclose(segment["start_state"], state, atol=1e-15)
+        assert mechanics.exact_membership(square, segment["pusher"], state[:2], segment["twist"]).inside
+        state = state + segment["duration_s"] * np.array(segment["twist"])
+    assert plan["goal_distance"] == pytest.approx(square.weights.goal_distance(state, plan["goal"]), abs=1e-15)
+
+def test_neighbour_sequences_change_one_segment_most_probable_first():
+    p = np.array([[0.7, 0.2, 0.1], [0.1, 0.1, 0.8]])
+    out = nlp.neighbour_sequences([(0, 2), (0, 1)], p, limit=10)
+    assert (0, 2) not in out and (0, 1) not in out                 # never a rounding again
+    assert all(sum(a != b for a, b in zip(seq, (0, 2))) == 1 or sum(a != b for a, b in zip(seq, (0, 1))) == 1
+               for seq in out)
+    assert out[0] == (1, 2)                                        # p[0, 1] = 0.2 is the largest change
+    assert len(set(out)) == len(out)
+    assert nlp.neighbour_sequences([(0, 2)], p, limit=1) == [(1, 2)]
+    assert nlp.neighbour_sequences([(0, 2)], p, limit=0) == []
+
+def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():
+    p = np.full((3, 4), 0.25)
+    p[2, 0] = 0.9
+    assert nlp.fewer_switch_sequences((0, 0, 2), p, 4) == [(0, 0, 0)]
+    sequences = nlp.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 4)
+    assert set(sequences) == {(2, 1, 1), (1, 1, 0), (2, 2, 0), (2, 0, 0)}
+    assert all(switch_count(s) < 2 and sum(a != b for a, b in zip(s, (2, 1, 0))) == 1 for s in sequences)
+    assert len(nlp.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 2)) == 2
+    assert nlp.fewer_switch_sequences((1, 1, 1), p, 4) == []
+
+def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
+    from drake_prepush.minlp.exact import plan_cost
+
+    scenario = load_scenario("square")
+    start = [0.013649953175490427, 0.011775160925940005, -0.04342149630186276]   # bench_nlp square start 11
+    plain, _ = nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3)
+    pruned, _ = nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=4)
+    switches = [switch_count([s["pusher"] for s in plan["segments"]]) for plan in (plain, pruned)]
+    assert plain["reached"] and pruned["reached"]
+    assert switches[1] < switches[0], switches
+    assert plan_cost(pruned) < plan_cost(plain)
+    with pytest.raises(InputError, match="switch_polishes = -1: expected an integer >= 0"):
+        nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=-1)
+
+def test_single_pusher_fallback_avoids_a_needless_switch(square):
+    """prepush compare --seed 1, instance 0: the relaxed solve settles on pusher 1 for every segment,
+    which cannot reach the goal; pusher 2 alone can (the exact program's optimum). Without the
+    single-pusher fallbacks the plan that reaches the goal switches pushers."""
+    start, goal = [0.000946, 0.036037, -0.04397], [-0.028467, 0.035892, 0.189877]
+    with_constants, info = nlp.plan_nlp(square, start=start, goal=goal)
+    without, _ = nlp.plan_nlp(square, start=start, goal=goal, constant_sequences=0)
+    assert info["chosen"] == [1, 1, 1]
+    assert with_constants["reached"] and without["reached"]
+    assert with_constants["kept"] == "polished-constant"
+    assert [s["pusher"] for s in with_constants["segments"]] == [2, 2, 2]
+    assert switch_count([s["pusher"] for s in without["segments"]]) >= 1
+    assert check_plan(with_constants).ok
