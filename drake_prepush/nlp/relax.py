@@ -123,8 +123,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     for attempt in range(1 + len(waypoints)):
         waypoint = None if attempt == 0 else waypoints[attempt - 1]
         try:
-            plan, attempt_info = _plan_once(scenario, start, goal, steps, variables, solver, base, settings,
-                                            polish, waypoint, neighbours=neighbours,
+            attempt_state = _Attempt(scenario, start, goal, steps, variables, solver, base, settings, waypoint)
+            plan, attempt_info = _plan_once(attempt_state, polish, neighbours=neighbours,
                                             switch_polishes=switch_polishes,
                                             # single-pusher fallbacks on the first attempt only
                                             constant_sequences=constant_sequences if attempt == 0 else 0)
@@ -197,7 +197,7 @@ class _Attempt:
                                 "horizon_s": float(horizon), "force_margin": float(self.base.force_margin)})
 
 
-def _solve_relaxed(a: _Attempt, continuation: bool = True) -> dict | None:
+def _solve_relaxed(a: _Attempt) -> dict | None:
     """Stages 1 and 2 (the blend, then Eq. 14); fills a.relaxed, a.status and a.info, returns the blend's
     solution (None without the blend or when it returned no finite point)."""
     scenario, base, settings = a.scenario, a.base, a.settings
@@ -206,7 +206,7 @@ def _solve_relaxed(a: _Attempt, continuation: bool = True) -> dict | None:
     initial_guess(program, a.start, a.goal, a.waypoint)
     solve_time = relaxed_cpu = 0.0
     blend_solution = None
-    if continuation and "entropy" in program.terms:
+    if "entropy" in program.terms:
         # Stage 1 without the entropy and KL terms: at uniform p the entropy term (lambda_e N log M)
         # outweighs the goal term by an order of magnitude, so a single solve makes p one-hot
         # first and settles on whatever pusher is nearest; the blend solved first shows which
@@ -310,12 +310,12 @@ def _polish_candidates(a: _Attempt, candidates: list, switch_polishes: int) -> N
     a.plans[0]["polish_status"] = a.info["polish_status"]
 
 
-def _plan_once(scenario, start, goal, steps, variables, solver, base, settings, polish, waypoint,
-               continuation=True, neighbours: int = 0, switch_polishes: int = 0, constant_sequences: int = 0):
+def _plan_once(a: _Attempt, polish: bool, neighbours: int = 0, switch_polishes: int = 0,
+               constant_sequences: int = 0):
     """One attempt: the relaxed solve, its Eq. 10 rounding and (with `polish`) the polished candidates;
     returns the best plan and info."""
-    a = _Attempt(scenario, start, goal, steps, variables, solver, base, settings, waypoint)
-    blend_solution = _solve_relaxed(a, continuation)
+    steps, base = a.steps, a.base
+    blend_solution = _solve_relaxed(a)
     relaxed, info = a.relaxed, a.info
     chosen = np.argmax(relaxed["p"], axis=1)                        # Eq. 10
     info.update({"probabilities": relaxed["p"], "max_p": relaxed["p"].max(axis=1),
