@@ -319,7 +319,7 @@ def edge_force_fraction(scenario: Scenario, pusher: Pusher | int, pad_xz, twist)
     over the representations). 0.25 at the cone's axis, 0 on its boundary (a contact force on the edge
     of its friction cone, or the centre of pressure at an end of the line contact); -inf when the twist
     is not in the exact cone; nan for a zero twist (no push, no pusher force to speak of).
-    formulation.Options.force_margin constrains this from below."""
+    nlp.Options.force_margin constrains this from below."""
     if isinstance(pusher, (int, np.integer)):
         pusher = scenario.pushers[int(pusher)]
     if not np.any(np.asarray(twist, dtype=float)):

@@ -25,6 +25,7 @@ def test_vectorised_edges_match_mechanics_and_its_autodiff_gradient(square, pad)
             gradient = ExtractGradient(twists_ad[e]) * scale[:, None]
             np.testing.assert_allclose(jacobian[m, e], gradient, atol=1e-9, rtol=1e-9)
 
+
 def test_cover_evaluator_matches_the_symbolic_cover_and_its_gradient(t_shape):
     """The vectorised cover constraint (transcription) is Region.cover_value of the same ends."""
     N = 3

@@ -23,6 +23,7 @@ def test_initial_guess_points_are_stable_pushes(square, pusher):
     twist = twist_scaled / mechanics.scaling(square)
     assert mechanics.exact_membership(square, pusher, pad, twist).inside
 
+
 @pytest.mark.parametrize("margin", [0.0, 0.05, 0.2])
 def test_exact_cone_point_honours_the_margin(square, margin):
     rng = np.random.default_rng(2)
@@ -39,6 +40,7 @@ def test_exact_cone_point_honours_the_margin(square, margin):
     assert np.all(guess.margin_directions(margin) >= margin - 1e-15)
     np.testing.assert_allclose(guess.margin_directions(margin).sum(axis=1), 1.0)
 
+
 def test_initial_guess_satisfies_the_margin_constraints(square):
     program, _ = nlp.cached_program(square, nlp.Options(variables="xi-p-P", num_steps=3, force_margin=MARGIN))
     program.set_problem(SQUARE_START, square.problem.goal)
@@ -51,6 +53,7 @@ def test_initial_guess_satisfies_the_margin_constraints(square):
     for binding in rows:
         assert prog.CheckSatisfied(binding, guess, 1e-12)
 
+
 def test_restart_waypoints_visit_the_pieces_of_a_non_convex_object():
     t_shape = load_scenario("t_shape")
     start, goal = np.array([0.03, 0.0, 0.0]), np.array([-0.035, 0.03, 0.1])
@@ -62,6 +65,7 @@ def test_restart_waypoints_visit_the_pieces_of_a_non_convex_object():
     assert all(p[2] == pytest.approx(0.05) for p in points)
     again = nlp.restart_waypoints(t_shape, start, goal, 3, np.random.default_rng(0))
     assert all(np.array_equal(a, b) for a, b in zip(points, again))
+
 
 def test_stage_two_does_not_stall_at_uniform_probabilities():
     """Uniform p is stationary for the entropy term; these L starts used to end there (max p 0.25)."""

@@ -22,12 +22,13 @@ def test_time_step_is_total_time_over_segments(square):
     env = {free.T: 1.2}
     assert (free.delta * 4).Evaluate(env) == pytest.approx(1.2)
 
+
 def test_dynamics_constraints_match_forward_euler(square):
     # A point built by P_{n+1} = P_n + (T/N) sum_m p xi satisfies every dynamics equality; a
     # point built with T/(N-1) does not.
     N = 3
     program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=N, horizon_s=1.5,
-                                                        twist_variables=True))
+                                                            twist_variables=True))
     prog = program.prog
     rng = np.random.default_rng(1)
     x = np.zeros(prog.num_vars())
@@ -57,6 +58,7 @@ def test_dynamics_constraints_match_forward_euler(square):
     assert residual(1.5 / N) < 1e-12
     assert residual(1.5 / (N - 1)) > 1e-4
 
+
 def test_entropy_largest_at_uniform_zero_at_one_hot():
     uniform = np.full(4, 0.25)
     assert blocks.entropy(uniform) == pytest.approx(np.log(4))
@@ -64,6 +66,7 @@ def test_entropy_largest_at_uniform_zero_at_one_hot():
     rng = np.random.default_rng(0)
     for _ in range(50):
         assert blocks.entropy(rng.dirichlet(np.ones(4))) <= np.log(4) + 1e-12
+
 
 def test_entropy_cost_decreases_as_p_concentrates(square, square_one_step):
     # The corrected sign (mechanics.md 3.4): + lambda_e H(p), so the cost falls towards one-hot.
@@ -77,6 +80,7 @@ def test_entropy_cost_decreases_as_p_concentrates(square, square_one_step):
     assert all(a > b for a, b in zip(values, values[1:]))
     assert values[0] == pytest.approx(square.weights.lambda_e * np.log(4))
 
+
 def test_kl_nonnegative_zero_iff_equal():
     rng = np.random.default_rng(2)
     for _ in range(50):
@@ -85,6 +89,7 @@ def test_kl_nonnegative_zero_iff_equal():
         assert blocks.kl_divergence(p, p) == pytest.approx(0.0, abs=1e-15)
         if np.max(np.abs(p - q)) > 1e-3:
             assert blocks.kl_divergence(p, q) > 0
+
 
 def test_path_and_kl_enter_with_plus_signs(square, square_two_steps):
     # mechanics.md 7 item 14: [R] subtracts both; here a longer path and a switch cost more.
@@ -102,6 +107,7 @@ def test_path_and_kl_enter_with_plus_signs(square, square_two_steps):
     assert kl.Evaluate(same) == pytest.approx(0.0, abs=1e-15)
     assert kl.Evaluate(switch) > 0
 
+
 def test_goal_term_is_smoothed_distance(square, square_one_step):
     program = square_one_step
     goal = program.terms["goal"]
@@ -109,6 +115,7 @@ def test_goal_term_is_smoothed_distance(square, square_one_step):
     env.update({v: float(x) for v, x in zip(program.P[1], [0.03, 0.04, 0.2])})
     exact = square.weights.goal_distance([0.03, 0.04, 0.2], [0, 0, 0])
     assert goal.Evaluate(env) == pytest.approx(exact, abs=2 * program.options.tolerances.goal_smoothing)
+
 
 def test_integer_variant_has_binary_p_and_switch_count(square):
     program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=3, integer=True))
@@ -120,11 +127,13 @@ def test_integer_variant_has_binary_p_and_switch_count(square):
     one_hot.update({program.p[0, 0]: 1.0, program.p[1, 0]: 1.0, program.p[2, 1]: 1.0})
     assert program.terms["switches"].Evaluate(one_hot) == pytest.approx(square.weights.lambda_kl * 1)
 
+
 def test_fixed_pushers_keep_one_pusher_per_segment(square):
     program = nlp.build_program(square, options=nlp.Options(num_steps=2, pushers=(0, 3)))
     assert program.xi.shape == (2, 1, 3)
     assert program.pusher_ids.tolist() == [[0], [3]]
     assert "entropy" not in program.terms
+
 
 def test_cover_relief_follows_the_start(t_shape):
     """Segment 0 may only use the cover pieces that hold the start (set_problem pins the reliefs)."""
@@ -137,17 +146,19 @@ def test_cover_relief_follows_the_start(t_shape):
     np.testing.assert_array_equal(box.lower_bound(), [nlp.COVER_EXCLUDED, 0.0])
     assert nlp.build_program(load_scenario("square"), options=nlp.Options(num_steps=2)).relief_box is None
 
+
 def test_set_problem_updates_start_and_goal_without_rebuilding(square, square_two_steps):
     program = square_two_steps
     program.set_problem([0.01, 0.0, 0.1], [-0.01, 0.02, 0.0])
     np.testing.assert_allclose(program.start_box.evaluator().lower_bound(), [0.01, 0.0, 0.1])
     np.testing.assert_allclose(program.goal_box.evaluator().upper_bound(), [-0.01, 0.02, 0.0])
 
+
 def test_binary_region_variables_encode_the_pieces_exactly():
     # Eq. 8: with psi fixed to a piece, a point is feasible iff it lies in that piece (margin aside).
     t_shape = load_scenario("t_shape")
     program = nlp.build_program(t_shape, options=nlp.Options(variables="xi-p-P", num_steps=1, integer=True,
-                                                         region="binary"))
+                                                             region="binary"))
     pieces = t_shape.pad_region.cover
     assert program.psi.shape == (1, len(pieces))
     prog = program.prog
@@ -168,6 +179,7 @@ def test_binary_region_variables_encode_the_pieces_exactly():
             inside = bool(np.all(A @ point <= b - program.options.tolerances.containment_margin_m))
             assert satisfied == inside
 
+
 def _margin_bindings(program):
     """The linear constraints on one pusher's 4 lam variables alone (the force-margin rows)."""
     found = []
@@ -176,6 +188,7 @@ def _margin_bindings(program):
         if len(names) == 4 and all(n.startswith("lam(") for n in names):
             found.append(binding)
     return found
+
 
 def test_force_margin_zero_is_the_papers_program(square, square_two_steps):
     # The default adds nothing: same constraints, same cache key as before the option existed.
@@ -186,6 +199,7 @@ def test_force_margin_zero_is_the_papers_program(square, square_two_steps):
     assert nlp.program_key(square, nlp.Options(force_margin=0.0)) == nlp.program_key(square, nlp.Options())
     assert nlp.program_key(square, nlp.Options(force_margin=0.1)) != nlp.program_key(square, nlp.Options())
 
+
 @pytest.mark.parametrize("pushers", [None, (0, 3)])
 def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
     # lam_k >= f sum_j lam_j for each pusher slot of each segment: an edge force (one lam alone)
@@ -193,7 +207,7 @@ def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
     # (The 4-edge form: with pushers=None the default is the pair form, tested below.)
     f, N = 0.15, 2
     program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=N, pushers=pushers,
-                                                        force_margin=f, edge_pairs=False))
+                                                            force_margin=f, edge_pairs=False))
     bindings = _margin_bindings(program)
     K = program.pusher_ids.shape[1]
     assert len(bindings) == N * K
@@ -213,7 +227,9 @@ def test_force_margin_constrains_every_pushers_edge_forces(square, pushers):
         assert not satisfied(binding, [f - 1e-6, f, f, 1 - 3 * f + 1e-6])
         assert satisfied(binding, 7.0 * np.array(floor))    # homogeneous: the force's size is free
 
+
 BUNDLED = ("square", "t_shape", "l_shape")
+
 
 @pytest.mark.parametrize("name", BUNDLED)
 def test_pair_generators_give_every_pushers_edge_wrench(name):
@@ -230,12 +246,14 @@ def test_pair_generators_give_every_pushers_edge_wrench(name):
         np.testing.assert_allclose(mechanics.PAIR_MAP @ flat, 0.0, atol=1e-15)
         np.testing.assert_allclose(flat @ edges, 0.0, atol=1e-12)
 
+
 def test_pair_generators_refuse_contacts_off_the_tangent_line(square):
     import dataclasses
     pusher = square.pushers[0]
     bent = dataclasses.replace(pusher, contacts=np.array(pusher.contacts) + np.array([[0.0, 0.0], [0.0, 0.0]])
                                + 0.01 * np.outer([0.0, 1.0], pusher.normal))
     assert mechanics.edge_pair_generators(bent) is None
+
 
 def _lam_exists(c, f):
     """LP: is there lam >= 0 with PAIR_MAP lam = c and lam_k >= f sum lam?"""
@@ -244,6 +262,7 @@ def _lam_exists(c, f):
     result = linprog(np.zeros(4), A_ub=rows, b_ub=np.zeros(4), A_eq=mechanics.PAIR_MAP, b_eq=c,
                      bounds=[(0, None)] * 4, method="highs")
     return result.status == 0
+
 
 @pytest.mark.parametrize("f", [0.0, 0.1, 0.2])
 def test_pair_cone_rows_are_exactly_the_image_of_the_edge_cone(square, f):
@@ -282,6 +301,7 @@ def test_pair_cone_rows_are_exactly_the_image_of_the_edge_cone(square, f):
         lam = f * lam.sum() + (1 - 4 * f) * lam
         assert holds(mechanics.PAIR_MAP @ lam)
 
+
 def _expression_values(program, values_by_name):
     """Values of every ExpressionConstraint and ExpressionCost of `program` at named variable values."""
     prog = program.prog
@@ -290,6 +310,7 @@ def _expression_values(program, values_by_name):
                    if type(b.evaluator()).__name__ == "ExpressionConstraint"]
     costs = [prog.EvalBinding(b, x) for b in prog.GetAllCosts()]
     return np.concatenate(constraints), np.concatenate(costs)
+
 
 @pytest.mark.parametrize("name", ["square", "l_shape"])
 def test_pairs_and_carried_speeds_are_the_four_edge_program_at_mapped_points(name):
@@ -322,6 +343,7 @@ def test_pairs_and_carried_speeds_are_the_four_edge_program_at_mapped_points(nam
         np.testing.assert_allclose(constraints_new, constraints_old, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(costs_new, costs_old, rtol=1e-12, atol=1e-15)
 
+
 def test_relaxed_solution_reports_edge_forces_and_speeds(square):
     # Program.solution gives the 4 edge forces (canonical split) and speed = w / p, as before.
     program = nlp.build_program(square, options=nlp.Options(num_steps=2, force_margin=0.1))
@@ -336,6 +358,7 @@ def test_relaxed_solution_reports_edge_forces_and_speeds(square):
     carried = result.GetSolution(program.carried.reshape(-1)).reshape(program.carried.shape)
     np.testing.assert_allclose(solution["speed"] * solution["p"], carried, rtol=1e-12)
     assert np.all(solution["speed"] <= 0.06 + 1e-6)
+
 
 def test_variable_scaling_covers_states_and_speeds(square):
     # Solver scaling only (SetVariableScaling): states by half the pad region's extent, speeds by vmax.

@@ -23,9 +23,11 @@ def test_default_variables_reach_the_goal_and_pass_the_check(square_plan, square
     assert plan["start"] == SQUARE_START and plan["goal"] == square.problem.goal.tolist()
     assert plan["variables"] == "xi-p-P-T" and plan["method"] == "nlp" and plan["solver"] == "snopt"
 
+
 def test_entropy_makes_p_nearly_one_hot(square_plan):
     _, info = square_plan
     assert np.min(info["max_p"]) >= 0.99
+
 
 def test_time_convention_durations_add_up_to_T(square_plan, square):
     # delta = T / N: the N segments together last exactly the horizon T.
@@ -37,11 +39,13 @@ def test_time_convention_durations_add_up_to_T(square_plan, square):
     assert sum(s["duration_s"] for s in fixed["segments"]) == pytest.approx(square.problem.horizon_s)
     assert fixed["reached"] is True and check_plan(fixed).ok
 
+
 def test_status_is_the_solver_result_name(square_plan):
     plan, info = square_plan
     names = {value.name for value in SolutionResult.__members__.values()}
     assert plan["status"] == info["relaxed_status"] and plan["status"] in names
     assert info["polish_status"].split("/")[0] in names
+
 
 @pytest.mark.parametrize("name, start, region", [
     ("t_shape", [0.029, 0.003, 0.296], "cover"),
@@ -54,6 +58,8 @@ def test_status_is_the_solver_result_name(square_plan):
     # No rounding of the relaxed solve reaches the goal; a neighbouring sequence does.
     ("t_shape", [0.0291, 0.0033, -0.4561], "cover"),
 ])
+
+
 def test_non_convex_objects(name, start, region):
     scenario = load_scenario(name)
     plan, info = nlp.plan_nlp(scenario, start=start, options=nlp.Options(region=region))
@@ -62,6 +68,7 @@ def test_non_convex_objects(name, start, region):
     assert report.ok, report.failures
     assert scenario.pad_region.contains(np.array(plan["states"])[:, :2]).all()
 
+
 def test_without_polish_the_plan_is_still_checked(square):
     plan, info = nlp.plan_nlp(square, start=SQUARE_START, polish=False)
     assert info["polish_status"] is None and plan["kept"] == "rounded"
@@ -69,12 +76,14 @@ def test_without_polish_the_plan_is_still_checked(square):
     assert report.ok, report.failures
     assert plan["reached"] == (plan["goal_distance"] <= plan["epsilon"])
 
+
 @pytest.mark.slow
 @pytest.mark.parametrize("variables", ["xi-p", "xi-p-T"])
 def test_single_shooting_variable_sets(square, variables):
     plan, info = nlp.plan_nlp(square, start=SQUARE_START, variables=variables, restarts=0)
     assert check_plan(plan).ok
     assert plan["reached"] is True, plan["goal_distance"]
+
 
 def test_bad_input_is_rejected_with_a_clear_message(square):
     with pytest.raises(ScenarioError, match="start"):
@@ -90,9 +99,11 @@ def test_bad_input_is_rejected_with_a_clear_message(square):
     with pytest.raises(InputError, match="solver"):
         nlp.plan_nlp(square, solver="gurobi")
 
+
 def test_bad_neighbours_are_rejected(square):
     with pytest.raises(InputError, match="neighbours = -1"):
         nlp.plan_nlp(square, start=SQUARE_START, neighbours=-1)
+
 
 @pytest.mark.slow
 def test_a_goal_beside_a_junction_is_reached_with_the_cover(t_shape):
@@ -102,6 +113,7 @@ def test_a_goal_beside_a_junction_is_reached_with_the_cover(t_shape):
     plan, info = nlp.plan_nlp(t_shape, goal=goal)
     assert plan["reached"], plan["goal_distance"]
     assert check_plan(plan).ok
+
 
 def test_force_margin_plan_keeps_every_push_inside_the_margin_and_passes_the_check(margin_plan, square):
     # Every executed twist (the rounded rollout, rebuilt at the state the plan reaches) needs a
@@ -123,9 +135,11 @@ def test_force_margin_plan_keeps_every_push_inside_the_margin_and_passes_the_che
         assert report.segments[plan["segments"].index(segment)].strictly_inside_at_start
     assert pushes >= 1
 
+
 def test_default_plan_records_no_margin(square_plan):
     plan, _ = square_plan
     assert plan["force_margin"] == 0.0
+
 
 def test_bad_constant_sequences_are_rejected(square):
     with pytest.raises(InputError, match="constant_sequences = -1"):

@@ -24,6 +24,7 @@ def test_rounded_rollout_is_what_is_reported(square_plan, square):
         state = state + segment["duration_s"] * np.array(segment["twist"])
     assert plan["goal_distance"] == pytest.approx(square.weights.goal_distance(state, plan["goal"]), abs=1e-15)
 
+
 def test_neighbour_sequences_change_one_segment_most_probable_first():
     p = np.array([[0.7, 0.2, 0.1], [0.1, 0.1, 0.8]])
     out = nlp.neighbour_sequences([(0, 2), (0, 1)], p, limit=10)
@@ -35,6 +36,7 @@ def test_neighbour_sequences_change_one_segment_most_probable_first():
     assert nlp.neighbour_sequences([(0, 2)], p, limit=1) == [(1, 2)]
     assert nlp.neighbour_sequences([(0, 2)], p, limit=0) == []
 
+
 def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():
     p = np.full((3, 4), 0.25)
     p[2, 0] = 0.9
@@ -44,6 +46,7 @@ def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():
     assert all(switch_count(s) < 2 and sum(a != b for a, b in zip(s, (2, 1, 0))) == 1 for s in sequences)
     assert len(nlp.fewer_switch_sequences((2, 1, 0), np.full((3, 4), 0.25), 2)) == 2
     assert nlp.fewer_switch_sequences((1, 1, 1), p, 4) == []
+
 
 def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
     from drake_prepush.minlp.exact import plan_cost
@@ -58,6 +61,7 @@ def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
     assert plan_cost(pruned) < plan_cost(plain)
     with pytest.raises(InputError, match="switch_polishes = -1: expected an integer >= 0"):
         nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=-1)
+
 
 def test_single_pusher_fallback_avoids_a_needless_switch(square):
     """prepush compare --seed 1, instance 0: the relaxed solve settles on pusher 1 for every segment,

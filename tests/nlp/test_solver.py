@@ -21,11 +21,13 @@ def test_program_is_built_once(square):
     again, rebuilt = nlp.cached_program(square, options)
     assert again is first and rebuilt == 0.0
 
+
 def test_ipopt_option(square):
     plan, info = nlp.plan_nlp(square, start=SQUARE_START, solver="ipopt")
     assert plan["solver"] == "ipopt"
     assert check_plan(plan).ok
     assert plan["reached"] is True
+
 
 def test_solve_log_records_every_solve_of_a_plan(square):
     """solver.SOLVE_LOG (scripts/profile_nlp.py): one record per solve, in pipeline order, whose
@@ -41,6 +43,7 @@ def test_solve_log_records_every_solve_of_a_plan(square):
     assert log[1]["status"] == info["relaxed_status"]
     assert sum(record["wall_s"] for record in log) == pytest.approx(plan["solve_time_s"], rel=1e-9)
     assert log[1]["variables"] > log[2]["variables"]   # the polish keeps one pusher per segment
+
 
 @pytest.mark.slow
 def test_profile_script_runs_and_accounts_for_every_stage():
