@@ -498,18 +498,26 @@ def simplex_lattice(parts: int) -> np.ndarray:
 _LATTICE = simplex_lattice(8)
 
 
-def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tuple[np.ndarray, float]:
+def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
+                  metric=None, lattice=None) -> tuple[np.ndarray, float]:
     """Closest point of the exact motion cone to `twist` in scaled coordinates: (projection, distance).
 
     The cone is a union of rays c * xi_hat(lambda); the closest point on a ray is
     max(0, xi_hat . xi) xi_hat, so this maximises xi_hat(lambda) . xi over the simplex of
     edge weights (lattice search, then a local refinement). Returns a zero twist when no
     stable push exists or every direction of the cone points away from `twist`.
+
+    With `metric` (per-coordinate weights of the distance, e.g. the goal distance's): the nearest
+    point in that metric over the rays of `lattice` (default the 8-part one), each at its best
+    non-negative length, without refinement (the executor's corrections).
     """
     from scipy.optimize import minimize
 
     if isinstance(pusher, (int, np.integer)):
         pusher = scenario.pushers[int(pusher)]
+    if metric is not None:
+        return _nearest_lattice_ray(scenario, pusher, pad_xz, twist, np.asarray(metric, float),
+                                    _LATTICE if lattice is None else lattice)
     scale = scaling(scenario)
     target = np.asarray(twist, dtype=float) * scale
     norm = float(np.linalg.norm(target))
@@ -534,6 +542,19 @@ def project_exact(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> tu
     direction = exact_cone_twists(scenario, pusher, pad_xz, weights[None, :])[0]
     projection = alignment * direction
     return projection, float(np.linalg.norm(projection * scale - target))
+
+
+def _nearest_lattice_ray(scenario: Scenario, pusher: Pusher, pad_xz, twist, metric, lattice) -> tuple:
+    """project_exact in a given metric over a lattice of edge weights: (projection, distance)."""
+    target = np.asarray(twist, float) * metric
+    if grasp_margin(scenario, pad_xz) <= 0:
+        return np.zeros(3), float(np.linalg.norm(target))
+    rays = exact_cone_twists(scenario, pusher, pad_xz, lattice)
+    weighted = rays * metric
+    lengths = np.maximum(weighted @ target, 0.0) / np.einsum("ij,ij->i", weighted, weighted)
+    residual = np.linalg.norm(weighted * lengths[:, None] - target, axis=1)
+    best = int(np.argmin(residual))
+    return rays[best] * lengths[best], float(residual[best])
 
 
 def exact_cone_residuals(scenario: Scenario, pusher: Pusher, pad_xz, edge_weights_N, speed, twist) -> list:

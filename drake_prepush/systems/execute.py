@@ -1,45 +1,33 @@
 """From a plan to the gripper's world motion, simulated, with the in-grasp pose logged throughout.
 
-Per segment (mechanics.md 6.3), on the segment pusher's station (drake_prepush.systems.models):
+Per segment (docs/mechanics.md, execution), on the segment pusher's station (drake_prepush.systems.models),
+`Executor.run` goes through these phases, one method each:
 1. transfer (only when the pusher changes): slide the held object along world y to the station's
    hover pose, `gap_m` clear of the slab;
 2. approach: move the object along -normal until its face meets the slab, plus `preload_m`;
 3. push: the object stays still, so the pad frame's world path is X_WS(t) = X_WO * X_OS(P(t)) with
    P(t) linear in time, i.e. the plan's constant state-rate twist rotated into the world and applied
-   about the pad centre. It is slowed (|v| <= max_pad_speed, |omega| <= max_angular_rate) to stay
-   quasi-static;
-4. retract along +normal back to hover, when the next segment uses another pusher or at the end.
+   about the pad centre. It is slowed (|v| <= Speeds.push_mps, |omega| <= Speeds.angular_radps) to
+   stay quasi-static; in closed mode corrections follow (drake_prepush.systems.correction);
+4. relax, then retract along +normal back to hover, when the next segment uses another pusher or at
+   the end; after the last segment (closed mode) possibly a finish on another pusher.
 
 Two modes:
 * `open`: each push executes twist * duration_s (stretched in time) from wherever the pad is. Errors
   (the preload's slip, the arm's deflection under the ~40 N friction load) accumulate.
 * `closed` (default): each push aims at the plan's end_state from the measured in-grasp pose, and
-  after the push up to `corrections` short pushes add `correction_gain` of the measured shortfall, projected on the
-  pusher's motion cone at the measured state (the exact cone, or cone{edges} when the exact one
-  cannot help; see Executor._in_cone), so a correction never asks the object to leave the face.
-  The shortfall is mostly the arm's PD deflection: the commanded pad runs ahead of the real one by
-  about budget / stiffness when sliding stops. This is feedback on the in-grasp pose at segment
-  ends, as a motion-capture system gives on a real robot; the motion between measurements is still
-  the plan's (linear in (x, z, theta)).
+  after the push up to `Corrections.count` short pushes correct the measured shortfall within the
+  pusher's motion cone (drake_prepush.systems.correction). This is feedback on the in-grasp pose at
+  segment ends, as a motion-capture system gives on a real robot; the motion between measurements is
+  still the plan's (linear in (x, z, theta)).
 
 In closed mode the last segment's push and corrections aim at the goal itself (`last_target`), so a
 plan that stops short of it by up to its epsilon is finished by the feedback; `tracking` in
 sim_eval (the distance to the plan's own final state) then includes that difference.
 
-When the last pusher's cone cannot close the remaining error (more than `finish_tolerance`, by
-default the plan's epsilon), but another pusher's cone at the measured state holds a displacement that
-removes at least half of it, the executor finishes there: retract, transfer, approach, corrections
-aimed at the goal (`finish_elsewhere`, Executor._finish_elsewhere, recorded in ExecutionResult.finish).
-Those corrections start from a fresh approach, where short commands move the pad less than commanded
-(20-70 % measured) while the arm's PD deflection builds up, so each is scaled by the inverse of the
-fraction the previous one achieved (at most 3x; `correction_adapt`: "finish" by default, "always" for
-every segment's corrections, "never"). Measured on 30 plans (the 15 of sim_eval and the 15 of `prepush
-experiment simulation`, 24-sphere pads): success at 5e-4 26/30 without the finish, 27/30 with it (the
-default), 27/30 with the scaling on every correction too; a transfer itself moves the state by up to
-3e-4 (the held object creeps off the faces), so a finish below the plan's epsilon would risk a success.
-
 A segment that plans no motion (a zero twist, as the relaxation leaves on some pusher) is skipped:
-executing it would only transfer the object to that pusher's station and back, off the faces.
+executing it would only transfer the object to that pusher's station and back, off the faces, where
+the held object creeps in the grasp.
 
 The final state is measured at the end of the plan (after the last push, the arm relaxed, the object
 still on the last face; [P] describes no retract); the state after the retract is reported as well.
@@ -50,105 +38,66 @@ expressed in the object frame O, and the in-plane angle of R_OS (drake_prepush.s
 
 from __future__ import annotations
 
-import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform
-from scipy.optimize import nnls
 from pydrake.systems.analysis import Simulator
 
-from drake_prepush import geometry, mechanics
+from drake_prepush import geometry
+from drake_prepush.systems import correction
+from drake_prepush.systems.correction import Corrections
+from drake_prepush.errors import PrepushError
 from drake_prepush.systems.planfile import ExecutablePlan
+from drake_prepush.systems.report import LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport
 from drake_prepush.systems.station import (
     SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)
 
-SUCCESS_THRESHOLDS = (5e-4, 6e-3)
-# Non-negative weights of a pusher's four edge wrenches, on the simplex (step 1/12): 455 rays.
-_WRENCH_LATTICE = mechanics.simplex_lattice(12)      # strict and standard eps of [P] Sec. VI-B (mechanics.md 4.1)
+MODES = ("closed", "open")
+LAST_TARGETS = ("goal", "plan")
+__all__ = ["ExecutionConfig", "ExecutionConfigError", "Executor", "Speeds", "Timing", "Corrections",
+           "ExecutionResult", "SegmentReport", "LOG_COLUMNS", "SUCCESS_THRESHOLDS"]
+
+
+class ExecutionConfigError(PrepushError, ValueError):
+    """An execution setting is invalid; the message names the field, the value and what was expected."""
+
+
+@dataclass(frozen=True)
+class Speeds:
+    push_mps: float = 0.01              # quasi-static push speed of the pad relative to the object
+    angular_radps: float = 0.1          # quasi-static rotation rate of a push
+    approach_mps: float = 0.02
+    retract_mps: float = 0.05
+    transfer_mps: float = 0.3           # off the faces the held object creeps in the grasp (SAP), so be quick
+
+
+@dataclass(frozen=True)
+class Timing:
+    settle_s: float = 0.3               # initial hold so the pinch reaches its force
+    hold_s: float = 0.15                # pause after a motion before measuring
+    relax_s: float = 0.1                # the command brought to the pad's pose before leaving a face
+    final_hold_s: float = 0.05          # after the last retract, before the released state is measured
+    log_period_s: float = 0.02
 
 
 @dataclass(frozen=True)
 class ExecutionConfig:
     mode: str = "closed"                # "closed" or "open" (module docstring)
-    max_pad_speed_mps: float = 0.01     # quasi-static push speed of the pad relative to the object
-    max_angular_rate_radps: float = 0.1
-    approach_speed_mps: float = 0.02
-    retract_speed_mps: float = 0.05
-    transfer_speed_mps: float = 0.3     # off the faces the held object creeps in the grasp (SAP), so be quick
-    relax_s: float = 0.1
-    preload_m: float = 0.0002           # how far past first contact the approach commands the face
-    settle_s: float = 0.3               # initial hold so the pinch reaches its force
-    hold_s: float = 0.15                # pause after a motion before measuring
-    final_hold_s: float = 0.05
-    corrections: int = 4
-    # Fraction of the measured error a correction aims to remove. A cone is one-sided: a shortfall can
-    # be pushed on, an overshoot often not, so undershooting corrections converge where full ones
-    # overshoot (sim_eval, 15 pairs: 0.6 with 4 corrections 13/15 at 5e-4, 1.0 with 3 11/15).
-    correction_gain: float = 0.6
-    correction_adapt: str = "finish"    # scale each correction by the previous one's achieved fraction
-                                        # (_correct): "never", "finish" (the finish's corrections only) or "always"
-    correction_cone: str = "either"     # "exact" or "either" (exact, else polyhedral), see _in_cone
-    projection_metric: str = "goal"     # "goal" (d's weights) or "cone" (mechanics.scaling), see _in_cone
-    correction_tolerance: float = 5e-5  # goal-distance units (m); below this no correction
-    log_period_s: float = 0.02
-    realtime_rate: float = 0.0          # 0: as fast as possible
     last_target: str = "goal"           # closed mode, last segment: "goal" or "plan" (its planned end state)
-    skip_still_segments: bool = True    # a segment that plans no motion (zero twist) is not executed: no
-                                        # transfer to its pusher, during which the object creeps in the grasp
-    finish_elsewhere: bool = True       # closed mode: finish on another pusher when the last one's cone
-                                        # cannot close the remaining error (Executor._finish_elsewhere)
-    finish_tolerance: float | None = None  # goal-distance units (m): at or below this the run is done as it
-                                        # is; None: the plan's epsilon (its scenario's problem.epsilon)
+    preload_m: float = 0.0002           # how far past first contact the approach commands the face
+    realtime_rate: float = 0.0          # 0: as fast as possible
+    speeds: Speeds = Speeds()
+    timing: Timing = Timing()
+    corrections: Corrections = Corrections()
 
-
-@dataclass
-class SegmentReport:
-    index: int
-    pusher: str
-    planned_start: list
-    planned_end: list
-    achieved_start: list                # measured at the start of the push (after approach)
-    achieved_end: list                  # measured after the push (and its corrections)
-    corrections_used: int
-    deviation: float                    # d(achieved_end, planned_end)
-    skipped: bool = False               # a still segment, not executed (ExecutionConfig.skip_still_segments)
-
-
-@dataclass
-class ExecutionResult:
-    scenario: str
-    mode: str
-    start: list
-    goal: list
-    achieved_initial: list              # after the grasp settled
-    final_state: list                   # at the end of the plan: after the last push, arm relaxed
-    goal_distance: float                # d(final_state, goal)
-    success: dict                       # {"5e-04": bool, "6e-03": bool}
-    segments: list
-    sim_time_s: float
-    wall_time_s: float
-    realtime_factor: float
-    failure: str | None = None
-    released_state: list = field(default_factory=list)   # after the retract, off every face
-    released_goal_distance: float = float("nan")
-    finish: dict = field(default_factory=dict)   # the final correction on another pusher, if one ran
-    log: list = field(default_factory=list)   # rows, see LOG_COLUMNS
-
-    def to_dict(self) -> dict:
-        data = asdict(self)
-        data["log_columns"] = list(LOG_COLUMNS)
-        return data
-
-    def write(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
-
-
-LOG_COLUMNS = ("t_s", "phase", "x_m", "z_m", "theta_rad", "object_x_m", "object_y_m", "object_z_m",
-               "object_angle_rad", "command_x_m", "command_y_m", "command_z_m", "command_angle_rad")
+    def __post_init__(self):
+        for name, value, expected in (("mode", self.mode, MODES), ("last_target", self.last_target, LAST_TARGETS),
+                                      ("corrections.cone", self.corrections.cone, correction.CONES)):
+            if value not in expected:
+                raise ExecutionConfigError(f"{name} = {value!r}: expected " + " or ".join(map(repr, expected)))
 
 
 def _state_pose(state, y_offset: float = 0.0) -> RigidTransform:
@@ -161,22 +110,17 @@ def _pose_state(X_OS: RigidTransform) -> np.ndarray:
     return np.array([p[0], p[2], in_plane_angle(X_OS.rotation())])
 
 
+def _still(segment) -> bool:
+    """True when the segment plans no motion of the pad (its twist is zero)."""
+    return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
+
+
 class Executor:
     """Runs plans on a built station. One executor runs one plan (the simulator is not reset)."""
 
     def __init__(self, station: Station, config: ExecutionConfig | None = None):
         self.station = station
         self.config = config or ExecutionConfig()
-        if self.config.mode not in ("closed", "open"):
-            raise ValueError(f"mode = {self.config.mode!r}: expected 'closed' or 'open'")
-        if self.config.last_target not in ("goal", "plan"):
-            raise ValueError(f"last_target = {self.config.last_target!r}: expected 'goal' or 'plan'")
-        if self.config.finish_tolerance is not None and not self.config.finish_tolerance >= 0:
-            raise ValueError(f"finish_tolerance = {self.config.finish_tolerance!r}: expected a goal distance >= 0 "
-                             f"or None (the plan's epsilon)")
-        if self.config.correction_adapt not in ("never", "finish", "always"):
-            raise ValueError(f"correction_adapt = {self.config.correction_adapt!r}: expected 'never', 'finish' "
-                             f"or 'always'")
         self.simulator = Simulator(station.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -234,7 +178,7 @@ class Executor:
                 f"task plane")
 
     def advance_to(self, end_time_s: float) -> None:
-        period = self.config.log_period_s
+        period = self.config.timing.log_period_s
         started = time.perf_counter()
         try:
             while self.context.get_time() < end_time_s - 1e-9:
@@ -272,7 +216,7 @@ class Executor:
         """Brings the command to the pad's actual pose, so the arm pushes no more."""
         X_WS = self.pad_pose()
         self._restart_from_command()
-        end = self.trajectory.append(self.config.relax_s, X_WS.translation(),
+        end = self.trajectory.append(self.config.timing.relax_s, X_WS.translation(),
                                      in_plane_angle(X_WS.rotation()), "smooth")
         self.advance_to(end)
 
@@ -283,152 +227,49 @@ class Executor:
         """Linear (constant twist) pad motion from one relative state to another, about the pad centre."""
         delta = np.asarray(command_to) - np.asarray(command_from)
         cfg = self.config
-        duration = max(float(np.hypot(delta[0], delta[1])) / cfg.max_pad_speed_mps,
-                       abs(float(delta[2])) / cfg.max_angular_rate_radps, 0.1)
+        duration = max(float(np.hypot(delta[0], delta[1])) / cfg.speeds.push_mps,
+                       abs(float(delta[2])) / cfg.speeds.angular_radps, 0.1)
         X_WS = X_WO @ _state_pose(command_to, y_offset)
         self._restart_from_command()
         end = self.trajectory.append(duration, X_WS.translation(),
                                      in_plane_angle(X_WS.rotation()), "linear")
         self.advance_to(end)
 
-    def _in_cone(self, pusher_index: int, state, delta) -> np.ndarray:
-        """The displacement nearest `delta` that the pusher's exact motion cone allows at `state`: a
-        push along it keeps the object at rest on the fixture, by the planner's mechanics (a
-        correction outside the cone would make the object slide or pivot on the face instead).
-
-        The exact cone (mechanics.exact_cone_twists; under gravity cone{edges} is too large) is a
-        union of rays; this takes the best ray over a lattice of pusher-wrench weights and the best
-        non-negative length along it. "Best" in the goal distance's weights (lambda_s on x, z;
-        lambda_theta on theta), not the cone's scaled metric, which counts 0.01 rad as only 0.03 mm
-        (r e = 3 mm) and would leave the angle uncorrected.
-        """
-        scenario = self.station.scenario
-        if mechanics.grasp_margin(scenario, np.asarray(state)[:2]) <= 0:
-            return np.zeros(3)
-        if self.config.projection_metric == "goal":
-            metric = np.array([self.weights.lambda_s, self.weights.lambda_s, self.weights.lambda_theta])
-        else:
-            metric = mechanics.scaling(scenario)
-        rays = mechanics.exact_cone_twists(scenario, pusher_index, np.asarray(state)[:2], _WRENCH_LATTICE)
-        weighted = rays * metric
-        target = np.asarray(delta, float) * metric
-        lengths = np.maximum(weighted @ target, 0.0) / np.einsum("ij,ij->i", weighted, weighted)
-        residual = np.linalg.norm(weighted * lengths[:, None] - target, axis=1)
-        best = int(np.argmin(residual))
-        exact_step, exact_residual = rays[best] * lengths[best], float(residual[best])
-        if self.config.correction_cone == "exact":
-            return exact_step
-        # "either": cone{edges} as well (mechanics.md 2.5, the paper's polyhedral cone), when the
-        # exact cone cannot remove half of what it can; measured better on the floor, where under
-        # gravity the exact cone leaves little room to move the pad sideways.
-        solution = mechanics.edge_solution(scenario, scenario.pushers[pusher_index], np.asarray(state)[:2])
-        weights, poly_residual = nnls((solution.twists * metric).T, target)
-        norm = float(np.linalg.norm(target))
-        if norm - exact_residual >= 0.5 * (norm - poly_residual):
-            return exact_step
-        return weights @ solution.twists
-
-    def _correct(self, pusher_index: int, target_state, X_WO: RigidTransform, y_offset: float,
-                 label: str, adapt: bool = False) -> tuple[int, list]:
-        """Up to `corrections` short pushes towards `target_state` on the pusher's face, each
-        `correction_gain` of the measured error projected on the motion cone at the measured state
-        (`_in_cone`). With `adapt`, a push is scaled by the inverse of the fraction of its command
-        that the previous one achieved (along its command, clipped to [1/3, 1]): short commands move
-        the pad less than commanded while the arm's PD deflection builds up.
-        Returns (corrections used, goal distance to the target before each)."""
-        cfg = self.config
-        used, trace, efficiency = 0, [], 1.0
-        zero = np.zeros(3)
-        metric = np.array([self.weights.lambda_s, self.weights.lambda_s, self.weights.lambda_theta])
-        for attempt in range(1, cfg.corrections + 1):
-            state = self.in_grasp()
-            error = target_state - state
-            trace.append(float(self.weights.goal_distance(error, zero)))
-            if trace[-1] <= cfg.correction_tolerance:
-                break
-            step = self._in_cone(pusher_index, state, cfg.correction_gain * error)
-            if self.weights.goal_distance(step, zero) <= cfg.correction_tolerance:
-                break                  # the cone allows no useful correction from here
-            used = attempt
-            self.phase = f"{label} correction {used}"
-            command = self._command_state(X_WO)
-            scaled = step / efficiency
-            self._push(X_WO, command, command + scaled, y_offset)
-            self._hold(cfg.hold_s)
-            if adapt:
-                moved = (self.in_grasp() - state) * metric
-                asked = scaled * metric
-                efficiency = float(np.clip(moved @ asked / (asked @ asked), 1.0 / 3.0, 1.0))
-        return used, trace
-
-    def _go_to_face(self, pusher_index: int, current: int) -> None:
-        """Transfer to `pusher_index`'s station (if the object is at another one), approach its face
-        with the preload and let the contact settle."""
-        st, cfg = self.station, self.config
-        pusher = st.scenario.pushers[pusher_index]
-        if pusher_index != current:
-            self.phase = f"transfer to {pusher.name}"
-            distance = float(np.linalg.norm(st.station_hover(pusher_index) - self.object_pose().translation()))
-            self._move_object_to(st.station_hover(pusher_index), 1.5 * distance / cfg.transfer_speed_mps)
-        self.phase = f"approach {pusher.name}"
-        normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
-        gap = st.config.layout.gap_m
-        self._move_object_to(st.station_hover(pusher_index) - normal_W * (gap + cfg.preload_m),
-                             1.5 * (gap + cfg.preload_m) / cfg.approach_speed_mps)
-        self._hold(cfg.hold_s)
-
-    def _finish_elsewhere(self, goal, pusher_index: int, result: "ExecutionResult") -> int:
-        """After the last segment (closed mode): when the measured state is still more than
-        `finish_tolerance` from the goal and the motion cone of another pusher, at that state, holds
-        a displacement that removes at least half of the error (the last pusher's corrections stopped
-        where its own cone could not), retract, transfer to that pusher, approach its face and push up
-        to `corrections` corrections (each `correction_gain` of the measured error, projected on its
-        cone) aimed at the goal, then relax. Returns the pusher whose face the object ends on.
-        Recorded in result.finish."""
-        cfg, st = self.config, self.station
-        pushers = st.scenario.pushers
-        state = self.in_grasp()
-        error = np.asarray(goal, float) - state
-        before = self.weights.goal_distance(error, np.zeros(3))
-        tolerance = st.scenario.problem.epsilon if cfg.finish_tolerance is None else cfg.finish_tolerance
-        if before <= tolerance:
-            return pusher_index
-        options = [(self.weights.goal_distance(error - self._in_cone(m, state, error), np.zeros(3)), m)
-                   for m in range(len(pushers)) if m != pusher_index]
-        if not options:
-            return pusher_index
-        predicted, chosen = min(options)
-        if predicted > 0.5 * before:
-            return pusher_index
-        gap = st.config.layout.gap_m
-        self.phase = f"retract {pushers[pusher_index].name}"
-        self._move_object_to(st.station_hover(pusher_index), 1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
-        self._go_to_face(chosen, pusher_index)
-        X_WO = self.object_pose()
-        y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
-        arrived = self.in_grasp()
-        # These corrections start from a fresh approach, with no PD deflection built up by a push.
-        used, trace = self._correct(chosen, np.asarray(goal, float), X_WO, y_offset,
-                                    f"finish ({pushers[chosen].name})", cfg.correction_adapt != "never")
-        self.phase = f"relax {pushers[chosen].name}"
-        self._relax()
-        result.finish = {"pusher": pushers[chosen].name, "distance_before": float(before),
-                         "predicted": float(predicted),
-                         "distance_on_arrival": float(self.weights.goal_distance(arrived, goal)),
-                         "corrections_used": used, "distances": trace,
-                         "distance_after": float(self.weights.goal_distance(self.in_grasp(), goal))}
-        return chosen
-
-    @staticmethod
-    def _still(segment) -> bool:
-        """True when the segment plans no motion of the pad (its twist is zero)."""
-        return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
 
     def _command_state(self, X_WO: RigidTransform):
         position, angle = self._command_now()
         return _pose_state(X_WO.inverse() @ RigidTransform(pad_rotation(angle), position))
 
-    # ---- the run -----------------------------------------------------------------------------
+    # ---- corrections (the policy is drake_prepush.systems.correction) -----------------------
+    def _correct(self, pusher_index: int, target_state, X_WO: RigidTransform, y_offset: float,
+                 label: str, adapt: bool = False) -> tuple[int, list]:
+        """Up to `Corrections.count` short pushes towards `target_state` on the pusher's face, each
+        the policy's next step (correction.next_step). With `adapt`, a push is divided by the fraction
+        of its command the previous one achieved (correction.achieved_fraction).
+        Returns (corrections used, goal distance to the target before each)."""
+        policy, scenario = self.config.corrections, self.station.scenario
+        used, trace, efficiency = 0, [], 1.0
+        for attempt in range(1, policy.count + 1):
+            state = self.in_grasp()
+            distance, step = correction.next_step(scenario, pusher_index, state, target_state, policy)
+            trace.append(distance)
+            if step is None:
+                break
+            used = attempt
+            self._begin(f"{label} correction {used}")
+            command = self._command_state(X_WO)
+            scaled = step / efficiency
+            self._push(X_WO, command, command + scaled, y_offset)
+            self._hold(self.config.timing.hold_s)
+            if adapt:
+                efficiency = correction.achieved_fraction(scenario, self.in_grasp() - state, scaled)
+        return used, trace
+
+    # ---- the phases --------------------------------------------------------------------------
+    def _begin(self, phase: str) -> None:
+        """Enters a phase: its name labels the log rows from here on."""
+        self.phase = phase
+
     def initialise(self, start_state, pusher_index: int) -> None:
         """Object at the hover pose of `pusher_index`'s station, in the grasp at `start_state`."""
         st = self.station
@@ -449,107 +290,174 @@ class Executor:
         self.simulator.Initialize()
         self._record()
 
-    def run(self, plan: ExecutablePlan) -> ExecutionResult:
-        """Executes the plan. On divergence, raises SimulationError with `.result` set to the partial result."""
+    def _settle(self, start_state, pusher_index: int) -> None:
+        """Starts the simulation at `pusher_index`'s station and lets the pinch reach its force."""
+        self._begin("settle")
+        self.initialise(start_state, pusher_index)
+        self._hold(self.config.timing.settle_s)
+
+    def _transfer(self, pusher_index: int) -> None:
+        """Slides the held object to `pusher_index`'s hover pose."""
+        st = self.station
+        self._begin(f"transfer to {st.scenario.pushers[pusher_index].name}")
+        distance = float(np.linalg.norm(st.station_hover(pusher_index) - self.object_pose().translation()))
+        self._move_object_to(st.station_hover(pusher_index), 1.5 * distance / self.config.speeds.transfer_mps)
+
+    def _approach(self, pusher_index: int) -> None:
+        """From hover onto the pusher's face, `preload_m` past first contact, and lets the contact settle."""
         st, cfg = self.station, self.config
-        scenario = st.scenario
+        pusher = st.scenario.pushers[pusher_index]
+        self._begin(f"approach {pusher.name}")
+        normal_W = np.array([pusher.normal[0], 0.0, pusher.normal[1]])
+        gap = st.config.layout.gap_m
+        self._move_object_to(st.station_hover(pusher_index) - normal_W * (gap + cfg.preload_m),
+                             1.5 * (gap + cfg.preload_m) / cfg.speeds.approach_mps)
+        self._hold(cfg.timing.hold_s)
+
+    def _go_to_face(self, pusher_index: int, current: int) -> None:
+        """Transfer to `pusher_index`'s station (if the object is at another one) and approach its face."""
+        if pusher_index != current:
+            self._transfer(pusher_index)
+        self._approach(pusher_index)
+
+    def _push_segment(self, plan: ExecutablePlan, index: int, last: bool) -> SegmentReport:
+        """The segment's push from the measured state and, in closed mode, its corrections."""
+        cfg, segment = self.config, plan.segments[index]
+        pusher = self.station.scenario.pushers[segment.pusher]
+        label = f"push {index} ({pusher.name})"
+        self._begin(label)
+        X_WO = self.object_pose()
+        y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
+        measured = self.in_grasp()
+        command = self._command_state(X_WO)
+        if cfg.mode == "closed":
+            # Aim at the plan's end state from the measured one: the plan's own twist when nothing
+            # went wrong, nearly so otherwise (errors are ~1e-3 against segments of ~1e-2). The last
+            # push aims at the goal itself: a plan that stops short of it (by up to epsilon) is
+            # finished by the feedback.
+            target_state = plan.goal if last and cfg.last_target == "goal" else segment.end_state
+            command_to = command + (target_state - measured)
+        else:
+            target_state = measured + segment.twist * segment.duration_s
+            command_to = target_state
+        self._push(X_WO, command, command_to, y_offset)
+        self._hold(cfg.timing.hold_s)
+        used = 0
+        if cfg.mode == "closed":
+            used, _ = self._correct(segment.pusher, target_state, X_WO, y_offset, label)
+        achieved_end = self.in_grasp()
+        return SegmentReport(
+            index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
+            planned_end=segment.end_state.tolist(), achieved_start=measured.tolist(),
+            achieved_end=achieved_end.tolist(), corrections_used=used,
+            deviation=self.weights.goal_distance(achieved_end, segment.end_state))
+
+    def _skipped(self, index: int, segment) -> SegmentReport:
+        """The report of a still segment, not executed: the measured state, unchanged."""
+        state = self.in_grasp()
+        return SegmentReport(
+            index=index, pusher=self.station.scenario.pushers[segment.pusher].name,
+            planned_start=segment.start_state.tolist(), planned_end=segment.end_state.tolist(),
+            achieved_start=state.tolist(), achieved_end=state.tolist(), corrections_used=0,
+            deviation=self.weights.goal_distance(state, segment.end_state), skipped=True)
+
+    def _relax_on(self, pusher_index: int) -> None:
+        """Lets the arm's PD deflection (the command runs ahead of the pad by about budget / stiffness)
+        go before leaving the face: released during the retract, it would spring the pad back while
+        the face still holds the object, a slip."""
+        self._begin(f"relax {self.station.scenario.pushers[pusher_index].name}")
+        self._relax()
+
+    def _retract(self, pusher_index: int) -> None:
+        """Along +normal off the pusher's face, back to its hover pose."""
+        st, cfg = self.station, self.config
+        self._begin(f"retract {st.scenario.pushers[pusher_index].name}")
+        self._move_object_to(st.station_hover(pusher_index),
+                             1.5 * (st.config.layout.gap_m + cfg.preload_m) / cfg.speeds.retract_mps)
+
+    def _finish(self, goal, pusher_index: int, result: ExecutionResult) -> int:
+        """After the last segment (closed mode): when the policy chooses another pusher
+        (correction.finish_choice), retract, transfer to it, approach its face and correct towards the
+        goal, then relax. Returns the pusher whose face the object ends on. Recorded in result.finish."""
+        pushers = self.station.scenario.pushers
+        choice = correction.finish_choice(self.station.scenario, pusher_index, self.in_grasp(), goal,
+                                          self.config.corrections.cone)
+        if choice is None:
+            return pusher_index
+        self._retract(pusher_index)
+        self._go_to_face(choice.pusher, pusher_index)
+        X_WO = self.object_pose()
+        y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
+        arrived = self.in_grasp()
+        # These corrections start from a fresh approach, with no PD deflection built up by a push.
+        used, trace = self._correct(choice.pusher, np.asarray(goal, float), X_WO, y_offset,
+                                    f"finish ({pushers[choice.pusher].name})", adapt=True)
+        self._relax_on(choice.pusher)
+        result.finish = {"pusher": pushers[choice.pusher].name, "distance_before": choice.distance_before,
+                         "predicted": choice.predicted,
+                         "distance_on_arrival": float(self.weights.goal_distance(arrived, goal)),
+                         "corrections_used": used, "distances": trace,
+                         "distance_after": float(self.weights.goal_distance(self.in_grasp(), goal))}
+        return choice.pusher
+
+    def _leave_face(self, plan: ExecutablePlan, pusher_index: int, last: bool, result: ExecutionResult) -> int:
+        """Relax and retract; after the last segment, first the finish (closed mode) and the final state
+        ([P] measures the pose at the end of the trajectory, the arm no longer pushing, and describes no
+        retract). Returns the pusher whose station the object is at."""
+        cfg = self.config
+        self._relax_on(pusher_index)
+        at = pusher_index
+        if last and cfg.mode == "closed" and cfg.corrections.finish_elsewhere:
+            at = self._finish(plan.goal, pusher_index, result)
+        if last:
+            final = self.in_grasp()
+            result.set_final(final.tolist(), self.weights.goal_distance(final, plan.goal))
+        self._retract(at)
+        return at
+
+    def _release(self, plan: ExecutablePlan, result: ExecutionResult, executed: bool) -> None:
+        """Held only by the pads, off every face: the released state. Measured soon, as the object
+        creeps in the grasp under its gravity torque (an artefact of SAP's regularised friction: ~7
+        mrad/s at a third of the torsional limit with the default pad mesh, none in real friction)."""
+        self._begin("final hold")
+        self._hold(self.config.timing.final_hold_s)
+        released = self.in_grasp()
+        result.released_state = released.tolist()
+        result.released_goal_distance = self.weights.goal_distance(released, plan.goal)
+        if not executed:
+            result.set_final(result.released_state, result.released_goal_distance)
+
+    # ---- the run -----------------------------------------------------------------------------
+    def run(self, plan: ExecutablePlan) -> ExecutionResult:
+        """Executes the plan, phase by phase. On divergence, raises SimulationError with `.result` set
+        to the partial result."""
         segments = plan.segments
-        # The segments that move the pad; a still one (the relaxation's zero step on some pusher) would
-        # only cost a transfer and an approach, off the faces, where the held object creeps (see below).
-        moving = [not (cfg.skip_still_segments and self._still(segment)) for segment in segments]
-        active = [index for index, flag in enumerate(moving) if flag]
-        first = segments[active[0]].pusher if active else 0
-        reports: list = []
+        # A still segment (the relaxation's zero step on some pusher) would only cost a transfer and
+        # an approach, off the faces, where the held object creeps.
+        active = [index for index, segment in enumerate(segments) if not _still(segment)]
         result = ExecutionResult(
-            scenario=scenario.name, mode=cfg.mode, start=plan.start.tolist(), goal=plan.goal.tolist(),
-            achieved_initial=[], final_state=[], goal_distance=float("nan"), success={},
-            segments=reports, sim_time_s=0.0, wall_time_s=0.0, realtime_factor=float("nan"), log=self.log)
+            scenario=self.station.scenario.name, mode=self.config.mode, start=plan.start.tolist(),
+            goal=plan.goal.tolist(), achieved_initial=[], final_state=[], goal_distance=float("nan"),
+            success={}, segments=[], sim_time_s=0.0, wall_time_s=0.0, realtime_factor=float("nan"),
+            log=self.log)
         try:
-            self.phase = "settle"
-            self.initialise(plan.start, first)
-            self._hold(cfg.settle_s)
+            at = segments[active[0]].pusher if active else 0      # the station the object is at
+            self._settle(plan.start, at)
             result.achieved_initial = self.in_grasp().tolist()
-            current = first
-            previous = None                     # the last executed segment
+            on_face = False
             for index, segment in enumerate(segments):
-                pusher = scenario.pushers[segment.pusher]
-                if not moving[index]:
-                    state = self.in_grasp()
-                    reports.append(SegmentReport(
-                        index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
-                        planned_end=segment.end_state.tolist(), achieved_start=state.tolist(),
-                        achieved_end=state.tolist(), corrections_used=0,
-                        deviation=self.weights.goal_distance(state, segment.end_state), skipped=True))
+                if index not in active:
+                    result.segments.append(self._skipped(index, segment))
                     continue
                 following = next((i for i in active if i > index), None)
-                gap = st.config.layout.gap_m
-                contact_held = previous is not None and segments[previous].pusher == segment.pusher
-                previous = index
-                if not contact_held:
-                    self._go_to_face(segment.pusher, current)
-                    current = segment.pusher
-                self.phase = f"push {index} ({pusher.name})"
-                X_WO = self.object_pose()
-                y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
-                measured = self.in_grasp()
-                achieved_start = measured.copy()
-                if cfg.mode == "closed":
-                    # Aim at the plan's end state from the measured one: the plan's own twist
-                    # when nothing went wrong, nearly so otherwise (errors are ~1e-3 against
-                    # segments of ~1e-2); the corrections below stay strictly in the cone.
-                    target_state = segment.end_state
-                    if cfg.last_target == "goal" and following is None:
-                        # The last push and its corrections aim at the goal itself: a plan that
-                        # stops short of it (by up to epsilon) is finished by the feedback.
-                        target_state = plan.goal
-                    command_to = self._command_state(X_WO) + (target_state - measured)
-                else:
-                    target_state = measured + segment.twist * segment.duration_s
-                    command_to = target_state
-                command = self._command_state(X_WO)
-                self._push(X_WO, command, command_to, y_offset)
-                self._hold(cfg.hold_s)
-                used = 0
-                if cfg.mode == "closed":
-                    used, _ = self._correct(segment.pusher, target_state, X_WO, y_offset,
-                                            f"push {index} ({pusher.name})", cfg.correction_adapt == "always")
-                achieved_end = self.in_grasp()
-                reports.append(SegmentReport(
-                    index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
-                    planned_end=segment.end_state.tolist(), achieved_start=achieved_start.tolist(),
-                    achieved_end=achieved_end.tolist(), corrections_used=used,
-                    deviation=self.weights.goal_distance(achieved_end, segment.end_state)))
-                last = following is None
-                if last or segments[following].pusher != segment.pusher:
-                    # Let the arm's PD deflection (the command runs ahead of the pad by about
-                    # budget / stiffness) go before leaving the face: released during the retract,
-                    # it would spring the pad back while the face still holds the object, a slip.
-                    self.phase = f"relax {pusher.name}"
-                    self._relax()
+                if not on_face:
+                    self._go_to_face(segment.pusher, at)
                     at = segment.pusher
-                    if last and cfg.mode == "closed" and cfg.finish_elsewhere:
-                        at = self._finish_elsewhere(plan.goal, segment.pusher, result)
-                    if last:
-                        # The plan ends here, on its last face, the arm no longer pushing ([P]
-                        # measures the pose at the end of the trajectory and describes no retract).
-                        final = self.in_grasp()
-                        result.final_state = final.tolist()
-                        result.goal_distance = self.weights.goal_distance(final, plan.goal)
-                        result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps)
-                                          for eps in SUCCESS_THRESHOLDS}
-                    self.phase = f"retract {scenario.pushers[at].name}"
-                    self._move_object_to(st.station_hover(at), 1.5 * (gap + cfg.preload_m) / cfg.retract_speed_mps)
-            # Released: held only by the pads, off every face. Measured soon, as the object creeps in
-            # the grasp under its gravity torque (an artefact of SAP's regularised friction: ~7 mrad/s
-            # at a third of the torsional limit with the default pad mesh, none in real friction).
-            self.phase = "final hold"
-            self._hold(cfg.final_hold_s)
-            released = self.in_grasp()
-            result.released_state = released.tolist()
-            result.released_goal_distance = self.weights.goal_distance(released, plan.goal)
-            if not active:
-                result.final_state, result.goal_distance = result.released_state, result.released_goal_distance
-                result.success = {f"{eps:.0e}": bool(result.goal_distance <= eps) for eps in SUCCESS_THRESHOLDS}
+                result.segments.append(self._push_segment(plan, index, last=following is None))
+                on_face = following is not None and segments[following].pusher == segment.pusher
+                if not on_face:
+                    at = self._leave_face(plan, segment.pusher, following is None, result)
+            self._release(plan, result, executed=bool(active))
         except SimulationError as error:
             result.failure = str(error)
             error.result = result

@@ -12,7 +12,7 @@ from tests.systems.sim_plans import handmade_plan
 from drake_prepush.cli import main
 from drake_prepush.plan import make_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
-from drake_prepush.systems.execute import ExecutionConfig, Executor
+from drake_prepush.systems.execute import Corrections, ExecutionConfig, ExecutionConfigError, Executor
 from drake_prepush.systems.planfile import parse_plan
 from drake_prepush.systems.station import SimulationError, build_station
 
@@ -108,10 +108,11 @@ def test_a_still_segment_is_skipped_not_executed(square):
     assert result.success["5e-04"], result.goal_distance
 
 
-def test_bad_execution_settings_name_the_field(square):
-    station = build_station(square)
+def test_bad_execution_settings_name_the_field():
     with pytest.raises(ValueError, match="last_target = 'end': expected 'goal' or 'plan'"):
-        Executor(station, ExecutionConfig(last_target="end"))
+        ExecutionConfig(last_target="end")
+    with pytest.raises(ExecutionConfigError, match="mode = 'loop': expected 'closed' or 'open'"):
+        ExecutionConfig(mode="loop")
 
 
 def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(square):
@@ -134,11 +135,12 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     phases = [row[1] for row in result.log]
     assert any(phase.startswith("finish (ceiling) correction") for phase in phases)
     # Without the finish the error stays.
-    plain = Executor(build_station(square), ExecutionConfig(last_target="plan", finish_elsewhere=False))
+    plain = Executor(build_station(square),
+                     ExecutionConfig(last_target="plan", corrections=Corrections(finish_elsewhere=False)))
     unfinished = plain.run(parse_plan(plan))
     assert unfinished.finish == {} and unfinished.goal_distance > 5e-4
 
 
-def test_bad_finish_tolerance_names_the_field(square):
-    with pytest.raises(ValueError, match="finish_tolerance = -1.0: expected a goal distance >= 0"):
-        Executor(build_station(square), ExecutionConfig(finish_tolerance=-1.0))
+def test_bad_correction_cone_names_the_field():
+    with pytest.raises(ExecutionConfigError, match="corrections.cone = 'polyhedral': expected 'exact' or 'either'"):
+        ExecutionConfig(corrections=Corrections(cone="polyhedral"))

@@ -74,14 +74,10 @@ def test_partner_friction_gives_the_pair_coefficient(pair):
 
 def test_corrections_stay_in_the_motion_cone(square):
     """The executor's corrections lie in the pusher's motion cone: the exact one (mechanics.md 2.6),
-    or with correction_cone="either" at least the paper's polyhedral cone{edges}."""
+    or with cone="either" at least the paper's polyhedral cone{edges}."""
     from drake_prepush import mechanics
-    from drake_prepush.systems.execute import ExecutionConfig, Executor
-    from drake_prepush.systems.station import build_station
+    from drake_prepush.systems.correction import in_cone
 
-    station = build_station(square)
-    exact = Executor(station, ExecutionConfig(correction_cone="exact"))
-    either = Executor(station, ExecutionConfig(correction_cone="either"))
     rng = np.random.default_rng(1)
     metric = np.array([0.9, 0.9, 0.1])
     for _ in range(20):
@@ -89,9 +85,9 @@ def test_corrections_stay_in_the_motion_cone(square):
         state = np.append(square.pad_region.sample(rng, 1)[0], rng.uniform(-0.2, 0.2))
         delta = rng.normal(size=3) * [0.002, 0.002, 0.02]
         cone = mechanics.motion_cone(square, pusher, state[:2])
-        step = exact._in_cone(pusher, state, delta)
+        step = in_cone(square, pusher, state, delta, "exact")
         assert cone.contains(step, rel_tol=1e-6)
         assert np.linalg.norm((step - delta) * metric) <= np.linalg.norm(delta * metric) + 1e-12
-        step = either._in_cone(pusher, state, delta)
+        step = in_cone(square, pusher, state, delta, "either")
         assert cone.contains(step, rel_tol=1e-6) or cone.contains_polyhedral(step, rel_tol=1e-6)
         assert np.linalg.norm((step - delta) * metric) <= np.linalg.norm(delta * metric) + 1e-12
