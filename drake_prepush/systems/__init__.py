@@ -1,12 +1,26 @@
 """Execution layer: plans run on a simulated Franka Panda in a Drake systems diagram.
 
 Modules, in the order they build on each other:
-  panda     -- the primitive Panda URDF generated from the FCI kinematics (no mesh files needed);
-  models    -- the object (extruded scenario polygon) and the fixture slabs (one per pusher);
-  station   -- the diagram: discrete SAP MultibodyPlant + SceneGraph, point-contact pads, force-limited
-               pinch, joint PD, DifferentialInverseKinematicsIntegrator, optional MeshcatVisualizer;
-  planfile  -- plan files read for execution and checked against the station's scenario;
-  execute   -- plan -> gripper motion (transfer, approach, push, retract), the in-grasp pose log.
+  panda      -- the primitive Panda URDF generated from the FCI kinematics (no mesh files needed);
+  models     -- the object (extruded scenario polygon) and the fixture slabs (one per pusher);
+  station    -- the diagram: discrete SAP MultibodyPlant + SceneGraph, point-contact pads, force-limited
+                pinch, joint PD, DifferentialInverseKinematicsIntegrator, optional MeshcatVisualizer;
+  planfile   -- plan files read for execution and checked against the station's scenario;
+  correction -- the closed-loop policy: a measured error -> the next push within the motion cone, and
+                the finish on another pusher;
+  report     -- what a run returns (ExecutionResult, SegmentReport, the log's columns);
+  execute    -- plan -> gripper motion, phase by phase (settle, transfer, approach, push, relax,
+                retract, finish), the in-grasp pose log.
 
 `prepush simulate` (drake_prepush.commands.simulate) and scripts/sim_eval.py are the entry points.
+Import the public API from here: `from drake_prepush.systems import Executor, ExecutionConfig, build_station`.
 """
+
+from drake_prepush.systems.correction import Corrections
+from drake_prepush.systems.execute import ExecutionConfig, ExecutionConfigError, Executor, Speeds, Timing
+from drake_prepush.systems.report import LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport
+from drake_prepush.systems.station import SimulationError, Station, StationConfig, build_station
+
+__all__ = ["Corrections", "ExecutionConfig", "ExecutionConfigError", "Executor", "Speeds", "Timing",
+           "LOG_COLUMNS", "SUCCESS_THRESHOLDS", "ExecutionResult", "SegmentReport",
+           "SimulationError", "Station", "StationConfig", "build_station"]

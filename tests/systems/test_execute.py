@@ -20,9 +20,9 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.mark.parametrize("name", ["sim_square", "sim_t_shape", "sim_l_shape"])
-def test_grasp_holds_the_object_still(name):
+def test_grasp_holds_the_object_still(name, station_of):
     scenario = load_scenario(name)
-    executor = Executor(build_station(scenario))
+    executor = Executor(station_of(name))
     start = scenario.problem.start
     executor.initialise(start, 0)
     executor.advance_to(0.6)
@@ -31,9 +31,9 @@ def test_grasp_holds_the_object_still(name):
     assert abs(drift[2]) < 3e-3                          # rad: creep under the gravity torque
 
 
-def test_push_on_the_floor_reaches_the_planned_state(square):
+def test_push_on_the_floor_reaches_the_planned_state(square, station_of):
     plan = parse_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
-    result = Executor(build_station(square)).run(plan)
+    result = Executor(station_of("sim_square")).run(plan)
     assert result.failure is None
     assert result.segments[0].deviation < 2e-4
     assert result.goal_distance < 5e-4 and result.success["5e-04"]
@@ -42,20 +42,20 @@ def test_push_on_the_floor_reaches_the_planned_state(square):
     assert len(result.log) > result.sim_time_s / 0.02 * 0.9
 
 
-def test_open_loop_moves_the_pad_the_planned_way(square):
+def test_open_loop_moves_the_pad_the_planned_way(square, station_of):
     plan = parse_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
-    result = Executor(build_station(square), ExecutionConfig(mode="open")).run(plan)
+    result = Executor(station_of("sim_square"), ExecutionConfig(mode="open")).run(plan)
     moved = np.array(result.final_state) - np.array(result.achieved_initial)
     # Open loop the arm's compliance loses some travel, but the direction is the plan's.
     assert -0.0085 < moved[0] < -0.006 and abs(moved[1]) < 5e-4
     assert result.goal_distance < 6e-3
 
 
-def test_two_pushers_on_the_t_shape():
+def test_two_pushers_on_the_t_shape(station_of):
     scenario = load_scenario("sim_t_shape")
     plan = parse_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
                                     [("left_wall", 0.006, 0.5, 0.0, 0.0), ("right_wall", 0.004, 0.5, 0.0, 0.0)]))
-    result = Executor(build_station(scenario)).run(plan)
+    result = Executor(station_of("sim_t_shape")).run(plan)
     assert [s.pusher for s in result.segments] == ["left_wall", "right_wall"]
     assert result.segments[0].deviation < 5e-4
     # The right wall holds the T only along its 15 mm stem end; the T turns on it a little (about
@@ -89,7 +89,7 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
     assert written["failure"] and len(written["log"]) == len(partial.log)
 
 
-def test_a_still_segment_is_skipped_not_executed(square):
+def test_a_still_segment_is_skipped_not_executed(square, station_of):
     # The relaxation often leaves a zero step on some pusher. Executing it would transfer the object
     # to that pusher's station and back, off every face, where the held object creeps in the grasp;
     # the executor skips it and reports it as skipped, with the measured state.
@@ -99,7 +99,7 @@ def test_a_still_segment_is_skipped_not_executed(square):
                      status="handmade", solve_time_s=0.0,
                      pushers=[segment["pusher"], square.pusher_index("ceiling")],
                      twists=[segment["twist"], [0.0, 0.0, 0.0]], durations=[segment["duration_s"], 0.5])
-    result = Executor(build_station(square)).run(parse_plan(plan))
+    result = Executor(station_of("sim_square")).run(parse_plan(plan))
     assert result.failure is None
     assert [s.skipped for s in result.segments] == [False, True]
     assert result.segments[1].achieved_start == result.segments[1].achieved_end
@@ -115,7 +115,7 @@ def test_bad_execution_settings_name_the_field():
         ExecutionConfig(mode="loop")
 
 
-def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(square):
+def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(square, station_of):
     # The floor segment ends 1 mm below the goal: the floor can only push the pad down in the object
     # (towards itself), the ceiling can push it up. With last_target="plan" the floor push aims at its
     # own planned end, so the remaining 1 mm is left to the finish.
@@ -126,7 +126,8 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     plan = make_plan(square, moving["start"], goal, method="handmade", solver="none", status="handmade",
                      solve_time_s=0.0, pushers=[segment["pusher"]], twists=[segment["twist"]],
                      durations=[segment["duration_s"]])
-    result = Executor(build_station(square), ExecutionConfig(last_target="plan")).run(parse_plan(plan))
+    station = station_of("sim_square")
+    result = Executor(station, ExecutionConfig(last_target="plan")).run(parse_plan(plan))
     assert result.failure is None
     assert result.finish["pusher"] == "ceiling", result.finish
     assert result.finish["distance_before"] > 5e-4
@@ -135,8 +136,7 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     phases = [row[1] for row in result.log]
     assert any(phase.startswith("finish (ceiling) correction") for phase in phases)
     # Without the finish the error stays.
-    plain = Executor(build_station(square),
-                     ExecutionConfig(last_target="plan", corrections=Corrections(finish_elsewhere=False)))
+    plain = Executor(station, ExecutionConfig(last_target="plan", corrections=Corrections(finish_elsewhere=False)))
     unfinished = plain.run(parse_plan(plan))
     assert unfinished.finish == {} and unfinished.goal_distance > 5e-4
 
