@@ -224,8 +224,8 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     _EXECUTION = ExecutionConfig()
     notes = ["Paper (MuJoCo): NLP 100% at 5e-4 and 6e-3, RRT-MC 0% and 100%.",
              f"RRT-MC budget {settings['rrt_budget_s']:g} s per plan; the executor (closed mode) re-measures the "
-             f"in-grasp pose at segment ends and adds up to {_EXECUTION.corrections} short corrective pushes, "
-             f"each aiming at {_EXECUTION.correction_gain:g} of the measured error (drake_prepush.systems.execute).",
+             f"in-grasp pose at segment ends and adds up to {_EXECUTION.corrections.count} short corrective pushes, "
+             f"each aiming at {_EXECUTION.corrections.gain:g} of the measured error (drake_prepush.systems.execute).",
              f"rtf: simulated time / wall time on the shared machine, {workers} simulation(s) at a time."]
     return header, table, summary, notes, plot(csv_path)
 

@@ -16,8 +16,6 @@ from drake_prepush.systems.execute import Corrections, ExecutionConfig, Executio
 from drake_prepush.systems.planfile import parse_plan
 from drake_prepush.systems.station import SimulationError, build_station
 
-pytestmark = pytest.mark.slow
-
 
 @pytest.mark.parametrize("name", ["sim_square", "sim_t_shape", "sim_l_shape"])
 def test_grasp_holds_the_object_still(name, station_of):
@@ -31,6 +29,7 @@ def test_grasp_holds_the_object_still(name, station_of):
     assert abs(drift[2]) < 3e-3                          # rad: creep under the gravity torque
 
 
+@pytest.mark.slow
 def test_push_on_the_floor_reaches_the_planned_state(square, station_of):
     plan = parse_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
     result = Executor(station_of("sim_square")).run(plan)
@@ -42,6 +41,7 @@ def test_push_on_the_floor_reaches_the_planned_state(square, station_of):
     assert len(result.log) > result.sim_time_s / 0.02 * 0.9
 
 
+@pytest.mark.slow
 def test_open_loop_moves_the_pad_the_planned_way(square, station_of):
     plan = parse_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
     result = Executor(station_of("sim_square"), ExecutionConfig(mode="open")).run(plan)
@@ -51,6 +51,7 @@ def test_open_loop_moves_the_pad_the_planned_way(square, station_of):
     assert result.goal_distance < 6e-3
 
 
+@pytest.mark.slow
 def test_two_pushers_on_the_t_shape(station_of):
     scenario = load_scenario("sim_t_shape")
     plan = parse_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
@@ -89,11 +90,12 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
     assert written["failure"] and len(written["log"]) == len(partial.log)
 
 
+@pytest.mark.slow
 def test_a_still_segment_is_skipped_not_executed(square, station_of):
     # The relaxation often leaves a zero step on some pusher. Executing it would transfer the object
     # to that pusher's station and back, off every face, where the held object creeps in the grasp;
     # the executor skips it and reports it as skipped, with the measured state.
-    moving = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)])
+    moving = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.003, 0.3, 0.3, 0.01)])
     segment = moving["segments"][0]
     plan = make_plan(square, moving["start"], moving["goal"], method="handmade", solver="none",
                      status="handmade", solve_time_s=0.0,
@@ -115,6 +117,7 @@ def test_bad_execution_settings_name_the_field():
         ExecutionConfig(mode="loop")
 
 
+@pytest.mark.slow
 def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(square, station_of):
     # The floor segment ends 1 mm below the goal: the floor can only push the pad down in the object
     # (towards itself), the ceiling can push it up. With last_target="plan" the floor push aims at its
@@ -136,7 +139,8 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     phases = [row[1] for row in result.log]
     assert any(phase.startswith("finish (ceiling) correction") for phase in phases)
     # Without the finish the error stays.
-    plain = Executor(station, ExecutionConfig(last_target="plan", corrections=Corrections(finish_elsewhere=False)))
+    plain = Executor(station, ExecutionConfig(last_target="plan",
+                                              corrections=Corrections(finish_elsewhere=False)))
     unfinished = plain.run(parse_plan(plan))
     assert unfinished.finish == {} and unfinished.goal_distance > 5e-4
 
