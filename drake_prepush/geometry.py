@@ -1,22 +1,29 @@
 """Planar geometry of the pushed object, in its frame O (x horizontal, z up), metres.
 
-Polygons are (V, 2) arrays of counter-clockwise vertices. Non-convex objects are
-split into vertical slabs (trapezoids), which gives both the convex pieces of
-the exact containment constraint (Eq. 7-8) and the one-dimensional switching
-structure of the sigmoid blend (Eq. 11-12). That needs the polygon to be
-*vertically convex* (every vertical line meets it in one interval), which holds
-for the square, T and L of the paper and is checked.
+Polygons are (V, 2) arrays of counter-clockwise vertices; any simple polygon is accepted
+(`polygons.simple_polygon` validates and normalises it, through shapely). The pad region
+is the object inset by the pad radius (`Region`). Its overlapping convex cover
+(`Region.cover`, `polygons.convex_cover`) holds the exact containment constraint of
+every segment (Eq. 7-8). Vertically convex regions (every vertical line meets them in
+one interval: the square, T and L of the paper) also split into vertical slabs, the
+one-dimensional switching structure of the paper's sigmoid blend (Eq. 11-12).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
+import shapely
+from shapely.geometry import Polygon
 
-_TOL = 1e-12
+from drake_prepush import polygons
+from drake_prepush.polygons import inset_polygon, remove_collinear
+from drake_prepush.errors import InputError
+from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
+                                 slab_decomposition, slab_run_cover)
 
 
 def polygon_area(vertices) -> float:
@@ -37,60 +44,16 @@ def polygon_centroid(vertices) -> np.ndarray:
     return np.array([cx, cz])
 
 
-def _segments_intersect(p1, p2, q1, q2) -> bool:
-    def orient(a, b, c):
-        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
-
-    def on_segment(a, b, c):
-        return (min(a[0], b[0]) - _TOL <= c[0] <= max(a[0], b[0]) + _TOL
-                and min(a[1], b[1]) - _TOL <= c[1] <= max(a[1], b[1]) + _TOL)
-
-    o1, o2, o3, o4 = orient(p1, p2, q1), orient(p1, p2, q2), orient(q1, q2, p1), orient(q1, q2, p2)
-    if o1 != o2 and o3 != o4 and 0 not in (o1, o2, o3, o4):
-        return True
-    return ((o1 == 0 and on_segment(p1, p2, q1)) or (o2 == 0 and on_segment(p1, p2, q2))
-            or (o3 == 0 and on_segment(q1, q2, p1)) or (o4 == 0 and on_segment(q1, q2, p2)))
-
-
 def polygon_problem(vertices) -> str | None:
-    """None for a valid polygon; otherwise what is wrong, phrased as what was expected."""
-    v = np.asarray(vertices, dtype=float)
-    if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
-        return "at least 3 [x, z] vertices"
-    edges = np.roll(v, -1, axis=0) - v
-    if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-9):
-        return "distinct consecutive vertices (an edge has zero length)"
-    n = len(v)
-    for i in range(n):
-        for j in range(i + 1, n):
-            if j == i + 1 or (i == 0 and j == n - 1):
-                continue
-            if _segments_intersect(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n]):
-                return "a simple polygon (its edges cross or touch)"
-    area = polygon_area(v)
-    if abs(area) < 1e-12:
-        return "a polygon with non-zero area"
-    if area < 0:
-        return "counter-clockwise vertices (these are clockwise)"
-    return None
+    """None for a usable simple polygon (clockwise input, near-duplicate and collinear vertices are
+    normalised by `polygons.simple_polygon`); otherwise what was expected."""
+    return polygons.polygon_problem(vertices)
 
 
 def is_convex(vertices) -> bool:
     v = np.asarray(vertices, dtype=float)
     a, b = np.roll(v, -1, axis=0) - v, np.roll(v, -2, axis=0) - np.roll(v, -1, axis=0)
     return bool(np.all(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] >= -1e-12))
-
-
-def remove_collinear(vertices) -> np.ndarray:
-    v = np.asarray(vertices, dtype=float)
-    keep = []
-    n = len(v)
-    for i in range(n):
-        a, b, c = v[i - 1], v[i], v[(i + 1) % n]
-        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-        if abs(cross) > 1e-14:
-            keep.append(b)
-    return np.array(keep)
 
 
 def halfplanes(convex_vertices) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +63,17 @@ def halfplanes(convex_vertices) -> tuple[np.ndarray, np.ndarray]:
     normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
     normals /= np.hypot(normals[:, 0], normals[:, 1])[:, None]
     return normals, np.einsum("ij,ij->i", normals, v)
+
+
+def halfplane_polygon(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The CCW vertices (m) of the bounded convex polygon {p : A p <= b}."""
+    from scipy.spatial import HalfspaceIntersection
+
+    from scipy.optimize import linprog
+    centre = linprog(np.array([0.0, 0.0, -1.0]), A_ub=np.hstack([A, np.ones((len(b), 1))]), b_ub=b,
+                     bounds=[(None, None), (None, None), (0, None)], method="highs").x[:2]
+    corners = HalfspaceIntersection(np.hstack([A, -b[:, None]]), centre).intersections
+    return polygons.ccw_vertices(Polygon(corners).convex_hull)
 
 
 def distance_to_boundary(vertices, points) -> np.ndarray:
@@ -128,38 +102,31 @@ def contains(vertices, points, tol: float = 1e-12) -> np.ndarray:
     return inside | (distance_to_boundary(v, p) <= tol)
 
 
-def segment_inside(vertices, a, b, tol: float = 1e-9) -> bool:
-    """Does the straight segment from a to b (m) lie in the closed polygon?
+@lru_cache(maxsize=64)
+def _covering(data: bytes, count: int, tol: float):
+    """The polygon grown by tol (m), prepared for repeated covers() tests."""
+    shape = shapely.buffer(Polygon(np.frombuffer(data, dtype=float).reshape(count, 2)), tol, join_style="mitre")
+    shapely.prepare(shape)
+    return shape
 
-    Both ends must be inside, no polygon edge may cross the segment's interior
-    properly, and the midpoints between consecutive boundary touches must be
-    inside (which catches a segment that runs outside along a reflex vertex).
+
+def segments_inside(vertices, starts, ends, tol: float | None = None) -> np.ndarray:
+    """(S,) bool: does each straight segment starts[s] -> ends[s] (m) lie in the closed polygon?
+
+    Exact (shapely covers() of the segment) against the polygon grown by `tol` m, by default
+    `polygons.RELATIVE_TOL` times its size, so a segment along the boundary counts as inside.
     """
-    v = np.asarray(vertices, dtype=float)
-    a, b = np.asarray(a, dtype=float)[:2], np.asarray(b, dtype=float)[:2]
-    if not np.all(contains(v, np.array([a, b]), tol)):
-        return False
-    d = b - a
-    length2 = float(d @ d)
-    if length2 == 0:
-        return True
-    cuts = [0.0, 1.0]
-    for p, q in zip(v, np.roll(v, -1, axis=0)):
-        e = q - p
-        denominator = d[0] * e[1] - d[1] * e[0]
-        if abs(denominator) > 1e-15:
-            w = p - a
-            t = (w[0] * e[1] - w[1] * e[0]) / denominator
-            u = (w[0] * d[1] - w[1] * d[0]) / denominator
-            if -1e-12 <= u <= 1 + 1e-12 and 0 < t < 1:
-                cuts.append(float(t))
-        for vertex in (p, q):  # edges parallel to the segment touch it at their vertices
-            t = float((vertex - a) @ d / length2)
-            if 0 < t < 1:
-                cuts.append(t)
-    cuts = np.unique(np.clip(cuts, 0, 1))
-    middles = a + np.outer(0.5 * (cuts[:-1] + cuts[1:]), d)
-    return bool(np.all(contains(v, middles, tol)))
+    v = np.ascontiguousarray(np.asarray(vertices, dtype=float))
+    tol = polygons.RELATIVE_TOL * polygons.size_of(v) if tol is None else float(tol)
+    starts = np.atleast_2d(np.asarray(starts, dtype=float))[:, :2]
+    ends = np.atleast_2d(np.asarray(ends, dtype=float))[:, :2]
+    lines = shapely.linestrings(np.stack([starts, ends], axis=1))
+    return shapely.covers(_covering(v.tobytes(), len(v), tol), lines)
+
+
+def segment_inside(vertices, a, b, tol: float | None = None) -> bool:
+    """Does the straight segment from a to b (m) lie in the closed polygon (`segments_inside`)?"""
+    return bool(segments_inside(vertices, a, b, tol)[0])
 
 
 def support_segment(vertices, direction) -> np.ndarray:
@@ -181,103 +148,14 @@ def support_segment(vertices, direction) -> np.ndarray:
     return np.array([extreme[order[0]], extreme[order[-1]]])
 
 
-def inset_polygon(vertices, margin: float) -> np.ndarray:
-    """Mitered inward offset by `margin` m.
-
-    Exact at convex corners and conservative (a subset of the true erosion) at
-    reflex corners, where the true erosion boundary is an arc. Raises ValueError
-    when the margin is too large for the shape.
-    """
-    v = remove_collinear(vertices)
-    if margin == 0:
-        return v
-    n = len(v)
-    edges = np.roll(v, -1, axis=0) - v
-    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)  # inward (left) normals
-    normals /= np.hypot(normals[:, 0], normals[:, 1])[:, None]
-    offsets = np.einsum("ij,ij->i", normals, v) + margin
-    out = np.empty_like(v)
-    for i in range(n):
-        j = i - 1
-        matrix = np.array([normals[j], normals[i]])
-        out[i] = np.linalg.solve(matrix, [offsets[j], offsets[i]])
-    new_edges = np.roll(out, -1, axis=0) - out
-    flipped = np.einsum("ij,ij->i", new_edges, edges) <= 1e-12
-    problem = polygon_problem(out)
-    if np.any(flipped) or problem:
-        raise ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no valid region)")
-    samples = np.concatenate([out + s * new_edges for s in np.linspace(0, 1, 5)[:-1]])
-    if np.any(distance_to_boundary(v, samples) < margin - 1e-9) or not np.all(contains(v, samples)):
-        raise ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no valid region)")
-    return out
-
-
-@dataclass(frozen=True)
-class Slab:
-    """A vertical slab x in [x0, x1] with lo(x) <= z <= hi(x), lo and hi affine in x."""
-
-    x0: float
-    x1: float
-    lo: tuple  # (value at x0, value at x1)
-    hi: tuple
-
-    def lo_at(self, x):
-        return self.lo[0] + (self.lo[1] - self.lo[0]) * (x - self.x0) / (self.x1 - self.x0)
-
-    def hi_at(self, x):
-        return self.hi[0] + (self.hi[1] - self.hi[0]) * (x - self.x0) / (self.x1 - self.x0)
-
-    def polygon(self) -> np.ndarray:
-        return remove_collinear(np.array([
-            [self.x0, self.lo[0]], [self.x1, self.lo[1]], [self.x1, self.hi[1]], [self.x0, self.hi[0]]]))
-
-
-def _cross_section(vertices, x) -> list[float]:
-    v = np.asarray(vertices, dtype=float)
-    hits = []
-    for a, b in zip(v, np.roll(v, -1, axis=0)):
-        if (a[0] - x) * (b[0] - x) < 0:
-            hits.append(a[1] + (x - a[0]) * (b[1] - a[1]) / (b[0] - a[0]))
-    return sorted(hits)
-
-
-def slab_decomposition(vertices) -> list[Slab]:
-    """Vertical slabs of a vertically convex polygon, merged while their union stays convex."""
-    v = remove_collinear(vertices)
-    xs = np.unique(np.round(v[:, 0], 12))
-    slabs = []
-    for x0, x1 in zip(xs[:-1], xs[1:]):
-        width = x1 - x0
-        lo_hi = [_cross_section(v, x0 + s * width) for s in (0.25, 0.75)]
-        if any(len(h) != 2 for h in lo_hi):
-            raise ValueError("a vertically convex polygon (a vertical line crosses it more than once)")
-        (lo_a, hi_a), (lo_b, hi_b) = lo_hi
-        # Extrapolate the affine bounds from the two interior samples to the slab ends.
-        lo = (1.5 * lo_a - 0.5 * lo_b, 1.5 * lo_b - 0.5 * lo_a)
-        hi = (1.5 * hi_a - 0.5 * hi_b, 1.5 * hi_b - 0.5 * hi_a)
-        slabs.append(Slab(float(x0), float(x1), lo, hi))
-    merged = [slabs[0]]
-    for slab in slabs[1:]:
-        last = merged[-1]
-        candidate = Slab(last.x0, slab.x1, (last.lo[0], slab.lo[1]), (last.hi[0], slab.hi[1]))
-        same_lo = abs(candidate.lo_at(last.x1) - last.lo[1]) < 1e-12 and abs(slab.lo[0] - last.lo[1]) < 1e-12
-        same_hi = abs(candidate.hi_at(last.x1) - last.hi[1]) < 1e-12 and abs(slab.hi[0] - last.hi[1]) < 1e-12
-        if same_lo and same_hi:
-            merged[-1] = candidate
-        else:
-            merged.append(slab)
-    return merged
-
-
 def convex_decomposition(vertices) -> list[np.ndarray]:
-    """Convex pieces (CCW polygons) whose union is the polygon: its merged vertical slabs."""
+    """Disjoint convex pieces (CCW polygons) whose union is the polygon: its merged vertical slabs
+    when it is vertically convex, else Hertel-Mehlhorn pieces (`polygons.convex_partition`)."""
     if is_convex(vertices):
         return [remove_collinear(vertices)]
-    return [slab.polygon() for slab in slab_decomposition(vertices)]
-
-
-def _sigmoid(y):
-    return 1.0 / (1.0 + np.exp(-y))
+    if is_vertically_convex(vertices):
+        return [slab.polygon() for slab in slab_decomposition(vertices)]
+    return polygons.convex_partition(polygons.simple_polygon(vertices).vertices)
 
 
 def _sqrt(value):
@@ -327,62 +205,78 @@ def _tree(values: list, combine):
     return values[0]
 
 
-def _irredundant(A: np.ndarray, b: np.ndarray, tol: float = 1e-9):
-    """Drops rows implied by the others; (None, None) if {A p <= b} has no interior."""
-    from scipy.optimize import linprog
-
-    # Chebyshev radius: max t s.t. A p + t <= b (rows have unit norm).
-    res = linprog(np.array([0.0, 0.0, -1.0]), A_ub=np.hstack([A, np.ones((len(b), 1))]), b_ub=b,
-                  bounds=[(None, None), (None, None), (0, None)], method="highs")
-    if res.status != 0 or -res.fun <= tol:
-        return None, None
-    keep = list(range(len(b)))
-    for i in range(len(b)):
-        others = [j for j in keep if j != i]
-        res = linprog(-A[i], A_ub=A[others], b_ub=b[others], bounds=[(None, None)] * 2, method="highs")
-        if res.status == 0 and -res.fun <= b[i] + tol:
-            keep = others
-    return A[keep], b[keep]
+@lru_cache(maxsize=64)
+def _inset_region(data: bytes, count: int, margin_m: float) -> "Region":
+    vertices = np.frombuffer(data, dtype=float).reshape(count, 2)
+    polygon = inset_polygon(vertices, margin_m)
+    polygon.setflags(write=False)
+    return Region(polygon=polygon, margin_m=margin_m)
 
 
-def _inside(piece, other, tol: float = 1e-9) -> bool:
-    """Is the convex piece {A p <= b} inside the convex piece `other`?"""
-    from scipy.optimize import linprog
-
-    A, b = piece
-    for a_row, b_value in zip(*other):
-        res = linprog(-a_row, A_ub=A, b_ub=b, bounds=[(None, None)] * 2, method="highs")
-        if res.status != 0 or -res.fun > b_value + tol:
-            return False
-    return True
+def _cover_rows(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """halfplanes() of a cover piece in a fixed order: x >= x_min, x <= x_max, then the other
+    rows by the left end of their edge, lower bounds before upper ones (the order of the former
+    slab-run cover, which the bundled plans were made with)."""
+    A, b = halfplanes(vertices)
+    v = remove_collinear(vertices)
+    left_x = np.minimum(v[:, 0], np.roll(v, -1, axis=0)[:, 0])
+    vertical = np.abs(A[:, 1]) < 1e-12
+    key = np.where(vertical, np.where(A[:, 0] < 0, 0, 1), 2)
+    order = np.lexsort((A[:, 1] > 0, np.where(vertical, 0.0, left_x), key))
+    return A[order], b[order]
 
 
 @dataclass(frozen=True)
 class Region:
-    """Where the pad centre may be: a polygon with its slabs and convex pieces (m, frame O)."""
+    """Where the pad centre may be: a simple polygon with its convex pieces and cover (m, frame O)."""
 
     polygon: np.ndarray
     margin_m: float
 
     @classmethod
     def inset(cls, vertices, margin_m: float) -> "Region":
-        return cls(polygon=inset_polygon(vertices, margin_m), margin_m=float(margin_m))
+        """The polygon inset by margin_m (m); memoised, so every copy of a scenario shares one Region."""
+        v = np.ascontiguousarray(np.asarray(vertices, dtype=float))
+        return _inset_region(v.tobytes(), len(v), float(margin_m))
+
+    @cached_property
+    def shape(self) -> Polygon:
+        """The region as a prepared shapely polygon."""
+        shape = Polygon(self.polygon)
+        shapely.prepare(shape)
+        return shape
+
+    @cached_property
+    def tolerance_m(self) -> float:
+        """m: polygons.RELATIVE_TOL times the region's size."""
+        return polygons.RELATIVE_TOL * polygons.size_of(self.polygon)
 
     @cached_property
     def is_convex(self) -> bool:
         return is_convex(self.polygon)
 
     @cached_property
+    def is_vertically_convex(self) -> bool:
+        return is_vertically_convex(self.polygon)
+
+    @cached_property
     def slabs(self) -> list[Slab]:
+        """Vertical slabs (vertically convex regions only: the paper's sigmoid blend, Eq. 11-12)."""
+        if not self.is_vertically_convex:
+            raise InputError(
+                "region: this object's pad region is not vertically convex (a vertical line crosses it "
+                "more than once), so it has no vertical slabs: --region sigmoid (the paper's blend, "
+                "Eq. 11-12) needs them; use --region cover")
         return slab_decomposition(self.polygon)
 
     @cached_property
     def pieces(self) -> list[np.ndarray]:
+        """Disjoint convex pieces whose union is the region (`convex_decomposition`)."""
         return convex_decomposition(self.polygon)
 
     @cached_property
     def piece_halfplanes(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(A_l, b_l) per convex piece: the pad is in piece l iff A_l p <= b_l (Eq. 7-8)."""
+        """(A_l, b_l) per disjoint convex piece: the pad is in piece l iff A_l p <= b_l."""
         return [halfplanes(piece) for piece in self.pieces]
 
     @cached_property
@@ -391,43 +285,64 @@ class Region:
         return np.concatenate([self.polygon.min(axis=0), self.polygon.max(axis=0)])
 
     def contains(self, points, tol: float = 1e-12) -> np.ndarray:
-        return contains(self.polygon, points, tol)
+        """(P,) bool: is each point (m) in the closed region, within tol m?"""
+        p = np.atleast_2d(np.asarray(points, dtype=float))[:, :2]
+        return shapely.dwithin(self.shape, shapely.points(p), tol)
+
+    def segments_inside(self, starts, ends) -> np.ndarray:
+        """(S,) bool: is each straight segment starts[s] -> ends[s] in the region (exact, see
+        geometry.segments_inside, within tolerance_m)?"""
+        return segments_inside(self.polygon, starts, ends, self.tolerance_m)
+
+    def segment_inside(self, a, b) -> bool:
+        return bool(self.segments_inside(a, b)[0])
+
+    @cached_property
+    def cover_polygons(self) -> list[np.ndarray]:
+        """The cover's pieces as CCW (K, 2) vertex arrays (m), in the order of `cover`."""
+        if self.is_convex:
+            return [self.polygon.copy()]
+        if self._slab_runs is not None:
+            return [halfplane_polygon(A, b) for A, b in self._slab_runs]
+        return polygons.convex_cover(self.polygon)
 
     @cached_property
     def cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Overlapping convex pieces whose union is the region: (A_l, b_l), unit outward rows.
 
-        A convex region is its own cover. Otherwise every run of consecutive slabs
-        l..r gives the piece x0_l <= x <= x1_r with every slab's affine bounds
-        lo_j(x) <= z <= hi_j(x), j = l..r, extended over the run: convex, and inside
-        the union because at each x it meets the bounds of the slab that holds x.
-        Runs with no interior and pieces inside another piece are dropped. Unlike
-        the slabs, the pieces overlap across a junction (the T's stem runs on into
-        the bar), so a straight segment that crosses a junction inside the region
-        usually lies in one piece: `cover_value` uses that for whole segments.
+        A convex region is its own cover. Otherwise the pieces of `polygons.convex_cover`: the
+        polygon cut at its reflex vertices into convex cells, each grown into the largest convex
+        union of neighbours that stays in the region (for the T and L: the bar, and the stem
+        run on into the bar, as the former runs of slabs). Unlike the disjoint `pieces`, they
+        overlap across a junction, so a straight segment that crosses a junction inside the
+        region usually lies in one piece: `cover_value` uses that for whole segments.
         """
         if self.is_convex:
             return [halfplanes(self.polygon)]
-        slabs = self.slabs
-        pieces = []
-        for first in range(len(slabs)):
-            for last in range(first, len(slabs)):
-                rows = [([-1.0, 0.0], -slabs[first].x0), ([1.0, 0.0], slabs[last].x1)]
-                for slab in slabs[first:last + 1]:
-                    for bound, sign in ((slab.lo, 1.0), (slab.hi, -1.0)):
-                        slope = (bound[1] - bound[0]) / (slab.x1 - slab.x0)
-                        # sign = +1: z >= lo(x) <=> slope x - z <= slope x0 - lo0; -1: z <= hi(x).
-                        rows.append(([sign * slope, -sign], sign * (slope * slab.x0 - bound[0])))
-                A = np.array([r[0] for r in rows])
-                b = np.array([r[1] for r in rows])
-                norms = np.hypot(A[:, 0], A[:, 1])
-                A, b = _irredundant(A / norms[:, None], b / norms)
-                if A is not None:
-                    pieces.append((A, b))
-        kept = [piece for i, piece in enumerate(pieces)
-                if not any(j != i and _inside(piece, other) and not (_inside(other, piece) and j > i)
-                           for j, other in enumerate(pieces))]
-        return kept
+        if self._slab_runs is not None:
+            return self._slab_runs
+        return [_cover_rows(piece) for piece in self.cover_polygons]
+
+    @cached_property
+    def _slab_runs(self):
+        """The runs-of-slabs cover of a vertically convex region of few slabs (the T and L): the
+        same pieces as `polygons.convex_cover`, kept to the last bit so their plans stay as they
+        were (the NLP's path is that sensitive); None for other regions."""
+        if not self.is_vertically_convex or len(self.slabs) > SLAB_RUN_LIMIT:
+            return None
+        return slab_run_cover(self.slabs)
+
+    @cached_property
+    def junctions(self) -> list[np.ndarray]:
+        """(2,) m: the centroid of every overlap of two cover pieces (where a path changes piece)."""
+        shapes = [Polygon(p) for p in self.cover_polygons]
+        points = []
+        for i in range(len(shapes)):
+            for j in range(i + 1, len(shapes)):
+                overlap = shapes[i].intersection(shapes[j])
+                if overlap.area > self.tolerance_m ** 2:
+                    points.append(np.array(overlap.centroid.coords[0]))
+        return points
 
     def cover_value(self, ends, smoothing: float, relief=None) -> Any:
         """A smooth lower bound on how deep the straight segment through `ends` lies in one piece.
@@ -538,32 +453,11 @@ class Region:
         if self.is_convex:
             A, b = halfplanes(self.polygon)
             return [b[i] - (A[i, 0] * x + A[i, 1] * z) for i in range(len(b))]
-        slabs = self.slabs
-        x_min, x_max = slabs[0].x0, slabs[-1].x1
-        hi = slabs[0].hi_at(x)
-        lo = slabs[0].lo_at(x)
-        offset = float(_sigmoid(-sharpness))
-        early = lambda xh: _sigmoid(alpha * (x - xh) + sharpness) + offset  # >= step(x - xh)
-        late = lambda xh: _sigmoid(alpha * (x - xh) - sharpness) - offset   # <= step(x - xh)
-        for left, right in zip(slabs[:-1], slabs[1:]):
-            xh = left.x1
-            hi_jump = right.hi[0] - left.hi[1]
-            lo_jump = right.lo[0] - left.lo[1]
-            hi = hi + (right.hi_at(x) - left.hi_at(x)) * (early(xh) if hi_jump < 0 else late(xh))
-            lo = lo + (right.lo_at(x) - left.lo_at(x)) * (early(xh) if lo_jump > 0 else late(xh))
-        return [x - x_min, x_max - x, hi - z, z - lo]
+        return sigmoid_bounds(self.slabs, x, z, alpha, sharpness)
 
     def piecewise_bounds(self, x: float) -> tuple[float, float]:
         """Exact (lo, hi) of z at abscissa x (m); (nan, nan) outside the region's x range."""
-        for slab in self.slabs:
-            if slab.x0 - 1e-12 <= x <= slab.x1 + 1e-12:
-                lo, hi = slab.lo_at(x), slab.hi_at(x)
-                # At a junction the exact region is the union of the two slabs' cross-sections.
-                for other in self.slabs:
-                    if other is not slab and other.x0 - 1e-12 <= x <= other.x1 + 1e-12:
-                        lo, hi = min(lo, other.lo_at(x)), max(hi, other.hi_at(x))
-                return lo, hi
-        return float("nan"), float("nan")
+        return piecewise_bounds(self.slabs, x)
 
 
 def sample_poses(region: Region, rng: np.random.Generator, count: int, theta_limit: float) -> np.ndarray:

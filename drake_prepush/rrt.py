@@ -151,36 +151,11 @@ class _NearestNeighbours:
         return int(best_index)
 
 
-def segment_in_region(region, start_xz, end_xz, tol: float = 1e-12) -> bool:
-    """Whether the whole segment start -> end lies in the (possibly non-convex) pad region.
-
-    The region is the union of its convex pieces; each piece holds one interval of
-    the segment's parameter t in [0, 1] (Cyrus-Beck clipping against its
-    half-planes), and the segment is inside iff those intervals cover [0, 1].
-    Checking the end points alone would let an edge of the T or L cut a corner.
-    """
-    p0 = np.asarray(start_xz, dtype=float)
-    direction = np.asarray(end_xz, dtype=float) - p0
-    intervals = []
-    for normals, offsets in region.piece_halfplanes:
-        slack = offsets - normals @ p0 + tol      # A (p0 + t d) <= b  <=>  t (A d) <= slack
-        rate = normals @ direction
-        lo, hi = 0.0, 1.0
-        if np.any((rate == 0) & (slack < 0)):
-            continue
-        ahead, behind = rate > 0, rate < 0
-        if np.any(ahead):
-            hi = min(hi, float(np.min(slack[ahead] / rate[ahead])))
-        if np.any(behind):
-            lo = max(lo, float(np.max(slack[behind] / rate[behind])))
-        if lo <= hi:
-            intervals.append((lo, hi))
-    covered = 0.0
-    for lo, hi in sorted(intervals):
-        if lo > covered + 1e-9:
-            return False
-        covered = max(covered, hi)
-    return covered >= 1.0 - 1e-9
+def segment_in_region(region, start_xz, end_xz) -> bool:
+    """Whether the whole straight segment start -> end lies in the (possibly non-convex) pad
+    region (the exact test, geometry.Region.segment_inside): checking the end points alone
+    would let an edge of the T or L cut a corner."""
+    return region.segment_inside(start_xz, end_xz)
 
 
 # Edge pairs (i, j) of a pusher's wrench cone W_p = cone{4 edge wrenches}. Its faces are

@@ -6,7 +6,7 @@ This module is the YAML format's documentation. A scenario file looks like::
     description: 0.1 m square plate, the paper's numerical study
     gravity_mps2: 9.81                 # magnitude; gravity points along -z in the object frame
     object:
-      vertices: [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]  # m, CCW, frame O
+      vertices: [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]  # m, frame O, any simple polygon
       mass_kg: 0.5
       thickness_m: 0.02                # out of plane; used by the simulator only
       center_of_mass: [0, 0]           # optional; computed from the polygon when absent
@@ -40,6 +40,7 @@ segment in the direction opposite the normal (computed by drake_prepush.geometry
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -48,16 +49,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 import yaml
 
-from drake_prepush import geometry
+from drake_prepush import geometry, polygons
 from drake_prepush.errors import ScenarioError
 
 SCENARIO_PACKAGE = "drake_prepush.models"
+log = logging.getLogger(__name__)
 
 
 def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
-    return ScenarioError(f"{source}: field '{field_path}' = {value!r}: expected {expected}")
+    quoted = repr(value)
+    if len(quoted) > 200:
+        quoted = quoted[:180] + f"... ({len(quoted)} characters)"
+    return ScenarioError(f"{source}: field '{field_path}' = {quoted}: expected {expected}")
 
 
 class _Reader:
@@ -128,6 +134,36 @@ def _as_polygon(source: str, name: str, value: Any) -> np.ndarray:
         raise _fail(source, name, value, "a list of at least 3 [x, z] vertices in m")
     points = np.array([_as_vector(source, f"{name}[{i}]", v, 2, "m") for i, v in enumerate(value)])
     return points
+
+
+def _simple_polygon(source: str, name: str, value: Any) -> np.ndarray:
+    """The normalised polygon (polygons.simple_polygon); what normalisation changed is logged."""
+    points = _as_polygon(source, name, value)
+    try:
+        polygon = polygons.simple_polygon(points)
+    except polygons.PolygonError as error:
+        raise _fail(source, name, value, str(error)) from None
+    for note in polygon.notes:
+        log.warning("%s: field '%s': %s", source, name, note)
+    return polygon.vertices.copy()
+
+
+def _convex_pieces(source: str, raw_pieces: Any, vertices: np.ndarray) -> list:
+    """Given convex pieces: each a convex polygon, disjoint, together the object (within the
+    size-relative tolerance of polygons.RELATIVE_TOL)."""
+    if not isinstance(raw_pieces, list) or not raw_pieces:
+        raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
+    pieces = [_simple_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
+    for i, piece in enumerate(pieces):
+        if not geometry.is_convex(piece):
+            raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex polygon")
+    shapes = [shapely.Polygon(p) for p in pieces]
+    tolerance = polygons.RELATIVE_TOL * shapely.Polygon(vertices).area
+    union = shapely.union_all(shapes)
+    if (abs(sum(s.area for s in shapes) - union.area) > tolerance
+            or union.symmetric_difference(shapely.Polygon(vertices)).area > tolerance):
+        raise _fail(source, "object.pieces", raw_pieces, "disjoint convex pieces whose union is the object")
+    return pieces
 
 
 def _frozen_array(value) -> np.ndarray:
@@ -300,10 +336,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
 
     o = top.child("object")
-    vertices = _as_polygon(source, "object.vertices", o.raw("vertices"))
-    problem = geometry.polygon_problem(vertices)
-    if problem:
-        raise _fail(source, "object.vertices", o.raw("vertices"), problem)
+    vertices = _simple_polygon(source, "object.vertices", o.raw("vertices"))
     mass = o.number("mass_kg", positive=True, unit="kg")
     thickness = o.number("thickness_m", 0.01, positive=True, unit="m")
     if o.has("center_of_mass"):
@@ -315,15 +348,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     else:
         com = geometry.polygon_centroid(vertices)
     if o.has("pieces"):
-        raw_pieces = o.raw("pieces")
-        if not isinstance(raw_pieces, list) or not raw_pieces:
-            raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
-        pieces = [_as_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
-        for i, piece in enumerate(pieces):
-            if geometry.polygon_problem(piece) or not geometry.is_convex(piece):
-                raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex CCW polygon")
-        if abs(sum(geometry.polygon_area(p) for p in pieces) - geometry.polygon_area(vertices)) > 1e-9:
-            raise _fail(source, "object.pieces", raw_pieces, "convex pieces whose areas add up to the object's")
+        pieces = _convex_pieces(source, o.raw("pieces"), vertices)
     else:
         pieces = geometry.convex_decomposition(vertices)
 

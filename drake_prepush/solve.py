@@ -385,12 +385,19 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
 def restart_waypoints(scenario: Scenario, start, goal, count: int, rng) -> list:
     """Waypoints for the restarts. For a non-convex object: the corners of routes through each
     junction between slabs (nearest to the start-goal midpoint first), then the centroids of the
-    pad region's convex pieces; then seeded random points of the region."""
+    pad region's convex pieces (not vertically convex: the overlaps of cover pieces, then their
+    centroids); then seeded random points of the region."""
     region = scenario.pad_region
     theta = 0.5 * (start[2] + goal[2])
     middle = 0.5 * (start[:2] + goal[:2])
     candidates = []
-    if not region.is_convex:
+    if not region.is_convex and not region.is_vertically_convex:
+        # Any other shape: the middles of the overlaps between cover pieces (where a path
+        # changes piece), then the pieces' centroids.
+        candidates = sorted(region.junctions, key=lambda c: float(np.linalg.norm(c - middle)))
+        centres = [p.mean(axis=0) for p in region.cover_polygons]
+        candidates += sorted(centres, key=lambda c: float(np.linalg.norm(c - middle)))
+    elif not region.is_convex:
         # First the corners of an L-shaped route through each junction: the middle of the
         # window two neighbouring slabs share, carried to the middle of either slab. A
         # straight line from the start rarely passes a junction of a T or an L, and a

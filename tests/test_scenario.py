@@ -71,7 +71,7 @@ def _square_path():
 
 BAD = [
     ("object.vertices", [[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]], "simple polygon"),
-    ("object.vertices", [[-0.05, -0.05], [-0.05, 0.05], [0.05, 0.05], [0.05, -0.05]], "counter-clockwise"),
+    ("object.vertices", [[0, 0], [0.05, 0], [0.1, 0]], "non-zero area"),   # clockwise input is reoriented
     ("object.mass_kg", -0.5, "positive number in kg"),
     ("pushers", [{"name": "floor", "normal": [0, 1], "friction": -0.2}], "positive number"),
     ("grasp.friction_budget_N", "forty", "finite number in N"),

@@ -1,0 +1,306 @@
+"""Simple polygons through shapely 2: validation and normalisation, and convex pieces.
+
+Every polygon the package plans on passes `simple_polygon` once (memoised, so a scenario
+pays for it once, never per candidate plan): counter-clockwise, no near-duplicate or
+collinear vertices, simple (its edges neither cross nor touch) and of non-zero area, with
+tolerances relative to its size. `convex_cover` gives the overlapping convex pieces of any
+simple polygon (the planners' region constraint, `geometry.Region.cover`), and
+`convex_partition` a few disjoint ones (Hertel-Mehlhorn on a constrained triangulation).
+"""
+
+from __future__ import annotations
+
+import logging
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiPoint, Polygon
+
+log = logging.getLogger(__name__)
+
+RELATIVE_TOL = 1e-9      # of the polygon's size: near-duplicate vertices, collinearity, containment
+MAX_RAY_REFLEX = 12      # reflex vertices up to which the cover starts from the ray arrangement's cells
+MAX_RAY_CELLS = 80       # ... if it has at most this many cells; otherwise from Hertel-Mehlhorn pieces
+MAX_BRANCHING_CELLS = 40  # cells up to which every first neighbour of a seed is tried as a growth branch
+
+
+class PolygonError(ValueError):
+    """The vertices do not describe a usable simple polygon; the message says what was expected."""
+
+
+class SimplePolygon(NamedTuple):
+    vertices: np.ndarray    # (V, 2) counter-clockwise, no near-duplicate or collinear vertices
+    notes: tuple            # what normalisation changed, one phrase each (empty when nothing)
+
+
+def size_of(vertices) -> float:
+    """The polygon's size (m): the larger side of its bounding box; tolerances scale with it."""
+    v = np.asarray(vertices, dtype=float)
+    return float(np.max(np.ptp(v, axis=0)))
+
+
+def _drop_near_duplicates(v: np.ndarray, tol: float) -> np.ndarray:
+    step = np.hypot(*(v - np.roll(v, 1, axis=0)).T)
+    keep = step > tol
+    return v[keep] if keep.any() else v[:1]
+
+
+def _drop_collinear(v: np.ndarray, tol: float) -> np.ndarray:
+    """Drops vertices within tol (m) of the line through their neighbours, where the boundary runs
+    straight on (a spike that turns back is left for the simplicity test to refuse)."""
+    while len(v) >= 3:
+        before, after = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+        chord = np.hypot(*(before + after).T)
+        cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+        straight = (np.abs(cross) <= tol * np.maximum(chord, tol)) & (np.einsum("ij,ij->i", before, after) > 0)
+        if not straight.any():
+            break
+        # Drop every other flagged vertex per pass, so two neighbours are never dropped at once.
+        index = np.flatnonzero(straight)
+        drop = index[np.concatenate([[True], np.diff(index) > 1])]
+        v = np.delete(v, drop, axis=0)
+    return v
+
+
+@lru_cache(maxsize=256)
+def _normalise(data: bytes, count: int) -> SimplePolygon:
+    v = np.frombuffer(data, dtype=float).reshape(count, 2).copy()
+    if count < 3:
+        raise PolygonError("at least 3 [x, z] vertices")
+    if not np.all(np.isfinite(v)):
+        raise PolygonError("finite [x, z] vertices")
+    size = size_of(v)
+    if size <= 0:
+        raise PolygonError("a polygon with non-zero area (all vertices coincide)")
+    tol, notes = RELATIVE_TOL * size, []
+    w = _drop_near_duplicates(v, tol)
+    if len(w) < len(v):
+        notes.append(f"removed {len(v) - len(w)} near-duplicate vertices (within {tol:.2g} m of the previous one)")
+    u = _drop_collinear(w, tol)
+    if len(u) < len(w):
+        notes.append(f"removed {len(w) - len(u)} collinear vertices")
+    if len(u) < 3:
+        raise PolygonError("a polygon with non-zero area (the vertices are collinear)")
+    shape = Polygon(u)
+    if not shape.is_valid:
+        reason = shapely.is_valid_reason(shape)
+        raise PolygonError(f"a simple polygon (its edges cross or touch: {reason})")
+    if shape.area <= RELATIVE_TOL * size * size:
+        raise PolygonError("a polygon with non-zero area")
+    if not shape.exterior.is_ccw:
+        u = u[::-1].copy()
+        notes.append("reversed the clockwise vertices to counter-clockwise")
+    u.setflags(write=False)
+    return SimplePolygon(u, tuple(notes))
+
+
+def simple_polygon(vertices) -> SimplePolygon:
+    """The normalised polygon (memoised on the vertices) or PolygonError saying what was expected."""
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise PolygonError("a list of at least 3 [x, z] vertices")
+    return _normalise(np.ascontiguousarray(v).tobytes(), len(v))
+
+
+def polygon_problem(vertices) -> str | None:
+    """None for a usable polygon (after normalisation); otherwise what was expected."""
+    try:
+        simple_polygon(vertices)
+    except PolygonError as error:
+        return str(error)
+    return None
+
+
+def ccw_vertices(shape) -> np.ndarray:
+    """(V, 2) counter-clockwise vertices of a shapely polygon, without the closing point or
+    collinear points (of the size-relative tolerance)."""
+    ring = np.asarray(shape.exterior.coords)[:-1]
+    if not shape.exterior.is_ccw:
+        ring = ring[::-1]
+    tol = RELATIVE_TOL * size_of(ring)
+    return _drop_collinear(_drop_near_duplicates(ring, tol), tol)
+
+
+def remove_collinear(vertices) -> np.ndarray:
+    """The vertices without those where the boundary runs straight on (|cross| <= 1e-14 m^2)."""
+    v = np.asarray(vertices, dtype=float)
+    keep = []
+    n = len(v)
+    for i in range(n):
+        a, b, c = v[i - 1], v[i], v[(i + 1) % n]
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        if abs(cross) > 1e-14:
+            keep.append(b)
+    return np.array(keep)
+
+
+def _mitred_inset(v: np.ndarray, margin: float) -> np.ndarray:
+    """Each edge moved inwards by margin, consecutive offset lines intersected (exact mitres)."""
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)  # inward (left) normals
+    normals /= np.hypot(normals[:, 0], normals[:, 1])[:, None]
+    offsets = np.einsum("ij,ij->i", normals, v) + margin
+    matrices = np.stack([np.roll(normals, 1, axis=0), normals], axis=1)
+    return np.linalg.solve(matrices, np.stack([np.roll(offsets, 1), offsets], axis=1)[..., None])[..., 0]
+
+
+def inset_polygon(vertices, margin: float) -> np.ndarray:
+    """Mitred inward offset by `margin` m of a simple polygon (CCW vertices, normalised).
+
+    Exact at convex corners and conservative (a subset of the true erosion) at reflex
+    corners, where the true erosion boundary is an arc: shapely's buffer(-margin) with mitre
+    joins (limit 5 margins, still outside the arc). Where the plain mitred offset of every
+    edge is that same polygon (no edge vanishes), its vertices are kept as computed. Raises
+    ValueError when the result is not one simple polygon (the pad does not fit).
+    """
+    v = simple_polygon(vertices).vertices
+    if margin == 0:
+        return v.copy()
+    fail = ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no single "
+                      "connected pad region)")
+    inner = shapely.buffer(Polygon(v), -margin, join_style="mitre", mitre_limit=5.0)
+    size = size_of(v)
+    if inner.geom_type != "Polygon" or inner.is_empty or inner.area <= RELATIVE_TOL * size * size:
+        raise fail
+    mitred = _mitred_inset(v, margin)
+    candidate = Polygon(mitred)
+    if (candidate.is_valid and candidate.exterior.is_ccw
+            and candidate.symmetric_difference(inner).area <= RELATIVE_TOL * inner.area):
+        return remove_collinear(mitred)
+    try:
+        return simple_polygon(ccw_vertices(inner)).vertices.copy()
+    except PolygonError:
+        raise fail from None
+
+
+def reflex_vertices(v: np.ndarray) -> np.ndarray:
+    """Indices of the reflex vertices (interior angle > 180 degrees) of a CCW polygon."""
+    before, after = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+    return np.flatnonzero(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0] < 0)
+
+
+def _ray_cells(shape: Polygon, v: np.ndarray, reflex: np.ndarray, tol: float) -> list:
+    """Cells of the polygon cut by both edge extensions at every reflex vertex, each run to the
+    first boundary point it meets. Every reflex angle is split, so every cell is convex."""
+    reach = 4.0 * size_of(v)
+    cuts = []
+    for k in reflex:
+        for neighbour in (v[k - 1], v[(k + 1) % len(v)]):
+            d = v[k] - neighbour
+            d = d / np.hypot(*d)
+            hits = shapely.get_coordinates(shape.exterior.intersection(LineString([v[k], v[k] + reach * d])))
+            t = (hits - v[k]) @ d
+            t = t[t > tol]
+            if len(t):   # overshoot by tol so the cut crosses the boundary and is noded with it
+                cuts.append(LineString([v[k], v[k] + (float(t.min()) + 10 * tol) * d]))
+    noded = shapely.union_all([shape.exterior, *cuts])
+    cells = [c for c in shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
+             if c.area > tol * tol]
+    if any(len(reflex_vertices(ccw_vertices(c))) for c in cells):
+        return []    # rounding left a cut unnoded: the caller falls back to Hertel-Mehlhorn
+    return cells
+
+
+def convex_partition(vertices) -> list[np.ndarray]:
+    """Disjoint convex pieces (CCW (K, 2) arrays) whose union is the CCW polygon: a constrained
+    Delaunay triangulation (shapely) with diagonals removed while both pieces stay convex
+    (Hertel-Mehlhorn: at most four times the fewest convex pieces)."""
+    v = np.asarray(vertices, dtype=float)
+    if len(reflex_vertices(v)) == 0:
+        return [v.copy()]
+    index = {tuple(p): i for i, p in enumerate(v)}
+    pieces = []
+    for triangle in shapely.get_parts(shapely.constrained_delaunay_triangles(Polygon(v))):
+        ring = [index[tuple(p)] for p in np.asarray(triangle.exterior.coords)[:-1]]
+        pieces.append(ring if _ccw_area(v[ring]) > 0 else ring[::-1])
+    owner = {}
+    for p, ring in enumerate(pieces):
+        for a, b in zip(ring, ring[1:] + ring[:1]):
+            owner[(a, b)] = p
+    alive = set(range(len(pieces)))
+    for a, b in sorted(owner):
+        p, q = owner[(a, b)], owner.get((b, a))
+        if q is None or p == q or p not in alive or q not in alive:
+            continue
+        first, second = pieces[p], pieces[q]
+        i, j = first.index(b), second.index(a)
+        merged = first[i:] + first[:i] + (second[j:] + second[:j])[1:-1]  # b .. a, then a's successor .. b's predecessor in the other
+        if len(reflex_vertices(v[merged])) == 0:
+            pieces[p] = merged
+            alive.discard(q)
+            for c, d in zip(merged, merged[1:] + merged[:1]):
+                owner[(c, d)] = p
+    return [v[pieces[p]] for p in sorted(alive)]
+
+
+def _ccw_area(v: np.ndarray) -> float:
+    return 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+
+
+def _grow(seed: int, first, cells, tree, inside, tol: float):
+    """A convex piece grown from cells[seed] (by `first` first, if given): the convex hull of it and
+    a touching cell replaces it while that hull stays in the region, until no cell can be added."""
+    piece, members = cells[seed], {seed}
+    order = [first] if first is not None else []
+    while True:
+        grown = False
+        near = [int(j) for j in tree.query(piece, predicate="intersects") if int(j) not in members]
+        for j in order + sorted(near):
+            if j in members:
+                continue
+            hull = MultiPoint(np.vstack([shapely.get_coordinates(piece), shapely.get_coordinates(cells[j])])).convex_hull
+            if inside.covers(hull):
+                piece = hull
+                wider = shapely.buffer(hull, tol, join_style="mitre")
+                members |= {int(k) for k in tree.query(hull, predicate="intersects")
+                            if wider.covers(cells[int(k)])}
+                members.add(j)
+                grown = True
+                break
+        order = []
+        if not grown:
+            return piece
+
+
+def convex_cover(vertices) -> list[np.ndarray]:
+    """Overlapping convex pieces (CCW (K, 2) arrays) whose union is the CCW polygon, so that a
+    straight push across a junction fits in one piece where one can hold it.
+
+    Starts from fine convex cells (both edge extensions at each reflex vertex; Hertel-Mehlhorn
+    pieces when that makes too many), grows each cell greedily into the convex hull of itself and
+    its neighbours while the hull stays in the polygon (from every first neighbour too, while the
+    cells are few), and keeps the pieces no other piece contains. Ordered by (x_min, x_max, z_min).
+    """
+    v = np.asarray(vertices, dtype=float)
+    return [p.copy() for p in _cover(np.ascontiguousarray(v).tobytes(), len(v))]
+
+
+@lru_cache(maxsize=64)
+def _cover(data: bytes, count: int) -> tuple:
+    v = np.frombuffer(data, dtype=float).reshape(count, 2)
+    shape = Polygon(v)
+    tol = RELATIVE_TOL * size_of(v)
+    reflex = reflex_vertices(v)
+    if len(reflex) == 0:
+        return (v.copy(),)
+    cells = _ray_cells(shape, v, reflex, tol) if len(reflex) <= MAX_RAY_REFLEX else []
+    if not cells or len(cells) > MAX_RAY_CELLS:
+        cells = [Polygon(p) for p in convex_partition(v)]
+    tree = shapely.STRtree(cells)
+    inside = shapely.buffer(shape, tol, join_style="mitre")
+    shapely.prepare(inside)
+    grown = []
+    for seed in range(len(cells)):
+        firsts = [None]
+        if len(cells) <= MAX_BRANCHING_CELLS:
+            firsts += [int(j) for j in tree.query(cells[seed], predicate="intersects") if int(j) != seed]
+        grown += [_grow(seed, first, cells, tree, inside, tol) for first in firsts]
+    pieces = []
+    for piece in sorted(grown, key=lambda p: -p.area):
+        if not any(shapely.buffer(other, tol, join_style="mitre").covers(piece) for other in pieces):
+            pieces.append(piece)
+    arrays = [ccw_vertices(p) for p in pieces]
+    arrays.sort(key=lambda p: (round(p[:, 0].min() / tol), round(p[:, 0].max() / tol), p[:, 1].min()))
+    return tuple(arrays)
