@@ -239,29 +239,33 @@ def _ccw_area(v: np.ndarray) -> float:
     return 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
 
 
-def _grow(seed: int, first, cells, tree, inside, tol: float):
+def _grow(seed: int, first, cells, tree, inside, tol: float, seen: set):
     """A convex piece grown from cells[seed] (by `first` first, if given): the convex hull of it and
-    a touching cell replaces it while that hull stays in the region, until no cell can be added."""
+    a touching cell replaces it while that hull stays in the region, until no cell can be added.
+    None when the growth reaches a set of cells another growth has reached (`seen`) or `first`
+    cannot be added."""
     piece, members = cells[seed], {seed}
-    order = [first] if first is not None else []
+    order = [] if first is None else [first]
     while True:
-        grown = False
-        near = [int(j) for j in tree.query(piece, predicate="intersects") if int(j) not in members]
-        for j in order + sorted(near):
-            if j in members:
-                continue
-            hull = MultiPoint(np.vstack([shapely.get_coordinates(piece), shapely.get_coordinates(cells[j])])).convex_hull
-            if inside.covers(hull):
-                piece = hull
-                wider = shapely.buffer(hull, tol, join_style="mitre")
-                members |= {int(k) for k in tree.query(hull, predicate="intersects")
-                            if wider.covers(cells[int(k)])}
-                members.add(j)
-                grown = True
-                break
-        order = []
-        if not grown:
+        near = order or sorted(int(j) for j in tree.query(piece, predicate="intersects") if int(j) not in members)
+        if not near:
             return piece
+        points = shapely.get_coordinates(piece)
+        groups = [np.vstack([points, shapely.get_coordinates(cells[j])]) for j in near]
+        owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
+        hulls = shapely.convex_hull(shapely.multipoints(np.vstack(groups), indices=owner))
+        fits = shapely.covers(inside, hulls)
+        if not fits.any():
+            return None if order else piece
+        piece = hulls[int(np.argmax(fits))]
+        wider = shapely.buffer(piece, tol, join_style="mitre")
+        touching = tree.query(piece, predicate="intersects")
+        members |= {int(k) for k, covered in zip(touching, shapely.covers(wider, cells[touching])) if covered}
+        key = frozenset(members)
+        if key in seen:
+            return None
+        seen.add(key)
+        order = []
 
 
 def convex_cover(vertices) -> list[np.ndarray]:
@@ -288,19 +292,22 @@ def _cover(data: bytes, count: int) -> tuple:
     cells = _ray_cells(shape, v, reflex, tol) if len(reflex) <= MAX_RAY_REFLEX else []
     if not cells or len(cells) > MAX_RAY_CELLS:
         cells = [Polygon(p) for p in convex_partition(v)]
+    cells = np.array(cells, dtype=object)
     tree = shapely.STRtree(cells)
     inside = shapely.buffer(shape, tol, join_style="mitre")
     shapely.prepare(inside)
-    grown = []
+    grown, seen = [], set()
     for seed in range(len(cells)):
         firsts = [None]
         if len(cells) <= MAX_BRANCHING_CELLS:
             firsts += [int(j) for j in tree.query(cells[seed], predicate="intersects") if int(j) != seed]
-        grown += [_grow(seed, first, cells, tree, inside, tol) for first in firsts]
-    pieces = []
+        grown += [p for p in (_grow(seed, first, cells, tree, inside, tol, seen) for first in firsts) if p is not None]
+    pieces, wider = [], []
     for piece in sorted(grown, key=lambda p: -p.area):
-        if not any(shapely.buffer(other, tol, join_style="mitre").covers(piece) for other in pieces):
+        if not any(other.covers(piece) for other in wider):
             pieces.append(piece)
+            wider.append(shapely.buffer(piece, tol, join_style="mitre"))
+            shapely.prepare(wider[-1])
     arrays = [ccw_vertices(p) for p in pieces]
     arrays.sort(key=lambda p: (round(p[:, 0].min() / tol), round(p[:, 0].max() / tol), p[:, 1].min()))
     return tuple(arrays)

@@ -15,7 +15,7 @@ import numpy as np
 from drake_prepush import polygons
 from drake_prepush.polygons import remove_collinear
 
-SLAB_RUN_LIMIT = 6     # slabs up to which the cover is made of runs of slabs (quadratic in their number)
+SLAB_RUN_LIMIT = 2     # slabs up to which the cover is the runs of slabs (the T and L; LPs, quadratic in slabs)
 
 
 @dataclass(frozen=True)

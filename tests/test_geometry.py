@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 
-from drake_prepush import geometry
+from drake_prepush import geometry, polygons
 from drake_prepush.geometry import Region
 
 
@@ -224,3 +225,252 @@ def test_cover_of_a_slanted_object_has_pieces_of_different_sizes_and_both_forms_
     for e, v in zip(ends, value):
         if v >= 0:
             assert geometry.segment_inside(region.polygon, e[0], e[1])
+
+
+# --- any simple polygon (shapely 2): normalisation, validation, cover, segment test ---------------
+
+def star(points=5, outer=0.05, inner=0.025):
+    angles = np.arange(2 * points) * np.pi / points + np.pi / 2
+    radii = np.where(np.arange(2 * points) % 2 == 0, outer, inner)
+    return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
+
+
+def circle(count=200, radius=0.05):
+    angles = np.arange(count) * 2 * np.pi / count
+    return np.column_stack([radius * np.cos(angles), radius * np.sin(angles)])
+
+
+def comb(teeth=8, width=0.03, gap=0.01, height=0.06, back=0.03):
+    """A comb with its teeth up: 2 (teeth - 1) reflex vertices, past the ray-cell limit."""
+    top = []
+    for k in range(teeth):
+        x0 = k * (width + gap)
+        top += [[x0, back], [x0, back + height], [x0 + width, back + height], [x0 + width, back]]
+    right = top[-1][0]
+    return np.array([[0.0, 0.0], [right, 0.0]] + top[::-1])
+
+
+C_SHAPE = [[-0.05, -0.05], [0.05, -0.05], [0.05, -0.015], [0.0, -0.015], [0.0, 0.015], [0.05, 0.015],
+           [0.05, 0.05], [-0.05, 0.05]]
+
+
+def test_normalisation_reorients_and_drops_collinear_and_duplicate_vertices_with_notes():
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+    clockwise = polygons.simple_polygon(square[::-1])
+    assert geometry.polygon_area(clockwise.vertices) == pytest.approx(1.0)
+    assert any("clockwise" in note for note in clockwise.notes)
+    # A collinear midpoint, a near-duplicate (1e-12 of the size) and the closing point repeated.
+    messy = [[0, 0], [0.5, 0], [1, 0], [1, 1e-12], [1, 1], [0, 1], [0, 0]]
+    clean = polygons.simple_polygon(messy)
+    assert len(clean.vertices) == 4 and geometry.polygon_area(clean.vertices) == pytest.approx(1.0)
+    assert any("collinear" in n for n in clean.notes) and any("near-duplicate" in n for n in clean.notes)
+    assert polygons.simple_polygon(square).notes == ()
+    # Tolerances scale with the polygon: the same shape in micrometres normalises the same way.
+    tiny = polygons.simple_polygon(np.array(messy) * 1e-6)
+    np.testing.assert_allclose(tiny.vertices * 1e6, clean.vertices, atol=1e-9)
+
+
+@pytest.mark.parametrize("vertices, expected", [
+    ([[0, 0], [1, 1], [1, 0], [0, 1]], "simple polygon"),                          # bow tie
+    ([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2]], "simple polygon"),                  # touches itself
+    ([[0, 0], [1, 0], [2, 0]], "non-zero area"),                                    # collinear
+    ([[0, 0], [1, 0], [1, 1], [1, 2], [1, 1], [0, 1]], "simple polygon"),          # a spike back
+    ([[0, 0], [0, 0], [0, 0]], "non-zero area"),
+    ([[0, 0], [1, 0]], "at least 3"),
+])
+def test_bad_polygons_are_refused_with_one_line(tmp_path, vertices, expected):
+    import yaml
+
+    from drake_prepush.errors import ScenarioError
+    from drake_prepush.scenario import load_scenario, models_dir
+
+    data = yaml.safe_load((models_dir() / "scenarios" / "square.yaml").read_text())
+    data["object"]["vertices"] = vertices
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError) as error:
+        load_scenario(path)
+    message = str(error.value)
+    assert "\n" not in message and "object.vertices" in message and expected in message
+
+
+def test_a_long_bad_polygon_is_quoted_briefly():
+    from drake_prepush.errors import ScenarioError
+    from drake_prepush.scenario import load_scenario, scenario_from_dict
+
+    data = load_scenario("square").to_dict()
+    zigzag = circle(300)
+    zigzag[::2] *= 0.5
+    zigzag[[10, 200]] = zigzag[[200, 10]]                 # swapping two vertices makes edges cross
+    data["object"]["vertices"] = zigzag.tolist()
+    with pytest.raises(ScenarioError, match="simple polygon") as error:
+        scenario_from_dict(data)
+    assert len(str(error.value)) < 400
+
+
+SHAPES = {"c": C_SHAPE, "star": star(), "star7": star(7, 0.06, 0.035), "circle": circle(64),
+          "comb": comb()}
+
+
+def _region(name):
+    from drake_prepush.scenario import load_scenario
+
+    if name in SHAPES:
+        return Region.inset(SHAPES[name], 0.005) if name != "comb" else Region(np.asarray(comb()), 0.0)
+    return load_scenario(name).pad_region
+
+
+@pytest.mark.parametrize("name", ["square", "t_shape", "l_shape", "c_shape", "u_shape", "zigzag",
+                                  "c", "star", "star7", "circle", "comb"])
+def test_cover_pieces_are_convex_inside_and_their_union_is_the_region(name):
+    from shapely.geometry import Point, Polygon
+
+    region = _region(name)
+    shape, tol = Polygon(region.polygon), region.tolerance_m
+    pieces = [Polygon(p) for p in region.cover_polygons]
+    assert len(pieces) == len(region.cover)
+    for piece, (A, b) in zip(region.cover_polygons, region.cover):
+        assert geometry.is_convex(piece)
+        assert shape.buffer(tol).covers(Polygon(piece))
+        np.testing.assert_allclose(np.hypot(A[:, 0], A[:, 1]), 1.0)
+        slack = b[None, :] - piece @ A.T                          # every row holds at the piece's corners
+        assert np.all(slack >= -tol) and np.all(np.min(slack, axis=0) <= tol)
+    union = shapely.union_all(pieces)
+    assert union.symmetric_difference(shape).area <= 1e-9 * shape.area
+    for vertex in region.polygon:                                 # every corner of the region is covered
+        assert any(np.all(A @ vertex <= b + tol) for A, b in region.cover)
+    assert all(shape.buffer(tol).covers(Point(j)) for j in region.junctions)
+
+
+def test_disjoint_pieces_partition_any_polygon():
+    for vertices in (C_SHAPE, star(), comb()):
+        v = polygons.simple_polygon(vertices).vertices
+        pieces = geometry.convex_decomposition(v)
+        assert all(geometry.is_convex(p) and geometry.polygon_area(p) > 0 for p in pieces)
+        assert sum(geometry.polygon_area(p) for p in pieces) == pytest.approx(geometry.polygon_area(v), rel=1e-12)
+        union = shapely.union_all([shapely.Polygon(p) for p in pieces])
+        assert union.symmetric_difference(shapely.Polygon(v)).area <= 1e-12
+
+
+@pytest.mark.parametrize("name", ["square", "t_shape", "l_shape", "sim_t_shape", "sim_l_shape", "u_shape"])
+def test_general_cover_is_as_good_as_the_slab_runs(name):
+    """On the vertically convex objects the general cover has no more pieces than the runs of
+    slabs, and holds each of them (to 1e-12); the Region keeps the slab runs themselves."""
+    from drake_prepush.slabs import SLAB_RUN_LIMIT, slab_run_cover
+
+    region = _region(name)
+    if region.is_convex:
+        assert len(region.cover) == 1 and len(polygons.convex_cover(region.polygon)) == 1
+        return
+    runs = slab_run_cover(region.slabs)
+    general = [geometry.halfplanes(p) for p in polygons.convex_cover(region.polygon)]
+    assert len(general) <= len(runs)
+    for A, b in runs:
+        corners = geometry.halfplane_polygon(A, b)
+        assert any(np.all(corners @ G.T <= g + 1e-12) for G, g in general), (A, b)
+    if len(region.slabs) <= SLAB_RUN_LIMIT:            # the T and L keep their cover to the last bit
+        for (A, b), (A0, b0) in zip(region.cover, runs):
+            np.testing.assert_array_equal(A, A0)
+            np.testing.assert_array_equal(b, b0)
+
+
+@pytest.mark.parametrize("name", ["t_shape", "c_shape", "zigzag", "star"])
+def test_segment_test_agrees_with_shapely_and_with_dense_samples(name):
+    from shapely.geometry import LineString, Polygon
+
+    region = _region(name)
+    shape = Polygon(region.polygon)
+    rng = np.random.default_rng(11)
+    a = region.sample(rng, 400)
+    b = np.where(rng.uniform(size=(400, 1)) < 0.5, region.sample(rng, 400),
+                 a + rng.normal(scale=0.01, size=a.shape))
+    mine = region.segments_inside(a, b)
+    exact = np.array([shape.covers(LineString([p, q])) for p, q in zip(a, b)])
+    np.testing.assert_array_equal(mine, exact)
+    assert mine.any() and not mine.all()
+    t = np.linspace(0, 1, 201)[:, None]
+    for p, q, inside in zip(a[:80], b[:80], mine[:80]):
+        if inside:
+            assert region.contains((1 - t) * p + t * q, tol=region.tolerance_m).all()
+    assert all(rrt_segment(region, p, q) == m for p, q, m in zip(a[:50], b[:50], mine[:50]))
+
+
+def rrt_segment(region, p, q):
+    from drake_prepush.rrt import segment_in_region
+
+    return segment_in_region(region, p, q)
+
+
+@pytest.mark.parametrize("name", ["c_shape", "zigzag", "star"])
+def test_cover_value_certifies_segments_on_any_cover(name):
+    region = _region(name)
+    rng = np.random.default_rng(12)
+    a = region.sample(rng, 400)
+    b = a + rng.normal(scale=0.015, size=a.shape)
+    values, _, _ = region.cover_value_and_gradient(np.stack([a, b], axis=1), 1e-5)
+    inside = region.segments_inside(a, b)
+    assert np.all(inside[values >= 0])
+    assert np.sum(values >= 0) >= 0.7 * np.sum(inside)
+
+
+def test_slabs_and_the_sigmoid_blend_are_refused_for_a_region_that_is_not_vertically_convex():
+    from drake_prepush.errors import InputError
+
+    region = _region("c_shape")
+    assert not region.is_vertically_convex and region.pieces
+    for call in (lambda: region.slabs, lambda: region.smooth_constraints(0.0, 0.0, 200.0),
+                 lambda: region.piecewise_bounds(0.0)):
+        with pytest.raises(InputError, match="--region sigmoid"):
+            call()
+    assert _region("u_shape").is_vertically_convex and len(_region("u_shape").slabs) == 3
+
+
+def test_inset_of_any_polygon_keeps_the_pad_on_the_object():
+    for vertices in (C_SHAPE, star()):
+        region = Region.inset(vertices, 0.005)
+        samples = np.concatenate([region.polygon, region.sample(np.random.default_rng(2), 300)])
+        assert np.all(geometry.distance_to_boundary(np.asarray(vertices), samples) >= 0.005 - 1e-12)
+        assert np.all(geometry.contains(np.asarray(vertices), samples))
+    dumbbell = [[0, 0], [0.03, 0], [0.03, 0.014], [0.05, 0.014], [0.05, 0], [0.08, 0], [0.08, 0.03],
+                [0.05, 0.03], [0.05, 0.016], [0.03, 0.016], [0.03, 0.03], [0, 0.03]]
+    with pytest.raises(ValueError, match="pad small enough"):
+        Region.inset(dumbbell, 0.005)                      # the neck is narrower than the pad
+
+
+def test_a_200_vertex_circle_loads_fast_once_and_a_star_loads():
+    import time
+
+    from drake_prepush.scenario import load_scenario, scenario_from_dict
+
+    data = load_scenario("square").to_dict()
+    data["object"].pop("pieces")
+    data["object"]["vertices"] = circle(200, 0.0501).tolist()
+    data["problem"].update(start=[0.02, 0.0, 0.0], goal=[-0.02, 0.01, 0.1])
+    began = time.perf_counter()
+    scenario = scenario_from_dict(data, "circle")
+    assert len(scenario.pad_region.cover) == 1 and len(scenario.pad_region.polygon) == 200
+    assert time.perf_counter() - began < 0.5
+    assert scenario.with_changes(name="copy").pad_region is scenario.pad_region   # memoised
+    data["object"]["vertices"] = star(5, 0.06, 0.035).tolist()
+    data["problem"].update(start=[0.0, 0.0, 0.0], goal=[0.0, 0.02, 0.1])
+    region = scenario_from_dict(data, "star").pad_region
+    assert len(region.cover) >= 5 and not region.is_vertically_convex
+
+
+@pytest.mark.parametrize("name", ["c_shape", "u_shape", "zigzag"])
+def test_new_scenarios_have_a_grasp_holding_problem_within_two_pieces(name):
+    from drake_prepush import mechanics
+    from drake_prepush.scenario import load_scenario
+    from drake_prepush.solve import restart_waypoints
+
+    scenario = load_scenario(name)
+    region, problem = scenario.pad_region, scenario.problem
+    assert len(region.cover) >= 3
+    for pose in (problem.start, problem.goal):
+        assert mechanics.grasp_margin(scenario, pose[:2]) > 0
+    held = [region.cover_membership(p[:2]) for p in (problem.start, problem.goal)]
+    shapes = [shapely.Polygon(p) for p in region.cover_polygons]
+    assert any(shapes[i].intersection(shapes[j]).area > 0 or i == j
+               for i in np.flatnonzero(held[0]) for j in np.flatnonzero(held[1]))
+    waypoints = restart_waypoints(scenario, problem.start, problem.goal, 4, np.random.default_rng(0))
+    assert len(waypoints) == 4 and np.all(region.contains(np.array(waypoints)[:, :2]))
