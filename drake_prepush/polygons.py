@@ -146,29 +146,34 @@ def _mitred_inset(v: np.ndarray, margin: float) -> np.ndarray:
     return np.linalg.solve(matrices, np.stack([np.roll(offsets, 1), offsets], axis=1)[..., None])[..., 0]
 
 
+def _keeps_distance(shape: Polygon, inner: Polygon, margin: float, tol: float) -> bool:
+    """Is `inner` a simple polygon inside `shape`, at least margin - tol from its boundary?"""
+    return (inner.is_valid and shape.covers(inner)
+            and shapely.distance(shape.exterior, inner) >= margin - tol)
+
+
 def inset_polygon(vertices, margin: float) -> np.ndarray:
     """Mitred inward offset by `margin` m of a simple polygon (CCW vertices, normalised).
 
     Exact at convex corners and conservative (a subset of the true erosion) at reflex
-    corners, where the true erosion boundary is an arc: shapely's buffer(-margin) with mitre
-    joins (limit 5 margins, still outside the arc). Where the plain mitred offset of every
-    edge is that same polygon (no edge vanishes), its vertices are kept as computed. Raises
-    ValueError when the result is not one simple polygon (the pad does not fit).
+    corners, where the true erosion boundary is an arc. When every edge survives the offset,
+    these are the offset edges' intersections (exact mitres, as computed); otherwise shapely's
+    buffer(-margin) with mitre joins squared off one margin from the corner (still outside
+    the arc). Raises ValueError when the result is not one simple polygon (the pad does not fit).
     """
     v = simple_polygon(vertices).vertices
     if margin == 0:
         return v.copy()
+    shape, tol = Polygon(v), RELATIVE_TOL * size_of(v)
+    mitred = _mitred_inset(v, margin)
+    flipped = np.einsum("ij,ij->i", np.roll(mitred, -1, axis=0) - mitred, np.roll(v, -1, axis=0) - v) <= 0
+    if not flipped.any() and Polygon(mitred).exterior.is_ccw and _keeps_distance(shape, Polygon(mitred), margin, tol):
+        return remove_collinear(mitred)
     fail = ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no single "
                       "connected pad region)")
-    inner = shapely.buffer(Polygon(v), -margin, join_style="mitre", mitre_limit=5.0)
-    size = size_of(v)
-    if inner.geom_type != "Polygon" or inner.is_empty or inner.area <= RELATIVE_TOL * size * size:
+    inner = shapely.buffer(shape, -margin, join_style="mitre", mitre_limit=1.0)
+    if inner.geom_type != "Polygon" or inner.area <= tol * tol or not _keeps_distance(shape, inner, margin, tol):
         raise fail
-    mitred = _mitred_inset(v, margin)
-    candidate = Polygon(mitred)
-    if (candidate.is_valid and candidate.exterior.is_ccw
-            and candidate.symmetric_difference(inner).area <= RELATIVE_TOL * inner.area):
-        return remove_collinear(mitred)
     try:
         return simple_polygon(ccw_vertices(inner)).vertices.copy()
     except PolygonError:

@@ -426,7 +426,10 @@ def test_slabs_and_the_sigmoid_blend_are_refused_for_a_region_that_is_not_vertic
 
 
 def test_inset_of_any_polygon_keeps_the_pad_on_the_object():
-    for vertices in (C_SHAPE, star()):
+    rng = np.random.default_rng(0)
+    angles, radii = np.sort(rng.uniform(0, 2 * np.pi, 100)), rng.uniform(0.035, 0.06, 100)
+    spiky = np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])   # edges vanish: buffer path
+    for vertices in (C_SHAPE, star(), spiky):
         region = Region.inset(vertices, 0.005)
         samples = np.concatenate([region.polygon, region.sample(np.random.default_rng(2), 300)])
         assert np.all(geometry.distance_to_boundary(np.asarray(vertices), samples) >= 0.005 - 1e-12)
