@@ -313,7 +313,8 @@ class Region:
         A convex region is its own cover. Otherwise the pieces of `polygons.convex_cover`: the
         polygon cut at its reflex vertices into convex cells, each grown into the largest convex
         union of neighbours that stays in the region (for the T and L: the bar, and the stem
-        run on into the bar, as the former runs of slabs). Unlike the disjoint `pieces`, they
+        run on into the bar; those two keep their runs of slabs, `_slab_runs`, to the last bit).
+        Unlike the disjoint `pieces`, they
         overlap across a junction, so a straight segment that crosses a junction inside the
         region usually lies in one piece: `cover_value` uses that for whole segments.
         """

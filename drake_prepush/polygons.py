@@ -10,15 +10,13 @@ simple polygon (the planners' region constraint, `geometry.Region.cover`), and
 
 from __future__ import annotations
 
-import logging
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPoint, Polygon
+from shapely.geometry import LineString, Polygon
 
-log = logging.getLogger(__name__)
 
 RELATIVE_TOL = 1e-9      # of the polygon's size: near-duplicate vertices, collinearity, containment
 MAX_RAY_REFLEX = 12      # reflex vertices up to which the cover starts from the ray arrangement's cells
