@@ -43,10 +43,10 @@ PAD_MODELS = ("spheres", "hydroelastic")
 
 
 def simulate(plan_dict: dict, mode: str, pads: str = "spheres") -> dict:
-    from drake_prepush.systems.planfile import segments_leaving_region
+    from drake_prepush.plan import segments_leaving_region
 
     plan, result, tracking = execute(plan_dict, "<sim_eval>", mode, pads)
-    return {"segments_leaving_object": segments_leaving_region(plan),
+    return {"segments_leaving_object": segments_leaving_region(plan.scenario, plan.states),
             "final_state": result.final_state, "goal_distance": result.goal_distance,
             "released_goal_distance": result.released_goal_distance,
             "tracking_distance": tracking, "failure": result.failure, "sim_time_s": result.sim_time_s,

@@ -53,19 +53,18 @@ def _fmt(state) -> str:
 
 def run(args) -> int:
     from drake_prepush.systems.execute import ExecutionConfig, Executor, SUCCESS_THRESHOLDS
-    from drake_prepush.systems.planfile import (
-        check_plan_matches, load_plan, segments_leaving_region, station_scenario_for)
+    from drake_prepush.plan import check_plan_matches, load_executable, segments_leaving_region, station_scenario_for
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
     if args.realtime < 0:
         raise InputError(f"--realtime {args.realtime}: expected a rate >= 0")
     if not 1e-4 <= args.time_step <= 5e-3:
         raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
-    plan = load_plan(args.plan)
+    plan = load_executable(args.plan)
     scenario = station_scenario_for(plan, args.scenario)
     check_plan_matches(plan, scenario)
     log_path = Path(args.log) if args.log else Path(args.plan).with_suffix(".simlog.json")
-    for index in segments_leaving_region(plan):
+    for index in segments_leaving_region(plan.scenario, plan.states):
         print(f"warning: segment {index}'s straight path from {_fmt(plan.segments[index].start_state)} to "
               f"{_fmt(plan.segments[index].end_state)} leaves the pad region: the pads will leave the "
               f"object on the way (the plan's states are on it, its path is not)", file=sys.stderr)

@@ -1,7 +1,7 @@
 """simulation ([P] Sec. VI-B): NLP and RRT-MC plans executed on the simulated Panda, success at 5e-4 and 6e-3.
 
 The protocol of scripts/sim_eval.py (issue 6), through the simulation layer's
-functions (drake_prepush.systems: parse_plan, build_station, Executor): for
+functions (drake_prepush.plan.executable_plan; drake_prepush.systems: build_station, Executor): for
 each Table II object (sim_square, sim_t_shape, sim_l_shape) `pairs` seeded
 start/goal pairs (geometry.sample_poses on the pad region, |theta| <= 0.2 rad,
 pad centres at least 1 cm apart), each planned with the NLP (plan_nlp defaults
@@ -75,7 +75,7 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
                 break
         return best
     from drake_prepush.rrt import plan_rrt
-    return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)
+    return plan_rrt(scenario, start, goal, budget_s=rrt_budget_s, step=0.01, goal_bias=0.1, seed=seed)[0]
 
 
 def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "spheres") -> tuple:
@@ -85,10 +85,10 @@ def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "sphe
     with scripts/sim_eval.py.
     """
     from drake_prepush.systems.execute import ExecutionConfig, Executor
-    from drake_prepush.systems.planfile import parse_plan
+    from drake_prepush.plan import executable_plan
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station
 
-    plan = parse_plan(plan_dict, where)
+    plan = executable_plan(plan_dict, where)
     executor = Executor(build_station(plan.scenario, StationConfig(pad_contact=pads)), ExecutionConfig(mode=mode))
     try:
         result = executor.run(plan)
@@ -285,7 +285,7 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
         print(f"[{NAME}] resuming: {len(done)} runs kept from {previous}", file=sys.stderr)
     fresh = common.parallel_map(_task, [tasks[i] for i in todo], workers, NAME, on_result=keep_partial,
                                preload=("drake_prepush.nlp.relax", "drake_prepush.rrt", "drake_prepush.systems.execute",
-                                        "drake_prepush.systems.planfile", "drake_prepush.systems.station"))
+                                        "drake_prepush.plan", "drake_prepush.systems.station"))
     for position, index in enumerate(todo):
         done[index] = fresh[position]
     rows = [done[i] for i in range(len(tasks))]

@@ -1,14 +1,26 @@
-"""Plans: the rollout of pushes, the plan file (schema `drake_prepush.plan/1`) and its independent checks.
+"""Plans: the pushes every planner returns, their independent check, and the plan file.
 
-Below every planner: the NLP, the exact MINLP and RRT-MC all return plans made here, and `prepush
-check` / `prepush simulate` read them back through this package.
+Below every planner (the NLP, the exact MINLP and RRT-MC make their plans with `make_plan`) and above
+the problem data (scenario, geometry, mechanics). `prepush check` and `prepush simulate` read plan
+files back through `load_plan` / `load_executable`, the one validator.
+
+  model  the plan's data: SCHEMA, tolerances, rollout, switch_count, plan_cost, summary_lines
+  build  make_plan: a candidate plan from pushers, twists and durations, checked in memory
+  check  check_plan / check_against, CheckReport, segments_leaving_region (exact segment test)
+  file   validate_plan, load_plan, write_plan, the executor's ExecutablePlan, the station match
 """
 
+from drake_prepush.plan.build import make_plan
+from drake_prepush.plan.check import CheckReport, SegmentCheck, check_against, check_plan, segments_leaving_region
+from drake_prepush.plan.file import (
+    ExecutablePlan, PlanSegment, check_plan_matches, executable_plan, load_executable, load_plan,
+    station_scenario_for, validate_plan, write_plan)
 from drake_prepush.plan.model import (
-    CONE_REL_TOL, EXACT_REL_TOL, ROLLOUT_TOL, SCHEMA, CheckReport, PlanError, SegmentCheck, check_plan,
-    load_plan, make_plan, plan_cost, require_grasp, rollout, summary_lines, switch_count, validate_plan, write_plan)
+    CONE_REL_TOL, EXACT_REL_TOL, ROLLOUT_TOL, SCHEMA, PlanError, plan_cost, require_grasp, rollout, summary_lines,
+    switch_count)
 
 __all__ = [
-    "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "CheckReport", "PlanError", "SegmentCheck",
-    "check_plan", "load_plan", "make_plan", "plan_cost", "require_grasp", "rollout", "summary_lines", "switch_count",
-    "validate_plan", "write_plan"]
+    "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "CheckReport", "ExecutablePlan", "PlanError",
+    "PlanSegment", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
+    "load_executable", "load_plan", "make_plan", "plan_cost", "require_grasp", "rollout", "segments_leaving_region",
+    "station_scenario_for", "summary_lines", "switch_count", "validate_plan", "write_plan"]

@@ -5,8 +5,7 @@ Modules, in the order they build on each other:
   models    -- the object (extruded scenario polygon) and the fixture slabs (one per pusher);
   station   -- the diagram: discrete SAP MultibodyPlant + SceneGraph, point-contact pads, force-limited
                pinch, joint PD, DifferentialInverseKinematicsIntegrator, optional MeshcatVisualizer;
-  planfile  -- plan files read for execution and checked against the station's scenario;
-  execute   -- plan -> gripper motion (transfer, approach, push, retract), the in-grasp pose log.
+  execute   -- plan (drake_prepush.plan.ExecutablePlan) -> gripper motion (transfer, approach, push, retract), the in-grasp pose log.
 
 `prepush simulate` (drake_prepush.commands.simulate) and scripts/sim_eval.py are the entry points.
 """

@@ -62,7 +62,7 @@ from scipy.optimize import nnls
 from pydrake.systems.analysis import Simulator
 
 from drake_prepush import geometry, mechanics
-from drake_prepush.systems.planfile import ExecutablePlan
+from drake_prepush.plan import ExecutablePlan
 from drake_prepush.systems.station import (
     SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)
 

@@ -10,10 +10,9 @@ import pytest
 
 from tests.systems.sim_plans import handmade_plan
 from drake_prepush.cli import main
-from drake_prepush.plan import make_plan
+from drake_prepush.plan import executable_plan, make_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 from drake_prepush.systems.execute import ExecutionConfig, Executor
-from drake_prepush.systems.planfile import parse_plan
 from drake_prepush.systems.station import SimulationError, build_station
 
 pytestmark = pytest.mark.slow
@@ -32,7 +31,7 @@ def test_grasp_holds_the_object_still(name):
 
 
 def test_push_on_the_floor_reaches_the_planned_state(square):
-    plan = parse_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
+    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
     result = Executor(build_station(square)).run(plan)
     assert result.failure is None
     assert result.segments[0].deviation < 2e-4
@@ -43,7 +42,7 @@ def test_push_on_the_floor_reaches_the_planned_state(square):
 
 
 def test_open_loop_moves_the_pad_the_planned_way(square):
-    plan = parse_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
+    plan = executable_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
     result = Executor(build_station(square), ExecutionConfig(mode="open")).run(plan)
     moved = np.array(result.final_state) - np.array(result.achieved_initial)
     # Open loop the arm's compliance loses some travel, but the direction is the plan's.
@@ -53,7 +52,7 @@ def test_open_loop_moves_the_pad_the_planned_way(square):
 
 def test_two_pushers_on_the_t_shape():
     scenario = load_scenario("sim_t_shape")
-    plan = parse_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
+    plan = executable_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
                                     [("left_wall", 0.006, 0.5, 0.0, 0.0), ("right_wall", 0.004, 0.5, 0.0, 0.0)]))
     result = Executor(build_station(scenario)).run(plan)
     assert [s.pusher for s in result.segments] == ["left_wall", "right_wall"]
@@ -77,7 +76,7 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
                      status="handmade", solve_time_s=0.0, pushers=[1], twists=[[0.0, 0.01, 0.0]],
                      durations=[0.5])
     with pytest.raises(SimulationError, match="out of the grasp|left the pinch|tilted") as caught:
-        Executor(build_station(scenario)).run(parse_plan(plan))
+        Executor(build_station(scenario)).run(executable_plan(plan))
     partial = caught.value.result
     assert partial.failure and partial.log and partial.sim_time_s < 1.0
     # Through the command line: exit code 1, a clear line, the log file written.
@@ -99,7 +98,7 @@ def test_a_still_segment_is_skipped_not_executed(square):
                      status="handmade", solve_time_s=0.0,
                      pushers=[segment["pusher"], square.pusher_index("ceiling")],
                      twists=[segment["twist"], [0.0, 0.0, 0.0]], durations=[segment["duration_s"], 0.5])
-    result = Executor(build_station(square)).run(parse_plan(plan))
+    result = Executor(build_station(square)).run(executable_plan(plan))
     assert result.failure is None
     assert [s.skipped for s in result.segments] == [False, True]
     assert result.segments[1].achieved_start == result.segments[1].achieved_end
@@ -125,7 +124,7 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     plan = make_plan(square, moving["start"], goal, method="handmade", solver="none", status="handmade",
                      solve_time_s=0.0, pushers=[segment["pusher"]], twists=[segment["twist"]],
                      durations=[segment["duration_s"]])
-    result = Executor(build_station(square), ExecutionConfig(last_target="plan")).run(parse_plan(plan))
+    result = Executor(build_station(square), ExecutionConfig(last_target="plan")).run(executable_plan(plan))
     assert result.failure is None
     assert result.finish["pusher"] == "ceiling", result.finish
     assert result.finish["distance_before"] > 5e-4
@@ -135,7 +134,7 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     assert any(phase.startswith("finish (ceiling) correction") for phase in phases)
     # Without the finish the error stays.
     plain = Executor(build_station(square), ExecutionConfig(last_target="plan", finish_elsewhere=False))
-    unfinished = plain.run(parse_plan(plan))
+    unfinished = plain.run(executable_plan(plan))
     assert unfinished.finish == {} and unfinished.goal_distance > 5e-4
 
 
