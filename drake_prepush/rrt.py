@@ -40,15 +40,11 @@ from scipy.spatial import cKDTree
 
 from drake_prepush import mechanics, plan
 from drake_prepush.errors import InputError
-from drake_prepush.scenario import Scenario, check_pose
+from drake_prepush.scenario import Scenario
 
 # s. The reference integrates every edge over dt = 1 (mechanics.md 4.1). Cones are
 # scale invariant, so dt only sets the plan's speeds (about step m/s), not its geometry.
 EDGE_DURATION_S = 1.0
-# Default extension step (m of pad travel), shared by `prepush plan --method rrt` and
-# scripts/bench_rrt.py. Smaller than the reference's 0.01: the greedy test leaves the
-# tree about half a step from the goal (mechanics.md 5.1).
-DEFAULT_STEP_M = 0.005
 # Random draws are made in blocks (one Generator call per block, not per iteration);
 # the block size is part of what makes a seed reproduce a tree, so it is fixed here.
 SAMPLE_BLOCK = 512
@@ -330,7 +326,8 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
     including the root. Wall time varies between runs; for the same seed the
     sequence of samples and of accepted nodes does not, so a run that stops on
     `max_nodes` always returns the same tree, and a run that stops on time
-    returns a prefix of it.
+    returns a prefix of it. Start and goal are those of a checked problem (`planners.problem`);
+    only RRT-MC's own parameters are checked here.
     """
     validate_parameters(budget_s, step, goal_bias, seed, max_nodes)
     weights = scenario.weights
@@ -341,11 +338,6 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
     goal = np.asarray(goal, dtype=float)
     limit = scenario.problem.theta_limit_rad
     region = scenario.pad_region
-    check_pose(region, start, limit, "start")
-    check_pose(region, goal, limit, "goal")
-    if mechanics.grasp_margin(scenario, start[:2]) <= 0:
-        raise InputError(f"start {start.tolist()}: the grasp cannot hold the object against gravity at "
-                         "this pad position, so no push is possible")
 
     clock_start = time.perf_counter()
     # The nearest-neighbour metric uses the goal metric's weights, divided by lambda_s
@@ -461,8 +453,10 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
 
 
 def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, goal_bias: float,
-             seed: int, max_nodes: int | None = None) -> dict:
-    """RRT-MC plan (method "rrt") from `start` toward `goal`: the path to the node nearest the goal.
+             seed: int, max_nodes: int | None = None) -> tuple[dict, dict]:
+    """RRT-MC plan (method "rrt") from `start` toward `goal`: (plan, {"tree": the grown RrtTree}).
+
+    The plan is the path to the node nearest the goal.
 
     Grows the tree (see `grow_tree` for the budgets and reproducibility) and turns
     the path from the root to the best node into plan segments, one per edge, each
@@ -491,7 +485,8 @@ def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, g
             "counters": {key: int(value) for key, value in tree.counters.items()},
         },
     }
-    return plan.make_plan(
+    result = plan.make_plan(
         scenario, start, goal, method="rrt", solver="rrt-mc", status=tree.stop_reason,
         solve_time_s=tree.elapsed_s, pushers=tree.pushers[edges].tolist(),
         twists=tree.twists[edges].reshape(-1, 3), durations=EDGE_DURATION_S, extra=extra)
+    return result, {"tree": tree}

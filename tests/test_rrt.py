@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_prepush import mechanics
+from drake_prepush import geometry, mechanics, planners
 from drake_prepush.errors import InputError, PrepushError
 from drake_prepush.geometry import sample_poses
 from drake_prepush.plan import check_plan, load_plan
-from drake_prepush.rrt import EDGE_DURATION_S, NodeCones, choose_pusher, grow_tree, plan_rrt, segment_in_region
+from drake_prepush.rrt import EDGE_DURATION_S, NodeCones, choose_pusher, grow_tree, plan_rrt
 
 NODES = 40
 GENEROUS_BUDGET_S = 120.0  # never binding: the node budget stops these trees
@@ -27,14 +27,25 @@ def grow(scenario, start=None, seed=3, max_nodes=NODES, **options):
 
 
 @pytest.fixture(scope="module", params=["square", "t_shape", "l_shape"])
-def grown(request):
-    """(scenario, start, tree) on each object, from a start that is not the scenario default."""
+def rrt_run(request):
+    """(scenario, start, plan, tree) of one plan_rrt run on each object, from a start that is not the
+    scenario default; the tree tests and the plan test share it."""
     scenario = request.getfixturevalue(request.param)
     limit = scenario.problem.theta_limit_rad
-    candidates = sample_poses(scenario.pad_region, np.random.default_rng(11), 20, limit)
+    # Seed 13's first holding candidates grow in about 0.5 s on the three objects together.
+    candidates = sample_poses(scenario.pad_region, np.random.default_rng(13), 20, limit)
     start = next(p for p in candidates if mechanics.grasp_margin(scenario, p[:2]) > 0)
-    tree = grow(scenario, start)
+    plan, info = plan_rrt(scenario, start, scenario.problem.goal, budget_s=GENEROUS_BUDGET_S, step=0.01,
+                          goal_bias=0.1, seed=3, max_nodes=NODES)
+    tree = info["tree"]
     assert tree.stop_reason == "max_nodes", "the fixture must stop on the node budget"
+    return scenario, start, plan, tree
+
+
+@pytest.fixture
+def grown(rrt_run):
+    """(scenario, start, tree) of `rrt_run`."""
+    scenario, start, _, tree = rrt_run
     return scenario, start, tree
 
 
@@ -56,7 +67,7 @@ def test_every_node_keeps_the_pad_on_the_object_and_the_grasp(grown):
     assert np.all(region.contains(tree.states[:, :2]))
     assert np.all(np.abs(tree.states[:, 2]) <= scenario.problem.theta_limit_rad)
     for k in range(1, tree.node_count):
-        assert segment_in_region(region, tree.states[tree.parents[k], :2], tree.states[k, :2])
+        assert geometry.segment_inside(region.polygon, tree.states[tree.parents[k], :2], tree.states[k, :2])
         assert mechanics.grasp_margin(scenario, tree.states[k, :2]) > 0
 
 
@@ -170,14 +181,15 @@ def test_projection_of_a_contained_twist_is_the_twist(square):
     np.testing.assert_array_equal(projection, twist)
 
 
-def test_segment_in_region_rejects_cutting_the_t_corner(t_shape):
-    region = t_shape.pad_region
+def test_the_edge_test_rejects_cutting_the_t_corner(t_shape):
+    """The exact segment test an edge must pass (geometry.segment_inside) on the T's junction."""
+    polygon = t_shape.pad_region.polygon
     # Bar x in [-0.04, -0.03] (all z in +/-0.04) and stem x in [-0.03, 0.04], z in +/-0.005.
     a, b = np.array([-0.035, 0.03]), np.array([0.0, 0.0])
-    assert region.contains(np.array([a, b])).all()
-    assert not segment_in_region(region, a, b)
-    assert segment_in_region(region, np.array([-0.035, 0.0]), np.array([0.03, 0.004]))
-    assert segment_in_region(region, b, b)
+    assert t_shape.pad_region.contains(np.array([a, b])).all()
+    assert not geometry.segment_inside(polygon, a, b)
+    assert geometry.segment_inside(polygon, np.array([-0.035, 0.0]), np.array([0.03, 0.004]))
+    assert geometry.segment_inside(polygon, b, b)
 
 
 @pytest.mark.parametrize("option, value", [
@@ -199,23 +211,23 @@ def test_start_where_the_grasp_fails_is_refused(t_shape):
     # The T's centre of mass is at x = -0.0144 m; the grasp holds only for |x - c_x| < 0.0486 m.
     start = np.array([0.039, 0.0, 0.0])
     assert mechanics.grasp_margin(t_shape, start[:2]) <= 0
-    with pytest.raises(InputError, match="grasp"):
-        plan_rrt(t_shape, start, t_shape.problem.goal, budget_s=1.0, step=0.01, goal_bias=0.1, seed=0)
+    with pytest.raises(PrepushError, match="grasp"):
+        planners.plan("rrt", planners.problem(t_shape, start), budget_s=1.0, step=0.01, goal_bias=0.1, seed=0)
 
 
 def test_start_off_the_object_is_refused(square):
     with pytest.raises(PrepushError, match="start"):
-        plan_rrt(square, [0.2, 0.0, 0.0], square.problem.goal, budget_s=1.0, step=0.01, goal_bias=0.1, seed=0)
+        planners.plan("rrt", planners.problem(square, [0.2, 0.0, 0.0]), budget_s=1.0, step=0.01, goal_bias=0.1,
+                      seed=0)
 
 
-@pytest.mark.parametrize("name", ["square", "t_shape", "l_shape"])
-def test_returned_plan_passes_check_plan(request, name):
-    scenario = request.getfixturevalue(name)
-    result = plan_rrt(scenario, scenario.problem.start, scenario.problem.goal, budget_s=GENEROUS_BUDGET_S,
-                      step=0.01, goal_bias=0.1, seed=1, max_nodes=50)
+def test_returned_plan_passes_check_plan(rrt_run):
+    scenario, start, result, tree = rrt_run
+    assert tree.best_index == result["rrt"]["best_node"]
+    np.testing.assert_array_equal(result["states"], tree.states[tree.path_to(tree.best_index)])
     report = check_plan(result)
     assert report.ok, report.failures
-    assert result["method"] == "rrt" and result["nodes"] == 50
+    assert result["method"] == "rrt" and result["nodes"] == NODES and result["start"] == start.tolist()
     assert len(result["segments"]) >= 1
     tree_best = min(row[1] for row in result["best_distance_history"])
     assert result["goal_distance"] == pytest.approx(tree_best, abs=1e-12)

@@ -21,55 +21,39 @@ failed solve (no finite point to round: the message gives the solver status).
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 
 from drake_prepush.commands.cones import parse_numbers
-from drake_prepush.errors import InputError, PrepushError
-from drake_prepush.scenario import check_pose, load_scenario
+from drake_prepush.errors import InputError
+from drake_prepush.scenario import load_scenario
 
 VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
 
-def _nlp(scenario, start, goal, args):
+def _nlp_options(args) -> dict:
     from drake_prepush.nlp.program import Options
-    from drake_prepush.nlp.relax import SolverSettings, plan_nlp
+    from drake_prepush.nlp.relax import SolverSettings
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
-    plan, info = plan_nlp(scenario, start, goal, steps=args.steps, variables=args.variables,
-                          solver=args.solver, polish=not args.no_polish, settings=settings,
-                          restarts=args.restarts, seed=args.seed, switch_polishes=args.switch_polishes,
-                          **({} if args.constant_sequences is None else {"constant_sequences": args.constant_sequences}),
-                          options=Options(region=args.region, force_margin=args.force_margin))
-    return plan
+    return dict(variables=args.variables, solver=args.solver, polish=not args.no_polish, settings=settings,
+                restarts=args.restarts, seed=args.seed, switch_polishes=args.switch_polishes,
+                **({} if args.constant_sequences is None else {"constant_sequences": args.constant_sequences}),
+                options=Options(region=args.region, force_margin=args.force_margin))
 
 
-def _rrt(scenario, start, goal, args):
-    module = _optional("drake_prepush.rrt", "plan_rrt", "rrt")
-    return module.plan_rrt(scenario, start, goal, budget_s=args.budget, step=args.step,
-                           goal_bias=args.goal_bias, seed=args.seed, max_nodes=args.max_nodes)
+def _rrt_options(args) -> dict:
+    return dict(budget_s=args.budget, step=args.step, goal_bias=args.goal_bias, seed=args.seed,
+                max_nodes=args.max_nodes)
 
 
-def _minlp(scenario, start, goal, args):
-    module = _optional("drake_prepush.minlp.exact", "plan_minlp", "minlp")
-    return module.plan_minlp(scenario, start, goal, steps=args.steps, solver=args.solver,
-                             exact_solver=args.exact_solver, budget_s=args.budget, seed=args.seed,
-                             variables=args.variables)
+def _minlp_options(args) -> dict:
+    return dict(solver=args.solver, exact_solver=args.exact_solver, budget_s=args.budget, seed=args.seed,
+                variables=args.variables)
 
 
-def _optional(module_name: str, function: str, method: str):
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError:
-        module = None
-    if module is None or not hasattr(module, function):
-        raise PrepushError(f"--method {method}: not available yet ({module_name}.{function} is missing)")
-    return module
-
-
-# --method -> planner(scenario, start, goal, args) -> plan dict. Add a row for a new planner.
-METHODS = {"nlp": _nlp, "rrt": _rrt, "minlp": _minlp}
+# --method -> its options for drake_prepush.planners.plan, from the parsed arguments. A new planner is
+# a row in planners.PLANNERS and one here.
+METHODS = {"nlp": _nlp_options, "rrt": _rrt_options, "minlp": _minlp_options}
 
 
 def add_arguments(parser) -> None:
@@ -118,28 +102,23 @@ def add_arguments(parser) -> None:
 
 
 def parse_steps(text) -> int | None:
+    """The --steps text as an integer (its range is checked with the problem, planners.problem)."""
     if text is None:
         return None
     try:
-        value = int(str(text).strip())
+        return int(str(text).strip())
     except ValueError:
         raise InputError(f"--steps {text!r}: expected an integer N >= 1") from None
-    if value < 1:
-        raise InputError(f"--steps {text!r}: expected an integer N >= 1")
-    return value
 
 
 def run(args) -> int:
+    from drake_prepush import planners
+
     scenario = load_scenario(args.scenario)
-    region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
-    start = scenario.problem.start if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
-    goal = scenario.problem.goal if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
-    check_pose(region, start, limit, "--start")
-    check_pose(region, goal, limit, "--goal")
-    from drake_prepush.plan import require_grasp
-    require_grasp(scenario, start, "--start")
-    require_grasp(scenario, goal, "--goal")
-    args.steps = parse_steps(args.steps)
+    start = None if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
+    goal = None if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
+    problem = planners.problem(scenario, start, goal, parse_steps(args.steps), names=("--start", "--goal", "--steps"))
+    start, goal = problem.start, problem.goal
     if args.tolerance <= 0 or not np.isfinite(args.tolerance):
         raise InputError(f"--tolerance {args.tolerance!r}: expected a positive number")
     if args.restarts < 0:
@@ -162,7 +141,7 @@ def run(args) -> int:
     if args.method != "nlp" and args.budget <= 0:
         raise InputError(f"--budget {args.budget!r}: expected a positive number of seconds")
 
-    plan = METHODS[args.method](scenario, np.asarray(start, float), np.asarray(goal, float), args)
+    plan, _ = planners.plan(args.method, problem, **METHODS[args.method](args))
 
     from drake_prepush.plan import summary_lines, write_plan
     print(f"scenario {scenario.name}: start {np.round(start, 5).tolist()} -> goal {np.round(goal, 5).tolist()}")

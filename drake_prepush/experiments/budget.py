@@ -101,8 +101,8 @@ def _rrt_task(task: dict) -> list[dict]:
 
     scenario = load_scenario(task["object"])
     began, cpu = time.perf_counter(), time.process_time()
-    plan = plan_rrt(scenario, np.array(task["start"]), np.array(task["goal"]), budget_s=task["cap_s"],
-                    step=RRT_STEP_M, goal_bias=RRT_GOAL_BIAS, seed=task["seed"])
+    plan, _ = plan_rrt(scenario, np.array(task["start"]), np.array(task["goal"]), budget_s=task["cap_s"],
+                       step=RRT_STEP_M, goal_bias=RRT_GOAL_BIAS, seed=task["seed"])
     # RRT-MC's budget is wall time: on a shared machine the tree grows by the CPU share it gets.
     cpu_share = (time.process_time() - cpu) / max(time.perf_counter() - began, 1e-9)
     rows = []

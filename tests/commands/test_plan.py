@@ -72,16 +72,6 @@ def test_unreached_plan_exits_1_and_says_so(tmp_path, capsys):
     assert main(["check", str(out)]) == 0   # the file is consistent: it says it did not reach
 
 
-def test_missing_planner_is_a_clear_error(monkeypatch, capsys):
-    # A --method whose module or function is missing says so, with exit code 2.
-    from drake_prepush.commands import plan as command
-    monkeypatch.setitem(command.METHODS, "rrt",
-                        lambda *args: command._optional("drake_prepush.not_there", "plan_x", "rrt"))
-    assert main(["plan", "--method", "rrt"]) == 2
-    err = capsys.readouterr().err
-    assert "--method rrt: not available yet" in err and "drake_prepush.not_there.plan_x" in err
-
-
 def test_check_exit_codes(tmp_path, capsys):
     out = tmp_path / "plan.json"
     assert main(["plan", "--scenario", "square", "--start", START, "--out", str(out)]) == 0
