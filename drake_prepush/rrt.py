@@ -328,6 +328,7 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
     `max_nodes` always returns the same tree, and a run that stops on time
     returns a prefix of it. Start and goal are those of a checked problem (`planners.problem`);
     only RRT-MC's own parameters are checked here.
+    (Over 80 lines: one loop whose steps are mechanics.md 5.1's, in the order of the random draws.)
     """
     validate_parameters(budget_s, step, goal_bias, seed, max_nodes)
     weights = scenario.weights

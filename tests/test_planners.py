@@ -73,3 +73,11 @@ def test_rrt_through_the_registry_returns_plan_and_tree(square):
     plan, info = planners.plan("rrt", problem, budget_s=120.0, step=0.01, goal_bias=0.1, seed=2, max_nodes=15)
     assert plan["method"] == "rrt" and plan["nodes"] == 15 == info["tree"].node_count
     assert plan["start"] == [0.01, 0.0, 0.0] and check_plan(plan).ok
+
+
+def test_an_object_too_heavy_for_the_grasp_has_no_valid_start(square):
+    """At 5 kg, m g = 49 N exceeds the square's 40 N friction budget: every method is refused up front."""
+    from tests.conftest import vary
+    heavy = vary(square, **{"object.mass_kg": 5.0})
+    with pytest.raises(PrepushError, match="start = .*the grasp cannot hold"):
+        planners.problem(heavy, steps=1)

@@ -1,6 +1,7 @@
 """The plan's data: the plan-file schema, the rollout of pushes, its switch count and its Eq. 6a cost.
 
-A plan is a JSON-ready dict (built by `plan.build.make_plan`, read back by `plan.file`). A plan file (``"schema": "drake_prepush.plan/1"``) holds:
+A plan is a JSON-ready dict, built by `plan.build.make_plan` and read back by `plan.file`. A plan
+file (``"schema"`` is SCHEMA below, its one definition) holds:
 
 * ``scenario``: the full resolved scenario (``Scenario.to_dict()``), so the file
   can be checked with no other input;

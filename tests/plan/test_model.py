@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import math
 from pathlib import Path
 
@@ -30,8 +31,9 @@ def test_plan_cost_is_eq_6a_of_the_rollout(two_push_plan):
     assert plan_cost(two_push_plan) == pytest.approx(expected, rel=1e-12)
 
 
-def test_the_schema_string_is_written_once_in_the_package():
+def test_the_schema_string_is_defined_once_in_the_package():
     package = Path(drake_prepush.__file__).parent
-    holders = [path.relative_to(package).as_posix() for path in package.rglob("*.py")
-               if f'"{SCHEMA}"' in path.read_text()]
-    assert holders == ["plan/model.py"], holders
+    literals = [path.relative_to(package).as_posix() for path in sorted(package.rglob("*.py"))
+                for node in ast.walk(ast.parse(path.read_text()))
+                if isinstance(node, ast.Constant) and node.value == SCHEMA]
+    assert literals == ["plan/model.py"]
