@@ -5,11 +5,10 @@ Modules, in the order they build on each other:
   models     -- the object (extruded scenario polygon) and the fixture slabs (one per pusher);
   station    -- the diagram: discrete SAP MultibodyPlant + SceneGraph, point-contact pads, force-limited
                 pinch, joint PD, DifferentialInverseKinematicsIntegrator, optional MeshcatVisualizer;
-  planfile   -- plan files read for execution and checked against the station's scenario;
   correction -- the closed-loop policy: a measured error -> the next push within the motion cone, and
                 the finish on another pusher;
   report     -- what a run returns (ExecutionResult, SegmentReport, the log's columns);
-  execute    -- plan -> gripper motion, phase by phase (settle, transfer, approach, push, relax,
+  execute    -- plan (drake_prepush.plan.ExecutablePlan) -> gripper motion, phase by phase (settle, transfer, approach, push, relax,
                 retract, finish), the in-grasp pose log.
 
 `prepush simulate` (drake_prepush.commands.simulate) and scripts/sim_eval.py are the entry points.

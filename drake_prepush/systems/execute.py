@@ -50,7 +50,7 @@ from drake_prepush import geometry
 from drake_prepush.systems import correction
 from drake_prepush.systems.correction import Corrections
 from drake_prepush.errors import PrepushError
-from drake_prepush.systems.planfile import ExecutablePlan
+from drake_prepush.plan import ExecutablePlan
 from drake_prepush.systems.report import LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport
 from drake_prepush.systems.station import (
     SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)

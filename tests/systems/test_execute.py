@@ -10,10 +10,9 @@ import pytest
 
 from tests.systems.sim_plans import handmade_plan
 from drake_prepush.cli import main
-from drake_prepush.plan import make_plan
+from drake_prepush.plan import executable_plan, make_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 from drake_prepush.systems.execute import Corrections, ExecutionConfig, ExecutionConfigError, Executor
-from drake_prepush.systems.planfile import parse_plan
 from drake_prepush.systems.station import SimulationError, build_station
 
 
@@ -31,7 +30,7 @@ def test_grasp_holds_the_object_still(name, station_of):
 
 @pytest.mark.slow
 def test_push_on_the_floor_reaches_the_planned_state(square, station_of):
-    plan = parse_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
+    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
     result = Executor(station_of("sim_square")).run(plan)
     assert result.failure is None
     assert result.segments[0].deviation < 2e-4
@@ -43,7 +42,7 @@ def test_push_on_the_floor_reaches_the_planned_state(square, station_of):
 
 @pytest.mark.slow
 def test_open_loop_moves_the_pad_the_planned_way(square, station_of):
-    plan = parse_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
+    plan = executable_plan(handmade_plan(square, [0.0, 0.0, 0.0], [("left_wall", 0.008, 0.5, 0.0, 0.0)]))
     result = Executor(station_of("sim_square"), ExecutionConfig(mode="open")).run(plan)
     moved = np.array(result.final_state) - np.array(result.achieved_initial)
     # Open loop the arm's compliance loses some travel, but the direction is the plan's.
@@ -54,7 +53,7 @@ def test_open_loop_moves_the_pad_the_planned_way(square, station_of):
 @pytest.mark.slow
 def test_two_pushers_on_the_t_shape(station_of):
     scenario = load_scenario("sim_t_shape")
-    plan = parse_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
+    plan = executable_plan(handmade_plan(scenario, [0.008, 0.0, 0.0],
                                     [("left_wall", 0.006, 0.5, 0.0, 0.0), ("right_wall", 0.004, 0.5, 0.0, 0.0)]))
     result = Executor(station_of("sim_t_shape")).run(plan)
     assert [s.pusher for s in result.segments] == ["left_wall", "right_wall"]
@@ -78,7 +77,7 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
                      status="handmade", solve_time_s=0.0, pushers=[1], twists=[[0.0, 0.01, 0.0]],
                      durations=[0.5])
     with pytest.raises(SimulationError, match="out of the grasp|left the pinch|tilted") as caught:
-        Executor(build_station(scenario)).run(parse_plan(plan))
+        Executor(build_station(scenario)).run(executable_plan(plan))
     partial = caught.value.result
     assert partial.failure and partial.log and partial.sim_time_s < 1.0
     # Through the command line: exit code 1, a clear line, the log file written.
@@ -101,7 +100,7 @@ def test_a_still_segment_is_skipped_not_executed(square, station_of):
                      status="handmade", solve_time_s=0.0,
                      pushers=[segment["pusher"], square.pusher_index("ceiling")],
                      twists=[segment["twist"], [0.0, 0.0, 0.0]], durations=[segment["duration_s"], 0.5])
-    result = Executor(station_of("sim_square")).run(parse_plan(plan))
+    result = Executor(station_of("sim_square")).run(executable_plan(plan))
     assert result.failure is None
     assert [s.skipped for s in result.segments] == [False, True]
     assert result.segments[1].achieved_start == result.segments[1].achieved_end
@@ -130,7 +129,7 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
                      solve_time_s=0.0, pushers=[segment["pusher"]], twists=[segment["twist"]],
                      durations=[segment["duration_s"]])
     station = station_of("sim_square")
-    result = Executor(station, ExecutionConfig(last_target="plan")).run(parse_plan(plan))
+    result = Executor(station, ExecutionConfig(last_target="plan")).run(executable_plan(plan))
     assert result.failure is None
     assert result.finish["pusher"] == "ceiling", result.finish
     assert result.finish["distance_before"] > 5e-4
@@ -141,7 +140,7 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
     # Without the finish the error stays.
     plain = Executor(station, ExecutionConfig(last_target="plan",
                                               corrections=Corrections(finish_elsewhere=False)))
-    unfinished = plain.run(parse_plan(plan))
+    unfinished = plain.run(executable_plan(plan))
     assert unfinished.finish == {} and unfinished.goal_distance > 5e-4
 
 
