@@ -18,48 +18,12 @@ when their method runs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
-import numpy as np
-
 from drake_prepush.errors import InputError
-
-if TYPE_CHECKING:
-    from drake_prepush.scenario import Scenario
-
-
-@dataclass(frozen=True)
-class Problem:
-    """A checked planning problem: states are (x m, z m, theta rad), the pad centre in the object frame."""
-
-    scenario: Scenario
-    start: np.ndarray  # (3,)
-    goal: np.ndarray   # (3,)
-    steps: int         # N push segments
-
-
-def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goal", "steps")) -> Problem:
-    """The Problem, or a PrepushError naming the field (`names`: how the caller calls start, goal, steps)."""
-    from drake_prepush.plan import require_grasp
-    from drake_prepush.scenario import check_pose
-
-    start_name, goal_name, steps_name = names
-    region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
-    start = np.array(scenario.problem.start if start is None else start, dtype=float)
-    goal = np.array(scenario.problem.goal if goal is None else goal, dtype=float)
-    check_pose(region, start, limit, start_name)
-    check_pose(region, goal, limit, goal_name)
-    require_grasp(scenario, start, start_name)
-    require_grasp(scenario, goal, goal_name)
-    steps = scenario.problem.num_steps if steps is None else steps
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise InputError(f"{steps_name} = {steps!r}: expected an integer N >= 1")
-    return Problem(scenario, start, goal, int(steps))
+from drake_prepush.plan.problem import Problem, problem
 
 
 def _nlp(scenario, start, goal, *, steps, **options):
-    from drake_prepush.nlp.relax import plan_nlp
+    from drake_prepush.nlp import plan_nlp
     return plan_nlp(scenario, start, goal, steps=steps, **options)
 
 

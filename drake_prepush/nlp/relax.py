@@ -52,8 +52,8 @@ from drake_prepush.nlp.guess import initial_guess, restart_waypoints, sharpen_pr
 from drake_prepush.nlp.options import VARIABLE_SETS, Options
 from drake_prepush.nlp.rounding import fewer_switch_sequences, polish_candidates, rounded_rollout
 from drake_prepush.nlp.solver import SolveError, SolverSettings, cached_program, run
-from drake_prepush.plan import make_plan, plan_cost, require_grasp
-from drake_prepush.scenario import Scenario, check_pose
+from drake_prepush.plan import make_plan, plan_cost, problem
+from drake_prepush.scenario import Scenario
 
 BLEND_ITERATIONS = 30   # major iterations of the stage-1 blend (a warm start only)
 NEIGHBOURS = 12         # polishes of pusher sequences one segment from the roundings (`neighbour_sequences`)
@@ -61,20 +61,6 @@ CONSTANT_SEQUENCES = 4  # polishes of single-pusher sequences when the Eq. 10 ro
 CONSTANT_MAJOR_ITERATIONS = 100  # their SNOPT major-iteration limit (no resume)
 SWITCH_POLISHES = 0     # after a plan reaches the goal: polishes of sequences with fewer switches next to it
                         # (off by default: it would mask the KL term's own effect, `prepush experiment switching`)
-
-
-def _validated_problem(scenario, start, goal, steps):
-    region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
-    start = scenario.problem.start if start is None else np.asarray(start, dtype=float)
-    goal = scenario.problem.goal if goal is None else np.asarray(goal, dtype=float)
-    check_pose(region, start, limit, "start")
-    check_pose(region, goal, limit, "goal")
-    require_grasp(scenario, start, "start")
-    require_grasp(scenario, goal, "goal")
-    steps = scenario.problem.num_steps if steps is None else steps
-    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
-        raise InputError(f"steps = {steps!r}: expected an integer N >= 1")
-    return np.array(start, float), np.array(goal, float), int(steps)
 
 
 def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
@@ -112,7 +98,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
         raise InputError(f"constant_sequences = {constant_sequences!r}: expected an integer >= 0")
     if variables not in VARIABLE_SETS:
         raise InputError(f"variables {variables!r}: expected one of {', '.join(VARIABLE_SETS)}")
-    start, goal, steps = _validated_problem(scenario, start, goal, steps)
+    checked = problem(scenario, start, goal, steps)
+    start, goal, steps = checked.start, checked.goal, checked.steps
     settings = replace(settings or SolverSettings(), solver=solver)
     base = options or Options()
     base = replace(base, variables=variables, num_steps=steps, horizon_s=horizon_s or base.horizon_s,

@@ -18,9 +18,10 @@ from drake_prepush.plan.file import (
 from drake_prepush.plan.model import (
     CONE_REL_TOL, EXACT_REL_TOL, ROLLOUT_TOL, SCHEMA, PlanError, plan_cost, require_grasp, rollout, summary_lines,
     switch_count)
+from drake_prepush.plan.problem import Problem, problem
 
 __all__ = [
     "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "CheckReport", "ExecutablePlan", "PlanError",
-    "PlanSegment", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
-    "load_executable", "load_plan", "make_plan", "plan_cost", "require_grasp", "rollout", "segments_leaving_region",
+    "PlanSegment", "Problem", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
+    "load_executable", "load_plan", "make_plan", "plan_cost", "problem", "require_grasp", "rollout", "segments_leaving_region",
     "station_scenario_for", "summary_lines", "switch_count", "validate_plan", "write_plan"]
