@@ -1,6 +1,6 @@
 """Benchmark issue 4: relaxation vs exact MINLP on every bundled numerical-study object.
 
-For each object it runs `drake_prepush.minlp.exact.compare` (the same rows as
+For each object it runs `drake_prepush.experiments.compare.compare` (the same rows as
 `prepush compare`) on K seeded instances at N = 3 with the scenario's four
 pushers, and prints one summary line per object: the fraction of instances
 where the relaxation's rounded plan is within 1% of the exact cost, the misses
@@ -24,11 +24,11 @@ import argparse
 import json
 import sys
 
-from drake_prepush.minlp import exact, scip
 from drake_prepush.commands.compare import summary_lines
+from drake_prepush.experiments.common import OBJECTS
+from drake_prepush.experiments.compare import compare, summarise
+from drake_prepush.minlp import scip
 from drake_prepush.scenario import load_scenario
-
-OBJECTS = ("square", "t_shape", "l_shape")
 
 
 def main(argv=None) -> int:
@@ -47,17 +47,17 @@ def main(argv=None) -> int:
     scip_objects = [name for name in args.scip.split(",") if name] if scip.available() else []
     for name in [n for n in args.objects.split(",") if n]:
         scenario = load_scenario(name)
-        rows = exact.compare(scenario, args.instances, args.seed, scip_solver=False)
-        summary = exact.summarise(rows)
+        rows = compare(scenario, args.instances, args.seed, scip_solver=False)
+        summary = summarise(rows)
         results[name] = {"rows": rows, "summary": summary}
         print(f"== {name}: {args.instances} instances, seed {args.seed}, N = {scenario.problem.num_steps}, "
               f"{len(scenario.pushers)} pushers")
         for line in summary_lines(summary):
             print(f"   {line}")
         if name in scip_objects:
-            rows = exact.compare(scenario, args.scip_instances, args.scip_seed, scip_solver=True,
+            rows = compare(scenario, args.scip_instances, args.scip_seed, scip_solver=True,
                                  scip_time_s=args.scip_time)
-            summary = exact.summarise(rows)
+            summary = summarise(rows)
             results[f"{name}+scip"] = {"rows": rows, "summary": summary}
             print(f"== {name} with SCIP: {args.scip_instances} instances, seed {args.scip_seed}, "
                   f"{args.scip_time:g} s each")

@@ -28,7 +28,6 @@ Exit codes: 0 done; 2 bad input.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -71,14 +70,6 @@ def _cell(value) -> str:
     if isinstance(value, list):
         return json.dumps(value)
     return str(value)
-
-
-def write_csv(rows: list[dict], path: Path) -> None:
-    with open(path, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=COLUMNS, extrasaction="ignore")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({key: _cell(row.get(key)) for key in COLUMNS})
 
 
 TABLE = [("#", "instance"), ("relaxed seq", "relaxed_sequence"), ("relaxed cost", "relaxed_cost"),
@@ -140,7 +131,8 @@ def write_table(rows: list[dict], summary: dict, scenario_name: str, path: Path)
 
 
 def run(args) -> int:
-    from drake_prepush.minlp import exact, scip
+    from drake_prepush.experiments import common, compare
+    from drake_prepush.minlp import scip
 
     if args.instances < 1:
         raise InputError(f"--instances {args.instances}: expected an integer K >= 1")
@@ -161,12 +153,12 @@ def run(args) -> int:
               f" ({_cell(row['relaxed_time_s'])} s); B&B {row['bnb_sequence'] or '-'} cost {_cell(row['bnb_cost'])}"
               f" ({row['bnb_time_s']:.3g} s, {row['bnb_nodes']} nodes){scip_text}", flush=True)
 
-    rows = exact.compare(scenario, args.instances, args.seed, steps=args.steps, scip_solver=use_scip,
+    rows = compare.compare(scenario, args.instances, args.seed, steps=args.steps, scip_solver=use_scip,
                          scip_time_s=args.scip_time, bnb_budget_s=args.bnb_time, progress=progress)
-    summary = exact.summarise(rows)
+    summary = compare.summarise(rows)
     csv_path = out / f"compare_{scenario.name}.csv"
     table_path = out / f"compare_{scenario.name}.md"
-    write_csv(rows, csv_path)
+    common.write_csv(csv_path, rows, columns=COLUMNS)
     write_table(rows, summary, scenario.name, table_path)
     for line in summary_lines(summary):
         print(line)

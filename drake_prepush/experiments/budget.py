@@ -291,11 +291,7 @@ def report(out_dir, settings: dict, workers: int) -> tuple[list, list, list, lis
 def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, cap_s: float | None = None,
                starts: int | None = None, objects=None) -> common.ExperimentResult:
     """Runs the budget experiment and writes budget_runs.csv (raw), budget.csv, budget.md/.png/.json."""
-    from drake_prepush.scenario import load_scenario
-
-    began = time.perf_counter()
-    code = common.code_version()          # what the workers import
-    out_dir = common.prepare_out_dir(out_dir)
+    run = common.start_run(NAME, out_dir, quick, workers, seed)
     settings = settings_for(quick, cap_s, starts)
     if objects:
         settings["objects"] = list(objects)
@@ -303,22 +299,18 @@ def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *,
     if not cap > 0.01:
         raise common.InputError(f"cap_s = {cap}: expected a budget cap above 0.01 s")
     tasks, start_distance = [], {}
-    for obj in settings["objects"]:
-        scenario = load_scenario(obj)
+    for obj, scenario, poses in common.object_starts(NAME, seed, settings["objects"], settings["starts"]):
         goal = scenario.problem.goal
-        for index, start in enumerate(common.holding_starts(scenario, settings["starts"],
-                                                            common.task_seed(seed, NAME, obj))):
+        for index, start in enumerate(poses):
             start_distance[(obj, index)] = scenario.goal_distance(start, goal)
             for method in ("rrt", "nlp"):      # RRT first: the long tasks start early
                 tasks.append({"object": obj, "instance": index, "method": method, "start": start.tolist(),
                               "goal": goal.tolist(), "cap_s": cap, "iteration_limits": settings["iteration_limits"],
                               "seed": common.task_seed(seed, NAME, obj, index)})
-    results = common.parallel_map(_run_task, tasks, workers, NAME, preload=("drake_prepush.nlp.relax", "drake_prepush.rrt"))
+    results = run.map(_run_task, tasks, preload=("drake_prepush.nlp.relax", "drake_prepush.rrt"))
     raw = [row for rows in results for row in rows]
     starts_of = {(t["object"], t["instance"]): t["start"] for t in tasks}
     for row in raw:
         row["start_distance"] = start_distance[(row["object"], row["instance"])]
         row["start"] = starts_of[(row["object"], row["instance"])]
-    common.write_csv(out_dir / f"{NAME}_runs.csv", raw)
-    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
-                                    quick=quick, seed=seed, began=began)
+    return run.finish(report, settings, raw, csv_name=f"{NAME}_runs")

@@ -36,6 +36,7 @@ import numpy as np
 from drake_prepush.errors import InputError, PrepushError
 
 OBJECTS = ("square", "t_shape", "l_shape")          # numerical study (mechanics.md 4.3)
+SIM_OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")   # simulated execution ([P] Table II)
 OBJECT_LABELS = {"square": "square", "t_shape": "T", "l_shape": "L",
                  "sim_square": "square (Table II)", "sim_t_shape": "T (Table II)",
                  "sim_l_shape": "L (Table II)"}
@@ -79,26 +80,39 @@ def _key_word(key) -> int:
     return int.from_bytes(str(key).encode()[:8].ljust(8, b"\0"), "little") & 0xFFFFFFFF
 
 
-def holding_starts(scenario, count: int, seed: int) -> np.ndarray:
-    """(count, 3) seeded start states, uniform in the pad region and |theta| <= limit, where the grasp
-    holds the object against gravity (grasp_margin > 0).
+def holding_starts(scenario, rng, count: int, *, theta_limit_rad: float | None = None,
+                   batch: int | None = None) -> np.ndarray:
+    """(count, 3) seeded start states, uniform in the pad region and |theta| <= theta_limit_rad (default:
+    the scenario's limit), where the grasp holds the object against gravity (grasp_margin > 0).
 
-    Candidates are drawn with geometry.sample_poses from default_rng(seed), as the
-    benchmarks do, and those where no push is possible (part of the T's stem, where
-    the pinch cannot carry the object's weight) are skipped, so every experiment
-    gets `count` usable starts and both planners see the same ones.
+    rng: a numpy Generator or a seed (np.random.default_rng(rng)). Candidates are drawn with
+    geometry.sample_poses, `batch` at a time (default 4 * count), and those where no push is possible
+    (part of the T's stem, where the pinch cannot carry the object's weight) are skipped, so every
+    experiment gets `count` usable starts, in draw order, and every planner sees the same ones.
     """
     from drake_prepush import geometry, mechanics
 
-    rng = np.random.default_rng(int(seed))
+    rng = np.random.default_rng(rng)
+    limit = scenario.problem.theta_limit_rad if theta_limit_rad is None else theta_limit_rad
+    batch = 4 * count if batch is None else batch
     chosen: list = []
     while len(chosen) < count:
-        for pose in geometry.sample_poses(scenario.pad_region, rng, 4 * count, scenario.problem.theta_limit_rad):
+        for pose in geometry.sample_poses(scenario.pad_region, rng, batch, limit):
             if mechanics.grasp_margin(scenario, pose[:2]) > 0:
                 chosen.append(pose)
                 if len(chosen) == count:
                     break
     return np.array(chosen)
+
+
+def object_starts(name: str, seed: int, objects, count: int):
+    """(object name, scenario, its `count` holding starts) per object, the starts seeded by
+    task_seed(seed, name, object): what the experiments that plan from seeded starts loop over."""
+    from drake_prepush.scenario import load_scenario
+
+    for obj in objects:
+        scenario = load_scenario(obj)
+        yield obj, scenario, holding_starts(scenario, task_seed(seed, name, obj), count)
 
 
 def with_pusher_friction(scenario, mu: float):
@@ -245,15 +259,20 @@ def _cell(value) -> Any:
     return value
 
 
-def write_csv(path: Path, rows: list[dict]) -> Path:
-    """Writes rows (dicts with the same keys) as CSV; floats at full precision, lists space-separated."""
+def write_csv(path: Path, rows: list[dict], columns: Sequence[str] | None = None) -> Path:
+    """Writes rows as CSV: the given columns (keys of a row not among them are left out), else every
+    key of the rows in first-seen order; floats at full precision, booleans 1/0, lists space-separated,
+    None and missing keys empty."""
     if not rows:
         raise PrepushError(f"{path}: no rows to write")
-    fields = list(rows[0])
-    for row in rows[1:]:
-        fields.extend(k for k in row if k not in fields)
+    if columns is not None:
+        fields = list(columns)
+    else:
+        fields = list(rows[0])
+        for row in rows[1:]:
+            fields.extend(k for k in row if k not in fields)
     with open(path, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=fields)
+        writer = csv.DictWriter(stream, fieldnames=fields, extrasaction="ignore")
         writer.writeheader()
         for row in rows:
             writer.writerow({k: _cell(row.get(k, "")) for k in fields})
@@ -353,6 +372,39 @@ def report_and_finish(name: str, out_dir: Path, report: Callable, *, settings: d
     header, rows, summary, notes, figure = report(out_dir, settings, workers)
     return finish(name, out_dir, settings=settings, workers=workers, notes=notes, header=header, rows=rows,
                   summary=summary, figure=figure, **finish_args)
+
+
+@dataclass
+class Run:
+    """One run of an experiment: its name, output folder, options, clock and the checkout its workers
+    import (`start_run`); `map` runs its tasks, `finish` writes the CSV and the report's files."""
+
+    name: str
+    out_dir: Path
+    quick: bool
+    workers: int
+    seed: int
+    began: float
+    code: dict
+
+    def map(self, function: Callable, tasks: Sequence, preload: Sequence[str] = (),
+            on_result: Callable | None = None) -> list:
+        return parallel_map(function, tasks, self.workers, self.name, on_result=on_result, preload=preload)
+
+    def finish(self, report: Callable, settings: dict, rows: list | None = None,
+               csv_name: str | None = None) -> ExperimentResult:
+        """Writes `rows` to csv_name.csv (default NAME.csv; none when rows is None), then the report."""
+        if rows is not None:
+            write_csv(self.out_dir / f"{csv_name or self.name}.csv", rows)
+        return report_and_finish(self.name, self.out_dir, report, settings=settings, workers=self.workers,
+                                 code=self.code, quick=self.quick, seed=self.seed, began=self.began)
+
+
+def start_run(name: str, out_dir, quick: bool, workers: int, seed: int) -> Run:
+    began = time.perf_counter()
+    code = code_version()          # what the workers import
+    return Run(name=name, out_dir=prepare_out_dir(out_dir), quick=quick, workers=workers, seed=seed,
+               began=began, code=code)
 
 
 def write_started(out_dir: Path, name: str, *, quick: bool, workers: int, seed: int, settings: dict, code: dict,

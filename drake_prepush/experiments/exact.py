@@ -1,8 +1,8 @@
 """exact: the exact mixed-integer program (branch-and-bound, SCIP) against the entropy relaxation.
 
 Per object (square, T, L), `instances` seeded start/goal pairs from
-`drake_prepush.minlp.exact.sample_instances` (pad positions where the grasp holds,
-|theta| <= 0.2 rad), each run through `drake_prepush.minlp.exact.compare` (issue 4,
+`experiments.compare.sample_instances` (pad positions where the grasp holds,
+|theta| <= 0.2 rad), each run through `experiments.compare.compare` (issue 4,
 the function behind `prepush compare`): the relaxation (`plan_nlp`, rounded and
 polished), the exact program of Eq. 6-8 by branch-and-bound (SNOPT node
 solves, LOCAL bounds) and, when pyscipopt is installed, by SCIP warm-started
@@ -14,36 +14,19 @@ workers share them; N = 3, four pushers, the paper's weights.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from drake_prepush.experiments import common
+from drake_prepush.experiments import common, compare
 
 NAME = "exact"
-
-
-def _exact_module():
-    """drake_prepush.minlp.exact with its compare(), or a clear error naming what is missing."""
-    try:
-        from drake_prepush.minlp import exact
-    except ImportError as error:
-        raise common.ExperimentUnavailable(
-            f"experiment exact needs drake_prepush.minlp.exact (issue 4), which does not import here: {error}") from None
-    for name in ("compare", "sample_instances"):
-        if not hasattr(exact, name):
-            raise common.ExperimentUnavailable(
-                f"experiment exact needs drake_prepush.minlp.exact.{name} (issue 4), which is not in this checkout yet")
-    return exact
 
 
 def _task(task: dict) -> dict:
     from drake_prepush.scenario import load_scenario
 
-    exact = _exact_module()
     scenario = load_scenario(task["object"])
     pair = (np.array(task["start"]), np.array(task["goal"]))
-    row = exact.compare(scenario, 1, task["seed"], steps=task["steps"], scip_solver=task["scip"],
+    row = compare.compare(scenario, 1, task["seed"], steps=task["steps"], scip_solver=task["scip"],
                         scip_time_s=task["scip_time_s"], bnb_budget_s=task["bnb_time_s"], pairs=[pair])[0]
     row = {"object": task["object"], **row, "instance": task["instance"]}
     for key in ("scip_sequence", "scip_cost", "scip_goal_distance", "scip_reached", "scip_status", "scip_time_s",
@@ -58,13 +41,13 @@ def _flag(text: str) -> bool:
 
 
 def _exact_reached(row: dict) -> bool:
-    """exact.exact_reached on a CSV row (strings)."""
+    """compare.exact_reached on a CSV row (strings)."""
     typed = {"exact_cost": None if row["exact_cost"] == "" else common.number(row["exact_cost"])}
     for prefix in ("bnb", "scip"):
         cost = row.get(f"{prefix}_cost", "")
         typed[f"{prefix}_cost"] = None if cost == "" else common.number(cost)
         typed[f"{prefix}_reached"] = _flag(row.get(f"{prefix}_reached", ""))
-    return _exact_module().exact_reached(typed)
+    return compare.exact_reached(typed)
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
@@ -155,8 +138,8 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     worse = [r for r in csv_rows if not _flag(r["within_tol"])]
     short = [r for r in worse if not _exact_reached(r)]
     switching = [r for r in short if _flag(r["relaxed_reached"])
-                 and _exact_module().sequence_switches(r["relaxed_sequence"])
-                 > _exact_module().sequence_switches(r["bnb_sequence"])]
+                 and compare.sequence_switches(r["relaxed_sequence"])
+                 > compare.sequence_switches(r["bnb_sequence"])]
     summary.append(f"Where the exact plan reaches the goal ({len(reaching)}/{n} instances) the relaxation is within "
                    f"1% on {sum(_flag(r['within_tol']) for r in reaching)}/{len(reaching)}. In {len(short)} of the "
                    f"{len(worse)} misses the exact optimum stops short of the goal (a switch costs lambda_kl in "
@@ -180,10 +163,7 @@ def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, 
     from drake_prepush.minlp import scip
     from drake_prepush.scenario import load_scenario
 
-    exact = _exact_module()
-    began = time.perf_counter()
-    code = common.code_version()          # what the workers import
-    out_dir = common.prepare_out_dir(out_dir)
+    run = common.start_run(NAME, out_dir, quick, workers, seed)
     settings = {"objects": list(objects or (["square"] if quick else common.OBJECTS)),
                 "instances": instances or (1 if quick else 10), "N": steps,
                 "scip": bool(scip.available()), "scip_time_s": float(scip_time_s or (5.0 if quick else 30.0)),
@@ -191,13 +171,11 @@ def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, 
     tasks = []
     for obj in settings["objects"]:
         scenario = load_scenario(obj)
-        for index, (start, goal) in enumerate(exact.sample_instances(scenario, settings["instances"],
+        for index, (start, goal) in enumerate(compare.sample_instances(scenario, settings["instances"],
                                                                      common.task_seed(seed, NAME, obj))):
             tasks.append({"object": obj, "instance": index, "start": start.tolist(), "goal": goal.tolist(),
                           "steps": steps, "scip": settings["scip"], "scip_time_s": settings["scip_time_s"],
                           "bnb_time_s": settings["bnb_time_s"], "seed": common.task_seed(seed, NAME, obj, index)})
-    rows = common.parallel_map(_task, tasks, workers, NAME,
-                               preload=("drake_prepush.nlp.relax", "drake_prepush.minlp.exact", "drake_prepush.minlp.scip"))
-    common.write_csv(out_dir / f"{NAME}.csv", rows)
-    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
-                                    quick=quick, seed=seed, began=began)
+    rows = run.map(_task, tasks, preload=("drake_prepush.nlp.relax", "drake_prepush.minlp.exact",
+                                          "drake_prepush.minlp.scip", "drake_prepush.experiments.compare"))
+    return run.finish(report, settings, rows)

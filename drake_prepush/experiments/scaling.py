@@ -212,20 +212,14 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
 
 def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, starts: int | None = None,
                 objects=None, steps=None, pushers=None) -> common.ExperimentResult:
-    from drake_prepush.scenario import load_scenario
-
-    began = time.perf_counter()
-    code = common.code_version()          # what the workers import
-    out_dir = common.prepare_out_dir(out_dir)
+    run = common.start_run(NAME, out_dir, quick, workers, seed)
     settings = {"objects": list(objects or (["square"] if quick else common.OBJECTS)),
                 # 3 starts per object in the full run: at N = 40 one solve takes minutes on this shared machine.
                 "starts": starts or (1 if quick else 3),
                 "N": list(steps or (QUICK_STEPS if quick else STEPS)),
                 "M": list(pushers or (QUICK_PUSHERS if quick else PUSHERS)), "variables": "xi-p-P-T"}
     tasks = []
-    for obj in settings["objects"]:
-        scenario = load_scenario(obj)
-        poses = common.holding_starts(scenario, settings["starts"], common.task_seed(seed, NAME, obj))
+    for obj, scenario, poses in common.object_starts(NAME, seed, settings["objects"], settings["starts"]):
         jobs = [("steps", N, 4) for N in settings["N"]] + [("pushers", 3, M) for M in settings["M"]]
         for sweep, N, M in jobs:
             for index, start in enumerate(poses):
@@ -234,11 +228,8 @@ def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *
                               "seed": common.task_seed(seed, NAME, obj, index)})
     # Largest programs first so the two workers finish together.
     order = sorted(range(len(tasks)), key=lambda i: -tasks[i]["N"] * tasks[i]["M"])
-    results = common.parallel_map(_task, [tasks[i] for i in order], workers, NAME,
-                               preload=("drake_prepush.nlp.relax",))
+    results = run.map(_task, [tasks[i] for i in order], preload=("drake_prepush.nlp.relax",))
     rows = [None] * len(tasks)
     for position, index in enumerate(order):
         rows[index] = results[position]
-    common.write_csv(out_dir / f"{NAME}.csv", rows)
-    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
-                                    quick=quick, seed=seed, began=began)
+    return run.finish(report, settings, rows)

@@ -25,7 +25,6 @@ import numpy as np
 from drake_prepush.experiments import common
 
 NAME = "simulation"
-OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")
 THRESHOLDS = (5e-4, 6e-3)
 THETA_LIMIT_RAD = 0.2
 MIN_SEPARATION_M = 0.01
@@ -233,7 +232,7 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
 def settings_for(quick: bool, objects=None, pairs_per_object=None, methods=("nlp", "rrt"), rrt_budget_s=None,
                  force_margin=None) -> dict:
     """The run's settings: the defaults of the full (or quick) run, with the given overrides."""
-    return {"objects": list(objects or (["sim_square"] if quick else OBJECTS)),
+    return {"objects": list(objects or (["sim_square"] if quick else common.SIM_OBJECTS)),
             "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
             "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
             "force_margin": float(FORCE_MARGIN if force_margin is None else force_margin),
@@ -245,11 +244,10 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
                    force_margin: float | None = None) -> common.ExperimentResult:
     from drake_prepush.scenario import load_scenario
 
-    began = time.perf_counter()
-    code = common.code_version()          # what the workers import
-    out_dir = common.prepare_out_dir(out_dir)
+    run = common.start_run(NAME, out_dir, quick, workers, seed)
+    out_dir = run.out_dir
     settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s, force_margin)
-    common.write_started(out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings, code=code,
+    common.write_started(out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings, code=run.code,
                          tasks=settings["pairs"] * len(settings["objects"]) * len(settings["methods"]))
     chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
               for obj in settings["objects"]}
@@ -283,13 +281,11 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
 
     if done:
         print(f"[{NAME}] resuming: {len(done)} runs kept from {previous}", file=sys.stderr)
-    fresh = common.parallel_map(_task, [tasks[i] for i in todo], workers, NAME, on_result=keep_partial,
-                               preload=("drake_prepush.nlp.relax", "drake_prepush.rrt", "drake_prepush.systems.execute",
+    fresh = run.map(_task, [tasks[i] for i in todo], on_result=keep_partial,
+                    preload=("drake_prepush.nlp.relax", "drake_prepush.rrt", "drake_prepush.systems.execute",
                                         "drake_prepush.systems.planfile", "drake_prepush.systems.station"))
     for position, index in enumerate(todo):
         done[index] = fresh[position]
     rows = [done[i] for i in range(len(tasks))]
     (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
-    common.write_csv(out_dir / f"{NAME}.csv", rows)
-    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
-                                    quick=quick, seed=seed, began=began)
+    return run.finish(report, settings, rows)

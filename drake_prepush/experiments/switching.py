@@ -192,18 +192,12 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
 
 def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, starts: int | None = None,
                   objects=None, mus=None, steps=None) -> common.ExperimentResult:
-    from drake_prepush.scenario import load_scenario
-
-    began = time.perf_counter()
-    code = common.code_version()          # what the workers import
-    out_dir = common.prepare_out_dir(out_dir)
+    run = common.start_run(NAME, out_dir, quick, workers, seed)
     settings = {"objects": list(objects or common.OBJECTS), "starts": starts or (1 if quick else 10),
                 "mu": [float(m) for m in (mus or (QUICK_MU_GRID if quick else MU_GRID))],
                 "N": list(steps or (3,)), "lambda_kl": [0.0, LAMBDA_KL]}
     tasks = []
-    for obj in settings["objects"]:
-        scenario = load_scenario(obj)
-        poses = common.holding_starts(scenario, settings["starts"], common.task_seed(seed, NAME, obj))
+    for obj, scenario, poses in common.object_starts(NAME, seed, settings["objects"], settings["starts"]):
         for N in settings["N"]:
             for mu in settings["mu"]:
                 for index, start in enumerate(poses):
@@ -211,8 +205,4 @@ def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0,
                         tasks.append({"object": obj, "N": N, "mu": mu, "lambda_kl": lam, "instance": index,
                                       "start": start.tolist(), "goal": scenario.problem.goal.tolist(),
                                       "seed": common.task_seed(seed, NAME, obj, index)})
-    rows = common.parallel_map(_task, tasks, workers, NAME,
-                               preload=("drake_prepush.nlp.relax",))
-    common.write_csv(out_dir / f"{NAME}.csv", rows)
-    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
-                                    quick=quick, seed=seed, began=began)
+    return run.finish(report, settings, run.map(_task, tasks, preload=("drake_prepush.nlp.relax",)))

@@ -134,26 +134,16 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
 
 def run_variables(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, starts: int | None = None,
                   objects=None, steps: int = 3) -> common.ExperimentResult:
-    from drake_prepush.scenario import load_scenario
-
-    began = time.perf_counter()
-    code = common.code_version()          # what the workers import
-    out_dir = common.prepare_out_dir(out_dir)
+    run = common.start_run(NAME, out_dir, quick, workers, seed)
     # Quick: the square and one start; single shooting takes 10-40 s per solve on a loaded machine.
     objects = objects or (["square"] if quick else common.OBJECTS)
     settings = {"objects": list(objects), "starts": starts or (1 if quick else 20), "N": steps,
                 "variable_sets": list(VARIABLE_SETS), "solver": "snopt"}
     tasks = []
-    for obj in settings["objects"]:
-        scenario = load_scenario(obj)
-        poses = common.holding_starts(scenario, settings["starts"], common.task_seed(seed, NAME, obj))
+    for obj, scenario, poses in common.object_starts(NAME, seed, settings["objects"], settings["starts"]):
         for index, start in enumerate(poses):
             for variables in VARIABLE_SETS:
                 tasks.append({"object": obj, "variables": variables, "instance": index, "start": start.tolist(),
                               "goal": scenario.problem.goal.tolist(), "steps": steps,
                               "seed": common.task_seed(seed, NAME, obj, index)})
-    rows = common.parallel_map(_task, tasks, workers, NAME,
-                               preload=("drake_prepush.nlp.relax",))
-    common.write_csv(out_dir / f"{NAME}.csv", rows)
-    return common.report_and_finish(NAME, out_dir, report, settings=settings, workers=workers, code=code,
-                                    quick=quick, seed=seed, began=began)
+    return run.finish(report, settings, run.map(_task, tasks, preload=("drake_prepush.nlp.relax",)))

@@ -40,6 +40,8 @@ from pydrake.solvers import (IpoptSolver, MathematicalProgram, MathematicalProgr
                              SolutionResult, SolverOptions)
 from pydrake.symbolic import Variable
 
+from drake_prepush.minlp.solution import solution_getter
+
 # Solution results that mean "this node has no feasible point the solver could find".
 _INFEASIBLE = (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded)
 
@@ -168,11 +170,7 @@ class BnbResult:
         """Values of original variables (a Variable or an array of them) at the incumbent."""
         if self.solution is None:
             raise ValueError(f"branch-and-bound found no feasible point (status {self.status})")
-        index = {v.get_id(): i for i, v in enumerate(self.decision_variables)}
-        if isinstance(variables, Variable):
-            return float(self.solution[index[variables.get_id()]])
-        array = np.asarray(variables, dtype=object)
-        return np.vectorize(lambda v: self.solution[index[v.get_id()]], otypes=[float])(array)
+        return solution_getter(self.decision_variables, self.solution)(variables)
 
 
 @dataclass(order=True)

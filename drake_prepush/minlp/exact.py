@@ -39,43 +39,31 @@ Solvers:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from pydrake.solvers import SolutionResult
-
 from drake_prepush import mechanics
 from drake_prepush.nlp import program as formulation
 from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
+from drake_prepush.minlp.solution import solution_getter
 from drake_prepush.errors import InputError
 from drake_prepush.nlp.program import Options, Program, build_program
-from drake_prepush.plan import make_plan, plan_cost, switch_count
+from drake_prepush.plan import make_plan, plan_cost, require_grasp
 from drake_prepush.scenario import Scenario, check_pose
 
 EXACT_SOLVERS = ("bnb", "scip")
 
 
-def region_binaries_supported() -> bool:
-    """True when the builder can encode non-convex containment with binary region variables."""
-    return "region" in {f.name for f in dataclasses.fields(Options)}
-
-
 def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
                   base: Options | None = None) -> Options:
     """Builder options of the exact program: integer p and, for non-convex objects, binary regions."""
-    options = replace(base or Options(), variables=variables, num_steps=int(steps), integer=True, pushers=None)
-    if "vectorised" in {f.name for f in dataclasses.fields(Options)}:
-        # The symbolic build of the cone: SCIP needs expressions (a Python evaluator has none),
-        # and the builder measured it faster for SNOPT as well.
-        options = replace(options, vectorised=False)
+    # The symbolic build of the cone (vectorised=False): SCIP needs expressions (a Python evaluator
+    # has none), and the builder measured it faster for SNOPT as well.
+    options = replace(base or Options(), variables=variables, num_steps=int(steps), integer=True, pushers=None,
+                      vectorised=False)
     if not scenario.pad_region.is_convex:
-        if not region_binaries_supported():
-            raise InputError(
-                f"scenario {scenario.name}: the exact program of a non-convex object needs binary region "
-                "variables (Eq. 8), which this formulation.build_program does not provide")
         options = replace(options, region="binary")
     return options
 
@@ -110,10 +98,8 @@ def _validated(scenario: Scenario, start, goal, steps):
     goal = scenario.problem.goal if goal is None else np.asarray(goal, dtype=float)
     check_pose(scenario.pad_region, start, limit, "start")
     check_pose(scenario.pad_region, goal, limit, "goal")
-    from drake_prepush import plan as plan_module
-    if hasattr(plan_module, "require_grasp"):   # as for the relaxation: no planner starts where it slips
-        plan_module.require_grasp(scenario, start, "start")
-        plan_module.require_grasp(scenario, goal, "goal")
+    require_grasp(scenario, start, "start")     # as for the relaxation: no planner starts where it slips
+    require_grasp(scenario, goal, "goal")
     steps = scenario.problem.num_steps if steps is None else steps
     if isinstance(steps, bool) or int(steps) != steps or steps < 1:
         raise InputError(f"steps = {steps!r}: expected an integer N >= 1")
@@ -128,7 +114,7 @@ def _solution_arrays(program: Program, get) -> dict:
     return {"p": p, "lam": program.lam_values(get), "speed": speed, "T": T}
 
 
-def _plan_from(program: Program, arrays: dict, start, goal, *, solver: str, status: str, time_s: float,
+def plan_from(program: Program, arrays: dict, start, goal, *, solver: str, status: str, time_s: float,
                extra: dict) -> dict:
     """The executed plan of a binary solution: rebuild each twist at its rolled-out state, then check."""
     from drake_prepush.nlp.relax import rounded_rollout
@@ -238,7 +224,7 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
         polished = polish_leaf(program, result.solution, solver)
         if polished is not None:
             extra["polished_objective"] = polished[0]
-            get = _getter(program.prog, polished[1])
+            get = solution_getter(program.prog.decision_variables(), polished[1])
     elapsed, cpu = time.perf_counter() - began, time.process_time() - began_cpu
     extra["cpu_time_s"] = cpu
     arrays = _solution_arrays(program, get) if get is not None else None
@@ -256,19 +242,6 @@ def polish_leaf(program: Program, values: np.ndarray, solver: str = "snopt"):
     start = np.asarray(values, dtype=float)
     cost = search.leaf(np.rint(start[search.relaxed.binary_index]), start)
     return (float(cost), search.best_x) if search.best_x is not None else None
-
-
-def _getter(prog, values: np.ndarray):
-    """GetSolution-like access to `values` (in prog.decision_variables() order)."""
-    index = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}
-
-    def get(variables):
-        if hasattr(variables, "get_id"):
-            return float(values[index[variables.get_id()]])
-        array = np.asarray(variables, dtype=object)
-        return np.vectorize(lambda v: values[index[v.get_id()]], otypes=[float])(array)
-
-    return get
 
 
 def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None, solver: str = "snopt",
@@ -315,7 +288,7 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     if not outcome.found:
         return _no_plan(scenario, start, goal, solver=outcome.solver, status=outcome.status,
                         time_s=outcome.time_s, extra=extra)
-    return _plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
+    return plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
                       time_s=outcome.time_s, extra=extra)
 
 
@@ -420,222 +393,3 @@ def region_rounding(program: Program):
 def _finite(value: float):
     """JSON-safe number: None for inf/nan (a plan file never holds a non-finite number)."""
     return float(value) if math.isfinite(value) else None
-
-
-def enumerate_sequences(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
-                        solver: str = "snopt", variables: str = "xi-p-P-T", base: Options | None = None,
-                        pushers=None) -> list[dict]:
-    """Every pusher sequence solved as the continuous NLP with p fixed (the exhaustive reference).
-
-    Each sequence is `build_program(..., pushers=sequence)` (the builder's fixed-pusher
-    variant, as the polish uses) from the paper's initial guess. That program has no
-    switching term, so lambda_kl * (switches of the sequence) is added to its objective,
-    as in the exact program. Returns one row per sequence: sequence, status,
-    objective (inf when the solve fails), time_s.
-    """
-    import itertools
-
-    from drake_prepush.nlp.relax import initial_guess
-    from drake_prepush.minlp.branch_and_bound import make_solver
-
-    start, goal, steps = _validated(scenario, start, goal, steps)
-    indices = range(len(scenario.pushers)) if pushers is None else pushers
-    node_solver = make_solver(solver)
-    options = solver_settings(solver)
-    rows = []
-    for sequence in itertools.product(indices, repeat=steps):
-        program = build_program(scenario, start, goal, replace(base or Options(), variables=variables,
-                                                                num_steps=steps, pushers=tuple(sequence)))
-        add_state_bounds(program)
-        initial_guess(program, start, goal)
-        began = time.perf_counter()
-        result = node_solver.Solve(program.prog, program.prog.initial_guess(), options)
-        objective = result.get_optimal_cost() + scenario.weights.lambda_kl * switch_count(sequence)
-        # As in branch-and-bound: a point left at the iteration limit counts if it is feasible.
-        usable = result.is_success() or (
-            result.get_solution_result() == SolutionResult.kIterationLimit
-            and program.prog.CheckSatisfied(program.prog.GetAllConstraints(), result.get_x_val(), 1e-6))
-        rows.append({"sequence": tuple(int(m) for m in sequence), "status": result.get_solution_result().name,
-                     "objective": objective if usable else math.inf,
-                     "time_s": time.perf_counter() - began})
-    return rows
-
-
-# ----------------------------------------------------------------------------------------------------
-# Exact vs relaxed on seeded instances (issue 4). `prepush compare` prints and writes these rows.
-
-COMPARE_THETA_RAD = 0.2   # |theta| range of sampled starts and goals (the reference's, mechanics.md 4.2)
-
-
-def sample_instances(scenario: Scenario, count: int, seed: int,
-                     theta_rad: float = COMPARE_THETA_RAD) -> list[tuple[np.ndarray, np.ndarray]]:
-    """`count` seeded (start, goal) pairs: pad positions uniform in the pad region where the grasp
-    holds, theta uniform in +/- theta_rad (clipped to the scenario's limit)."""
-    from drake_prepush.geometry import sample_poses
-
-    rng = np.random.default_rng(seed)
-    limit = min(theta_rad, scenario.problem.theta_limit_rad)
-    pairs, held = [], []
-    while len(pairs) < count:
-        # Fixed-size draws, so the first k instances are the same whatever the count.
-        poses = sample_poses(scenario.pad_region, rng, 16, limit)
-        held += [np.asarray(pose, float) for pose in poses if mechanics.grasp_margin(scenario, pose[:2]) > 0]
-        while len(held) >= 2 and len(pairs) < count:
-            pairs.append((held.pop(0), held.pop(0)))
-    return pairs
-
-
-def _sequence(plan: dict | None) -> str:
-    if plan is None or not plan["segments"]:
-        return ""
-    return "-".join(str(segment["pusher"]) for segment in plan["segments"])
-
-
-def compare(scenario: Scenario, instances: int = 20, seed: int = 0, *, steps: int | None = None,
-            variables: str = "xi-p-P-T", scip_solver: bool | None = None, scip_time_s: float = 60.0,
-            bnb_budget_s: float = 60.0, tolerance: float = 0.01, pairs=None, progress=None) -> list[dict]:
-    """Relaxation vs exact program on seeded instances; one row (dict of plain values) per instance.
-
-    Per instance: the relaxation (`solve.plan_nlp`: relaxed solve, argmax rounding, polish,
-    rounded rollout), the exact program by branch-and-bound and, when SCIP is installed
-    (and `scip_solver` is not False), by SCIP warm-started from the branch-and-bound
-    incumbent. Costs are `plan_cost` of each method's plan (Eq. 6a on its rounded
-    rollout). `within_tol` is True when the relaxation's cost is at most (1 + tolerance)
-    times the best exact cost; `agree` when the pusher sequences are equal.
-    pairs: explicit (start, goal) pairs instead of sampled ones.
-    """
-    from drake_prepush.errors import PrepushError
-    from drake_prepush.nlp.relax import plan_nlp
-
-    steps = int(steps or scenario.problem.num_steps)
-    if scip_solver is None:
-        from drake_prepush.minlp import scip
-        scip_solver = scip.available()
-    pairs = sample_instances(scenario, instances, seed) if pairs is None else pairs
-    rows = []
-    for index, (start, goal) in enumerate(pairs):
-        row = {"scenario": scenario.name, "instance": index, "seed": seed, "steps": steps,
-               "start": [round(float(v), 6) for v in start], "goal": [round(float(v), 6) for v in goal]}
-        began_cpu = time.process_time()
-        try:
-            relaxed, _ = plan_nlp(scenario, start, goal, steps=steps, variables=variables)
-        except PrepushError as error:
-            relaxed = None
-            row["relaxed_error"] = str(error)
-        relaxed_cpu = time.process_time() - began_cpu
-        row.update(_plan_columns("relaxed", relaxed))
-        row["relaxed_cpu_s"] = relaxed_cpu
-
-        program = build_exact(scenario, start, goal, steps, variables)
-        bnb = solve_exact(program, "bnb", budget_s=bnb_budget_s, warm_plans=[relaxed] if relaxed else [])
-        bnb_plan = (_plan_from(program, bnb.arrays, start, goal, solver=bnb.solver, status=bnb.status,
-                               time_s=bnb.time_s, extra=bnb.extra) if bnb.found else None)
-        row.update(_plan_columns("bnb", bnb_plan))
-        row.update({"bnb_status": bnb.status, "bnb_time_s": bnb.time_s, "bnb_cpu_s": bnb.cpu_s,
-                    "bnb_nodes": bnb.extra["nodes"],
-                    "bnb_leaf_solves": bnb.extra["leaf_solves"], "bnb_bound": bnb.extra["bound"],
-                    "bnb_gap": bnb.extra["gap"]})
-        exact_costs = [row["bnb_cost"]]
-        if scip_solver:
-            outcome = solve_exact(program, "scip", budget_s=scip_time_s, warm=bnb.result)
-            scip_plan = (_plan_from(program, outcome.arrays, start, goal, solver=outcome.solver,
-                                    status=outcome.status, time_s=outcome.time_s, extra=outcome.extra)
-                         if outcome.found else None)
-            row.update(_plan_columns("scip", scip_plan))
-            row.update({"scip_status": outcome.status, "scip_time_s": outcome.result.time_s,
-                        "scip_nodes": outcome.extra["nodes"], "scip_bound": outcome.extra["bound"],
-                        "scip_gap": outcome.extra["gap"], "scip_certified": outcome.extra["certified"]})
-            # How far branch-and-bound's (local) answer can be from the global optimum: its
-            # objective against SCIP's global bound (same smoothed objective, SCIP's tolerances).
-            bound, local = outcome.extra["bound"], bnb.extra["objective"]
-            row["bnb_global_gap"] = (max(0.0, local - bound) / abs(local)
-                                     if bound is not None and local is not None and local != 0 else None)
-            exact_costs.append(row["scip_cost"])
-        exact_costs = [c for c in exact_costs if c is not None]
-        best = min(exact_costs) if exact_costs else None
-        row["exact_cost"] = best
-        row["exact_reached"] = exact_reached(row)
-        row["within_tol"] = (row["relaxed_cost"] is not None and best is not None
-                             and row["relaxed_cost"] <= (1.0 + tolerance) * best)
-        row["relaxed_minus_exact"] = (None if row["relaxed_cost"] is None or best is None
-                                      else row["relaxed_cost"] - best)
-        row["agree"] = bool(relaxed is not None and bnb_plan is not None
-                            and row["relaxed_sequence"] == row["bnb_sequence"])
-        row["time_ratio"] = (row["bnb_time_s"] / row["relaxed_time_s"]
-                             if row.get("relaxed_time_s") else None)
-        row["cpu_ratio"] = row["bnb_cpu_s"] / relaxed_cpu if relaxed_cpu > 0 else None
-        rows.append(row)
-        if progress:
-            progress(row)
-    return rows
-
-
-def sequence_switches(sequence: str) -> int:
-    """switch_count of a row's pusher sequence as written ("0-3-3"; "" for no plan)."""
-    return switch_count(sequence.split("-") if sequence else [])
-
-
-def exact_reached(row: dict) -> bool:
-    """Whether the exact plan, the lower-cost one of branch-and-bound's and SCIP's (row["exact_cost"]),
-    reaches the goal. With the paper's weights a switch costs lambda_kl = 0.1, more than stopping a few
-    centimetres short (lambda_s = 0.9 per metre), so Eq. 6a's optimum often stops short."""
-    best = row.get("exact_cost")
-    if best is None:
-        return False
-    for prefix in ("bnb", "scip"):
-        if row.get(f"{prefix}_cost") is not None and row[f"{prefix}_cost"] <= best:
-            return bool(row.get(f"{prefix}_reached"))
-    return False
-
-
-def _plan_columns(prefix: str, plan: dict | None) -> dict:
-    if plan is None:
-        return {f"{prefix}_sequence": "", f"{prefix}_cost": None, f"{prefix}_goal_distance": None,
-                f"{prefix}_reached": False, f"{prefix}_check_ok": False,
-                **({f"{prefix}_time_s": None} if prefix == "relaxed" else {})}
-    columns = {f"{prefix}_sequence": _sequence(plan), f"{prefix}_cost": plan_cost(plan),
-               f"{prefix}_goal_distance": plan["goal_distance"], f"{prefix}_reached": plan["reached"],
-               f"{prefix}_check_ok": "check_failures" not in plan}
-    if prefix == "relaxed":
-        columns["relaxed_time_s"] = plan["solve_time_s"]
-    return columns
-
-
-def summarise(rows: list[dict], tolerance: float = 0.01) -> dict:
-    """The issue's summary: fraction of instances within tolerance, median time ratio, medians."""
-    def median(values):
-        values = [v for v in values if v is not None]
-        return float(np.median(values)) if values else None
-
-    count = len(rows)
-    misses = [r for r in rows if not r["within_tol"] and r["relaxed_cost"] is not None]
-    reaching = [r for r in rows if exact_reached(r)]
-    return {
-        "instances": count,
-        # Eq. 6a's optimum need not reach the goal (a switch costs more than stopping short); the
-        # relaxed pipeline always aims to. Where the exact plan reaches it, the two aim alike.
-        "exact_reached": len(reaching),
-        "within_tol_where_exact_reached": sum(1 for r in reaching if r["within_tol"]),
-        "misses_exact_short": sum(1 for r in misses if not exact_reached(r)),
-        # Where the relaxation misses: its rounded plan switches pushers more often than the exact
-        # plan (each switch costs lambda_kl), or, with as few switches, a worse continuous optimum.
-        "misses": len(misses),
-        "misses_with_more_switches": sum(1 for r in misses if sequence_switches(r["relaxed_sequence"])
-                                         > sequence_switches(r["bnb_sequence"])),
-        "within_tol_fraction": (sum(1 for r in rows if r["within_tol"]) / count) if count else None,
-        "tolerance": tolerance,
-        "agree_fraction": (sum(1 for r in rows if r["agree"]) / count) if count else None,
-        "median_time_ratio": median(r["time_ratio"] for r in rows),
-        "median_bnb_time_s": median(r["bnb_time_s"] for r in rows),
-        "median_bnb_cpu_s": median(r["bnb_cpu_s"] for r in rows),
-        "median_cpu_ratio": median(r["cpu_ratio"] for r in rows),
-        "median_relaxed_time_s": median(r["relaxed_time_s"] for r in rows),
-        "scip_certified": sum(1 for r in rows if r.get("scip_certified")),
-        "scip_run": sum(1 for r in rows if "scip_status" in r),
-        "median_scip_gap": median(r.get("scip_gap") for r in rows if "scip_status" in r),
-        "median_bnb_global_gap": median(r.get("bnb_global_gap") for r in rows if "scip_status" in r),
-        "max_bnb_global_gap": max((r["bnb_global_gap"] for r in rows if r.get("bnb_global_gap") is not None),
-                                  default=None),
-        "relaxed_reached": sum(1 for r in rows if r["relaxed_reached"]),
-        "bnb_reached": sum(1 for r in rows if r["bnb_reached"]),
-    }

@@ -35,6 +35,7 @@ from pydrake.solvers import (BoundingBoxConstraint, LinearConstraint, LinearCost
 from pydrake.symbolic import Expression, ExpressionKind, Variable
 
 from drake_prepush.errors import PrepushError
+from drake_prepush.minlp.solution import solution_getter
 
 INSTALL_HINT = "pip install 'drake_prepush[exact]' (or: pip install pyscipopt)"
 
@@ -341,11 +342,7 @@ class ScipResult:
     def GetSolution(self, variables):
         if self.solution is None:
             raise ValueError(f"SCIP found no feasible point (status {self.status})")
-        index = {v.get_id(): i for i, v in enumerate(self.decision_variables)}
-        if isinstance(variables, Variable):
-            return float(self.solution[index[variables.get_id()]])
-        array = np.asarray(variables, dtype=object)
-        return np.vectorize(lambda v: self.solution[index[v.get_id()]], otypes=[float])(array)
+        return solution_getter(self.decision_variables, self.solution)(variables)
 
 
 def solve(prog: MathematicalProgram, *, time_limit_s: float = 60.0, relative_gap: float = 1e-4,

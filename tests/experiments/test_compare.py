@@ -5,7 +5,7 @@ import csv
 import pytest
 from pydrake.solvers import SnoptSolver
 
-from drake_prepush.minlp import exact
+from drake_prepush.experiments import compare
 from drake_prepush.cli import main
 from drake_prepush.commands.compare import COLUMNS
 from drake_prepush.scenario import load_scenario
@@ -16,7 +16,7 @@ pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is 
 @pytest.fixture(scope="module")
 def rows():
     scenario = load_scenario("square")
-    return exact.compare(scenario, instances=2, seed=5, steps=2, scip_solver=False)
+    return compare.compare(scenario, instances=2, seed=5, steps=2, scip_solver=False)
 
 
 def test_rows_hold_every_method_and_a_consistent_verdict(rows):
@@ -34,7 +34,7 @@ def test_rows_hold_every_method_and_a_consistent_verdict(rows):
 
 
 def test_summary_counts_the_rows(rows):
-    summary = exact.summarise(rows)
+    summary = compare.summarise(rows)
     assert summary["instances"] == 2
     assert summary["within_tol_fraction"] == sum(r["within_tol"] for r in rows) / 2
     assert summary["scip_run"] == 0 and summary["scip_certified"] == 0
@@ -43,8 +43,8 @@ def test_summary_counts_the_rows(rows):
 
 def test_same_seed_same_instances():
     scenario = load_scenario("square")
-    first = exact.sample_instances(scenario, 3, 9)
-    second = exact.sample_instances(scenario, 3, 9)
+    first = compare.sample_instances(scenario, 3, 9)
+    second = compare.sample_instances(scenario, 3, 9)
     assert all((a == c).all() and (b == d).all() for (a, b), (c, d) in zip(first, second))
 
 
@@ -70,9 +70,9 @@ def test_command_rejects_bad_input(capsys):
 
 def test_exact_reached_is_the_reach_of_the_lower_cost_exact_plan():
     row = {"exact_cost": 0.2, "bnb_cost": 0.3, "bnb_reached": True, "scip_cost": 0.2, "scip_reached": False}
-    assert exact.exact_reached(row) is False            # SCIP's plan is the exact one, and stops short
-    assert exact.exact_reached({**row, "scip_cost": 0.4, "exact_cost": 0.3}) is True
-    assert exact.exact_reached({"exact_cost": None, "bnb_cost": None, "bnb_reached": False}) is False
+    assert compare.exact_reached(row) is False            # SCIP's plan is the exact one, and stops short
+    assert compare.exact_reached({**row, "scip_cost": 0.4, "exact_cost": 0.3}) is True
+    assert compare.exact_reached({"exact_cost": None, "bnb_cost": None, "bnb_reached": False}) is False
 
 
 def test_summary_separates_misses_where_the_exact_optimum_stops_short():
@@ -82,6 +82,6 @@ def test_summary_separates_misses_where_the_exact_optimum_stops_short():
     rows = [{**base, "within_tol": False, "bnb_cost": 0.01, "exact_cost": 0.01},                     # short
             {**base, "within_tol": False, "bnb_cost": 0.05, "exact_cost": 0.05, "bnb_reached": True},
             {**base, "within_tol": True, "bnb_cost": 0.1, "exact_cost": 0.1, "bnb_reached": True}]
-    summary = exact.summarise(rows)
+    summary = compare.summarise(rows)
     assert summary["misses"] == 2 and summary["misses_exact_short"] == 1
     assert summary["exact_reached"] == 2 and summary["within_tol_where_exact_reached"] == 1

@@ -9,15 +9,16 @@ import pytest
 from pydrake.solvers import SnoptSolver
 from pydrake.symbolic import Variable
 
+from drake_prepush.experiments.compare import COMPARE_THETA_RAD, sample_instances
 from drake_prepush.minlp import exact
 from drake_prepush.minlp.branch_and_bound import BnbOptions, enumerate_binaries
 from drake_prepush.cli import main
-from drake_prepush.plan import check_plan
+from drake_prepush.plan import check_plan, plan_cost
 from drake_prepush.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is not in this Drake build")
 
-MODELS = Path(__file__).resolve().parent.parent / "models" / "scenarios"
+MODELS = Path(__file__).resolve().parents[2] / "models" / "scenarios"
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +53,7 @@ def test_switch_term_counts_switches(square):
 @pytest.mark.parametrize("seed", [11, 12])
 def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square, seed):
     """N = 2, four pushers: the 16 sequences, each the continuous program with p fixed."""
-    start, goal = exact.sample_instances(square, 1, seed)[0]
+    start, goal = sample_instances(square, 1, seed)[0]
     program = exact.build_exact(square, start, goal, 2)
     tree = exact.solve_exact(program, "bnb")
     every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
@@ -78,7 +79,7 @@ def test_branch_and_bound_branches_when_switching_is_free(square, seed):
     solutions), never a costlier one; that is what is asserted.
     """
     free = square.with_changes(weights=replace(square.weights, lambda_kl=0.0))
-    start, goal = exact.sample_instances(free, 1, seed)[0]
+    start, goal = sample_instances(free, 1, seed)[0]
     program = exact.build_exact(free, start, goal, 2)
     tree = exact.solve_exact(program, "bnb")
     every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
@@ -164,22 +165,21 @@ def test_bad_exact_solver_is_an_input_error(square):
 
 
 def test_sampled_instances_are_seeded_and_held(square):
-    first = exact.sample_instances(square, 4, 3)
-    again = exact.sample_instances(square, 4, 3)
-    other = exact.sample_instances(square, 4, 4)
+    first = sample_instances(square, 4, 3)
+    again = sample_instances(square, 4, 3)
+    other = sample_instances(square, 4, 4)
     for (a, b), (c, d) in zip(first, again):
         np.testing.assert_array_equal(a, c)
         np.testing.assert_array_equal(b, d)
     assert not np.array_equal(first[0][0], other[0][0])
-    longer = exact.sample_instances(square, 9, 3)          # a prefix of a longer run is the same
+    longer = sample_instances(square, 9, 3)          # a prefix of a longer run is the same
     assert all((a == c).all() and (b == d).all() for (a, b), (c, d) in zip(first, longer[:4]))
     for start, goal in first:
         for pose in (start, goal):
             assert square.pad_region.contains(pose[None, :2])[0]
-            assert abs(pose[2]) <= exact.COMPARE_THETA_RAD
+            assert abs(pose[2]) <= COMPARE_THETA_RAD
 
 
-@pytest.mark.skipif(not exact.region_binaries_supported(), reason="builder without region binaries")
 def test_non_convex_object_uses_region_binaries():
     scenario = load_scenario("t_shape")
     program = exact.build_exact(scenario, scenario.problem.start, scenario.problem.goal, 3)
@@ -199,15 +199,15 @@ def test_plan_cost_is_infinite_nowhere_and_counts_switches():
             "goal": [0.0, 0.0, 0.0], "states": [[0.03, 0.04, 0.0], [0.0, 0.04, 0.0], [0.0, 0.0, 0.2]],
             "segments": [{"pusher": 0}, {"pusher": 1}]}
     expected = 0.1 * 0.2 + 0.1 * (0.03 + 0.04) + 0.1 * 1
-    assert exact.plan_cost(plan) == pytest.approx(expected)
-    assert math.isfinite(exact.plan_cost(plan))
+    assert plan_cost(plan) == pytest.approx(expected)
+    assert math.isfinite(plan_cost(plan))
 
 
 def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square):
     """seed_from_plan turns a checked plan into a point that satisfies every constraint of the
     exact program (the rollout, each executed push's force decomposition, idle pushers on the
     limit surface), with the plan's cost up to the solver's smoothing."""
-    start, goal = exact.sample_instances(square, 1, 11)[0]
+    start, goal = sample_instances(square, 1, 11)[0]
     program = exact.build_exact(square, start, goal, 2)
     plan = exact.plan_minlp(square, start, goal, steps=2, seed_with_relaxation=False)
     assignment, guess = exact.seed_from_plan(program, plan)

@@ -22,7 +22,7 @@ from drake_prepush.experiments import common
 from drake_prepush.plan import switch_count
 from drake_prepush.scenario import load_scenario
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def run_quick(name, out_dir, workers=2, **kwargs):
@@ -60,9 +60,9 @@ def cell_number(cell: str) -> float:
 # ----------------------------------------------------------------------------- shared pieces
 
 def test_holding_starts_are_seeded_and_hold_the_grasp(t_shape):
-    first = common.holding_starts(t_shape, 6, 3)
-    assert np.array_equal(first, common.holding_starts(t_shape, 6, 3))
-    assert not np.array_equal(first, common.holding_starts(t_shape, 6, 4))
+    first = common.holding_starts(t_shape, 3, 6)
+    assert np.array_equal(first, common.holding_starts(t_shape, 3, 6))
+    assert not np.array_equal(first, common.holding_starts(t_shape, 4, 6))
     assert all(mechanics.grasp_margin(t_shape, pose[:2]) > 0 for pose in first)
     assert t_shape.pad_region.contains(first[:, :2]).all()
 

@@ -134,11 +134,12 @@ def test_exact_program_translates_and_scip_keeps_the_warm_start():
     """The exact MINLP of the square (N = 2) goes to SCIP as is: every variable is boxed, every
     term symbolic. Warm-started from branch-and-bound, SCIP's incumbent is no worse and its
     bound (global) is below it."""
+    from drake_prepush.experiments.compare import sample_instances
     from drake_prepush.minlp import exact
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario("square")
-    start, goal = exact.sample_instances(scenario, 1, 11)[0]
+    start, goal = sample_instances(scenario, 1, 11)[0]
     program = exact.build_exact(scenario, start, goal, 2)
     translation = scip.translate(program.prog)
     assert len(translation.scip_variables) == program.prog.num_vars()
