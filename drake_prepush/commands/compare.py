@@ -158,7 +158,7 @@ def run(args) -> int:
     summary = compare.summarise(rows)
     csv_path = out / f"compare_{scenario.name}.csv"
     table_path = out / f"compare_{scenario.name}.md"
-    common.write_csv(csv_path, rows, columns=COLUMNS)
+    common.write_csv(csv_path, rows, columns=COLUMNS, cell=_cell)
     write_table(rows, summary, scenario.name, table_path)
     for line in summary_lines(summary):
         print(line)

@@ -4,7 +4,7 @@ NAME is one of:
   budget      goal distance vs computational budget, NLP and RRT-MC ([P] Fig. 5)
   variables   solve time and objective of the four variable sets ([P] Table I)
   switching   switch reduction Q vs pusher friction, with and without the KL cost ([P] Fig. 6)
-  exact       branch-and-bound and SCIP against the relaxation (drake_prepush.minlp.exact.compare, issue 4)
+  exact       branch-and-bound and SCIP against the relaxation (drake_prepush.experiments.compare, issue 4)
   scaling     NLP solve time and success vs N and the number of pushers, with growth exponents
   simulation  success of NLP and RRT-MC plans executed on the simulated Panda ([P] Sec. VI-B)
   all         every experiment above, in this order
@@ -14,14 +14,20 @@ NAME.json (command, date, settings) into --out, and shows a progress bar on stde
 --quick runs a handful of instances (about a minute each on an idle 2-core machine;
 simulation longer). Wall-clock times grow with the load of a shared machine, CPU times do not.
 
+The options after --seed override an experiment's settings where it has them (--objects: every
+experiment; --methods, --pads, --pairs, --rrt-budget, --force-margin, --mode,
+--theta-limit, --min-separation: simulation); naming one the experiment does not take is an error (with all, each takes those it has).
+
 Examples:
   prepush experiment budget --quick --out /tmp/exp
+  prepush experiment simulation --methods nlp --pads spheres,hydroelastic --workers 1
   prepush experiment all --out /tmp/experiments_full --workers 2
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 import sys
 
 from drake_prepush.errors import InputError, PrepushError
@@ -44,6 +50,43 @@ def add_arguments(parser) -> None:
                         help="output folder (default ./experiments)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="experiment seed (default 0)")
+    parser.add_argument("--objects", type=_names, help="comma-separated scenario names (default: the experiment's)")
+    parser.add_argument("--methods", type=_names, help="simulation: nlp and/or rrt, comma-separated")
+    parser.add_argument("--pads", type=_names,
+                        help="simulation: pad contact models, spheres and/or hydroelastic (each plan runs on each)")
+    parser.add_argument("--pairs", type=int, help="simulation: start/goal pairs per object")
+    parser.add_argument("--rrt-budget", type=float, help="simulation: RRT-MC budget per plan, s")
+    parser.add_argument("--force-margin", type=float, help="simulation: NLP force margin, in [0, 0.25)")
+    parser.add_argument("--mode", choices=("closed", "open"), help="simulation: executor mode")
+    parser.add_argument("--theta-limit", type=float, help="simulation: |theta| bound of the samples, rad")
+    parser.add_argument("--min-separation", type=float, help="simulation: start-goal pad distance, m")
+
+
+# --option -> the keyword of run_NAME it sets
+SETTINGS = {"objects": "objects", "methods": "methods", "pads": "pads", "pairs": "pairs_per_object",
+            "rrt_budget": "rrt_budget_s", "force_margin": "force_margin", "mode": "mode",
+            "theta_limit": "theta_limit_rad", "min_separation": "min_separation_m"}
+
+
+def _names(text: str) -> list[str]:
+    return [name for name in text.split(",") if name]
+
+
+def overrides(args, name: str, function, strict: bool = True) -> dict:
+    """The keywords of run_NAME that the given options set. An option the experiment lacks is an
+    error when `strict` (one experiment named), else left out (all: each takes what it has)."""
+    accepted = inspect.signature(function).parameters
+    chosen = {}
+    for option, keyword in SETTINGS.items():
+        value = getattr(args, option, None)
+        if value is None:
+            continue
+        if keyword not in accepted:
+            if not strict:
+                continue
+            raise InputError(f"--{option.replace('_', '-')}: experiment {name} has no such setting")
+        chosen[keyword] = value
+    return chosen
 
 
 def _interrupt(signum, frame):
@@ -61,10 +104,11 @@ def run(args) -> int:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(NAMES) if args.name == "all" else [args.name]
     functions = [(name, runner(name)) for name in names]
+    settings = {name: overrides(args, name, function, strict=args.name != "all") for name, function in functions}
     failed = []
     for name, function in functions:
         try:
-            result = function(args.out, quick=args.quick, workers=args.workers, seed=args.seed)
+            result = function(args.out, quick=args.quick, workers=args.workers, seed=args.seed, **settings[name])
         except PrepushError as error:
             if len(functions) == 1:
                 raise

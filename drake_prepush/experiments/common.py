@@ -259,10 +259,11 @@ def _cell(value) -> Any:
     return value
 
 
-def write_csv(path: Path, rows: list[dict], columns: Sequence[str] | None = None) -> Path:
+def write_csv(path: Path, rows: list[dict], columns: Sequence[str] | None = None,
+              cell: Callable[[Any], Any] | None = None) -> Path:
     """Writes rows as CSV: the given columns (keys of a row not among them are left out), else every
-    key of the rows in first-seen order; floats at full precision, booleans 1/0, lists space-separated,
-    None and missing keys empty."""
+    key of the rows in first-seen order. Cells by `cell(value)`, by default floats at full precision,
+    booleans 1/0, lists space-separated, None and missing keys empty."""
     if not rows:
         raise PrepushError(f"{path}: no rows to write")
     if columns is not None:
@@ -275,7 +276,7 @@ def write_csv(path: Path, rows: list[dict], columns: Sequence[str] | None = None
         writer = csv.DictWriter(stream, fieldnames=fields, extrasaction="ignore")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: _cell(row.get(k, "")) for k in fields})
+            writer.writerow({k: (cell or _cell)(row.get(k, "")) for k in fields})
     return path
 
 

@@ -1,6 +1,6 @@
 """simulation ([P] Sec. VI-B): NLP and RRT-MC plans executed on the simulated Panda, success at 5e-4 and 6e-3.
 
-The protocol of scripts/sim_eval.py (issue 6), through the simulation layer's
+The protocol of issue 6 (scripts/sim_eval.py runs it), through the simulation layer's
 functions (drake_prepush.systems: parse_plan, build_station, Executor): for
 each Table II object (sim_square, sim_t_shape, sim_l_shape) `pairs` seeded
 start/goal pairs (geometry.sample_poses on the pad region, |theta| <= 0.2 rad,
@@ -38,8 +38,7 @@ FORCE_MARGIN = 0.1
 
 def pairs(scenario, count: int, seed: int, theta_limit: float = THETA_LIMIT_RAD,
           min_separation_m: float = MIN_SEPARATION_M) -> list:
-    """Seeded (start, goal) pairs with pad centres at least `min_separation_m` apart (also used by
-    scripts/sim_eval.py)."""
+    """Seeded (start, goal) pairs with pad centres at least `min_separation_m` apart."""
     from drake_prepush import geometry
 
     rng = np.random.default_rng(int(seed))
@@ -80,8 +79,7 @@ def plan_pair(method: str, scenario, start, goal, seed: int, rrt_budget_s: float
 def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "spheres") -> tuple:
     """Runs a plan dict on a fresh station: (parsed plan, result, tracking distance to the planned end).
 
-    A run that fails (object dropped, solver trouble) returns the result kept in its error. Shared
-    with scripts/sim_eval.py.
+    A run that fails (object dropped, solver trouble) returns the result kept in its error.
     """
     from drake_prepush.systems.execute import ExecutionConfig, Executor
     from drake_prepush.systems.planfile import parse_plan
@@ -101,14 +99,19 @@ def execute(plan_dict: dict, where: str, mode: str = "closed", pads: str = "sphe
     return plan, result, tracking
 
 
-def _simulate(plan_dict: dict) -> dict:
-    _, result, tracking = execute(plan_dict, "<experiment simulation>")
+PAD_MODELS = ("spheres", "hydroelastic")    # systems.station.StationConfig.pad_contact
+
+
+def _simulate(plan_dict: dict, mode: str = "closed", pads: str = "spheres") -> dict:
+    _, result, tracking = execute(plan_dict, "<experiment simulation>", mode, pads)
     return {"sim_goal_distance": result.goal_distance, "tracking_distance": tracking,
             "failure": result.failure or "", "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
-            "realtime_factor": result.realtime_factor}
+            "realtime_factor": result.realtime_factor, "released_goal_distance": result.released_goal_distance}
 
 
-def _task(task: dict) -> dict:
+def _task(task: dict) -> list[dict]:
+    """One planned pair, simulated on each of the task's pad models (one after the other, so their
+    real-time factors are measured under the same load): one row per pad model."""
     from drake_prepush.errors import PrepushError
     from drake_prepush.scenario import load_scenario
 
@@ -117,26 +120,31 @@ def _task(task: dict) -> dict:
     row = {key: task[key] for key in ("object", "method", "pair", "start", "goal")}
     empty = {"reached": False, "planned_distance": "", "segments": "", "plan_time_s": "",
              "sim_goal_distance": "", "tracking_distance": "", "failure": "", "sim_time_s": "",
-             "wall_time_s": "", "realtime_factor": "", "plan_error": ""}
+             "wall_time_s": "", "realtime_factor": "", "released_goal_distance": "", "plan_error": ""}
     row.update(empty)
+    pad_models = task.get("pads", ["spheres"])
     began = time.perf_counter()
     try:
         plan = plan_pair(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"],
                          task.get("force_margin", FORCE_MARGIN))
     except PrepushError as error:
         row["plan_error"] = str(error)
-        return row
+        return [dict(row, pads=model) for model in pad_models]
     row.update(reached=plan["reached"], planned_distance=plan["goal_distance"], segments=len(plan["segments"]),
                plan_time_s=time.perf_counter() - began)
-    if plan["segments"]:
-        try:
-            row.update(_simulate(plan))
-        except Exception as error:      # noqa: BLE001 - one broken run must not end the other 29
-            # Recorded as a failed run with its message (counted as a failure at both thresholds).
-            row["failure"] = f"{type(error).__name__}: {error}"
-    else:
-        row["failure"] = "the plan has no segments"
-    return row
+    runs = []
+    for model in pad_models:
+        run = dict(row, pads=model)
+        if plan["segments"]:
+            try:
+                run.update(_simulate(plan, task.get("mode", "closed"), model))
+            except Exception as error:      # noqa: BLE001 - one broken run must not end the other 29
+                # Recorded as a failed run with its message (counted as a failure at both thresholds).
+                run["failure"] = f"{type(error).__name__}: {error}"
+        else:
+            run["failure"] = "the plan has no segments"
+        runs.append(run)
+    return runs
 
 
 def _final_distances(group) -> np.ndarray:
@@ -150,24 +158,29 @@ def table_from_csv(csv_path) -> tuple[list, list]:
     rows = common.read_csv(csv_path)
     header = ["object", "method", "runs", "planned reached", "success @ 5e-4", "success @ 6e-3",
               "median final d", "median tracking d", "median rtf"]
+    pad_models = list(dict.fromkeys(r.get("pads") or "spheres" for r in rows))
+    if len(pad_models) > 1:            # both pad models side by side: a column says which
+        header.insert(2, "pads")
     table = []
-    for obj in dict.fromkeys(r["object"] for r in rows):
-        for method in ("nlp", "rrt"):
-            group = [r for r in rows if r["object"] == obj and r["method"] == method]
-            if not group:
-                continue
-            d = _final_distances(group)
-            finite = d[np.isfinite(d)]
-            track = common.numbers(group, "tracking_distance")
-            rtf = common.numbers(group, "realtime_factor")
-            n = len(group)
-            table.append([common.OBJECT_LABELS.get(obj, obj), "NLP" if method == "nlp" else "RRT-MC", str(n),
-                          f"{sum(r['reached'] == '1' for r in group)}/{n}",
-                          f"{int((d <= THRESHOLDS[0]).sum())}/{n}", f"{int((d <= THRESHOLDS[1]).sum())}/{n}",
-                          common.fmt(float(np.median(d))) if np.isfinite(np.median(d)) else "failed",
-                          common.fmt(common.quartiles(track)[1]), common.fmt(common.quartiles(rtf)[1], "f2")])
-            del finite
+    for obj, method, model in ((o, m, p) for o in dict.fromkeys(r["object"] for r in rows)
+                               for m in ("nlp", "rrt") for p in pad_models):
+        group = [r for r in rows if r["object"] == obj and r["method"] == method
+                 and (r.get("pads") or "spheres") == model]
+        if group:
+            table.append(_table_row(obj, method, group, model if len(pad_models) > 1 else None))
     return header, table
+
+
+def _table_row(obj: str, method: str, group: list, pads: str | None) -> list:
+    d = _final_distances(group)
+    track = common.numbers(group, "tracking_distance")
+    rtf = common.numbers(group, "realtime_factor")
+    n = len(group)
+    return [common.OBJECT_LABELS.get(obj, obj), "NLP" if method == "nlp" else "RRT-MC",
+            *([pads] if pads else []), str(n), f"{sum(r['reached'] == '1' for r in group)}/{n}",
+            f"{int((d <= THRESHOLDS[0]).sum())}/{n}", f"{int((d <= THRESHOLDS[1]).sum())}/{n}",
+            common.fmt(float(np.median(d))) if np.isfinite(np.median(d)) else "failed",
+            common.fmt(common.quartiles(track)[1]), common.fmt(common.quartiles(rtf)[1], "f2")]
 
 
 def plot(csv_path):
@@ -212,13 +225,19 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     scripts/make_experiments_md.py regenerates from a finished run."""
     csv_path, header, table, csv_rows = common.report_inputs(out_dir, NAME, table_from_csv)
     summary = []
-    for method in settings["methods"]:
-        group = [r for r in csv_rows if r["method"] == method]
+    pad_models = list(dict.fromkeys(r.get("pads") or "spheres" for r in csv_rows))
+    for method, model in ((m, p) for m in settings["methods"] for p in pad_models):
+        group = [r for r in csv_rows if r["method"] == method and (r.get("pads") or "spheres") == model]
         d = _final_distances(group)
-        summary.append(f"{'NLP' if method == 'nlp' else 'RRT-MC'}, all objects: success {int((d <= 5e-4).sum())}/{len(d)} "
-                       f"at 5e-4 and {int((d <= 6e-3).sum())}/{len(d)} at 6e-3 "
-                       f"({sum(r['plan_error'] != '' for r in group)} without a plan, "
-                       f"{sum(r['failure'] != '' for r in group)} failed simulations).")
+        pads = f" ({model} pads)" if len(pad_models) > 1 else ""
+        line = (f"{'NLP' if method == 'nlp' else 'RRT-MC'}{pads}, all objects: success {int((d <= 5e-4).sum())}/{len(d)} "
+                f"at 5e-4 and {int((d <= 6e-3).sum())}/{len(d)} at 6e-3 "
+                f"({sum(r['plan_error'] != '' for r in group)} without a plan, "
+                f"{sum(r['failure'] != '' for r in group)} failed simulations).")
+        if csv_rows and "released_goal_distance" in csv_rows[0]:
+            released = common.numbers(group, "released_goal_distance")
+            line += f" After the retract: {int((released <= 5e-4).sum())}/{len(d)} at 5e-4."
+        summary.append(line)
     from drake_prepush.systems.execute import ExecutionConfig
     _EXECUTION = ExecutionConfig()
     notes = ["Paper (MuJoCo): NLP 100% at 5e-4 and 6e-3, RRT-MC 0% and 100%.",
@@ -230,26 +249,43 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
 
 
 def settings_for(quick: bool, objects=None, pairs_per_object=None, methods=("nlp", "rrt"), rrt_budget_s=None,
-                 force_margin=None) -> dict:
+                 force_margin=None, pads=("spheres",), mode="closed", theta_limit_rad=None,
+                 min_separation_m=None) -> dict:
     """The run's settings: the defaults of the full (or quick) run, with the given overrides."""
+    from drake_prepush.errors import InputError
+
+    for model in pads:
+        if model not in PAD_MODELS:
+            raise InputError(f"pads {model!r}: expected {' and/or '.join(PAD_MODELS)}")
+    if mode not in ("closed", "open"):
+        raise InputError(f"mode {mode!r}: expected closed or open")
+    if force_margin is not None and not 0.0 <= force_margin < 0.25:
+        raise InputError(f"force margin {force_margin!r}: expected a fraction in [0, 0.25)")
     return {"objects": list(objects or (["sim_square"] if quick else common.SIM_OBJECTS)),
             "pairs": pairs_per_object or (1 if quick else 5), "methods": list(methods),
             "rrt_budget_s": float(rrt_budget_s or (2.0 if quick else RRT_BUDGET_S)),
             "force_margin": float(FORCE_MARGIN if force_margin is None else force_margin),
-            "theta_limit_rad": THETA_LIMIT_RAD, "min_separation_m": MIN_SEPARATION_M, "mode": "closed"}
+            "theta_limit_rad": float(THETA_LIMIT_RAD if theta_limit_rad is None else theta_limit_rad),
+            "min_separation_m": float(MIN_SEPARATION_M if min_separation_m is None else min_separation_m),
+            "mode": mode, "pads": list(pads)}
 
 
 def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, pairs_per_object: int | None = None,
                    objects=None, methods=("nlp", "rrt"), rrt_budget_s: float | None = None,
-                   force_margin: float | None = None) -> common.ExperimentResult:
+                   force_margin: float | None = None, pads=("spheres",), mode: str = "closed",
+                   theta_limit_rad: float | None = None,
+                   min_separation_m: float | None = None) -> common.ExperimentResult:
+    """pads: pad contact models, each plan simulated on every one (scripts/sim_eval.py's comparison)."""
     from drake_prepush.scenario import load_scenario
 
     run = common.start_run(NAME, out_dir, quick, workers, seed)
     out_dir = run.out_dir
-    settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s, force_margin)
+    settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s, force_margin, pads, mode,
+                            theta_limit_rad, min_separation_m)
     common.write_started(out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings, code=run.code,
                          tasks=settings["pairs"] * len(settings["objects"]) * len(settings["methods"]))
-    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
+    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj),
+                         settings["theta_limit_rad"], settings["min_separation_m"])
               for obj in settings["objects"]}
     tasks = []
     # Pair-major order: an interrupted run (see the partial CSV) still covers every object and method.
@@ -259,16 +295,19 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
             for method in settings["methods"]:
                 tasks.append({"object": obj, "method": method, "pair": index, "start": start.tolist(),
                               "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
-                              "rrt_budget_s": settings["rrt_budget_s"], "force_margin": settings["force_margin"]})
+                              "rrt_budget_s": settings["rrt_budget_s"], "force_margin": settings["force_margin"],
+                              "pads": settings["pads"], "mode": settings["mode"]})
     # Resume: runs of an interrupted run with the same settings (NAME.partial.csv, same object,
     # method, pair and seeded start) are kept, not simulated again.
     done: dict = {}
     previous = out_dir / f"{NAME}.partial.csv"
     if previous.is_file():
-        old_rows = {(r["object"], r["method"], r["pair"], r["start"]): r for r in common.read_csv(previous)}
+        old_rows: dict = {}
+        for r in common.read_csv(previous):
+            old_rows.setdefault((r["object"], r["method"], r["pair"], r["start"]), []).append(r)
         for index, task in enumerate(tasks):
             key = (task["object"], task["method"], str(task["pair"]), " ".join(repr(float(v)) for v in task["start"]))
-            if key in old_rows:
+            if [r.get("pads") or "spheres" for r in old_rows.get(key, [])] == task["pads"]:
                 done[index] = old_rows[key]
     todo = [i for i in range(len(tasks)) if i not in done]
     settings["resumed_runs"] = len(done)       # recorded in NAME.json and EXPERIMENTS.md
@@ -277,7 +316,7 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
         index = todo[position]
         # Simulations are long: a partial CSV survives an interrupted run.
         done[index] = row
-        common.write_csv(out_dir / f"{NAME}.partial.csv", [done[k] for k in sorted(done)])
+        common.write_csv(out_dir / f"{NAME}.partial.csv", [r for k in sorted(done) for r in done[k]])
 
     if done:
         print(f"[{NAME}] resuming: {len(done)} runs kept from {previous}", file=sys.stderr)
@@ -286,6 +325,6 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
                                         "drake_prepush.systems.planfile", "drake_prepush.systems.station"))
     for position, index in enumerate(todo):
         done[index] = fresh[position]
-    rows = [done[i] for i in range(len(tasks))]
+    rows = [r for i in range(len(tasks)) for r in done[i]]
     (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
     return run.finish(report, settings, rows)

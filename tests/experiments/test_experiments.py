@@ -20,12 +20,13 @@ import pytest
 from drake_prepush import mechanics
 from drake_prepush.experiments import common
 from drake_prepush.plan import switch_count
-from drake_prepush.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def run_quick(name, out_dir, workers=2, **kwargs):
+def run_quick(name, out_dir, workers=1, **kwargs):
+    """run_NAME in quick mode, in this process by default (no worker start-up; the worker pool is
+    test_parallel_map's and test_switching_quick's)."""
     import importlib
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
     return getattr(module, f"run_{name}")(out_dir, quick=True, workers=workers, seed=0, **kwargs)
@@ -148,7 +149,7 @@ def out_dir(tmp_path_factory):
 
 def test_budget_quick(out_dir):
     from drake_prepush.experiments import budget
-    result = run_quick("budget", out_dir, objects=["square", "t_shape"], cap_s=1.0)
+    result = run_quick("budget", out_dir, objects=["square", "t_shape"], cap_s=1.0, starts=1)
     assert_files(result)
     header, rows = assert_table_is_csv(result, budget, 1.0, {"square": 1e-4, "t_shape": 1e-4})
     curves = common.read_csv(result.files["csv"])
@@ -181,7 +182,7 @@ def test_budget_quick(out_dir):
 
 def test_variables_quick(out_dir):
     from drake_prepush.experiments import variables
-    result = run_quick("variables", out_dir)
+    result = run_quick("variables", out_dir, steps=2)
     assert_files(result)
     header, rows = assert_table_is_csv(result, variables)
     data = common.read_csv(result.files["csv"])
@@ -196,7 +197,7 @@ def test_variables_quick(out_dir):
 
 def test_switching_quick(out_dir):
     from drake_prepush.experiments import switching
-    result = run_quick("switching", out_dir, objects=["square", "t_shape"])
+    result = run_quick("switching", out_dir, workers=2, objects=["square", "t_shape"], steps=(2,))
     assert_files(result)
     header, rows = assert_table_is_csv(result, switching)
     data = common.read_csv(result.files["csv"])
@@ -217,7 +218,7 @@ def test_switching_quick(out_dir):
 
 def test_exact_quick(out_dir):
     from drake_prepush.experiments import exact
-    result = run_quick("exact", out_dir, workers=1, scip_time_s=3.0, bnb_time_s=10.0)
+    result = run_quick("exact", out_dir, scip_time_s=3.0, bnb_time_s=10.0, steps=2)
     assert_files(result)
     header, rows = assert_table_is_csv(result, exact)
     data = common.read_csv(result.files["csv"])
@@ -231,7 +232,7 @@ def test_exact_quick(out_dir):
 
 def test_scaling_quick(out_dir):
     from drake_prepush.experiments import scaling
-    result = run_quick("scaling", out_dir)
+    result = run_quick("scaling", out_dir, steps=(2, 4))
     assert_files(result)
     assert_table_is_csv(result, scaling)
     data = common.read_csv(result.files["csv"])
@@ -247,10 +248,11 @@ def test_scaling_quick(out_dir):
 def test_make_experiments_md(out_dir, tmp_path):
     """EXPERIMENTS.md is regenerated from the CSVs: each of its tables is the module's table of that CSV."""
     from drake_prepush.experiments import switching
+    import runpy
+
     target = tmp_path / "EXPERIMENTS.md"
-    done = subprocess.run([sys.executable, str(REPO / "scripts" / "make_experiments_md.py"), "--runs", str(out_dir),
-                           "--out", str(target), "--figures", str(tmp_path / "figs")], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
+    script = runpy.run_path(str(REPO / "scripts" / "make_experiments_md.py"))   # in this process: no start-up
+    assert script["main"](["--runs", str(out_dir), "--out", str(target), "--figures", str(tmp_path / "figs")]) == 0
     text = target.read_text()
     section = text.split("## Switch reduction")[1]
     header, rows = common.parse_markdown_table(section)

@@ -9,6 +9,7 @@ from pydrake.solvers import MathematicalProgram, SnoptSolver
 
 from drake_prepush.minlp.branch_and_bound import (BnbOptions, RelaxedProgram, assignments, branch_and_bound,
                                             enumerate_binaries)
+from tests.minlp.programs import one_hot_program
 
 pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is not in this Drake build")
 
@@ -107,11 +108,7 @@ def test_relaxed_copy_keeps_every_binding_and_boxes_binaries():
 
 def test_python_function_constraints_carry_over():
     """Evaluators without a symbolic form (custom gradients) work: they are re-bound, not re-built."""
-    prog = MathematicalProgram()
-    b = prog.NewBinaryVariables(2, "b")
-    x = prog.NewContinuousVariables(2, "x")
-    prog.AddBoundingBoxConstraint(-3, 3, x)
-    prog.AddLinearEqualityConstraint(np.ones((1, 2)), [1.0], b)
+    prog, b, x = one_hot_program(2, 2, -3, 3)
     # x0 * x1 >= 1 as a Python function; binary b0 rewards x0 + x1 small, b1 x0 - x1.
     prog.AddConstraint(lambda v: np.array([v[0] * v[1]]), [1.0], [np.inf], x)
     prog.AddCost(b[0] * (x[0] + x[1]) + b[1] * (2 + (x[0] - x[1]) ** 2) + 0.1 * (x[0] ** 2 + x[1] ** 2))
@@ -128,11 +125,7 @@ def test_python_function_constraints_carry_over():
 
 
 def test_infeasible_for_every_assignment():
-    prog = MathematicalProgram()
-    b = prog.NewBinaryVariables(3, "b")
-    x = prog.NewContinuousVariables(1, "x")
-    prog.AddBoundingBoxConstraint(-1, 1, x)
-    prog.AddLinearEqualityConstraint(np.ones((1, 3)), [1.0], b)
+    prog, b, x = one_hot_program(3, 1)
     prog.AddConstraint(x[0] * x[0] >= 2 + b[0] - b[1])   # |x| <= 1 cannot reach sqrt(1), sqrt(2), sqrt(3)...
     prog.AddLinearConstraint(x[0] >= 0.5 * b[1] + 1.5)   # ... and b1 needs x >= 2
     prog.AddCost(x[0] ** 2)

@@ -11,6 +11,7 @@ pytest.importorskip("pyscipopt", reason="SCIP is the optional extra drake_prepus
 
 from drake_prepush.minlp import scip  # noqa: E402
 from drake_prepush.minlp.branch_and_bound import enumerate_binaries  # noqa: E402
+from tests.minlp.programs import one_hot_program  # noqa: E402
 
 
 def test_global_minimum_where_a_local_solver_stops_at_a_local_one():
@@ -76,11 +77,7 @@ def test_small_minlp_matches_grid_and_enumeration():
 
 
 def test_infeasible_program_is_reported():
-    prog = MathematicalProgram()
-    b = prog.NewBinaryVariables(2, "b")
-    x = prog.NewContinuousVariables(1, "x")
-    prog.AddBoundingBoxConstraint(-1, 1, x)
-    prog.AddLinearEqualityConstraint(np.ones((1, 2)), [1.0], b)
+    prog, b, x = one_hot_program(2, 1)
     prog.AddConstraint(x[0] * x[0] + b[0] >= 2.5)
     prog.AddCost(x[0])
     result = scip.solve(prog, time_limit_s=10)
