@@ -36,86 +36,14 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.solvers import (IpoptSolver, MathematicalProgram, MathematicalProgramResult, SnoptSolver,
-                             SolutionResult, SolverOptions)
+from pydrake.solvers import MathematicalProgram, MathematicalProgramResult, SolutionResult, SolverOptions
 from pydrake.symbolic import Variable
 
+from drake_prepush.minlp.relaxed import RelaxedProgram, make_solver
 from drake_prepush.minlp.solution import solution_getter
 
 # Solution results that mean "this node has no feasible point the solver could find".
 _INFEASIBLE = (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded)
-
-
-def make_solver(name: str):
-    """The local NLP solver for node problems: 'snopt' or 'ipopt'. Raises ValueError otherwise."""
-    solvers = {"snopt": SnoptSolver, "ipopt": IpoptSolver}
-    if name not in solvers:
-        raise ValueError(f"solver = {name!r}: expected one of {', '.join(solvers)}")
-    solver = solvers[name]()
-    if not solver.available() or not solver.enabled():
-        raise ValueError(f"solver {name!r} is not available in this Drake build")
-    return solver
-
-
-class RelaxedProgram:
-    """A continuous copy of a program whose binaries are boxed in [0, 1] (bounds adjustable).
-
-    `variables[i]` is the copy of `original.decision_variables()[i]`; `binary_index`
-    lists the positions of the original binary variables; `set_binary_bounds`
-    fixes or frees them for a node.
-    """
-
-    def __init__(self, original: MathematicalProgram):
-        self.original = original
-        originals = list(original.decision_variables())
-        self.prog = MathematicalProgram()
-        self.variables = self.prog.NewContinuousVariables(len(originals), "r")
-        self._position = {v.get_id(): i for i, v in enumerate(originals)}
-        self.binary_index = np.array([i for i, v in enumerate(originals)
-                                      if v.get_type() == Variable.Type.BINARY], dtype=int)
-        for binding in original.GetAllConstraints():
-            self.prog.AddConstraint(binding.evaluator(), self.copies(binding.variables()))
-        for binding in original.GetAllCosts():
-            self.prog.AddCost(binding.evaluator(), self.copies(binding.variables()))
-        self._box = self.prog.AddBoundingBoxConstraint(
-            np.zeros(len(self.binary_index)), np.ones(len(self.binary_index)),
-            self.variables[self.binary_index]) if len(self.binary_index) else None
-        guess = np.asarray(original.GetInitialGuess(originals), dtype=float).reshape(-1)
-        self.initial_guess = np.where(np.isnan(guess), 0.0, guess)
-        self.groups = one_hot_groups(original, self.binary_index, self._position)
-
-    def copies(self, variables) -> np.ndarray:
-        return np.array([self.variables[self._position[v.get_id()]] for v in variables])
-
-    def position(self, variable: Variable) -> int:
-        return self._position[variable.get_id()]
-
-    def set_binary_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
-        if self._box is not None:
-            self._box.evaluator().set_bounds(np.asarray(lower, float), np.asarray(upper, float))
-
-
-def one_hot_groups(prog: MathematicalProgram, binary_index, position) -> list[np.ndarray]:
-    """Groups of binary positions tied by a linear equality sum_i b_i = 1 (e.g. Eq. 6e).
-
-    Used for rounding (argmax within a group) and for enumeration. A binary in
-    no group is rounded to the nearest integer on its own.
-    """
-    binaries = set(int(i) for i in binary_index)
-    groups, seen = [], set()
-    for binding in prog.linear_equality_constraints():
-        evaluator = binding.evaluator()
-        A = evaluator.GetDenseA()
-        b = evaluator.lower_bound()
-        indices = [position[v.get_id()] for v in binding.variables()]
-        for row in range(A.shape[0]):
-            used = [indices[j] for j in np.flatnonzero(np.abs(A[row]) > 0)]
-            if (len(used) >= 2 and all(i in binaries for i in used)
-                    and np.allclose(A[row][np.abs(A[row]) > 0], 1.0) and abs(b[row] - 1.0) < 1e-12
-                    and not (set(used) & seen)):
-                groups.append(np.array(sorted(used), dtype=int))
-                seen.update(used)
-    return groups
 
 
 @dataclass(frozen=True)
@@ -332,36 +260,14 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     options = options or BnbOptions()
     search = _Search(prog, options, rounding)
     relaxed = search.relaxed
-    b = relaxed.binary_index
-    count = len(b)
+    count = len(relaxed.binary_index)
     counter = itertools.count()
     open_nodes: list[_Node] = []
     heapq.heappush(open_nodes, _Node(-math.inf, (0, next(counter)), np.zeros(count), np.ones(count),
                                      relaxed.initial_guess.copy()))
-    for seed in seeds:
-        if search.elapsed() >= options.time_limit_s:
-            break
-        seed, start = seed if isinstance(seed, tuple) else (seed, relaxed.initial_guess)
-        start = np.asarray(start, dtype=float)
-        values = np.full(count, np.nan)
-        for variable, value in dict(seed).items():
-            values[np.flatnonzero(b == relaxed.position(variable))[0]] = float(value)
-        given = ~np.isnan(values)
-        if not np.all((values[given] == 0.0) | (values[given] == 1.0)):
-            raise ValueError("a seed must give binary variables the value 0 or 1")
-        if np.all(given):
-            search.leaf(values, start)
-            continue
-        # A partial seed is a dive: relax the binaries it leaves free, round, solve the leaf.
-        lower, upper = np.where(given, values, 0.0), np.where(given, values, 1.0)
-        result = search.solve(lower, upper, start)
-        if result is not None and result.get_solution_result() not in _INFEASIBLE:
-            x = result.GetSolution(relaxed.variables)
-            search.leaf(search.round(x, lower, upper), x,
-                        warm_cost=result.get_optimal_cost() if result.is_success() else math.inf)
+    _try_seeds(search, seeds)
     nodes = 0
     status = None
-    tol = options.integrality_tol
     while open_nodes:
         if nodes >= options.node_limit:
             status = "node_limit"
@@ -381,51 +287,97 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
             # From the incumbent (when seeds gave one) the local solver can only go down, so the
             # root's local bound is at most the incumbent's cost instead of a poor local optimum's.
             starts += list(root_starts) + ([search.best_x.copy()] if search.best_x is not None else [])
-        solved, failed, infeasible = [], [], 0
-        for start in starts:
-            result = search.solve(node.lower, node.upper, start)
-            if result is not None and result.get_solution_result() in _INFEASIBLE:
-                infeasible += 1
-            elif result is not None and result.is_success():
-                solved.append((result.get_optimal_cost(), result.GetSolution(relaxed.variables)))
-            else:
-                failed.append(result.GetSolution(relaxed.variables) if result is not None else start.copy())
-        if not solved and infeasible == len(starts):
-            continue   # locally infeasible: pruned (a local verdict, like the bound)
-        if solved:
-            cost, x = min(solved, key=lambda item: item[0])
-            bound = max(node.bound, cost)
+        for child in _expand(search, node, starts, counter):
+            heapq.heappush(open_nodes, child)
+    return _result(prog, search, open_nodes, nodes, status)
+
+
+def _try_seeds(search: "_Search", seeds) -> None:
+    """Solves the seeds of `branch_and_bound` before the root: full ones as leaves, partial ones as dives."""
+    relaxed = search.relaxed
+    b = relaxed.binary_index
+    count = len(b)
+    for seed in seeds:
+        if search.elapsed() >= search.options.time_limit_s:
+            break
+        seed, start = seed if isinstance(seed, tuple) else (seed, relaxed.initial_guess)
+        start = np.asarray(start, dtype=float)
+        values = np.full(count, np.nan)
+        for variable, value in dict(seed).items():
+            values[np.flatnonzero(b == relaxed.position(variable))[0]] = float(value)
+        given = ~np.isnan(values)
+        if not np.all((values[given] == 0.0) | (values[given] == 1.0)):
+            raise ValueError("a seed must give binary variables the value 0 or 1")
+        if np.all(given):
+            search.leaf(values, start)
+            continue
+        # A partial seed is a dive: relax the binaries it leaves free, round, solve the leaf.
+        lower, upper = np.where(given, values, 0.0), np.where(given, values, 1.0)
+        result = search.solve(lower, upper, start)
+        if result is not None and result.get_solution_result() not in _INFEASIBLE:
+            x = result.GetSolution(relaxed.variables)
+            search.leaf(search.round(x, lower, upper), x,
+                        warm_cost=result.get_optimal_cost() if result.is_success() else math.inf)
+
+
+def _expand(search: "_Search", node: "_Node", starts: list, counter) -> list:
+    """Solves a node's relaxation from each start, offers its roundings as incumbents, and returns its
+    two children (most fractional binary fixed), or none when it is pruned or integral."""
+    b = search.relaxed.binary_index
+    variables = search.relaxed.variables
+    solved, failed, infeasible = [], [], 0
+    for start in starts:
+        result = search.solve(node.lower, node.upper, start)
+        if result is not None and result.get_solution_result() in _INFEASIBLE:
+            infeasible += 1
+        elif result is not None and result.is_success():
+            solved.append((result.get_optimal_cost(), result.GetSolution(variables)))
         else:
-            # Iteration limit, solver error...: keep the parent's bound and branch anyway.
-            search.unreliable += 1
-            x = failed[0]
-            x[b] = np.clip(x[b], node.lower, node.upper)
-            bound = node.bound
-            cost = math.inf
-        if count == 0:
-            if cost < search.best_cost:
-                search.best_cost, search.best_x = cost, x.copy()
-                search.history.append((search.elapsed(), cost))
-            continue
-        # Incumbents from rounding (an integral solution rounds to itself).
-        for value, candidate in sorted(solved, key=lambda item: item[0]):
-            search.leaf(search.round(candidate, node.lower, node.upper), candidate, warm_cost=value)
-        if not solved:
-            search.leaf(search.round(x, node.lower, node.upper), x)
-        if search.closed(bound):
-            continue
-        values = x[b]
-        free = node.lower < node.upper
-        fractionality = np.where(free, np.minimum(values - node.lower, node.upper - values), -1.0)
-        if fractionality.max() <= tol:
-            continue   # integral at a local optimum of the node: its rounding leaf covers it
-        j = int(np.argmax(np.where(free, 0.5 - np.abs(values - 0.5), -1.0)))   # most fractional
-        depth = -int(np.sum(~free)) - 1
-        for value in ((1.0, 0.0) if values[j] >= 0.5 else (0.0, 1.0)):
-            lower, upper = node.lower.copy(), node.upper.copy()
-            lower[j] = upper[j] = value
-            # Ties (equal bounds) go deeper first, and to the child the relaxation leans to.
-            heapq.heappush(open_nodes, _Node(bound, (depth, next(counter)), lower, upper, x))
+            failed.append(result.GetSolution(variables) if result is not None else start.copy())
+    if not solved and infeasible == len(starts):
+        return []   # locally infeasible: pruned (a local verdict, like the bound)
+    if solved:
+        cost, x = min(solved, key=lambda item: item[0])
+        bound = max(node.bound, cost)
+    else:
+        # Iteration limit, solver error...: keep the parent's bound and branch anyway.
+        search.unreliable += 1
+        x = failed[0]
+        x[b] = np.clip(x[b], node.lower, node.upper)
+        bound = node.bound
+        cost = math.inf
+    if len(b) == 0:
+        if cost < search.best_cost:
+            search.best_cost, search.best_x = cost, x.copy()
+            search.history.append((search.elapsed(), cost))
+        return []
+    # Incumbents from rounding (an integral solution rounds to itself).
+    for value, candidate in sorted(solved, key=lambda item: item[0]):
+        search.leaf(search.round(candidate, node.lower, node.upper), candidate, warm_cost=value)
+    if not solved:
+        search.leaf(search.round(x, node.lower, node.upper), x)
+    if search.closed(bound):
+        return []
+    values = x[b]
+    free = node.lower < node.upper
+    fractionality = np.where(free, np.minimum(values - node.lower, node.upper - values), -1.0)
+    if fractionality.max() <= search.options.integrality_tol:
+        return []   # integral at a local optimum of the node: its rounding leaf covers it
+    j = int(np.argmax(np.where(free, 0.5 - np.abs(values - 0.5), -1.0)))   # most fractional
+    depth = -int(np.sum(~free)) - 1
+    children = []
+    for value in ((1.0, 0.0) if values[j] >= 0.5 else (0.0, 1.0)):
+        lower, upper = node.lower.copy(), node.upper.copy()
+        lower[j] = upper[j] = value
+        # Ties (equal bounds) go deeper first, and to the child the relaxation leans to.
+        children.append(_Node(bound, (depth, next(counter)), lower, upper, x))
+    return children
+
+
+def _result(prog: MathematicalProgram, search: "_Search", open_nodes: list, nodes: int,
+            status: str | None) -> BnbResult:
+    """The BnbResult of a finished search: status, incumbent, bound over the nodes left open, gap."""
+    b = search.relaxed.binary_index
     found = search.best_x is not None
     if status is None:
         status = "locally_optimal" if found else "infeasible"

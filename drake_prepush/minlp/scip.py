@@ -231,6 +231,17 @@ def translate(prog: MathematicalProgram) -> Translation:
         _add_rows(model, expressions, evaluator.lower_bound(), evaluator.upper_bound(), name)
         nonlinear_constraints += 1
 
+    objective, constant, nonlinear_costs, epigraphs = _add_costs(ps, model, prog, build, scip_of)
+    # pyscipopt turns the constant into SCIP's objective offset: reported values include it.
+    model.setObjective(objective + constant, "minimize")
+    return Translation(model=model, variables=variables, scip_variables=scip_variables,
+                       objective_constant=constant, nonlinear_costs=nonlinear_costs,
+                       nonlinear_constraints=nonlinear_constraints, epigraphs=epigraphs)
+
+
+def _add_costs(ps, model, prog: MathematicalProgram, build, scip_of: dict):
+    """(linear objective, constant, number of nonlinear costs, epigraphs) of prog's costs in `model`:
+    linear costs as they are, every nonlinear term through an epigraph variable (or a cone)."""
     objective = ps.Expr()
     constant = 0.0
     nonlinear_costs = 0
@@ -273,11 +284,7 @@ def translate(prog: MathematicalProgram) -> Translation:
                 objective = objective + epigraph
                 epigraphs.append((epigraph, term))
                 nonlinear_costs += 1
-    # pyscipopt turns the constant into SCIP's objective offset: reported values include it.
-    model.setObjective(objective + constant, "minimize")
-    return Translation(model=model, variables=variables, scip_variables=scip_variables,
-                       objective_constant=constant, nonlinear_costs=nonlinear_costs,
-                       nonlinear_constraints=nonlinear_constraints, epigraphs=epigraphs)
+    return objective, constant, nonlinear_costs, epigraphs
 
 
 def _separable_terms(expression: Expression, coefficient: float = 1.0):

@@ -7,8 +7,8 @@ import pytest
 from pydrake import symbolic as sym
 from pydrake.solvers import MathematicalProgram, SnoptSolver
 
-from drake_prepush.minlp.branch_and_bound import (BnbOptions, RelaxedProgram, assignments, branch_and_bound,
-                                            enumerate_binaries)
+from drake_prepush.minlp.branch_and_bound import BnbOptions, assignments, branch_and_bound, enumerate_binaries
+from drake_prepush.minlp.relaxed import RelaxedProgram
 from tests.minlp.programs import one_hot_program
 
 pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is not in this Drake build")
