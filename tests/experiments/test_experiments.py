@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +24,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 def run_quick(name, out_dir, workers=1, **kwargs):
     """run_NAME in quick mode, in this process by default (no worker start-up; the worker pool is
-    test_parallel_map's and test_switching_quick's)."""
+    test_parallel_map's)."""
     import importlib
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
     return getattr(module, f"run_{name}")(out_dir, quick=True, workers=workers, seed=0, **kwargs)
@@ -133,11 +131,13 @@ def test_parallel_map_keeps_order_and_rejects_bad_workers():
         common.parallel_map(abs, [1], workers=0)
 
 
-def test_cli_rejects_unknown_experiment_and_workers():
-    for argv, text in ((["experiment", "nosuch"], "nosuch"), (["experiment", "budget", "--workers", "0"], "--workers")):
-        done = subprocess.run([sys.executable, "-m", "drake_prepush.cli", *argv], capture_output=True, text=True)
-        assert done.returncode == 2
-        assert text in done.stderr and "error" in done.stderr
+def test_cli_rejects_unknown_experiment_workers_and_settings(capsys):
+    from drake_prepush.cli import main
+    for argv, text in ((["experiment", "nosuch"], "nosuch"), (["experiment", "budget", "--workers", "0"], "--workers"),
+                       (["experiment", "budget", "--pads", "spheres"], "--pads: experiment budget has no such")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert text in err and "error" in err
 
 
 # ----------------------------------------------------------------------------- the experiments, quick
@@ -147,21 +147,26 @@ def out_dir(tmp_path_factory):
     return tmp_path_factory.mktemp("experiments")
 
 
+BUDGET_CAP_S = 0.5      # a short cap keeps the test's RRT-MC runs short; the table has d @ 0.01, 0.1 and 0.5 s
+
+
+@pytest.mark.slow
 def test_budget_quick(out_dir):
     from drake_prepush.experiments import budget
-    result = run_quick("budget", out_dir, objects=["square", "t_shape"], cap_s=1.0, starts=1)
+    result = run_quick("budget", out_dir, objects=["square", "t_shape"], cap_s=BUDGET_CAP_S, starts=1)
     assert_files(result)
-    header, rows = assert_table_is_csv(result, budget, 1.0, {"square": 1e-4, "t_shape": 1e-4})
+    header, rows = assert_table_is_csv(result, budget, BUDGET_CAP_S, {"square": 1e-4, "t_shape": 1e-4})
     curves = common.read_csv(result.files["csv"])
     raw = common.read_csv(out_dir / "budget_runs.csv")
     for obj in ("square", "t_shape"):
         for method in ("nlp", "rrt"):
             group = [r for r in curves if r["clock"] == "wall" and r["object"] == obj and r["method"] == method]
             # The cap column of the table is the median over the starts at the cap, recomputed here.
-            at_cap = [float(r["goal_distance"]) for r in group if float(r["budget_s"]) == 1.0]
+            at_cap = [float(r["goal_distance"]) for r in group if float(r["budget_s"]) == BUDGET_CAP_S]
             row = next(r for r in rows if r[0] == "wall" and r[1] == common.OBJECT_LABELS[obj]
                        and r[2] == ("NLP" if method == "nlp" else "RRT-MC"))
-            assert cell_number(row[header.index("d @ 1 s")]) == pytest.approx(np.median(at_cap), rel=6e-3)
+            assert cell_number(row[header.index(f"d @ {BUDGET_CAP_S:g} s")]) == pytest.approx(np.median(at_cap),
+                                                                                          rel=6e-3)
             for instance in {r["instance"] for r in group}:
                 series = sorted((float(r["budget_s"]), float(r["goal_distance"])) for r in group
                                 if r["instance"] == instance)
@@ -172,7 +177,7 @@ def test_budget_quick(out_dir):
                     values = [d for _, d in series]
                     assert all(b <= a + 1e-15 for a, b in zip(values, values[1:]))
                     assert values[-1] == pytest.approx(min(float(r["goal_distance"]) for r in runs
-                                                           if float(r["solve_time_s"]) <= 1.0))
+                                                           if float(r["solve_time_s"]) <= BUDGET_CAP_S))
                 else:
                     # Before the fastest run ends the pad is at the start.
                     fastest = min(float(r["solve_time_s"]) for r in runs)
@@ -197,7 +202,7 @@ def test_variables_quick(out_dir):
 
 def test_switching_quick(out_dir):
     from drake_prepush.experiments import switching
-    result = run_quick("switching", out_dir, workers=2, objects=["square", "t_shape"], steps=(2,))
+    result = run_quick("switching", out_dir, objects=["square", "t_shape"], steps=(2,))
     assert_files(result)
     header, rows = assert_table_is_csv(result, switching)
     data = common.read_csv(result.files["csv"])
@@ -302,3 +307,42 @@ def test_plan_pair_lowers_the_force_margin_only_when_the_goal_is_missed(monkeypa
     asked.clear()
     simulation.plan_pair("nlp", None, None, None, seed=0, rrt_budget_s=1.0, force_margin=0.0)
     assert asked == [0.0]              # no margin: the paper's program, once
+
+
+def test_simulation_table_has_a_row_per_pad_model_when_both_ran(tmp_path):
+    """`prepush experiment simulation --pads spheres,hydroelastic`: each plan on both pad models, the
+    table one row per object, method and pad model (a pads column), the summary per pad model."""
+    from drake_prepush.experiments import simulation
+
+    run = {"object": "sim_square", "method": "nlp", "pair": 0, "start": [0.0, 0.0, 0.0], "goal": [0.0, 0.0, 0.0],
+           "reached": True, "planned_distance": 1e-6, "segments": 3, "plan_time_s": 0.1, "tracking_distance": 1e-4,
+           "failure": "", "sim_time_s": 2.0, "wall_time_s": 1.0, "realtime_factor": 2.0, "plan_error": ""}
+    rows = [dict(run, pads="spheres", sim_goal_distance=4e-4, released_goal_distance=4e-4),
+            dict(run, pads="hydroelastic", sim_goal_distance=1e-3, released_goal_distance=2e-3)]
+    common.write_csv(tmp_path / "simulation.csv", rows)
+    header, table = simulation.table_from_csv(tmp_path / "simulation.csv")
+    assert header[2] == "pads" and [row[2] for row in table] == ["spheres", "hydroelastic"]
+    assert [row[header.index("success @ 5e-4")] for row in table] == ["1/1", "0/1"]
+    assert [row[header.index("success @ 6e-3")] for row in table] == ["1/1", "1/1"]
+    _, _, summary, _, _ = simulation.report(tmp_path, {"methods": ["nlp"], "rrt_budget_s": 1.0}, 1)
+    assert len(summary) == 2 and "(hydroelastic pads)" in summary[1] and "After the retract: 0/1" in summary[1]
+    common.write_csv(tmp_path / "simulation.csv", rows[:1])
+    header, table = simulation.table_from_csv(tmp_path / "simulation.csv")
+    assert "pads" not in header and len(table) == 1
+
+
+def test_experiment_options_reach_the_experiment_that_has_them():
+    import argparse
+
+    from drake_prepush.commands import experiment
+    from drake_prepush.experiments.simulation import run_simulation
+
+    parser = argparse.ArgumentParser()
+    experiment.add_arguments(parser)
+    args = parser.parse_args(["simulation", "--methods", "nlp", "--pads", "spheres,hydroelastic", "--pairs", "2"])
+    assert experiment.overrides(args, "simulation", run_simulation) == {
+        "methods": ["nlp"], "pads": ["spheres", "hydroelastic"], "pairs_per_object": 2}
+    from drake_prepush.experiments.budget import run_budget
+    assert experiment.overrides(args, "budget", run_budget, strict=False) == {}
+    with pytest.raises(common.InputError, match="--methods: experiment budget has no such setting"):
+        experiment.overrides(args, "budget", run_budget)
