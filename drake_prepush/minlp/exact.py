@@ -59,10 +59,8 @@ EXACT_SOLVERS = ("bnb", "scip")
 def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
                   base: Options | None = None) -> Options:
     """Builder options of the exact program: integer p and, for non-convex objects, binary regions."""
-    # The symbolic build of the cone (vectorised=False): SCIP needs expressions (a Python evaluator
-    # has none), and the builder measured it faster for SNOPT as well.
-    options = replace(base or Options(), variables=variables, num_steps=int(steps), integer=True, pushers=None,
-                      vectorised=False)
+    # SCIP needs the builder's symbolic cone (expressions; a Python evaluator has none), as Options() builds it.
+    options = replace(base or Options(), variables=variables, num_steps=int(steps), integer=True, pushers=None)
     if not scenario.pad_region.is_convex:
         options = replace(options, region="binary")
     return options
