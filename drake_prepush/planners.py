@@ -21,6 +21,8 @@ from __future__ import annotations
 from drake_prepush.errors import InputError
 from drake_prepush.plan.problem import Problem, problem
 
+__all__ = ["METHODS", "PLANNERS", "Problem", "plan", "problem"]
+
 
 def _nlp(scenario, start, goal, *, steps, **options):
     from drake_prepush.nlp import plan_nlp
@@ -42,8 +44,8 @@ PLANNERS = {"nlp": _nlp, "rrt": _rrt, "minlp": _minlp}
 METHODS = tuple(PLANNERS)
 
 
-def plan(method: str, problem: Problem, **options) -> tuple[dict, dict]:
-    """Runs planner `method` on a checked `problem` with its own options; returns (plan, info)."""
+def plan(method: str, checked: Problem, **options) -> tuple[dict, dict]:
+    """Runs planner `method` on a checked problem (`problem(...)`) with its own options; returns (plan, info)."""
     if method not in PLANNERS:
         raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
-    return PLANNERS[method](problem.scenario, problem.start, problem.goal, steps=problem.steps, **options)
+    return PLANNERS[method](checked.scenario, checked.start, checked.goal, steps=checked.steps, **options)

@@ -35,6 +35,7 @@ from pydrake.solvers import (BoundingBoxConstraint, LinearConstraint, LinearCost
 from pydrake.symbolic import Expression, ExpressionKind, Variable
 
 from drake_prepush.errors import PrepushError
+from drake_prepush.minlp.solution import solution_getter
 
 INSTALL_HINT = "pip install 'drake_prepush[exact]' (or: pip install pyscipopt)"
 
@@ -230,6 +231,17 @@ def translate(prog: MathematicalProgram) -> Translation:
         _add_rows(model, expressions, evaluator.lower_bound(), evaluator.upper_bound(), name)
         nonlinear_constraints += 1
 
+    objective, constant, nonlinear_costs, epigraphs = _add_costs(ps, model, prog, build, scip_of)
+    # pyscipopt turns the constant into SCIP's objective offset: reported values include it.
+    model.setObjective(objective + constant, "minimize")
+    return Translation(model=model, variables=variables, scip_variables=scip_variables,
+                       objective_constant=constant, nonlinear_costs=nonlinear_costs,
+                       nonlinear_constraints=nonlinear_constraints, epigraphs=epigraphs)
+
+
+def _add_costs(ps, model, prog: MathematicalProgram, build, scip_of: dict):
+    """(linear objective, constant, number of nonlinear costs, epigraphs) of prog's costs in `model`:
+    linear costs as they are, every nonlinear term through an epigraph variable (or a cone)."""
     objective = ps.Expr()
     constant = 0.0
     nonlinear_costs = 0
@@ -272,11 +284,7 @@ def translate(prog: MathematicalProgram) -> Translation:
                 objective = objective + epigraph
                 epigraphs.append((epigraph, term))
                 nonlinear_costs += 1
-    # pyscipopt turns the constant into SCIP's objective offset: reported values include it.
-    model.setObjective(objective + constant, "minimize")
-    return Translation(model=model, variables=variables, scip_variables=scip_variables,
-                       objective_constant=constant, nonlinear_costs=nonlinear_costs,
-                       nonlinear_constraints=nonlinear_constraints, epigraphs=epigraphs)
+    return objective, constant, nonlinear_costs, epigraphs
 
 
 def _separable_terms(expression: Expression, coefficient: float = 1.0):
@@ -341,11 +349,7 @@ class ScipResult:
     def GetSolution(self, variables):
         if self.solution is None:
             raise ValueError(f"SCIP found no feasible point (status {self.status})")
-        index = {v.get_id(): i for i, v in enumerate(self.decision_variables)}
-        if isinstance(variables, Variable):
-            return float(self.solution[index[variables.get_id()]])
-        array = np.asarray(variables, dtype=object)
-        return np.vectorize(lambda v: self.solution[index[v.get_id()]], otypes=[float])(array)
+        return solution_getter(self.decision_variables, self.solution)(variables)
 
 
 def solve(prog: MathematicalProgram, *, time_limit_s: float = 60.0, relative_gap: float = 1e-4,

@@ -11,6 +11,7 @@ pytest.importorskip("pyscipopt", reason="SCIP is the optional extra drake_prepus
 
 from drake_prepush.minlp import scip  # noqa: E402
 from drake_prepush.minlp.branch_and_bound import enumerate_binaries  # noqa: E402
+from tests.minlp.programs import one_hot_program  # noqa: E402
 
 
 def test_global_minimum_where_a_local_solver_stops_at_a_local_one():
@@ -76,11 +77,7 @@ def test_small_minlp_matches_grid_and_enumeration():
 
 
 def test_infeasible_program_is_reported():
-    prog = MathematicalProgram()
-    b = prog.NewBinaryVariables(2, "b")
-    x = prog.NewContinuousVariables(1, "x")
-    prog.AddBoundingBoxConstraint(-1, 1, x)
-    prog.AddLinearEqualityConstraint(np.ones((1, 2)), [1.0], b)
+    prog, b, x = one_hot_program(2, 1)
     prog.AddConstraint(x[0] * x[0] + b[0] >= 2.5)
     prog.AddCost(x[0])
     result = scip.solve(prog, time_limit_s=10)
@@ -134,11 +131,12 @@ def test_exact_program_translates_and_scip_keeps_the_warm_start():
     """The exact MINLP of the square (N = 2) goes to SCIP as is: every variable is boxed, every
     term symbolic. Warm-started from branch-and-bound, SCIP's incumbent is no worse and its
     bound (global) is below it."""
+    from drake_prepush.experiments.compare import sample_instances
     from drake_prepush.minlp import exact
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario("square")
-    start, goal = exact.sample_instances(scenario, 1, 11)[0]
+    start, goal = sample_instances(scenario, 1, 11)[0]
     program = exact.build_exact(scenario, start, goal, 2)
     translation = scip.translate(program.prog)
     assert len(translation.scip_variables) == program.prog.num_vars()
