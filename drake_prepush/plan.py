@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -147,22 +145,9 @@ def make_plan(scenario: Scenario, start, goal, *, method: str, solver: str, stat
 
 def write_plan(plan: dict, path) -> Path:
     """Writes the plan as JSON atomically: a temporary file in the same folder, then a rename."""
-    path = Path(path)
-    text = json.dumps(plan, indent=1, allow_nan=False)
-    folder = path.parent if str(path.parent) else Path(".")
-    folder.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text + "\n")
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-    return path
+    from drake_prepush.files import write_atomic   # normal permissions; a failed rename is rescued
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return write_atomic(path, json.dumps(plan, indent=1, allow_nan=False) + "\n", "plan file")
 
 
 def _is_number(value) -> bool:
@@ -176,8 +161,8 @@ def _vector(where: str, name: str, value, length: int) -> list:
 
 
 def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    from drake_prepush.files import quote
+    return quote(value, 80)
 
 
 def validate_plan(plan: Any, where: str = "<plan>") -> None:
@@ -210,6 +195,9 @@ def validate_plan(plan: Any, where: str = "<plan>") -> None:
         pusher = segment.get("pusher")
         if isinstance(pusher, bool) or not isinstance(pusher, int):
             raise PlanError(f"{where}: field '{name}.pusher' = {_short(pusher)}: expected an integer index")
+        if not isinstance(segment.get("pusher_name", ""), str):
+            raise PlanError(f"{where}: field '{name}.pusher_name' = {_short(segment['pusher_name'])}: "
+                            "expected a string")
         for key in ("twist", "start_state", "end_state"):
             _vector(where, f"{name}.{key}", segment.get(key), 3)
         if not _is_number(segment.get("duration_s")) or segment["duration_s"] < 0:
@@ -231,15 +219,11 @@ def validate_plan(plan: Any, where: str = "<plan>") -> None:
 
 def load_plan(path) -> dict:
     """Reads and validates a plan file; PlanError names the file and the offending field."""
-    path = Path(path)
+    from drake_prepush.files import read_json   # the one input boundary (size, UTF-8, depth, numbers)
     try:
-        text = path.read_text()
-    except OSError as error:
-        raise PlanError(f"{path}: cannot read the plan file ({error.strerror or error})") from None
-    try:
-        plan = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise PlanError(f"{path}: not valid JSON (line {error.lineno}, column {error.colno}: {error.msg})") from None
+        plan = read_json(path, "plan file")
+    except PrepushError as error:
+        raise PlanError(str(error)) from None
     validate_plan(plan, str(path))
     return plan
 

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -48,16 +49,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from drake_prepush import geometry
-from drake_prepush.errors import ScenarioError
+from drake_prepush import files, geometry
+from drake_prepush.errors import PrepushError, ScenarioError
 
 SCENARIO_PACKAGE = "drake_prepush.models"
+# The most push segments a plan may have (scenario num_steps, --steps): the largest N the
+# scaling experiment measures is 40; beyond 60 a solve takes many minutes with no progress shown.
+MAX_STEPS = 60
 
 
 def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
-    return ScenarioError(f"{source}: field '{field_path}' = {value!r}: expected {expected}")
+    return ScenarioError(f"{source}: field '{field_path}' = {files.quote(value)}: expected {expected}")
 
 
 class _Reader:
@@ -98,10 +101,13 @@ class _Reader:
             raise _fail(self.source, name, value, f"a number in [{lo}, {hi}]{' ' + unit if unit else ''}")
         return float(value)
 
-    def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1) -> int:
+    def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1,
+                maximum: int | None = None) -> int:
         value = self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise _fail(self.source, self._name(key), value, f"an integer >= {minimum}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (
+                maximum is not None and value > maximum):
+            expected = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
+            raise _fail(self.source, self._name(key), value, expected)
         return int(value)
 
     def vector(self, key: str, length: int, default: Any = dataclasses.MISSING, unit: str = "") -> np.ndarray:
@@ -296,7 +302,9 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     """Validates and resolves a scenario mapping (as in YAML or a plan file's `scenario`)."""
     top = _Reader(source, data)
     name = top.text("name")
-    description = str(top.raw("description", ""))
+    description = top.raw("description", "")
+    if not isinstance(description, str):
+        raise _fail(source, "description", description, "a string")
     gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
 
     o = top.child("object")
@@ -322,8 +330,8 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         for i, piece in enumerate(pieces):
             if geometry.polygon_problem(piece) or not geometry.is_convex(piece):
                 raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex CCW polygon")
-        if abs(sum(geometry.polygon_area(p) for p in pieces) - geometry.polygon_area(vertices)) > 1e-9:
-            raise _fail(source, "object.pieces", raw_pieces, "convex pieces whose areas add up to the object's")
+        from drake_prepush.validation import check_pieces_cover
+        check_pieces_cover(source, vertices, pieces, raw_pieces)
     else:
         pieces = geometry.convex_decomposition(vertices)
 
@@ -368,7 +376,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         check_pose(region, pose, theta_limit, f"{source}: field 'problem.{key}'")
     problem_spec = ProblemSpec(
         start=_frozen_array(start), goal=_frozen_array(goal),
-        num_steps=pr.integer("num_steps", 3),
+        num_steps=pr.integer("num_steps", 3, maximum=MAX_STEPS),
         horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
         epsilon=pr.number("epsilon", 1e-4, positive=True),
         theta_limit_rad=theta_limit,
@@ -379,8 +387,10 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     weights = Weights(**{
         f.name: w.number(f.name, getattr(defaults, f.name), nonnegative=True)
         for f in dataclasses.fields(Weights)})
-    if weights.sigmoid_alpha <= 0:
-        raise _fail(source, "weights.sigmoid_alpha", weights.sigmoid_alpha, "a positive number in 1/m")
+    # Zero goal weights would make d(P, P_g) blind to position or angle: a plan "reaches" anywhere.
+    for key, unit in (("lambda_s", "1/m"), ("lambda_theta", "1/rad"), ("sigmoid_alpha", "1/m")):
+        if getattr(weights, key) <= 0:
+            raise _fail(source, f"weights.{key}", getattr(weights, key), f"a positive number in {unit}")
 
     return Scenario(
         name=name, description=description, gravity_mps2=gravity,
@@ -419,23 +429,36 @@ def bundled_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
+def _bundled_resource(name: str):
+    """The bundled scenario file of this name, or None (names are plain words: no path tricks)."""
+    if not name.replace("_", "").replace("-", "").isalnum():
+        return None
+    resource = models_dir() / "scenarios" / f"{name}.yaml"
+    return resource if resource.is_file() else None
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Loads a bundled scenario by name (e.g. 'square') or a YAML file by path."""
+    """Loads a bundled scenario by name (e.g. 'square') or a YAML file by path.
+
+    Files are read through drake_prepush.files (UTF-8, size, alias and nesting limits)."""
     text_name = str(name_or_path)
     path = Path(text_name)
-    if path.suffix in (".yaml", ".yml") or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f"{text_name}: scenario file not found")
-        source, text = str(path), path.read_text()
-    else:
-        resource = models_dir() / "scenarios" / f"{text_name}.yaml"
-        if not resource.is_file():
-            raise ScenarioError(
-                f"unknown scenario {text_name!r}: expected a path to a .yaml file or one of "
-                f"{', '.join(bundled_scenarios())}")
-        source, text = f"{text_name}.yaml", resource.read_text()
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ScenarioError(f"{source}: not valid YAML: {str(error).splitlines()[0]}") from None
+        is_path = path.suffix in (".yaml", ".yml") or os.sep in text_name or path.is_file()
+        resource = None if is_path else _bundled_resource(text_name)
+        if resource is None and not is_path and not os.path.lexists(text_name):
+            raise ScenarioError(
+                f"unknown scenario {files.quote(text_name)}: expected a path to a .yaml file or one of "
+                f"{', '.join(bundled_scenarios())}")
+        if resource is None:
+            source, data = text_name, files.read_yaml(text_name, "scenario file")
+        else:
+            source = f"{text_name}.yaml"
+            data = files.parse_yaml(resource.read_text(encoding="utf-8"), source)
+    except (OSError, ValueError) as error:    # a name the file system refuses (too long, NUL byte)
+        raise ScenarioError(f"{files.quote(text_name)}: cannot read the scenario file ({error})") from None
+    except ScenarioError:
+        raise
+    except PrepushError as error:
+        raise ScenarioError(str(error)) from None
     return scenario_from_dict(data, source)

@@ -131,7 +131,7 @@ def test_state_outside_the_pad_region_fails(square):
 
 def test_load_plan_errors_name_file_and_field(tmp_path, two_push_plan):
     missing = tmp_path / "nope.json"
-    with pytest.raises(PlanError, match="nope.json: cannot read"):
+    with pytest.raises(PlanError, match="nope.json: plan file not found"):
         load_plan(missing)
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")

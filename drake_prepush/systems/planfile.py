@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_prepush.errors import InputError, ScenarioError
+from drake_prepush.files import quote
 from drake_prepush.scenario import Scenario, check_pose, load_scenario, scenario_from_dict
 
 SCHEMA = "drake_prepush.plan/1"
@@ -44,7 +45,7 @@ def _vector(source, name, value, length):
     ok = isinstance(value, (list, tuple)) and len(value) == length and all(
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
     if not ok:
-        raise InputError(f"{source}: field '{name}' = {value!r}: expected a list of {length} finite numbers")
+        raise InputError(f"{source}: field '{name}' = {quote(value)}: expected a list of {length} finite numbers")
     return np.array(value, dtype=float)
 
 
@@ -71,24 +72,24 @@ def parse_plan(data: dict, source: str = "<plan>") -> ExecutablePlan:
         raise InputError(str(error)) from None
     raw_segments = data.get("segments")
     if not isinstance(raw_segments, list):
-        raise InputError(f"{source}: field 'segments' = {raw_segments!r}: expected a list")
+        raise InputError(f"{source}: field 'segments' = {quote(raw_segments)}: expected a list")
     segments = []
     count = len(scenario.pushers)
     for i, raw in enumerate(raw_segments):
         name = f"segments[{i}]"
         if not isinstance(raw, dict):
-            raise InputError(f"{source}: field '{name}' = {raw!r}: expected an object")
+            raise InputError(f"{source}: field '{name}' = {quote(raw)}: expected an object")
         pusher = raw.get("pusher")
         if isinstance(pusher, str):
             names = [p.name for p in scenario.pushers]
             if pusher not in names:
-                raise InputError(f"{source}: field '{name}.pusher' = {pusher!r}: expected one of {names}")
+                raise InputError(f"{source}: field '{name}.pusher' = {quote(pusher)}: expected one of {names}")
             pusher = names.index(pusher)
         if isinstance(pusher, bool) or not isinstance(pusher, int) or not 0 <= pusher < count:
-            raise InputError(f"{source}: field '{name}.pusher' = {pusher!r}: expected an index in [0, {count - 1}]")
+            raise InputError(f"{source}: field '{name}.pusher' = {quote(pusher)}: expected an index in [0, {count - 1}]")
         duration = raw.get("duration_s")
         if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not duration > 0:
-            raise InputError(f"{source}: field '{name}.duration_s' = {duration!r}: expected a positive number (s)")
+            raise InputError(f"{source}: field '{name}.duration_s' = {quote(duration)}: expected a positive number (s)")
         segments.append(PlanSegment(
             pusher=pusher, twist=_vector(source, f"{name}.twist", raw.get("twist"), 3),
             duration_s=float(duration),
