@@ -309,11 +309,11 @@ def check_writable(path, what: str, suffixes=None) -> Path:
     if not name:
         raise FileError(f"{what} '': expected a file path")
     target = Path(name)
-    if suffixes and target.suffix.lower() not in suffixes:
-        raise FileError(f"{what} {quote(name)}: expected a file name ending in {', '.join(suffixes)}")
     try:
         if target.is_dir() or name.endswith(os.sep):
             raise FileError(f"{what} {quote(name)}: is a directory, expected a file path")
+        if suffixes and target.suffix.lower() not in suffixes:
+            raise FileError(f"{what} {quote(name)}: expected a file name ending in {', '.join(suffixes)}")
         folder = target.parent
         if not folder.exists():
             raise FileError(f"{what} {quote(name)}: the folder {quote(str(folder))} does not exist")

@@ -33,6 +33,8 @@ import json
 import math
 from pathlib import Path
 
+from drake_prepush import files
+from drake_prepush.commands.options import parse_steps, require_seed
 from drake_prepush.errors import InputError
 from drake_prepush.scenario import load_scenario
 
@@ -74,7 +76,7 @@ def _cell(value) -> str:
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
-    with open(path, "w", newline="") as stream:
+    with files.atomic_output(path, "--out") as temporary, open(temporary, "w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
         for row in rows:
@@ -136,7 +138,7 @@ def write_table(rows: list[dict], summary: dict, scenario_name: str, path: Path)
             "Costs are Eq. 6a on each method's rounded rollout; d is the rounded goal distance. "
             "Branch-and-bound bounds are local (non-convex node problems); SCIP's are global.", "",
             header, rule, *body, "", *[f"- {line}" for line in summary_lines(summary)], ""]
-    path.write_text("\n".join(text))
+    files.write_atomic(path, "\n".join(text), "--out")
 
 
 def run(args) -> int:
@@ -144,15 +146,14 @@ def run(args) -> int:
 
     if args.instances < 1:
         raise InputError(f"--instances {args.instances}: expected an integer K >= 1")
-    if args.steps is not None and args.steps < 1:
-        raise InputError(f"--steps {args.steps}: expected an integer N >= 1")
+    parse_steps(args.steps)
+    require_seed(args.seed)
     for name, value in (("--scip-time", args.scip_time), ("--bnb-time", args.bnb_time)):
         if not value > 0:
             raise InputError(f"{name} {value!r}: expected a positive number of seconds")
     scenario = load_scenario(args.scenario)
     use_scip = scip.available() and not args.no_scip
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = files.check_folder(args.out, "--out")
 
     def progress(row):
         scip_text = (f", SCIP {row.get('scip_status')} gap {_cell(row.get('scip_gap'))}"

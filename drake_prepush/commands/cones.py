@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from drake_prepush import mechanics
+from drake_prepush import files, mechanics
 from drake_prepush.errors import InputError
 from drake_prepush.scenario import load_scenario
 
@@ -59,6 +59,8 @@ def cone_report(scenario, pad_xz, pusher_name: str | None = None) -> dict:
 
 
 def run(args) -> int:
+    if args.plot is not None:
+        files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
     scenario = load_scenario(args.scenario)
     pad = parse_numbers(args.pad, 2, "--pad", "x, z in m")
     if not scenario.pad_region.contains(pad[None, :])[0]:
@@ -82,7 +84,8 @@ def run(args) -> int:
                 print(f"  {k:>4} {vx:>11.5f} {vz:>11.5f} {w:>15.3f}")
     if args.plot:
         from drake_prepush.views import plot_cones
-        plot_cones(scenario, pad, report, args.plot)
+        with files.atomic_output(args.plot, "--plot") as temporary:
+            plot_cones(scenario, pad, report, temporary)
         if not args.json:
             print(f"\nwrote {args.plot}")
     return 0

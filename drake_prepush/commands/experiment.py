@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import sys
 
+from drake_prepush import files
 from drake_prepush.errors import InputError, PrepushError
 
 NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
@@ -61,6 +62,7 @@ def run(args) -> int:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(NAMES) if args.name == "all" else [args.name]
     functions = [(name, runner(name)) for name in names]
+    files.check_folder(args.out, "--out")   # before hours of work, not after
     failed = []
     for name, function in functions:
         try:

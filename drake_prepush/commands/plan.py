@@ -25,6 +25,8 @@ import importlib
 
 import numpy as np
 
+from drake_prepush import files
+from drake_prepush.commands import options
 from drake_prepush.commands.cones import parse_numbers
 from drake_prepush.errors import InputError, PrepushError
 from drake_prepush.scenario import check_pose, load_scenario
@@ -78,58 +80,79 @@ def add_arguments(parser) -> None:
     parser.add_argument("--goal", help="goal state X,Z,THETA (m, m, rad; default: the scenario's)")
     parser.add_argument("--steps", help="number of push segments N >= 1 (default: the scenario's)")
     parser.add_argument("--method", choices=sorted(METHODS), default="nlp", help="planner (default: nlp)")
-    parser.add_argument("--variables", choices=VARIABLE_SETS, default="xi-p-P-T",
+    parser.add_argument("--variables", choices=VARIABLE_SETS,
                         help="NLP decision variables (Table I; P = direct transcription, T = free time)")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default: snopt)")
-    parser.add_argument("--tolerance", type=float, default=1e-3,
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="NLP solver (default: snopt)")
+    parser.add_argument("--tolerance", type=float,
                         help="optimality tolerance of the relaxed NLP solve (default: 1e-3; the polish uses 1e-4)")
-    parser.add_argument("--iterations", type=int, default=40,
+    parser.add_argument("--iterations", type=int,
                         help="major iteration limit of the relaxed NLP solve (default: 40, the stage-1 blend 30; the polish 200)")
-    parser.add_argument("--force-margin", type=float, default=0.0, metavar="F",
+    parser.add_argument("--force-margin", type=float, metavar="F",
                         help="nlp: every friction-cone edge force of the executed pusher carries at least "
                         "this fraction of their sum, in [0, 0.25): pushes strictly inside the motion cone, "
                         "a margin for execution (default 0: the paper's cone)")
-    parser.add_argument("--no-polish", action="store_true", help="skip the re-solve with the chosen pushers fixed")
-    parser.add_argument("--switch-polishes", type=int, default=0, metavar="K",
+    parser.add_argument("--no-polish", action="store_true", default=None, help="skip the re-solve with the chosen pushers fixed")
+    parser.add_argument("--switch-polishes", type=int, metavar="K",
                         help="nlp: once a plan reaches the goal, also polish up to K pusher sequences next to it "
                         "with fewer switches and keep the lowest Eq. 6a cost (default 0: the paper's rounding)")
     parser.add_argument("--constant-sequences", type=int, default=None, metavar="K",
                         help="nlp: when the Eq. 10 rounding misses the goal, polish up to K single-pusher "
                         "sequences before the blend's roundings (default: solve.CONSTANT_SEQUENCES, 4; 0: only the "
                         "roundings and their neighbours)")
-    parser.add_argument("--restarts", type=int, default=3,
+    parser.add_argument("--restarts", type=int,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
-    parser.add_argument("--region", choices=("cover", "sigmoid"), default="cover",
+    parser.add_argument("--region", choices=("cover", "sigmoid"),
                         help="nlp containment of a non-convex object: whole segments in one piece of the smooth "
                         "convex cover (cover, default), or also the states by the paper's sigmoid blend, Eq. 11-12 "
                         "made conservative (sigmoid: it leaves a band 6/alpha wide beside each junction where no "
                         "goal can be reached); convex objects use their exact half-planes either way")
     parser.add_argument("--seed", type=int, default=0, help="random seed (nlp restart waypoints, rrt, minlp; default 0)")
-    parser.add_argument("--budget", type=float, default=10.0, help="time budget in s (rrt, minlp; default 10)")
-    parser.add_argument("--exact-solver", choices=("bnb", "scip"), default="bnb",
+    parser.add_argument("--budget", type=float, help="time budget in s (rrt, minlp; default 10)")
+    parser.add_argument("--exact-solver", choices=("bnb", "scip"),
                         help="minlp: branch-and-bound with local SNOPT node solves (bnb, default) or SCIP's global "
                         "spatial branch-and-bound started from the bnb incumbent (scip; needs drake_prepush[exact])")
-    parser.add_argument("--step", type=float, default=0.005, help="rrt extension step (default 0.005)")
-    parser.add_argument("--goal-bias", type=float, default=0.1, help="rrt goal-sampling probability (default 0.1)")
+    parser.add_argument("--step", type=float, help="rrt extension step (default 0.005)")
+    parser.add_argument("--goal-bias", type=float, help="rrt goal-sampling probability (default 0.1)")
     parser.add_argument("--max-nodes", type=int, help="rrt: also stop at this many tree nodes; with --seed the "
                         "tree is then the same on every run (a time budget alone stops it at a varying point)")
     parser.add_argument("--out", metavar="PLAN.json", help="write the plan file here")
     parser.add_argument("--plot", metavar="PLAN.png", help="draw the plan over the object")
 
 
+# Options that apply to some methods only: given for another, they are refused (the same way for
+# every method); not given, they take these defaults (argparse's default is None).
+METHOD_OPTIONS = tuple(options.MethodOption(*row) for row in (
+    ("steps", "--steps", ("nlp", "minlp"), None), ("variables", "--variables", ("nlp", "minlp"), "xi-p-P-T"),
+    ("solver", "--solver", ("nlp", "minlp"), "snopt"), ("tolerance", "--tolerance", ("nlp",), 1e-3),
+    ("iterations", "--iterations", ("nlp",), 40), ("force_margin", "--force-margin", ("nlp",), 0.0),
+    ("no_polish", "--no-polish", ("nlp",), False), ("switch_polishes", "--switch-polishes", ("nlp",), 0),
+    ("constant_sequences", "--constant-sequences", ("nlp",), None), ("restarts", "--restarts", ("nlp",), 3),
+    ("region", "--region", ("nlp",), "cover"), ("budget", "--budget", ("rrt", "minlp"), 10.0),
+    ("exact_solver", "--exact-solver", ("minlp",), "bnb"), ("step", "--step", ("rrt",), 0.005),
+    ("goal_bias", "--goal-bias", ("rrt",), 0.1), ("max_nodes", "--max-nodes", ("rrt",), None)))
+
+
 def parse_steps(text) -> int | None:
-    if text is None:
-        return None
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        raise InputError(f"--steps {text!r}: expected an integer N >= 1") from None
-    if value < 1:
-        raise InputError(f"--steps {text!r}: expected an integer N >= 1")
-    return value
+    return options.parse_steps(text)
+
+
+def check_arguments(args) -> None:
+    """Every value and output path, before the scenario is solved (InputError / FileError)."""
+    options.require_positive(args.tolerance, "--tolerance")
+    options.require_positive(args.budget, "--budget", "a positive number of seconds", options.MAX_BUDGET_S)
+    options.require_positive(args.step, "--step", "a positive step length in m")
+    options.require_fraction(args.goal_bias, "--goal-bias")
+    options.require_seed(args.seed)
+    options.require_count(args.max_nodes, "--max-nodes", 1)
+    if args.out is not None:
+        files.check_writable(args.out, "--out")
+    if args.plot is not None:
+        files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
 
 
 def run(args) -> int:
+    options.apply_method_options(args, METHOD_OPTIONS)
+    check_arguments(args)
     scenario = load_scenario(args.scenario)
     region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
     start = scenario.problem.start if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
@@ -148,19 +171,11 @@ def run(args) -> int:
         raise InputError(f"--iterations {args.iterations!r}: expected an integer >= 1")
     if args.switch_polishes < 0:
         raise InputError(f"--switch-polishes {args.switch_polishes!r}: expected an integer >= 0")
-    if args.method != "nlp" and args.switch_polishes:
-        raise InputError(f"--switch-polishes {args.switch_polishes!r}: applies to --method nlp only")
     if args.constant_sequences is not None and args.constant_sequences < 0:
         raise InputError(f"--constant-sequences {args.constant_sequences!r}: expected an integer >= 0")
-    if args.method != "nlp" and args.constant_sequences is not None:
-        raise InputError(f"--constant-sequences {args.constant_sequences!r}: applies to --method nlp only")
     if not (np.isfinite(args.force_margin) and 0.0 <= args.force_margin < 0.25):
         raise InputError(f"--force-margin {args.force_margin!r}: expected a fraction of the total edge force "
                          "in [0, 0.25)")
-    if args.method != "nlp" and args.force_margin != 0.0:
-        raise InputError(f"--force-margin {args.force_margin!r}: applies to --method nlp only")
-    if args.method != "nlp" and args.budget <= 0:
-        raise InputError(f"--budget {args.budget!r}: expected a positive number of seconds")
 
     plan = METHODS[args.method](scenario, np.asarray(start, float), np.asarray(goal, float), args)
 
@@ -178,11 +193,12 @@ def run(args) -> int:
         print("check failures:")
         for failure in plan["check_failures"]:
             print(f"  {failure}")
-    if args.out:
+    if args.out is not None:
         write_plan(plan, args.out)
         print(f"wrote {args.out}")
-    if args.plot:
-        plot_plan(plan, scenario, args.plot)
+    if args.plot is not None:
+        with files.atomic_output(args.plot, "--plot") as temporary:
+            plot_plan(plan, scenario, temporary)
         print(f"wrote {args.plot}")
     return 0 if plan["reached"] else 1
 

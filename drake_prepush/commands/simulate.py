@@ -20,9 +20,12 @@ Example:
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 from pathlib import Path
 
+from drake_prepush import files
 from drake_prepush.errors import InputError
 
 
@@ -57,14 +60,18 @@ def run(args) -> int:
         check_plan_matches, load_plan, segments_leaving_region, station_scenario_for)
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
-    if args.realtime < 0:
-        raise InputError(f"--realtime {args.realtime}: expected a rate >= 0")
+    if not (math.isfinite(args.realtime) and args.realtime >= 0):
+        raise InputError(f"--realtime {args.realtime}: expected a finite rate >= 0")
     if not 1e-4 <= args.time_step <= 5e-3:
         raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
     plan = load_plan(args.plan)
     scenario = station_scenario_for(plan, args.scenario)
     check_plan_matches(plan, scenario)
-    log_path = Path(args.log) if args.log else Path(args.plan).with_suffix(".simlog.json")
+    # Every output is checked before the (long) simulation, so a bad path cannot lose the run.
+    log_path = Path(args.log) if args.log is not None else Path(args.plan).with_suffix(".simlog.json")
+    files.check_writable(log_path, "--log" if args.log is not None else f"the run log {log_path} (--log)")
+    if args.record is not None:
+        files.check_writable(args.record, "--record", (".html",))
     for index in segments_leaving_region(plan):
         print(f"warning: segment {index}'s straight path from {_fmt(plan.segments[index].start_state)} to "
               f"{_fmt(plan.segments[index].end_state)} leaves the pad region: the pads will leave the "
@@ -94,9 +101,9 @@ def run(args) -> int:
         if station.visualizer is not None and args.record:
             station.visualizer.StopRecording()
             station.visualizer.PublishRecording()
-            Path(args.record).write_text(meshcat.StaticHtml())
+            files.write_atomic(args.record, meshcat.StaticHtml(), "--record")
             print(f"recording: {args.record}")
-    result.write(log_path)
+    files.write_atomic(log_path, json.dumps(result.to_dict(), indent=1), "--log")
     print(f"log: {log_path}")
     for report in result.segments:
         print(f"segment {report.index} ({report.pusher}): planned {_fmt(report.planned_end)} "
