@@ -39,6 +39,9 @@ from drake_prepush.scenario import Scenario, scenario_from_dict
 
 SCHEMA = "drake_prepush.plan/1"
 
+# The most segments a plan file may hold: planners write at most scenario.MAX_STEPS (NLP, MINLP)
+# or one per RRT tree level; check_plan takes ~5 ms a segment.
+MAX_SEGMENTS = 1000
 # Absolute tolerance (m, rad) for comparing stored states with a fresh rollout:
 # JSON round-trips floats exactly, so anything above rounding noise is tampering.
 ROLLOUT_TOL = 1e-9
@@ -188,6 +191,9 @@ def validate_plan(plan: Any, where: str = "<plan>") -> None:
     segments = plan.get("segments")
     if not isinstance(segments, list):
         raise PlanError(f"{where}: field 'segments' = {_short(segments)}: expected a list")
+    if len(segments) > MAX_SEGMENTS:
+        raise PlanError(f"{where}: field 'segments' holds {len(segments)} segments: expected at most "
+                        f"{MAX_SEGMENTS} (checking takes ~5 ms a segment)")
     for n, segment in enumerate(segments):
         name = f"segments[{n}]"
         if not isinstance(segment, dict):

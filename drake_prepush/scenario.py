@@ -333,7 +333,10 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         from drake_prepush.validation import check_pieces_cover
         check_pieces_cover(source, vertices, pieces, raw_pieces)
     else:
-        pieces = geometry.convex_decomposition(vertices)
+        try:
+            pieces = geometry.convex_decomposition(vertices)
+        except ValueError as error:        # e.g. a C or a star: not vertically convex
+            raise _fail(source, "object.vertices", o.raw("vertices"), f"{error}, or give object.pieces") from None
 
     g = top.child("grasp")
     grasp = GraspSpec(
