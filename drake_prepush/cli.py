@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="prepush", description="Probabilistic prehensile pushing on Drake.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.subcommand_parsers = {}
     for name, module_name, help_text in COMMANDS:
         module = importlib.import_module(module_name)
         sub = subparsers.add_parser(name, help=help_text, description=module.__doc__,
@@ -44,12 +45,16 @@ def build_parser() -> argparse.ArgumentParser:
         sub._negative_number_matcher = _NEGATIVE_NUMBERS
         module.add_arguments(sub)
         sub.set_defaults(_run=module.run)
+        parser.subcommand_parsers[name] = sub
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:   # reported by the subcommand's parser: "prepush plan: error: ...", like its other errors
+        from drake_prepush.files import clip
+        parser.subcommand_parsers.get(args.command, parser).error(f"unrecognized arguments: {clip(' '.join(extra))}")
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -257,7 +257,7 @@ class Scenario:
             if pusher.name == name:
                 return index
         names = ", ".join(p.name for p in self.pushers)
-        raise ScenarioError(f"{self.source}: no pusher named {name!r}; this scenario has: {names}")
+        raise ScenarioError(f"{self.source}: no pusher named {files.quote(name)}; this scenario has: {names}")
 
     def goal_distance(self, state, goal=None) -> float:
         return self.weights.goal_distance(state, self.problem.goal if goal is None else goal)
@@ -353,10 +353,11 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     for i, raw in enumerate(raw_pushers):
         p = _Reader(source, raw, f"pushers[{i}]")
         normal = p.vector("normal", 2)
-        length = float(np.hypot(*normal))
+        scale = float(np.max(np.abs(normal)))         # scaled first: |(1e308, 1e308)| overflows
+        length = scale * float(np.hypot(*(normal / scale))) if scale > 0 else 0.0
         if length < 1e-9:
             raise _fail(source, f"pushers[{i}].normal", normal.tolist(), "a non-zero 2-vector")
-        normal = normal / length
+        normal = (normal / scale) / float(np.hypot(*(normal / scale)))
         pushers.append(Pusher(
             name=p.text("name"),
             normal=_frozen_array(normal),
@@ -459,7 +460,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             source = f"{text_name}.yaml"
             data = files.parse_yaml(resource.read_text(encoding="utf-8"), source)
     except (OSError, ValueError) as error:    # a name the file system refuses (too long, NUL byte)
-        raise ScenarioError(f"{files.quote(text_name)}: cannot read the scenario file ({error})") from None
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else files.clip(str(error))
+        raise ScenarioError(f"{files.quote(text_name)}: cannot read the scenario file ({reason})") from None
     except ScenarioError:
         raise
     except PrepushError as error:

@@ -149,8 +149,8 @@ def run(args) -> int:
     parse_steps(args.steps)
     require_seed(args.seed)
     for name, value in (("--scip-time", args.scip_time), ("--bnb-time", args.bnb_time)):
-        if not value > 0:
-            raise InputError(f"{name} {value!r}: expected a positive number of seconds")
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"{name} {value!r}: expected a positive, finite number of seconds")
     scenario = load_scenario(args.scenario)
     use_scip = scip.available() and not args.no_scip
     out = files.check_folder(args.out, "--out")

@@ -28,7 +28,7 @@ def parse_numbers(text: str, count: int, option: str, meaning: str) -> np.ndarra
     except ValueError:
         values = None
     if values is None or len(values) != count or not np.all(np.isfinite(values)):
-        raise InputError(f"{option} {text!r}: expected {count} comma-separated finite numbers ({meaning})")
+        raise InputError(f"{option} {files.quote(text)}: expected {count} comma-separated finite numbers ({meaning})")
     return values
 
 
@@ -66,7 +66,7 @@ def run(args) -> int:
     if not scenario.pad_region.contains(pad[None, :])[0]:
         x0, z0, x1, z1 = scenario.pad_region.bounds
         raise InputError(
-            f"--pad {args.pad!r}: the pad centre must lie on the object inset by the pad radius "
+            f"--pad {files.quote(args.pad)}: the pad centre must lie on the object inset by the pad radius "
             f"{scenario.grasp.pad_radius_m} m (x in [{x0:.4g}, {x1:.4g}], z in [{z0:.4g}, {z1:.4g}] m)")
     report = cone_report(scenario, pad, args.pusher)
     if args.json:

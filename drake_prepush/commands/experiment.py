@@ -33,7 +33,7 @@ NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
 def runner(name: str):
     """The run_NAME function of drake_prepush.experiments.NAME."""
     if name not in NAMES:
-        raise InputError(f"experiment {name!r}: expected one of {', '.join(NAMES)} or all")
+        raise InputError(f"experiment {files.quote(name)}: expected one of {', '.join(NAMES)} or all")
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
     return getattr(module, f"run_{name}")
 

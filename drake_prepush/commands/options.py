@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.scenario import MAX_STEPS
 
 MAX_BUDGET_S = 24 * 3600.0    # a time budget beyond a day is a typo, not a plan
@@ -34,7 +35,7 @@ def apply_method_options(args, table, method_attr: str = "method") -> None:
         if value is None:
             setattr(args, option.dest, option.default)
         elif method not in option.methods:
-            shown = option.flag if value is True else f"{option.flag} {value!r}"
+            shown = option.flag if value is True else f"{option.flag} {quote(value)}"
             raise InputError(f"{shown}: applies to --method {' or '.join(option.methods)} only "
                              f"(this run uses --method {method})")
 
@@ -45,7 +46,7 @@ def _is_number(value) -> bool:
 
 def require_seed(value, flag: str = "--seed") -> None:
     if value is not None and (not isinstance(value, int) or value < 0):
-        raise InputError(f"{flag} {value!r}: expected a non-negative integer")
+        raise InputError(f"{flag} {quote(value)}: expected a non-negative integer")
 
 
 def require_positive(value, flag: str, what: str = "a positive number", maximum: float | None = None) -> None:
@@ -55,17 +56,17 @@ def require_positive(value, flag: str, what: str = "a positive number", maximum:
     ok = _is_number(value) and math.isfinite(value) and value > 0 and (maximum is None or value <= maximum)
     if not ok:
         bound = f" up to {maximum:g}" if maximum is not None else ""
-        raise InputError(f"{flag} {value!r}: expected {what}{bound}")
+        raise InputError(f"{flag} {quote(value)}: expected {what}{bound}")
 
 
 def require_fraction(value, flag: str, what: str = "a probability in [0, 1]") -> None:
     if value is not None and not (_is_number(value) and math.isfinite(value) and 0.0 <= value <= 1.0):
-        raise InputError(f"{flag} {value!r}: expected {what}")
+        raise InputError(f"{flag} {quote(value)}: expected {what}")
 
 
 def require_count(value, flag: str, minimum: int = 0) -> None:
     if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < minimum):
-        raise InputError(f"{flag} {value!r}: expected an integer >= {minimum}")
+        raise InputError(f"{flag} {quote(value)}: expected an integer >= {minimum}")
 
 
 def parse_steps(text, flag: str = "--steps") -> int | None:
@@ -75,10 +76,10 @@ def parse_steps(text, flag: str = "--steps") -> int | None:
     try:
         value = int(str(text).strip())
     except ValueError:
-        raise InputError(f"{flag} {str(text)[:40]!r}: expected an integer N in [1, {MAX_STEPS}]") from None
+        raise InputError(f"{flag} {quote(text)}: expected an integer N in [1, {MAX_STEPS}]") from None
     if value < 1:
-        raise InputError(f"{flag} {text!r}: expected an integer N in [1, {MAX_STEPS}]")
+        raise InputError(f"{flag} {quote(text)}: expected an integer N in [1, {MAX_STEPS}]")
     if value > MAX_STEPS:
-        raise InputError(f"{flag} {text!r}: at most {MAX_STEPS} push segments are supported "
+        raise InputError(f"{flag} {quote(text)}: at most {MAX_STEPS} push segments are supported "
                          f"(expected an integer N in [1, {MAX_STEPS}])")
     return value

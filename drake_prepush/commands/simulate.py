@@ -69,7 +69,10 @@ def run(args) -> int:
     check_plan_matches(plan, scenario)
     # Every output is checked before the (long) simulation, so a bad path cannot lose the run.
     log_path = Path(args.log) if args.log is not None else Path(args.plan).with_suffix(".simlog.json")
-    files.check_writable(log_path, "--log" if args.log is not None else f"the run log {log_path} (--log)")
+    if args.log is not None:
+        files.check_writable(args.log, "--log")
+    else:
+        files.check_writable(log_path, "the run log (--log)")
     if args.record is not None:
         files.check_writable(args.record, "--record", (".html",))
     for index in segments_leaving_region(plan):
