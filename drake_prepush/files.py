@@ -61,7 +61,9 @@ class _Quoter(reprlib.Repr):
 
     def repr_int(self, value, level):
         if value.bit_length() > 128:
-            return f"<integer of {int(value.bit_length() * math.log10(2)) + 1} digits>"
+            exponent = math.floor(math.log10(abs(value)))      # a float: may round up at 99...9
+            exponent -= 10 ** exponent > abs(value)
+            return f"<integer of {exponent + 1} digits>"
         return repr(value)
 
     def repr_ndarray(self, value, level):

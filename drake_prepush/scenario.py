@@ -388,13 +388,12 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
 
     w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
     defaults = Weights()
-    weights = Weights(**{
-        f.name: w.number(f.name, getattr(defaults, f.name), nonnegative=True)
-        for f in dataclasses.fields(Weights)})
     # Zero goal weights would make d(P, P_g) blind to position or angle: a plan "reaches" anywhere.
-    for key, unit in (("lambda_s", "1/m"), ("lambda_theta", "1/rad"), ("sigmoid_alpha", "1/m")):
-        if getattr(weights, key) <= 0:
-            raise _fail(source, f"weights.{key}", getattr(weights, key), f"a positive number in {unit}")
+    positive = {"lambda_s": "1/m", "lambda_theta": "1/rad", "sigmoid_alpha": "1/m"}
+    weights = Weights(**{
+        f.name: w.number(f.name, getattr(defaults, f.name), positive=f.name in positive,
+                         nonnegative=f.name not in positive, unit=positive.get(f.name, ""))
+        for f in dataclasses.fields(Weights)})
 
     return Scenario(
         name=name, description=description, gravity_mps2=gravity,
