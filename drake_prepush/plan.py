@@ -158,8 +158,11 @@ def _is_number(value) -> bool:
 
 
 def _vector(where: str, name: str, value, length: int) -> list:
+    from drake_prepush.scenario import MAX_COORDINATE    # states and twists: far from float overflow
     if not (isinstance(value, list) and len(value) == length and all(_is_number(v) for v in value)):
         raise PlanError(f"{where}: field '{name}' = {_short(value)}: expected a list of {length} finite numbers")
+    if any(abs(v) > MAX_COORDINATE for v in value):
+        raise PlanError(f"{where}: field '{name}' = {_short(value)}: expected numbers within +/-{MAX_COORDINATE:g}")
     return value
 
 
@@ -206,9 +209,9 @@ def validate_plan(plan: Any, where: str = "<plan>") -> None:
                             "expected a string")
         for key in ("twist", "start_state", "end_state"):
             _vector(where, f"{name}.{key}", segment.get(key), 3)
-        if not _is_number(segment.get("duration_s")) or segment["duration_s"] < 0:
+        if not _is_number(segment.get("duration_s")) or not 0 <= segment["duration_s"] <= 1e6:
             raise PlanError(f"{where}: field '{name}.duration_s' = {_short(segment.get('duration_s'))}: "
-                            "expected a non-negative number of seconds")
+                            "expected a non-negative number of seconds, at most 1e6")
     states = plan.get("states")
     if not isinstance(states, list) or len(states) != len(segments) + 1:
         raise PlanError(f"{where}: field 'states' = {_short(states)}: expected a list of "

@@ -57,6 +57,11 @@ SCENARIO_PACKAGE = "drake_prepush.models"
 # The most push segments a plan may have (scenario num_steps, --steps): the largest N the
 # scaling experiment measures is 40; beyond 60 a solve takes many minutes with no progress shown.
 MAX_STEPS = 60
+# Every scalar quantity (masses, lengths, frictions, weights, ...) that is not 0 has a magnitude in
+# this range, and every coordinate is within MAX_COORDINATE: products and inverses in the mechanics
+# (the limit surface's (r e)^-2, squared wrenches) then stay far from float overflow and underflow.
+MAGNITUDE = (1e-12, 1e12)
+MAX_COORDINATE = 1e3
 
 
 def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
@@ -99,6 +104,9 @@ class _Reader:
             raise _fail(self.source, name, value, f"a non-negative number{' in ' + unit if unit else ''}")
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise _fail(self.source, name, value, f"a number in [{lo}, {hi}]{' ' + unit if unit else ''}")
+        if value != 0 and not MAGNITUDE[0] <= abs(value) <= MAGNITUDE[1]:
+            raise _fail(self.source, name, value, f"a number of magnitude in [{MAGNITUDE[0]:g}, "
+                        f"{MAGNITUDE[1]:g}]{' ' + unit if unit else ''} (or 0 where allowed)")
         return float(value)
 
     def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1,
@@ -126,6 +134,8 @@ def _as_vector(source: str, name: str, value: Any, length: int, unit: str = "") 
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
     if not ok:
         raise _fail(source, name, value, f"a list of {length} finite numbers{' in ' + unit if unit else ''}")
+    if any(abs(v) > MAX_COORDINATE for v in value):
+        raise _fail(source, name, value, f"numbers within +/-{MAX_COORDINATE:g}{' ' + unit if unit else ''}")
     return np.array(value, dtype=float)
 
 

@@ -38,6 +38,8 @@ PLAN_BAD = [
     ["--goal", "0.049,0,0"], ["--start", "inf,0,0"],
     ["--tolerance", "0"], ["--tolerance", "nan"], ["--tolerance", "-1"], ["--iterations", "0"], ["--restarts", "-1"],
     ["--force-margin", "0.3"], ["--force-margin", "nan"], ["--switch-polishes", "-1"], ["--constant-sequences", "-1"],
+    ["--restarts", "1000000"], ["--iterations", "1000000000"], ["--switch-polishes", "100000"],
+    ["--method", "rrt", "--max-nodes", "1000000000000"], ["--method", "rrt", "--budget", "1e7"],
     ["--seed", "abc"], ["--seed", "1.5"], ["--iterations", "1.5"], ["--method", "foo"], ["--solver", "gurobi"],
     ["--variables", "xyz"], ["--budget", "abc"], ["--unknown-option"], ["extra_positional"],
     ["--scenario", "{dir}"], ["--scenario", "nope"], ["--scenario", "{dir}/missing.yaml"], ["--scenario", "x" * 5000],
@@ -50,9 +52,9 @@ COMPARE_BAD = [["--instances", "0"], ["--instances", "-1"], ["--steps", "0"], ["
                ["--scip-time", "nan"], ["--bnb-time", "-1"], ["--bnb-time", "inf"], ["--scip-time", "0"],
                ["--scenario", "{dir}"], ["--instances", "abc"]]
 EXPERIMENT_BAD = [["nope"], ["budget", "--workers", "0"], ["budget", "--seed", "-1"], ["all", "--workers", "-2"],
-                  ["budget", "--workers", "abc"], [""], ["../budget"]]
+                  ["budget", "--workers", "abc"], [""], ["../budget"], ["budget", "--workers", "100000"]]
 SIMULATE_BAD = [["--time-step", "0"], ["--time-step", "nan"], ["--time-step", "1"], ["--realtime", "-1"],
-                ["--realtime", "nan"], ["--mode", "x"], ["--scenario", "nope"], ["--scenario", "t_shape"],
+                ["--realtime", "nan"], ["--realtime", "1e-300"], ["--realtime", "inf"], ["--mode", "x"], ["--scenario", "nope"], ["--scenario", "t_shape"],
                 ["--pads", "x"], ["--scenario", "{dir}"]]
 CHECK_BAD = [["{dir}"], ["{dir}/missing.json"], ["/dev/zero"], [LONG * 20], [""], ["{dir}/afile"], ["/etc/passwd"]]
 

@@ -22,6 +22,7 @@ Examples:
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 from drake_prepush import files
@@ -56,8 +57,9 @@ def run(args) -> int:
 
     # `kill PID` of a long run stops its worker processes too (parallel_map handles the interrupt).
     signal.signal(signal.SIGTERM, _interrupt)
-    if args.workers < 1:
-        raise InputError(f"--workers {args.workers}: expected a positive integer")
+    most = max(64, 4 * (os.cpu_count() or 1))
+    if not 1 <= args.workers <= most:
+        raise InputError(f"--workers {args.workers}: expected an integer in [1, {most}]")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(NAMES) if args.name == "all" else [args.name]

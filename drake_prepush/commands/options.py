@@ -16,6 +16,9 @@ from drake_prepush.files import quote
 from drake_prepush.scenario import MAX_STEPS
 
 MAX_BUDGET_S = 24 * 3600.0    # a time budget beyond a day is a typo, not a plan
+MAX_REPEATS = 100             # restarts, polishes: each is a full NLP solve
+MAX_ITERATIONS = 100_000      # major iterations of one solve
+MAX_NODES = 10_000_000        # RRT tree nodes
 
 
 @dataclass(frozen=True)
@@ -64,9 +67,13 @@ def require_fraction(value, flag: str, what: str = "a probability in [0, 1]") ->
         raise InputError(f"{flag} {quote(value)}: expected {what}")
 
 
-def require_count(value, flag: str, minimum: int = 0) -> None:
-    if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < minimum):
+def require_count(value, flag: str, minimum: int = 0, maximum: int | None = None) -> None:
+    if value is None:
+        return
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
         raise InputError(f"{flag} {quote(value)}: expected an integer >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"{flag} {quote(value)}: expected an integer in [{minimum}, {maximum}]")
 
 
 def parse_steps(text, flag: str = "--steps") -> int | None:

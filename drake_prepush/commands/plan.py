@@ -143,7 +143,11 @@ def check_arguments(args) -> None:
     options.require_positive(args.step, "--step", "a positive step length in m")
     options.require_fraction(args.goal_bias, "--goal-bias")
     options.require_seed(args.seed)
-    options.require_count(args.max_nodes, "--max-nodes", 1)
+    options.require_count(args.max_nodes, "--max-nodes", 1, options.MAX_NODES)
+    options.require_count(args.iterations, "--iterations", 1, options.MAX_ITERATIONS)
+    for name, value in (("--restarts", args.restarts), ("--switch-polishes", args.switch_polishes),
+                        ("--constant-sequences", args.constant_sequences)):
+        options.require_count(value, name, 0, options.MAX_REPEATS)
     if args.out is not None:
         files.check_writable(args.out, "--out")
     if args.plot is not None:

@@ -21,7 +21,6 @@ Example:
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -60,8 +59,8 @@ def run(args) -> int:
         check_plan_matches, load_plan, segments_leaving_region, station_scenario_for)
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
-    if not (math.isfinite(args.realtime) and args.realtime >= 0):
-        raise InputError(f"--realtime {args.realtime}: expected a finite rate >= 0")
+    if not (args.realtime == 0 or 0.01 <= args.realtime <= 1000):
+        raise InputError(f"--realtime {args.realtime}: expected 0 (as fast as possible) or a rate in [0.01, 1000]")
     if not 1e-4 <= args.time_step <= 5e-3:
         raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
     plan = load_plan(args.plan)
