@@ -33,6 +33,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from drake_prepush import files as file_io   # `files` is a local name below
 from drake_prepush.errors import InputError, PrepushError
 
 OBJECTS = ("square", "t_shape", "l_shape")          # numerical study (mechanics.md 4.3)
@@ -252,7 +253,7 @@ def write_csv(path: Path, rows: list[dict]) -> Path:
     fields = list(rows[0])
     for row in rows[1:]:
         fields.extend(k for k in row if k not in fields)
-    with open(path, "w", newline="") as stream:
+    with file_io.atomic_output(path, "--out") as temporary, open(temporary, "w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=fields)
         writer.writeheader()
         for row in rows:
@@ -262,8 +263,8 @@ def write_csv(path: Path, rows: list[dict]) -> Path:
 
 def read_csv(path) -> list[dict]:
     """Rows of a CSV as dicts of strings (use `number` to convert)."""
-    with open(path, newline="") as stream:
-        return list(csv.DictReader(stream))
+    import io
+    return list(csv.DictReader(io.StringIO(file_io.read_text(path, "CSV file"), newline="")))
 
 
 def number(text) -> float:
@@ -323,7 +324,8 @@ def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, be
            code: dict | None = None) -> ExperimentResult:
     """Writes NAME.md, NAME.png and NAME.json beside NAME.csv and returns the result."""
     md_path, png_path, json_path = (out_dir / f"{name}.{ext}" for ext in ("md", "png", "json"))
-    figure.savefig(png_path, dpi=100)
+    with file_io.atomic_output(png_path, "--out") as temporary:
+        figure.savefig(temporary, dpi=100)
     import matplotlib.pyplot as plt
     plt.close(figure)
     wall = time.perf_counter() - began
@@ -335,13 +337,13 @@ def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, be
     md += [f"Settings: {settings_text}.", ""]
     md += [f"- {note}" for note in notes]
     md += ["", f"Made by `{command}` on {finished:%Y-%m-%d %H:%M} UTC in {wall:.0f} s.", ""]
-    md_path.write_text("\n".join(md))
+    file_io.write_atomic(md_path, "\n".join(md), "--out")
     meta = {"name": name, "command": command, "quick": quick, "workers": workers, "seed": seed,
             "code": code or code_version(),
             "finished_utc": finished.isoformat(timespec="seconds"), "wall_time_s": wall,
             "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
             "settings": settings, "notes": notes, "summary": summary}
-    json_path.write_text(json.dumps(meta, indent=1, default=str))
+    file_io.write_atomic(json_path, json.dumps(meta, indent=1, default=str), "--out")
     files = {"csv": out_dir / f"{name}.csv", "md": md_path, "png": png_path, "json": json_path}
     return ExperimentResult(name=name, out_dir=out_dir, header=header, rows=rows, summary=summary, files=files)
 
@@ -359,7 +361,7 @@ def write_started(out_dir: Path, name: str, *, quick: bool, workers: int, seed: 
                   tasks: int) -> Path:
     """NAME.started.json: what a long run is doing, so an interrupted run's partial CSV can be reported."""
     path = out_dir / f"{name}.started.json"
-    path.write_text(json.dumps({
+    file_io.write_atomic(path, json.dumps({
         "name": name, "command": command_line(name, quick, out_dir, workers, seed), "quick": quick,
         "workers": workers, "seed": seed, "settings": settings, "code": code, "tasks": tasks,
         "started_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}, indent=1, default=str))
