@@ -308,6 +308,36 @@ class Scenario:
         }
 
 
+def _pieces(source: str, vertices: np.ndarray, o: _Reader) -> list:
+    """object.pieces as given (convex, and a cover of the object) or the slab decomposition."""
+    if not o.has("pieces"):
+        try:
+            return geometry.convex_decomposition(vertices)
+        except ValueError as error:        # e.g. a C or a star: not vertically convex
+            raise _fail(source, "object.vertices", o.raw("vertices"), f"{error}, or give object.pieces") from None
+    raw_pieces = o.raw("pieces")
+    if not isinstance(raw_pieces, list) or not raw_pieces:
+        raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
+    pieces = [_as_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
+    for i, piece in enumerate(pieces):
+        if geometry.polygon_problem(piece) or not geometry.is_convex(piece):
+            raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex CCW polygon")
+    from drake_prepush.validation import check_pieces_cover
+    check_pieces_cover(source, vertices, pieces, raw_pieces)
+    return pieces
+
+
+def _weights(source: str, top: _Reader) -> Weights:
+    w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
+    defaults = Weights()
+    # Zero goal weights would make d(P, P_g) blind to position or angle: a plan "reaches" anywhere.
+    positive = {"lambda_s": "1/m", "lambda_theta": "1/rad", "sigmoid_alpha": "1/m"}
+    return Weights(**{
+        f.name: w.number(f.name, getattr(defaults, f.name), positive=f.name in positive,
+                         nonnegative=f.name not in positive, unit=positive.get(f.name, ""))
+        for f in dataclasses.fields(Weights)})
+
+
 def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     """Validates and resolves a scenario mapping (as in YAML or a plan file's `scenario`)."""
     top = _Reader(source, data)
@@ -332,21 +362,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
             raise _fail(source, "object.center_of_mass", com.tolist(), "a point within the object's bounding box")
     else:
         com = geometry.polygon_centroid(vertices)
-    if o.has("pieces"):
-        raw_pieces = o.raw("pieces")
-        if not isinstance(raw_pieces, list) or not raw_pieces:
-            raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
-        pieces = [_as_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
-        for i, piece in enumerate(pieces):
-            if geometry.polygon_problem(piece) or not geometry.is_convex(piece):
-                raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex CCW polygon")
-        from drake_prepush.validation import check_pieces_cover
-        check_pieces_cover(source, vertices, pieces, raw_pieces)
-    else:
-        try:
-            pieces = geometry.convex_decomposition(vertices)
-        except ValueError as error:        # e.g. a C or a star: not vertically convex
-            raise _fail(source, "object.vertices", o.raw("vertices"), f"{error}, or give object.pieces") from None
+    pieces = _pieces(source, vertices, o)
 
     g = top.child("grasp")
     grasp = GraspSpec(
@@ -396,14 +412,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         theta_limit_rad=theta_limit,
     )
 
-    w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
-    defaults = Weights()
-    # Zero goal weights would make d(P, P_g) blind to position or angle: a plan "reaches" anywhere.
-    positive = {"lambda_s": "1/m", "lambda_theta": "1/rad", "sigmoid_alpha": "1/m"}
-    weights = Weights(**{
-        f.name: w.number(f.name, getattr(defaults, f.name), positive=f.name in positive,
-                         nonnegative=f.name not in positive, unit=positive.get(f.name, ""))
-        for f in dataclasses.fields(Weights)})
+    weights = _weights(source, top)
 
     return Scenario(
         name=name, description=description, gravity_mps2=gravity,
