@@ -141,12 +141,15 @@ def read_text(path, what: str = "file", limit: int = MAX_BYTES) -> str:
 def _field(path: list) -> str:
     text = ""
     for key in path:
-        text += f"[{key}]" if isinstance(key, int) else (f".{key}" if text else str(key))
+        if not isinstance(key, int):       # a key from the file: printable and short
+            key = clip(str(key).encode("utf-8", "backslashreplace").decode("utf-8"), 60)
+        text += f"[{key}]" if isinstance(key, int) else (f".{key}" if text else key)
     return text or "<top level>"
 
 
 def check_numbers(data: Any, source: str, *, allow_nonfinite: bool = False) -> None:
-    """FileError at the first integer beyond float range or (unless allowed) NaN or infinity."""
+    """FileError at the first integer beyond float range, (unless allowed) NaN or infinity, or a
+    string that is not valid Unicode."""
     seen: set[int] = set()
     stack: list[tuple[Any, list]] = [(data, [])]
     while stack:
@@ -160,12 +163,26 @@ def check_numbers(data: Any, source: str, *, allow_nonfinite: bool = False) -> N
         elif isinstance(value, float):
             if not allow_nonfinite and not math.isfinite(value):
                 raise FileError(f"{source}: field '{_field(path)}' = {value!r}: expected a finite number")
+        elif isinstance(value, str):
+            _require_unicode(value, source, path)
         elif isinstance(value, (dict, list)):
             if id(value) in seen:
                 continue
             seen.add(id(value))
             items = value.items() if isinstance(value, dict) else enumerate(value)
-            stack.extend((child, path + [key]) for key, child in items)
+            for key, child in items:
+                if isinstance(key, str):
+                    _require_unicode(key, source, path + [key])
+                stack.append((child, path + [key]))
+
+
+def _require_unicode(text: str, source: str, path: list) -> None:
+    """JSON's "\\ud800" escapes give strings that cannot be printed or written as UTF-8."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise FileError(f"{source}: field '{_field(path)}' = {quote(text)}: expected text without "
+                        "unpaired surrogates (\\ud800-\\udfff)") from None
 
 
 def _json_depth(text: str) -> int:

@@ -106,6 +106,9 @@ def output_path_cases(rng: random.Random) -> list[Case]:
         cases.append(_case("output-path", len(cases), ["cones", "--plot", path]))
     for path in paths + ["{dir}/run.txt", "{dir}/run"]:
         cases.append(_case("output-path", len(cases), ["simulate", "{dir}/plan.json", "--record", path]))
+    for argv in (["cones", "--plot", "{dir}/\udcff.png"], ["cones", "--scenario", "{dir}/\udcff.yaml"],
+                 ["check", "{dir}/\udcff.json"], ["plan", "--out", "{dir}/missing/\udcff.json"]):
+        cases.append(_case("output-path", len(cases), argv, expect="clean" if argv[1] == "--plot" else "error"))
     for path in folders:
         cases.append(_case("output-path", len(cases), ["compare", "--out", path]))
         cases.append(_case("output-path", len(cases), ["experiment", "budget", "--out", path]))

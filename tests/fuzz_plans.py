@@ -115,6 +115,12 @@ def file_cases(rng: random.Random, command: str) -> list[Case]:
                                command=command))
     for i, raw in enumerate([b"", b"[]", b"null", b"42", b'"plan"', b"{", b'{"schema": ', b"{'a': 1}"]):
         cases.append(plan_case("missing", 100 + i, lambda r=raw: r, command=command))
+    for i, (path, raw) in enumerate([("method", '"\\ud800"'), ("scenario.name", '"x\\udfff"'),
+                                     ("segments.0.pusher_name", '"\\udc80\\udc80"')]):
+        cases.append(plan_case("non-utf8", 10 + i, lambda p=path, r=raw: plan_bytes(_edited(p, RAW), r),
+                               command=command))
+    cases.append(plan_case("non-utf8", 20, lambda: plan_bytes(base_plan()).replace(b'"schema"', b'"\\udc00": 1, "schema"'),
+                           command=command))
     many = base_plan()
     segment = many["segments"][0]
     many["segments"] = [copy.deepcopy(segment) for _ in range(10000)]
