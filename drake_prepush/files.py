@@ -347,6 +347,22 @@ def check_writable(path, what: str, suffixes=None) -> Path:
     return target
 
 
+def check_distinct(paths: dict) -> None:
+    """FileError if two of {label: path} (None skipped) name the same file: an output would
+    overwrite an input or another output."""
+    seen: dict[str, str] = {}
+    for label, path in paths.items():
+        if path is None or str(path) == "":
+            continue
+        try:
+            key = os.path.realpath(str(path))
+        except (OSError, ValueError):
+            continue
+        if key in seen:
+            raise FileError(f"{label} {quote(str(path))}: names the same file as {seen[key]}")
+        seen[key] = label
+
+
 def check_folder(path, what: str) -> Path:
     """Creates the output folder if needed and checks files can be written in it."""
     name = str(path) if path is not None else ""

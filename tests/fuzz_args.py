@@ -109,6 +109,11 @@ def output_path_cases(rng: random.Random) -> list[Case]:
     for argv in (["cones", "--plot", "{dir}/\udcff.png"], ["cones", "--scenario", "{dir}/\udcff.yaml"],
                  ["check", "{dir}/\udcff.json"], ["plan", "--out", "{dir}/missing/\udcff.json"]):
         cases.append(_case("output-path", len(cases), argv, expect="clean" if argv[1] == "--plot" else "error"))
+    for argv in (["plan", "--out", "{dir}/same.png", "--plot", "{dir}/same.png"],
+                 ["simulate", "{dir}/plan.json", "--log", "{dir}/plan.json"],
+                 ["simulate", "{dir}/plan.json", "--log", "{dir}/run.html", "--record", "{dir}/run.html"],
+                 ["plan", "--scenario", "{dir}/s.yaml", "--out", "{dir}/s.yaml"]):
+        cases.append(_case("output-path", len(cases), argv))
     for path in folders:
         cases.append(_case("output-path", len(cases), ["compare", "--out", path]))
         cases.append(_case("output-path", len(cases), ["experiment", "budget", "--out", path]))

@@ -86,7 +86,7 @@ def _params(cases):
 CASES = scenario_cases() + argument_cases() + plan_cases()
 
 
-def test_there_are_at_least_400_cases_in_every_category():
+def test_the_suite_has_400_cases_and_every_category():
     categories = {case.category for case in CASES}
     assert len(CASES) >= 400, len(CASES)
     for required in ("non-utf8", "huge", "alias-bomb", "deep-nesting", "huge-int", "nan-inf", "missing",

@@ -148,6 +148,8 @@ def check_arguments(args) -> None:
     for name, value in (("--restarts", args.restarts), ("--switch-polishes", args.switch_polishes),
                         ("--constant-sequences", args.constant_sequences)):
         options.require_count(value, name, 0, options.MAX_REPEATS)
+    files.check_distinct({"--scenario": args.scenario if str(args.scenario).endswith((".yaml", ".yml")) else None,
+                          "--out": args.out, "--plot": args.plot})
     if args.out is not None:
         files.check_writable(args.out, "--out")
     if args.plot is not None:

@@ -68,6 +68,8 @@ def run(args) -> int:
     check_plan_matches(plan, scenario)
     # Every output is checked before the (long) simulation, so a bad path cannot lose the run.
     log_path = Path(args.log) if args.log is not None else Path(args.plan).with_suffix(".simlog.json")
+    files.check_distinct({"the plan": args.plan, "--log": log_path, "--record": args.record,
+                          "--scenario": args.scenario if str(args.scenario).endswith((".yaml", ".yml")) else None})
     if args.log is not None:
         files.check_writable(args.log, "--log")
     else:
