@@ -4,11 +4,13 @@ Reading (`read_text`, `read_yaml`, `read_json`) refuses, each with one PrepushEr
 file, the field path where known and the limit:
 
 * a path that is missing, a directory, not a regular file (a pipe or device would block or never
-  end), unreadable (permission, I/O error, over-long name) or larger than MAX_BYTES;
+  end), unreadable (permission, I/O error, over-long name) or larger than MAX_BYTES (MAX_YAML_BYTES
+  for YAML, which parses about 50 times slower than JSON);
 * bytes that are not UTF-8 text (UTF-16, Latin-1, binary with NUL bytes);
 * YAML aliases that expand to more than MAX_NODES nodes ("billion laughs"), recursive aliases, and
   nesting deeper than MAX_DEPTH in YAML or JSON (checked before the parser recurses);
-* numbers beyond float range (an integer above 1.8e308) and NaN or infinities.
+* numbers beyond float range (an integer above 1.8e308), NaN or infinities, and strings with
+  unpaired surrogates (JSON "\\ud800"), which cannot be printed.
 
 Writing: `check_writable` (and `check_folder` for output folders) runs before any long work, so a
 bad path fails in a second instead of after the solve. `write_atomic` and `atomic_output` write a
