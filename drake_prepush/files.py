@@ -5,7 +5,7 @@ file, the field path where known and the limit:
 
 * a path that is missing, a directory, not a regular file (a pipe or device would block or never
   end), unreadable (permission, I/O error, over-long name) or larger than MAX_BYTES (MAX_YAML_BYTES
-  for YAML, which parses about 50 times slower than JSON);
+  for YAML, which parses about ten times slower than JSON);
 * bytes that are not UTF-8 text (UTF-16, Latin-1, binary with NUL bytes);
 * YAML aliases that expand to more than MAX_NODES nodes ("billion laughs"), recursive aliases, and
   nesting deeper than MAX_DEPTH in YAML or JSON (checked before the parser recurses);
@@ -40,7 +40,7 @@ import yaml
 from drake_prepush.errors import PrepushError
 
 MAX_BYTES = 4 * 1024 * 1024     # largest input file (a 10,000-segment plan is about 3 MB)
-MAX_YAML_BYTES = 1024 * 1024    # largest YAML file (a scenario is a few kB; YAML parses at ~1 MB/s)
+MAX_YAML_BYTES = 1024 * 1024    # largest YAML file (a scenario is a few kB; YAML parses at under 1 MB/s)
 MAX_DEPTH = 64                  # deepest nesting of lists and mappings
 MAX_NODES = 100_000             # YAML values after expanding aliases (a scenario has a few hundred)
 QUOTE_CHARS = 200               # longest quoted value in an error message
