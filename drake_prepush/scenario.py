@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -49,21 +50,26 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import shapely
-import yaml
 
-from drake_prepush import geometry, polygons
-from drake_prepush.errors import ScenarioError
+
+from drake_prepush import files, geometry, polygons
+from drake_prepush.errors import PrepushError, ScenarioError
+from drake_prepush.validation import check_pieces_cover
 
 SCENARIO_PACKAGE = "drake_prepush.models"
 log = logging.getLogger(__name__)
+# The most push segments a plan may have (scenario num_steps, --steps): the largest N the
+# scaling experiment measures is 40; beyond 60 a solve takes many minutes with no progress shown.
+MAX_STEPS = 60
+# Every scalar quantity (masses, lengths, frictions, weights, ...) that is not 0 has a magnitude in
+# this range, and every coordinate is within MAX_COORDINATE: products and inverses in the mechanics
+# (the limit surface's (r e)^-2, squared wrenches) then stay far from float overflow and underflow.
+MAGNITUDE = (1e-12, 1e12)
+MAX_COORDINATE = 1e3
 
 
 def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
-    quoted = repr(value)
-    if len(quoted) > 200:
-        quoted = quoted[:180] + f"... ({len(quoted)} characters)"
-    return ScenarioError(f"{source}: field '{field_path}' = {quoted}: expected {expected}")
+    return ScenarioError(f"{source}: field '{field_path}' = {files.quote(value)}: expected {expected}")
 
 
 class _Reader:
@@ -102,12 +108,18 @@ class _Reader:
             raise _fail(self.source, name, value, f"a non-negative number{' in ' + unit if unit else ''}")
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise _fail(self.source, name, value, f"a number in [{lo}, {hi}]{' ' + unit if unit else ''}")
+        if value != 0 and not MAGNITUDE[0] <= abs(value) <= MAGNITUDE[1]:
+            raise _fail(self.source, name, value, f"a number of magnitude in [{MAGNITUDE[0]:g}, "
+                        f"{MAGNITUDE[1]:g}]{' ' + unit if unit else ''} (or 0 where allowed)")
         return float(value)
 
-    def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1) -> int:
+    def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1,
+                maximum: int | None = None) -> int:
         value = self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise _fail(self.source, self._name(key), value, f"an integer >= {minimum}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (
+                maximum is not None and value > maximum):
+            expected = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
+            raise _fail(self.source, self._name(key), value, expected)
         return int(value)
 
     def vector(self, key: str, length: int, default: Any = dataclasses.MISSING, unit: str = "") -> np.ndarray:
@@ -126,6 +138,8 @@ def _as_vector(source: str, name: str, value: Any, length: int, unit: str = "") 
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
     if not ok:
         raise _fail(source, name, value, f"a list of {length} finite numbers{' in ' + unit if unit else ''}")
+    if any(abs(v) > MAX_COORDINATE for v in value):
+        raise _fail(source, name, value, f"numbers within +/-{MAX_COORDINATE:g}{' ' + unit if unit else ''}")
     return np.array(value, dtype=float)
 
 
@@ -149,20 +163,15 @@ def _simple_polygon(source: str, name: str, value: Any) -> np.ndarray:
 
 
 def _convex_pieces(source: str, raw_pieces: Any, vertices: np.ndarray) -> list:
-    """Given convex pieces: each a convex polygon, disjoint, together the object (within the
-    size-relative tolerance of polygons.RELATIVE_TOL)."""
+    """Given convex pieces: each a convex polygon, inside the object, disjoint, together the object
+    (validation.check_pieces_cover, to a tolerance relative to the object's area)."""
     if not isinstance(raw_pieces, list) or not raw_pieces:
         raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
     pieces = [_simple_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
     for i, piece in enumerate(pieces):
         if not geometry.is_convex(piece):
             raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex polygon")
-    shapes = [shapely.Polygon(p) for p in pieces]
-    tolerance = polygons.RELATIVE_TOL * shapely.Polygon(vertices).area
-    union = shapely.union_all(shapes)
-    if (abs(sum(s.area for s in shapes) - union.area) > tolerance
-            or union.symmetric_difference(shapely.Polygon(vertices)).area > tolerance):
-        raise _fail(source, "object.pieces", raw_pieces, "disjoint convex pieces whose union is the object")
+    check_pieces_cover(source, vertices, pieces, raw_pieces)
     return pieces
 
 
@@ -287,7 +296,7 @@ class Scenario:
             if pusher.name == name:
                 return index
         names = ", ".join(p.name for p in self.pushers)
-        raise ScenarioError(f"{self.source}: no pusher named {name!r}; this scenario has: {names}")
+        raise ScenarioError(f"{self.source}: no pusher named {files.quote(name)}; this scenario has: {names}")
 
     def goal_distance(self, state, goal=None) -> float:
         return self.weights.goal_distance(state, self.problem.goal if goal is None else goal)
@@ -328,11 +337,24 @@ class Scenario:
         }
 
 
+def _weights(source: str, top: _Reader) -> Weights:
+    w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
+    defaults = Weights()
+    # Zero goal weights would make d(P, P_g) blind to position or angle: a plan "reaches" anywhere.
+    positive = {"lambda_s": "1/m", "lambda_theta": "1/rad", "sigmoid_alpha": "1/m"}
+    return Weights(**{
+        f.name: w.number(f.name, getattr(defaults, f.name), positive=f.name in positive,
+                         nonnegative=f.name not in positive, unit=positive.get(f.name, ""))
+        for f in dataclasses.fields(Weights)})
+
+
 def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     """Validates and resolves a scenario mapping (as in YAML or a plan file's `scenario`)."""
     top = _Reader(source, data)
     name = top.text("name")
-    description = str(top.raw("description", ""))
+    description = top.raw("description", "")
+    if not isinstance(description, str):
+        raise _fail(source, "description", description, "a string")
     gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
 
     o = top.child("object")
@@ -367,10 +389,11 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     for i, raw in enumerate(raw_pushers):
         p = _Reader(source, raw, f"pushers[{i}]")
         normal = p.vector("normal", 2)
-        length = float(np.hypot(*normal))
+        scale = float(np.max(np.abs(normal)))         # scaled first: |(1e308, 1e308)| overflows
+        length = scale * float(np.hypot(*(normal / scale))) if scale > 0 else 0.0
         if length < 1e-9:
             raise _fail(source, f"pushers[{i}].normal", normal.tolist(), "a non-zero 2-vector")
-        normal = normal / length
+        normal = (normal / scale) / float(np.hypot(*(normal / scale)))
         pushers.append(Pusher(
             name=p.text("name"),
             normal=_frozen_array(normal),
@@ -393,19 +416,13 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         check_pose(region, pose, theta_limit, f"{source}: field 'problem.{key}'")
     problem_spec = ProblemSpec(
         start=_frozen_array(start), goal=_frozen_array(goal),
-        num_steps=pr.integer("num_steps", 3),
+        num_steps=pr.integer("num_steps", 3, maximum=MAX_STEPS),
         horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
         epsilon=pr.number("epsilon", 1e-4, positive=True),
         theta_limit_rad=theta_limit,
     )
 
-    w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
-    defaults = Weights()
-    weights = Weights(**{
-        f.name: w.number(f.name, getattr(defaults, f.name), nonnegative=True)
-        for f in dataclasses.fields(Weights)})
-    if weights.sigmoid_alpha <= 0:
-        raise _fail(source, "weights.sigmoid_alpha", weights.sigmoid_alpha, "a positive number in 1/m")
+    weights = _weights(source, top)
 
     return Scenario(
         name=name, description=description, gravity_mps2=gravity,
@@ -444,23 +461,37 @@ def bundled_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
+def _bundled_resource(name: str):
+    """The bundled scenario file of this name, or None (names are plain words: no path tricks)."""
+    if not name.replace("_", "").replace("-", "").isalnum():
+        return None
+    resource = models_dir() / "scenarios" / f"{name}.yaml"
+    return resource if resource.is_file() else None
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Loads a bundled scenario by name (e.g. 'square') or a YAML file by path."""
+    """Loads a bundled scenario by name (e.g. 'square') or a YAML file by path.
+
+    Files are read through drake_prepush.files (UTF-8, size, alias and nesting limits)."""
     text_name = str(name_or_path)
     path = Path(text_name)
-    if path.suffix in (".yaml", ".yml") or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f"{text_name}: scenario file not found")
-        source, text = str(path), path.read_text()
-    else:
-        resource = models_dir() / "scenarios" / f"{text_name}.yaml"
-        if not resource.is_file():
-            raise ScenarioError(
-                f"unknown scenario {text_name!r}: expected a path to a .yaml file or one of "
-                f"{', '.join(bundled_scenarios())}")
-        source, text = f"{text_name}.yaml", resource.read_text()
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ScenarioError(f"{source}: not valid YAML: {str(error).splitlines()[0]}") from None
+        is_path = path.suffix in (".yaml", ".yml") or os.sep in text_name or path.is_file()
+        resource = None if is_path else _bundled_resource(text_name)
+        if resource is None and not is_path and not os.path.lexists(text_name):
+            raise ScenarioError(
+                f"unknown scenario {files.quote(text_name)}: expected a path to a .yaml file or one of "
+                f"{', '.join(bundled_scenarios())}")
+        if resource is None:
+            source, data = text_name, files.read_yaml(text_name, "scenario file")
+        else:
+            source = f"{text_name}.yaml"
+            data = files.parse_yaml(resource.read_text(encoding="utf-8"), source)
+    except (OSError, ValueError) as error:    # a name the file system refuses (too long, NUL byte)
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else files.clip(str(error))
+        raise ScenarioError(f"{files.quote(text_name)}: cannot read the scenario file ({reason})") from None
+    except ScenarioError:
+        raise
+    except PrepushError as error:
+        raise ScenarioError(str(error)) from None
     return scenario_from_dict(data, source)

@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from drake_prepush import mechanics
+from drake_prepush import files, mechanics
 from drake_prepush.errors import InputError
 from drake_prepush.scenario import load_scenario
 
@@ -28,7 +28,7 @@ def parse_numbers(text: str, count: int, option: str, meaning: str) -> np.ndarra
     except ValueError:
         values = None
     if values is None or len(values) != count or not np.all(np.isfinite(values)):
-        raise InputError(f"{option} {text!r}: expected {count} comma-separated finite numbers ({meaning})")
+        raise InputError(f"{option} {files.quote(text)}: expected {count} comma-separated finite numbers ({meaning})")
     return values
 
 
@@ -59,12 +59,14 @@ def cone_report(scenario, pad_xz, pusher_name: str | None = None) -> dict:
 
 
 def run(args) -> int:
+    if args.plot is not None:
+        files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
     scenario = load_scenario(args.scenario)
     pad = parse_numbers(args.pad, 2, "--pad", "x, z in m")
     if not scenario.pad_region.contains(pad[None, :])[0]:
         x0, z0, x1, z1 = scenario.pad_region.bounds
         raise InputError(
-            f"--pad {args.pad!r}: the pad centre must lie on the object inset by the pad radius "
+            f"--pad {files.quote(args.pad)}: the pad centre must lie on the object inset by the pad radius "
             f"{scenario.grasp.pad_radius_m} m (x in [{x0:.4g}, {x1:.4g}], z in [{z0:.4g}, {z1:.4g}] m)")
     report = cone_report(scenario, pad, args.pusher)
     if args.json:
@@ -82,7 +84,8 @@ def run(args) -> int:
                 print(f"  {k:>4} {vx:>11.5f} {vz:>11.5f} {w:>15.3f}")
     if args.plot:
         from drake_prepush.views import plot_cones
-        plot_cones(scenario, pad, report, args.plot)
+        with files.atomic_output(args.plot, "--plot") as temporary:
+            plot_cones(scenario, pad, report, temporary)
         if not args.json:
             print(f"\nwrote {args.plot}")
     return 0

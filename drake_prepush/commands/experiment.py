@@ -28,8 +28,10 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
 import sys
 
+from drake_prepush import files
 from drake_prepush.errors import InputError, PrepushError
 
 NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
@@ -38,7 +40,7 @@ NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
 def runner(name: str):
     """The run_NAME function of drake_prepush.experiments.NAME."""
     if name not in NAMES:
-        raise InputError(f"experiment {name!r}: expected one of {', '.join(NAMES)} or all")
+        raise InputError(f"experiment {files.quote(name)}: expected one of {', '.join(NAMES)} or all")
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
     return getattr(module, f"run_{name}")
 
@@ -98,13 +100,15 @@ def run(args) -> int:
 
     # `kill PID` of a long run stops its worker processes too (parallel_map handles the interrupt).
     signal.signal(signal.SIGTERM, _interrupt)
-    if args.workers < 1:
-        raise InputError(f"--workers {args.workers}: expected a positive integer")
+    most = max(64, 4 * (os.cpu_count() or 1))
+    if not 1 <= args.workers <= most:
+        raise InputError(f"--workers {args.workers}: expected an integer in [1, {most}]")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(NAMES) if args.name == "all" else [args.name]
     functions = [(name, runner(name)) for name in names]
     settings = {name: overrides(args, name, function, strict=args.name != "all") for name, function in functions}
+    files.check_folder(args.out, "--out")   # before hours of work, not after
     failed = []
     for name, function in functions:
         try:

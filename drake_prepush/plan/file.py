@@ -11,37 +11,28 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drake_prepush.errors import ScenarioError
+from drake_prepush.errors import PrepushError, ScenarioError
+from drake_prepush.files import quote, read_json, write_atomic
 from drake_prepush.plan.model import SCHEMA, PlanError
-from drake_prepush.scenario import Scenario, check_pose, load_scenario, scenario_from_dict
+from drake_prepush.scenario import MAX_COORDINATE, Scenario, check_pose, load_scenario, scenario_from_dict
+
+# The most segments a plan file may hold: planners write at most scenario.MAX_STEPS (NLP, MINLP)
+# or one per RRT tree level; check_plan takes ~5 ms a segment.
+MAX_SEGMENTS = 1000
+MAX_DURATION_S = 1e6   # s, one segment
 
 
 def write_plan(plan: dict, path) -> Path:
-    """Writes the plan as JSON atomically: a temporary file in the same folder, then a rename."""
-    path = Path(path)
-    text = json.dumps(plan, indent=1, allow_nan=False)
-    folder = path.parent if str(path.parent) else Path(".")
-    folder.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text + "\n")
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-    return path
+    """Writes the plan as JSON atomically (`files.write_atomic`: a temporary file in the same folder, then a
+    rename, with the user's normal permissions; a failed rename leaves the plan somewhere safe and says where)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return write_atomic(path, json.dumps(plan, indent=1, allow_nan=False) + "\n", "plan file")
 
 
 def is_number(value) -> bool:
@@ -50,13 +41,14 @@ def is_number(value) -> bool:
 
 
 def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    return quote(value, 80)
 
 
 def _vector(where: str, name: str, value, length: int) -> list:
     if not (isinstance(value, list) and len(value) == length and all(is_number(v) for v in value)):
         raise PlanError(f"{where}: field '{name}' = {_short(value)}: expected a list of {length} finite numbers")
+    if any(abs(v) > MAX_COORDINATE for v in value):     # states and twists: far from float overflow
+        raise PlanError(f"{where}: field '{name}' = {_short(value)}: expected numbers within +/-{MAX_COORDINATE:g}")
     return value
 
 
@@ -92,6 +84,9 @@ def _validate_header(plan: dict, where: str, scenario: Scenario) -> None:
 def _validate_segments(segments, where: str, pusher_count: int) -> None:
     if not isinstance(segments, list):
         raise PlanError(f"{where}: field 'segments' = {_short(segments)}: expected a list")
+    if len(segments) > MAX_SEGMENTS:
+        raise PlanError(f"{where}: field 'segments' holds {len(segments)} segments: expected at most "
+                        f"{MAX_SEGMENTS} (checking takes ~5 ms a segment)")
     for n, segment in enumerate(segments):
         name = f"segments[{n}]"
         if not isinstance(segment, dict):
@@ -100,11 +95,14 @@ def _validate_segments(segments, where: str, pusher_count: int) -> None:
         if isinstance(pusher, bool) or not isinstance(pusher, int) or not 0 <= pusher < pusher_count:
             raise PlanError(f"{where}: field '{name}.pusher' = {_short(pusher)}: expected an integer index "
                             f"in 0..{pusher_count - 1}")
+        if not isinstance(segment.get("pusher_name", ""), str):
+            raise PlanError(f"{where}: field '{name}.pusher_name' = {_short(segment['pusher_name'])}: "
+                            "expected a string")
         for key in ("twist", "start_state", "end_state"):
             _vector(where, f"{name}.{key}", segment.get(key), 3)
-        if not is_number(segment.get("duration_s")) or not segment["duration_s"] > 0:
+        if not is_number(segment.get("duration_s")) or not 0 < segment["duration_s"] <= MAX_DURATION_S:
             raise PlanError(f"{where}: field '{name}.duration_s' = {_short(segment.get('duration_s'))}: "
-                            "expected a positive number of seconds")
+                            f"expected a positive number of seconds, at most {MAX_DURATION_S:g}")
 
 
 def validate_plan(plan: Any, where: str = "<plan>") -> Scenario:
@@ -113,7 +111,7 @@ def validate_plan(plan: Any, where: str = "<plan>") -> Scenario:
         raise PlanError(f"{where}: expected a JSON object at the top level, got {type(plan).__name__}")
     schema = plan.get("schema")
     if schema != SCHEMA:
-        raise PlanError(f"{where}: field 'schema' = {schema!r}: expected {SCHEMA!r}")
+        raise PlanError(f"{where}: field 'schema' = {_short(schema)}: expected {SCHEMA!r}")
     scenario = _scenario(plan, where)
     _validate_header(plan, where, scenario)
     segments = plan.get("segments")
@@ -135,15 +133,10 @@ def validate_plan(plan: Any, where: str = "<plan>") -> Scenario:
 
 def load_plan(path) -> dict:
     """Reads and validates a plan file; PlanError names the file and the offending field."""
-    path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as error:
-        raise PlanError(f"{path}: cannot read the plan file ({error.strerror or error})") from None
-    try:
-        plan = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise PlanError(f"{path}: not valid JSON (line {error.lineno}, column {error.colno}: {error.msg})") from None
+        plan = read_json(path, "plan file")   # the one input boundary (size, UTF-8, depth, numbers)
+    except PrepushError as error:
+        raise PlanError(str(error)) from None
     validate_plan(plan, str(path))
     return plan
 

@@ -43,7 +43,7 @@ def test_write_failure_leaves_old_file(two_push_plan, tmp_path):
 
 def test_load_plan_errors_name_file_and_field(tmp_path, two_push_plan):
     missing = tmp_path / "nope.json"
-    with pytest.raises(PlanError, match="nope.json: cannot read"):
+    with pytest.raises(PlanError, match="nope.json: plan file not found"):
         load_plan(missing)
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
