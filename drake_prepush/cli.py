@@ -1,11 +1,15 @@
 """The `prepush` command: one entry point, one subcommand per job.
 
 Each subcommand lives in its own module, which provides
-``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported only
-when their subcommand runs, so `prepush cones` does not pay for the simulator.
+``add_arguments(parser)`` and ``run(args) -> int``. Only the module of the
+subcommand on the command line is imported, and a module's top level imports
+only argparse-level things (its solvers, numpy and Drake are imported inside
+run()), so `prepush --help` and `prepush plan --help` answer at once.
 
-Exit codes: 0 success, 1 a result was produced but does not meet its goal,
-2 bad input or a failed solve.
+Exit codes (every subcommand): 0 success; 1 a result was produced but does not
+meet its goal (a plan that does not reach epsilon, also when `prepush check`
+finds it valid; a simulation that misses 6e-3 or drops the object); 2 bad
+input or a failed solve.
 """
 
 from __future__ import annotations
@@ -19,23 +23,57 @@ from drake_prepush.errors import PrepushError
 
 # (subcommand, module, one-line help). Add a row when you add a subcommand.
 COMMANDS = [
+    ("scenarios", "drake_prepush.commands.scenarios", "list the bundled scenarios, or copy one as the start of your own"),
     ("cones", "drake_prepush.commands.cones", "print the motion cones of every pusher at a pad position"),
     ("plan", "drake_prepush.commands.plan", "plan pushes from a start to a goal pad pose and write a checked plan file"),
     ("check", "drake_prepush.commands.check", "re-verify a plan file from its contents alone"),
+    ("view", "drake_prepush.commands.view", "show a plan in Meshcat (animated), or write it as a standalone HTML"),
     ("compare", "drake_prepush.commands.compare", "compare the relaxation with the exact mixed-integer program on seeded instances"),
     ("simulate", "drake_prepush.commands.simulate", "execute a plan on the simulated Panda and compare with the plan"),
     ("experiment", "drake_prepush.commands.experiment", "run an experiment of the evaluation: CSV, figure and table"),
 ]
 
+EXIT_CODES = ("exit codes: 0 success; 1 a result that does not meet its goal (a plan that does not reach "
+              "epsilon, a simulation that misses 6e-3 or drops the object); 2 bad input or a failed solve")
 
 _NEGATIVE_NUMBERS = re.compile(r"^-\.?\d[\d.,eE+-]*$")
 
 
-def build_parser() -> argparse.ArgumentParser:
+class _Version(argparse.Action):
+    """--version: the installed package's version, looked up only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+        try:
+            version = metadata.version("drake_prepush")
+        except metadata.PackageNotFoundError:      # a source tree that was never installed
+            from drake_prepush import __version__ as version
+        print(f"prepush (drake_prepush) {version}")
+        parser.exit()
+
+
+def _selected(argv) -> str | None:
+    """The subcommand named on the command line: its first word that is not an option."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with `argv`, only the subcommand it names is imported and given its options."""
     parser = argparse.ArgumentParser(
-        prog="prepush", description="Probabilistic prehensile pushing on Drake.")
+        prog="prepush", description="Probabilistic prehensile pushing on Drake.", epilog=EXIT_CODES)
+    parser.add_argument("--version", action=_Version, help="print the package version and exit")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    chosen = None if argv is None else _selected(argv)
     for name, module_name, help_text in COMMANDS:
+        if argv is not None and name != chosen:
+            subparsers.add_parser(name, help=help_text)   # listed in --help; never run
+            continue
         module = importlib.import_module(module_name)
         sub = subparsers.add_parser(name, help=help_text, description=module.__doc__,
                                     formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -48,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()

@@ -390,16 +390,31 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=weights, source=source)
 
 
+def region_miss(region: "geometry.Region", xz) -> str:
+    """Where a point off the pad region is: its distance outside and the region's nearest point.
+
+    The region's real outline is used, not its bounding box (which, on a T or an L, holds points
+    that are off the object).
+    """
+    polygon = np.asarray(region.polygon, dtype=float)
+    point = np.asarray(xz, dtype=float)[:2]
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    t = np.clip(np.einsum("ej,ej->e", point - a, b - a) / np.einsum("ej,ej->e", b - a, b - a), 0.0, 1.0)
+    closest = a + t[:, None] * (b - a)
+    gaps = np.linalg.norm(closest - point, axis=1)
+    nearest = closest[int(np.argmin(gaps))]
+    return (f"it is {gaps.min() * 1e3:.3g} mm outside the pad region; the nearest point of the region is "
+            f"({nearest[0]:.4g}, {nearest[1]:.4g}) m")
+
+
 def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -> None:
     """Raises ScenarioError unless the pad pose lies in the pad region with |theta| within the limit."""
     pose = np.asarray(pose, dtype=float)
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise ScenarioError(f"{what} = {pose.tolist()}: expected 3 finite numbers (x m, z m, theta rad)")
     if not region.contains(pose[None, :2])[0]:
-        raise ScenarioError(
-            f"{what} = {pose.tolist()}: the pad centre (x, z) must lie on the object, inset by the pad "
-            f"radius (pad region x in [{region.bounds[0]:.4g}, {region.bounds[2]:.4g}] m, "
-            f"z in [{region.bounds[1]:.4g}, {region.bounds[3]:.4g}] m)")
+        raise ScenarioError(f"{what} = {pose.tolist()}: the pad centre (x, z) must lie on the object, inset by "
+                            f"the pad radius; {region_miss(region, pose[:2])}")
     if abs(pose[2]) > theta_limit:
         raise ScenarioError(f"{what} = {pose.tolist()}: expected |theta| <= {theta_limit} rad")
 

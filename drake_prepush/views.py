@@ -1,19 +1,57 @@
-"""Plots (matplotlib, Agg backend): motion cones with the object outline."""
+"""Plots (matplotlib, Agg backend): motion cones and plans over the object outline.
+
+matplotlib is imported by the plotting functions only; the helpers above them (pusher colours,
+the real contact edges of a pusher) are plain numpy, shared with the Meshcat plan scene.
+"""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
+# matplotlib's tab10 (the plots' colours), as names for matplotlib and as RGB for Meshcat.
 PUSHER_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
                   "tab:pink", "tab:olive"]
+PUSHER_RGB = [(0.122, 0.467, 0.706), (1.0, 0.498, 0.055), (0.173, 0.627, 0.173), (0.839, 0.153, 0.157),
+              (0.580, 0.404, 0.741), (0.549, 0.337, 0.294), (0.890, 0.467, 0.761), (0.737, 0.741, 0.133)]
+SHORT_SEGMENT_M = 1e-3   # a segment whose pad path is shorter than this gets a marker: its line is invisible
 
 
 def pusher_colour(index: int) -> str:
     return PUSHER_COLOURS[index % len(PUSHER_COLOURS)]
+
+
+def pusher_rgb(index: int) -> tuple:
+    return PUSHER_RGB[index % len(PUSHER_RGB)]
+
+
+def contact_edges(vertices, pusher) -> list[np.ndarray]:
+    """The parts of the object's boundary that touch the pusher's face: (2, 2) segments, m, frame O.
+
+    The pusher's two contact points (geometry.support_segment) are the ends of the object's
+    extreme boundary along -normal; on a U pushed from above they are the tops of both arms,
+    and the line between them runs across the notch. This returns the object's edges that lie
+    on that supporting line (or the single extreme vertex as a zero-length segment).
+    """
+    v = np.asarray(vertices, dtype=float)
+    reach = v @ -np.asarray(pusher.normal, dtype=float)
+    on_line = reach >= reach.max() - 1e-9
+    edges = [np.array([v[i], v[(i + 1) % len(v)]]) for i in range(len(v)) if on_line[i] and on_line[(i + 1) % len(v)]]
+    if not edges:
+        edges = [np.array([v[on_line][0], v[on_line][0]])]
+    return edges
+
+
+def pad_tick(state, length: float) -> np.ndarray:
+    """(2, 2): from the pad centre along the pad's orientation (the object's +z turned by theta, CCW)."""
+    x, z, theta = (float(value) for value in state)
+    return np.array([[x, z], [x - length * np.sin(theta), z + length * np.cos(theta)]])
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def draw_object(ax, scenario, *, region: bool = True) -> None:
@@ -23,7 +61,7 @@ def draw_object(ax, scenario, *, region: bool = True) -> None:
     if region:
         inset = scenario.pad_region.polygon
         inset = np.vstack([inset, inset[:1]]) * 1e3
-        ax.plot(inset[:, 0], inset[:, 1], "k--", lw=0.8, label="pad region")
+        ax.plot(inset[:, 0], inset[:, 1], "k--", lw=0.8, label="pad region (pad centre)")
     com = scenario.object.center_of_mass * 1e3
     ax.plot(com[0], com[1], "kx", ms=7, label="centre of mass")
     from drake_prepush.mechanics import grasp_holding_half_width
@@ -36,16 +74,64 @@ def draw_object(ax, scenario, *, region: bool = True) -> None:
                        label=label)
             label = None
     for index, pusher in enumerate(scenario.pushers):
-        contacts = pusher.contacts * 1e3
-        ax.plot(contacts[:, 0], contacts[:, 1], "-", color=pusher_colour(index), lw=5, alpha=0.5,
-                solid_capstyle="butt", label=f"{pusher.name} contact")
+        label = f"{pusher.name} contact"
+        for edge in contact_edges(scenario.object.vertices, pusher):
+            edge = edge * 1e3
+            ax.plot(edge[:, 0], edge[:, 1], "-", color=pusher_colour(index), lw=5, alpha=0.5,
+                    solid_capstyle="butt", marker="o" if np.allclose(edge[0], edge[1]) else None, label=label)
+            label = None
     ax.set_aspect("equal")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("z [mm]")
 
 
+def _draw_pads(ax, plan: dict, radius_mm: float) -> None:
+    """The pad's footprint (a circle of the pad radius) and its orientation tick at every state."""
+    from matplotlib.patches import Circle
+
+    states = np.array(plan["states"], dtype=float)
+    for n, state in enumerate(states):
+        ax.add_patch(Circle((state[0] * 1e3, state[1] * 1e3), radius_mm, fill=False, color="0.35", lw=0.8,
+                            ls=":", label="pad footprint" if n == 0 else None))
+        tick = pad_tick(state * [1e3, 1e3, 1.0], radius_mm)
+        ax.plot(tick[:, 0], tick[:, 1], "-", color="0.2", lw=1.2,
+                label="pad orientation (theta from +z, CCW)" if n == 0 else None)
+        ax.annotate(f"θ {state[2]:+.2f}", (state[0] * 1e3, state[1] * 1e3), xytext=(4, -9),
+                    textcoords="offset points", fontsize=6, color="0.2")
+
+
+def plot_plan(plan: dict, scenario, path: str) -> None:
+    """The object, its real pusher contacts and pad region; the pad-centre path coloured by pusher,
+    the pad footprint and theta at each state, short segments marked; start and goal (mm)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8.6, 6))
+    draw_object(ax, scenario)
+    _draw_pads(ax, plan, scenario.grasp.pad_radius_m * 1e3)
+    used, short_label = set(), "short segment (< 1 mm of pad travel)"
+    for segment in plan["segments"]:
+        a, b = np.array(segment["start_state"]) * 1e3, np.array(segment["end_state"]) * 1e3
+        index, colour = segment["pusher"], pusher_colour(segment["pusher"])
+        label = None if index in used else f"push: {scenario.pushers[index].name}"
+        used.add(index)
+        ax.annotate("", xy=(b[0], b[1]), xytext=(a[0], a[1]), arrowprops={"arrowstyle": "->", "color": colour, "lw": 2})
+        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=colour, lw=2, label=label)
+        if np.hypot(*(b[:2] - a[:2])) < SHORT_SEGMENT_M * 1e3:
+            ax.plot((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, "D", color=colour, mec="black", ms=7, label=short_label)
+            short_label = None
+    start, goal = np.array(plan["start"]) * 1e3, np.array(plan["goal"]) * 1e3
+    ax.plot(start[0], start[1], "o", color="black", ms=6, label="start")
+    ax.plot(goal[0], goal[1], "*", color="gold", mec="black", ms=13, label="goal")
+    verdict = "reached" if plan["reached"] else "not reached"
+    ax.set_title(f"{scenario.name}: {plan['method']} plan, {len(plan['segments'])} segments, "
+                 f"d = {plan['goal_distance']:.1e} (epsilon {plan['epsilon']:.0e}): {verdict}", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
 def plot_cones(scenario, pad_xz, report: dict, path: str) -> None:
     """Left: the object, pad and contacts. Right: each pusher's cone in scaled twist space."""
+    plt = _plt()
     fig = plt.figure(figsize=(12, 5.5))
     ax2 = fig.add_subplot(1, 2, 1)
     draw_object(ax2, scenario)

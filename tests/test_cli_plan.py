@@ -17,13 +17,15 @@ def test_plan_reaches_writes_files_and_checks(tmp_path, capsys):
     code = main(["plan", "--scenario", "square", "--start", START, "--out", str(out), "--plot", str(png)])
     text = capsys.readouterr().out
     assert code == 0, text
-    for expected in ("status k", "solve time", "rounded goal distance", "reached: yes", "pushers (3 segments)"):
+    assert text.splitlines()[1].startswith("reached the goal (d = "), text   # the verdict leads
+    for expected in ("<= epsilon 1e-04", "status k", "solve time", "pushers (3 segments)"):
         assert expected in text
+    assert "did not reach" not in text
     plan = load_plan(out)
     assert plan["reached"] is True and check_plan(plan).ok
     assert png.stat().st_size > 10_000
     assert main(["check", str(out)]) == 0
-    assert "ok, every check passes" in capsys.readouterr().out
+    assert "every check passes; reached the goal" in capsys.readouterr().out
 
 
 def test_negative_numbers_and_steps(tmp_path, capsys):
@@ -66,10 +68,14 @@ def test_unreached_plan_exits_1_and_says_so(tmp_path, capsys):
     code = main(["plan", "--scenario", "square", "--start", "0.035,0.035,0.4", "--goal", "-0.035,-0.035,-0.4",
                  "--steps", "1", "--variables", "xi-p-P", "--out", str(out)])
     text = capsys.readouterr().out
-    assert code == 1 and "reached: no" in text
+    assert code == 1 and "did not reach the goal (d = " in text and "> epsilon 1e-04" in text
     plan = load_plan(out)
     assert plan["reached"] is False and plan["goal_distance"] > plan["epsilon"]
-    assert main(["check", str(out)]) == 0   # the file is consistent: it says it did not reach
+    assert check_plan(plan).ok                # the file is consistent: it says it did not reach
+    capsys.readouterr()
+    assert main(["check", str(out)]) == 1     # a valid plan that misses its goal: exit 1, as README says
+    text = capsys.readouterr().out
+    assert "FAIL" not in text and "every check passes; did not reach the goal" in text
 
 
 def test_missing_planner_is_a_clear_error(monkeypatch, capsys):

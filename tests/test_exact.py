@@ -153,7 +153,7 @@ def test_minlp_command_writes_a_plan_that_prepush_check_accepts(tmp_path, capsys
     printed = capsys.readouterr().out
     assert "method minlp (bnb/snopt)" in printed and "bound" in printed and "(local)" in printed
     assert code in (0, 1)
-    assert main(["check", str(out)]) == 0
+    assert main(["check", str(out)]) == code   # check exits 1 for a valid plan that misses its goal
 
 
 def test_bad_exact_solver_is_an_input_error(square):

@@ -162,4 +162,4 @@ def test_plan_command_with_scip(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert code in (0, 1)
     assert "method minlp (scip)" in printed and "(global)" in printed
-    assert main(["check", str(out)]) == 0
+    assert main(["check", str(out)]) == code   # check exits 1 for a valid plan that misses its goal

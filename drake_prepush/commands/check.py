@@ -9,8 +9,10 @@ mechanics.md 2.6), and that the stored goal distance and `reached` agree.
 Example:
   prepush check plan.json
 
-Exit codes: 0 every check passes; 1 some check fails (each failure is
-printed); 2 the file cannot be read or is not a plan.
+Exit codes: 0 every check passes and the plan reaches its goal (goal
+distance <= epsilon); 1 some check fails (each failure is printed), or the
+plan is valid but does not reach its goal; 2 the file cannot be read or is
+not a plan.
 """
 
 from __future__ import annotations
@@ -18,25 +20,25 @@ from __future__ import annotations
 
 def add_arguments(parser) -> None:
     parser.add_argument("plan", metavar="PLAN.json", help="plan file written by prepush plan")
-    parser.add_argument("--quiet", action="store_true", help="print only failures")
+    parser.add_argument("--quiet", action="store_true", help="print only failures and the verdict")
 
 
 def run(args) -> int:
+    from drake_prepush.commands.outcome import goal_line, pushers_line, solver_line
     from drake_prepush.plan import check_plan, load_plan
 
     plan = load_plan(args.plan)
     report = check_plan(plan)
     if not args.quiet:
-        names = [s.get("pusher_name", str(s["pusher"])) for s in plan["segments"]]
-        print(f"{args.plan}: {plan['method']} plan, {len(names)} segments "
-              f"({' -> '.join(names) if names else 'none'}), goal distance {report.goal_distance:.3e} "
-              f"(epsilon {plan['epsilon']:g}), reached: {'yes' if plan['reached'] else 'no'}")
+        print(f"{args.plan}: {pushers_line(plan)}")
+        print(f"{args.plan}: {solver_line(plan)}")
         for note in report.notes:
             print(f"note: {note}")
     for failure in report.failures:
         print(f"FAIL: {failure}")
-    if report.ok:
-        print(f"{args.plan}: ok, every check passes")
-        return 0
-    print(f"{args.plan}: {len(report.failures)} check(s) failed")
-    return 1
+    if not report.ok:
+        print(f"{args.plan}: {len(report.failures)} check(s) failed")
+        return 1
+    verdict = goal_line(plan, distance=report.goal_distance, failures=0)
+    print(f"{args.plan}: every check passes; {verdict}")
+    return 0 if report.goal_distance <= plan["epsilon"] else 1

@@ -34,7 +34,6 @@ import math
 from pathlib import Path
 
 from drake_prepush.errors import InputError
-from drake_prepush.scenario import load_scenario
 
 COLUMNS = [
     "instance", "start", "goal",
@@ -141,6 +140,7 @@ def write_table(rows: list[dict], summary: dict, scenario_name: str, path: Path)
 
 def run(args) -> int:
     from drake_prepush import exact, scip
+    from drake_prepush.scenario import load_scenario
 
     if args.instances < 1:
         raise InputError(f"--instances {args.instances}: expected an integer K >= 1")

@@ -7,21 +7,19 @@ infeasible where the grasp cannot hold the object against gravity.
 
 Example:
   prepush cones --scenario square --pad 0,0 --json
+
+Exit codes: 0 done; 2 bad input (e.g. a pad centre off the object).
 """
 
 from __future__ import annotations
 
-import json
-
-import numpy as np
-
-from drake_prepush import mechanics
 from drake_prepush.errors import InputError
-from drake_prepush.scenario import load_scenario
 
 
-def parse_numbers(text: str, count: int, option: str, meaning: str) -> np.ndarray:
-    """Parses 'a,b,...' into `count` finite floats, or raises InputError naming the option."""
+def parse_numbers(text: str, count: int, option: str, meaning: str):
+    """Parses 'a,b,...' into `count` finite floats (a numpy array), or raises InputError naming the option."""
+    import numpy as np
+
     parts = [p.strip() for p in str(text).split(",")]
     try:
         values = np.array([float(p) for p in parts])
@@ -41,6 +39,8 @@ def add_arguments(parser) -> None:
 
 
 def cone_report(scenario, pad_xz, pusher_name: str | None = None) -> dict:
+    from drake_prepush import mechanics
+
     indices = range(len(scenario.pushers)) if pusher_name is None else [scenario.pusher_index(pusher_name)]
     report = []
     for index in indices:
@@ -59,13 +59,17 @@ def cone_report(scenario, pad_xz, pusher_name: str | None = None) -> dict:
 
 
 def run(args) -> int:
+    import json
+
+    from drake_prepush.scenario import load_scenario
+
     scenario = load_scenario(args.scenario)
     pad = parse_numbers(args.pad, 2, "--pad", "x, z in m")
     if not scenario.pad_region.contains(pad[None, :])[0]:
-        x0, z0, x1, z1 = scenario.pad_region.bounds
+        from drake_prepush.scenario import region_miss
         raise InputError(
             f"--pad {args.pad!r}: the pad centre must lie on the object inset by the pad radius "
-            f"{scenario.grasp.pad_radius_m} m (x in [{x0:.4g}, {x1:.4g}], z in [{z0:.4g}, {z1:.4g}] m)")
+            f"{scenario.grasp.pad_radius_m} m; {region_miss(scenario.pad_region, pad)}")
     report = cone_report(scenario, pad, args.pusher)
     if args.json:
         print(json.dumps(report, indent=2))

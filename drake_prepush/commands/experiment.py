@@ -17,6 +17,8 @@ simulation longer). Wall-clock times grow with the load of a shared machine, CPU
 Examples:
   prepush experiment budget --quick --out /tmp/exp
   prepush experiment all --out /tmp/experiments_full --workers 2
+
+Exit codes: 0 done; 2 bad input, or an experiment of `all` failed (the others still run).
 """
 
 from __future__ import annotations

@@ -23,11 +23,8 @@ from __future__ import annotations
 
 import importlib
 
-import numpy as np
-
 from drake_prepush.commands.cones import parse_numbers
 from drake_prepush.errors import InputError, PrepushError
-from drake_prepush.scenario import check_pose, load_scenario
 
 VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
@@ -130,6 +127,10 @@ def parse_steps(text) -> int | None:
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from drake_prepush.scenario import check_pose, load_scenario
+
     scenario = load_scenario(args.scenario)
     region, limit = scenario.pad_region, scenario.problem.theta_limit_rad
     start = scenario.problem.start if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
@@ -164,9 +165,10 @@ def run(args) -> int:
 
     plan = METHODS[args.method](scenario, np.asarray(start, float), np.asarray(goal, float), args)
 
-    from drake_prepush.plan import summary_lines, write_plan
+    from drake_prepush.commands.outcome import plan_lines
+    from drake_prepush.plan import write_plan
     print(f"scenario {scenario.name}: start {np.round(start, 5).tolist()} -> goal {np.round(goal, 5).tolist()}")
-    for line in summary_lines(plan):
+    for line in plan_lines(plan):
         print(line)
     if plan["method"] == "minlp":
         def number(key):
@@ -188,26 +190,7 @@ def run(args) -> int:
 
 
 def plot_plan(plan: dict, scenario, path: str) -> None:
-    """Object outline, pad region, pad-centre path coloured by pusher per segment, start and goal (mm)."""
-    from drake_prepush.views import draw_object, plt, pusher_colour
+    """The plan over the object (drake_prepush.views.plot_plan)."""
+    from drake_prepush.views import plot_plan as draw
 
-    fig, ax = plt.subplots(figsize=(6, 6))
-    draw_object(ax, scenario)
-    used = set()
-    for segment in plan["segments"]:
-        a, b = np.array(segment["start_state"]) * 1e3, np.array(segment["end_state"]) * 1e3
-        index = segment["pusher"]
-        label = None if index in used else f"push: {scenario.pushers[index].name}"
-        used.add(index)
-        ax.annotate("", xy=(b[0], b[1]), xytext=(a[0], a[1]),
-                    arrowprops={"arrowstyle": "->", "color": pusher_colour(index), "lw": 2})
-        ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=pusher_colour(index), lw=2, label=label)
-    start, goal = np.array(plan["start"]) * 1e3, np.array(plan["goal"]) * 1e3
-    ax.plot(start[0], start[1], "o", color="black", ms=8, label="start")
-    ax.plot(goal[0], goal[1], "*", color="gold", mec="black", ms=14, label="goal")
-    ax.set_title(f"{scenario.name}: {plan['method']} plan, d = {plan['goal_distance']:.2e}, "
-                 f"reached: {'yes' if plan['reached'] else 'no'}", fontsize=10)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    draw(plan, scenario, path)

@@ -1,0 +1,48 @@
+"""What a plan achieved, in words: the verdict first, the solver's own status as detail.
+
+A relaxed NLP solve often stops at its iteration limit and still yields a rounded plan that
+reaches the goal; printing "status kIterationLimit" first reads as a failure, so the verdict
+(reached or not, against epsilon) leads and the statuses follow as detail.
+"""
+
+from __future__ import annotations
+
+
+def goal_line(plan: dict, distance: float | None = None, failures: int | None = None) -> str:
+    """'reached the goal (d = ... <= epsilon ...)' or 'did not reach the goal (...)'.
+
+    distance: the goal distance to quote (default: the plan's stored one); failures: how many
+    checks fail (default: the plan's stored check failures).
+    """
+    d = plan["goal_distance"] if distance is None else distance
+    eps = plan["epsilon"]
+    failing = len(plan.get("check_failures") or []) if failures is None else failures
+    if not plan["segments"]:
+        return f"did not reach the goal: no plan (no pusher sequence was found; d = {d:.1e} from the start)"
+    if d <= eps and not failing:
+        return f"reached the goal (d = {d:.1e} <= epsilon {eps:.0e})"
+    if d <= eps:
+        return (f"did not reach the goal: d = {d:.1e} <= epsilon {eps:.0e}, but {failing} check(s) "
+                f"of the plan fail")
+    return f"did not reach the goal (d = {d:.1e} > epsilon {eps:.0e})"
+
+
+def solver_line(plan: dict) -> str:
+    """The solver's statuses, as reported by the solver, and the solve time."""
+    if plan.get("polish_status"):
+        detail = (f"relaxed solve {plan['status']}, polish {plan['polish_status']}, "
+                  f"executed: {plan.get('kept', '?')}")
+    else:
+        detail = f"status {plan['status']}"
+    return (f"solver: method {plan['method']} ({plan['solver']}), {detail}; "
+            f"solve time {plan['solve_time_s']:.3f} s")
+
+
+def pushers_line(plan: dict) -> str:
+    names = [s.get("pusher_name") or str(s["pusher"]) for s in plan["segments"]]
+    return f"pushers ({len(names)} segments): {' -> '.join(names) if names else '(none)'}"
+
+
+def plan_lines(plan: dict) -> list[str]:
+    """The verdict, the pusher sequence and the solver detail of a freshly made plan."""
+    return [goal_line(plan), pushers_line(plan), solver_line(plan)]
