@@ -101,8 +101,17 @@ def _draw_pads(ax, plan: dict, radius_mm: float) -> None:
 
 
 def plot_plan(plan: dict, scenario, path: str) -> None:
+    """Draws plan_figure into a PNG (or any format matplotlib knows from the suffix)."""
+    plt = _plt()
+    fig = plan_figure(plan, scenario)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def plan_figure(plan: dict, scenario):
     """The object, its real pusher contacts and pad region; the pad-centre path coloured by pusher,
-    the pad footprint and theta at each state, short segments marked; start and goal (mm)."""
+    the pad footprint and theta at each state, short segments marked; start and goal (mm).
+    The legend sits outside the axes, right of them."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8.6, 6))
     draw_object(ax, scenario)
@@ -125,8 +134,7 @@ def plot_plan(plan: dict, scenario, path: str) -> None:
     ax.set_title(f"{scenario.name}: {plan['method']} plan, {len(plan['segments'])} segments, "
                  f"d = {plan['goal_distance']:.1e} (epsilon {plan['epsilon']:.0e}): {verdict}", fontsize=10)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    return fig
 
 
 def plot_cones(scenario, pad_xz, report: dict, path: str) -> None:

@@ -1,13 +1,17 @@
 """The recorded HTML and the live Meshcat page render the scene in headless Chromium.
 
-Checks from screenshots: the canvas is not blank, the object is drawn (its blue), and the robot is
-drawn (the dark wrist, hand and fingers). Skipped, with the reason, when Chromium is missing
-(.ci/run installs the Debian package `chromium`).
+Simulation: from screenshots, the canvas is not blank, the object is drawn (its blue), and the
+robot is drawn (the dark wrist, hand and fingers). `prepush view`: the page's DOM, once loaded,
+lists the plan's path segments in Meshcat's scene tree, and the object is drawn. Skipped, with
+the reason, when Chromium is missing (.ci/run installs the Debian package `chromium`).
 """
 
 import json
 import shutil
+import signal
+import socket
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -29,6 +33,16 @@ def screenshot(url: str, out, profile, budget_ms: int = 8000):
     subprocess.run(command, check=True, capture_output=True, timeout=120)
     import matplotlib.image
     return matplotlib.image.imread(str(out))[..., :3]
+
+
+def dump_dom(url: str, profile, budget_ms: int = 8000) -> str:
+    """The page's DOM after `budget_ms` of virtual time (Meshcat has built its scene tree by then)."""
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}", "--dump-dom", url]
+    return subprocess.run(command, check=True, capture_output=True, timeout=120, text=True).stdout
 
 
 def assert_scene_drawn(image):
@@ -69,3 +83,64 @@ def test_live_meshcat_page_shows_the_scene(tmp_path, square):
     executor.advance_to(0.2)               # publishes the scene to the live server
     image = screenshot(meshcat.web_url(), tmp_path / "live.png", tmp_path / "profile", budget_ms=10000)
     assert_scene_drawn(image)
+
+
+def assert_object_drawn(image):
+    body = image[30:]
+    blue = (body[..., 2] > 0.6) & (body[..., 2] - body[..., 0] > 0.25)
+    assert body.std() > 0.03, "the canvas is blank"
+    assert blue.sum() > 2000, f"the object is not drawn ({blue.sum()} blue pixels)"
+
+
+PATH_NAMES = ("segment_00_floor", "segment_01_left_wall")
+
+
+@pytest.fixture(scope="module")
+def two_pusher_plan(tmp_path_factory, square):
+    path = tmp_path_factory.mktemp("view") / "two.json"
+    plan = handmade_plan(square, [0.0, 0.0, 0.0], [("floor", 0.003, 0.3, 0.0, 0.05), ("left_wall", 0.004, 0.3, 0.0, 0.0)])
+    path.write_text(json.dumps(plan))
+    return path
+
+
+def test_recorded_plan_view_loads_and_holds_the_path(tmp_path, two_pusher_plan):
+    html = tmp_path / "view.html"
+    assert main(["view", str(two_pusher_plan), "--record", str(html)]) == 0
+    dom = dump_dom(html.as_uri(), tmp_path / "profile")
+    for name in PATH_NAMES:
+        assert name in dom, f"{name} is not in the loaded page's scene tree"
+    assert "Animations" in dom
+    assert_object_drawn(screenshot(html.as_uri(), tmp_path / "view.png", tmp_path / "profile"))
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("localhost", 0))
+        return probe.getsockname()[1]
+
+
+def test_served_plan_view_holds_the_path_until_interrupted(tmp_path, two_pusher_plan):
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    port = free_port()
+    server = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "view", str(two_pusher_plan),
+                               "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        while not lines or "Ctrl-C" not in lines[-1]:
+            line = server.stdout.readline()
+            assert line, f"prepush view ended early: {server.stderr.read()}"
+            lines.append(line)
+        url = f"http://localhost:{port}"
+        assert url in lines[-1]
+        dom = dump_dom(url, tmp_path / "profile")
+        for name in PATH_NAMES:
+            assert name in dom, f"{name} is not in the served page's scene tree"
+        assert server.poll() is None, "the server stopped after the page was loaded"
+        server.send_signal(signal.SIGINT)
+        out, err = server.communicate(timeout=30)
+    finally:
+        if server.poll() is None:
+            server.kill()
+    assert server.returncode == 0, err
+    assert ("".join(lines) + out + err).count(url) == 1       # the URL is printed once
