@@ -11,8 +11,13 @@ an artefact of the simulator's regularised friction).
 A log of the run (per-segment report, in-grasp pose and object pose every 20 ms) is written to --log
 (default: PLAN.simlog.json next to the plan), also when the run fails.
 
-Exit codes: 0 success at eps = 6e-3, 1 the run ended but missed it or the simulation diverged
-(the object dropped out of the grasp), 2 bad input.
+While it runs, one line per phase goes to stderr (settle, transfer, approach, push k/N, retract,
+finish, final hold) with the simulated time, the wall time spent simulating and the real-time
+factor so far; a summary line ends the run. With --meshcat the view keeps serving after the run
+until Ctrl-C; --record alone serves nothing to look at and prints no URL.
+
+Exit codes: 0 success at eps = 6e-3; 1 the run ended but missed it or the simulation diverged
+(the object dropped out of the grasp); 2 bad input.
 
 Example:
   prepush simulate plan.json --record run.html
@@ -31,7 +36,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--scenario", help="build the station from this scenario (name or YAML) "
                         "instead of the plan's; the plan must match it")
     parser.add_argument("--meshcat", action="store_true",
-                        help="serve a live Meshcat view, print its URL, keep it open until the run ends")
+                        help="serve a live Meshcat view, print its URL, keep serving after the run until Ctrl-C")
     parser.add_argument("--record", metavar="OUT.html",
                         help="write a self-contained HTML animation of the run (plays with no server)")
     parser.add_argument("--realtime", type=float, default=0.0, metavar="R",
@@ -47,12 +52,45 @@ def add_arguments(parser) -> None:
     parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
 
 
+class Progress:
+    """Prints a line on stderr when the executor enters a new phase (Executor.on_phase)."""
+
+    def __init__(self, executor, segment_count: int, stream=None):
+        self.executor, self.count = executor, segment_count
+        self.stream = stream or sys.stderr
+        self.last = None
+
+    def label(self, phase: str) -> str | None:
+        """The line's label for an executor phase; None for the phases not reported (relax, corrections
+        of a push)."""
+        import re
+
+        push = re.fullmatch(r"push (\d+) \((.+)\)", phase)
+        if push:
+            return f"push {int(push.group(1)) + 1}/{self.count} ({push.group(2)})"
+        finish = re.fullmatch(r"finish \((.+)\) correction \d+", phase)
+        if finish:
+            return f"finish on {finish.group(1)}"
+        if phase.startswith(("settle", "transfer", "approach", "retract", "final hold")):
+            return phase
+        return None
+
+    def __call__(self, phase: str, sim_time_s: float) -> None:
+        label = self.label(phase)
+        if label is None or label == self.last:
+            return
+        self.last = label
+        wall = self.executor.wall_s
+        rate = f"{sim_time_s / wall:.2f}x real time" if wall > 0 else "starting"
+        print(f"  sim {sim_time_s:6.2f} s, wall {wall:6.1f} s ({rate}): {label}", file=self.stream, flush=True)
+
+
 def _fmt(state) -> str:
     return f"({state[0] * 1e3:+7.2f} mm, {state[1] * 1e3:+7.2f} mm, {state[2]:+.4f} rad)"
 
 
 def run(args) -> int:
-    from drake_prepush.systems.execute import ExecutionConfig, Executor, SUCCESS_THRESHOLDS
+    from drake_prepush.systems.execute import ExecutionConfig, Executor
     from drake_prepush.systems.planfile import (
         check_plan_matches, load_plan, segments_leaving_region, station_scenario_for)
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
@@ -72,14 +110,15 @@ def run(args) -> int:
 
     meshcat = None
     if args.meshcat or args.record:
-        from pydrake.geometry import StartMeshcat
-        meshcat = StartMeshcat()
+        from drake_prepush.commands.view import start_meshcat
+        meshcat = start_meshcat(None, quiet=True)      # no "listening" line: the URL is printed once, here
         if args.meshcat:
             print(f"meshcat: {meshcat.web_url()}", flush=True)
     station = build_station(scenario, StationConfig(time_step_s=args.time_step, pad_contact=args.pads), meshcat=meshcat)
     if meshcat is not None:
         frame_camera(meshcat, station)
     executor = Executor(station, ExecutionConfig(mode=args.mode, realtime_rate=args.realtime))
+    executor.on_phase = Progress(executor, len(plan.segments))
     if station.visualizer is not None and args.record:
         station.visualizer.StartRecording(False)
     print(f"simulating {len(plan.segments)} segment(s) of {args.plan} on {scenario.name} "
@@ -94,10 +133,23 @@ def run(args) -> int:
         if station.visualizer is not None and args.record:
             station.visualizer.StopRecording()
             station.visualizer.PublishRecording()
-            Path(args.record).write_text(meshcat.StaticHtml())
+            from drake_prepush.commands.view import write_atomically
+            write_atomically(meshcat.StaticHtml(), args.record)
             print(f"recording: {args.record}")
     result.write(log_path)
     print(f"log: {log_path}")
+    code = _report(result, failure)
+    if args.meshcat:
+        from drake_prepush.commands.view import serve_until_interrupted
+        print("meshcat: the run has finished; the view stays open", file=sys.stderr)
+        serve_until_interrupted(meshcat, "the run", stream=sys.stderr)
+    return code
+
+
+def _report(result, failure) -> int:
+    """Prints the per-segment report and the outcome (stdout) and a summary line (stderr); the exit code."""
+    from drake_prepush.systems.execute import SUCCESS_THRESHOLDS
+
     for report in result.segments:
         print(f"segment {report.index} ({report.pusher}): planned {_fmt(report.planned_end)} "
               f"achieved {_fmt(report.achieved_end)}  d = {report.deviation:.2e}"
@@ -108,8 +160,9 @@ def run(args) -> int:
         print(f"finish on {finish['pusher']} (the last pusher's cone could not close the error): "
               f"d = {finish['distance_before']:.2e} -> {finish['distance_after']:.2e} "
               f"({finish['corrections_used']} corrections)")
-    print(f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
-          f"real-time factor {result.realtime_factor:.2f}")
+    timing = (f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
+              f"real-time factor {result.realtime_factor:.2f}")
+    print(timing)
     if failure is not None:
         print(f"prepush simulate: simulation diverged: {failure}", file=sys.stderr)
         return 1
@@ -119,6 +172,7 @@ def run(args) -> int:
     print(f"after the retract {_fmt(result.released_state)}: d = {result.released_goal_distance:.3e}")
     for eps in SUCCESS_THRESHOLDS:
         print(f"success at eps = {eps:.0e}: {'yes' if result.goal_distance <= eps else 'no'}")
-    if args.meshcat:
-        print("meshcat: run finished; closing the view")
-    return 0 if result.goal_distance <= SUCCESS_THRESHOLDS[-1] else 1
+    reached = result.goal_distance <= SUCCESS_THRESHOLDS[-1]
+    print(f"prepush simulate: done: {timing}; goal distance {result.goal_distance:.2e}, "
+          f"{'success' if reached else 'missed'} at eps = {SUCCESS_THRESHOLDS[-1]:.0e}", file=sys.stderr)
+    return 0 if reached else 1

@@ -83,8 +83,8 @@ def write_atomically(text: str, target) -> None:
         raise
 
 
-def serve_until_interrupted(meshcat, what: str) -> None:
-    """Prints the URL once and sleeps until Ctrl-C (or SIGTERM)."""
+def serve_until_interrupted(meshcat, what: str, stream=None) -> None:
+    """Prints the URL once (on `stream`, default stdout) and sleeps until Ctrl-C (or SIGTERM)."""
     import signal
     import time
 
@@ -92,8 +92,8 @@ def serve_until_interrupted(meshcat, what: str) -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, stop)
-    print(f"meshcat: {what} at {meshcat.web_url()} (Ctrl-C to stop)", flush=True)
     try:
+        print(f"meshcat: serving {what} at {meshcat.web_url()} (Ctrl-C to stop)", file=stream or sys.stdout, flush=True)
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:

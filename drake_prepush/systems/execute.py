@@ -183,9 +183,20 @@ class Executor:
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
         self.trajectory = station.pose_source.trajectory
         self.log: list = []
+        self.on_phase = None                # progress hook: on_phase(phase name, sim time s) at each change
         self.phase = "init"
         self.wall_s = 0.0
         self.weights = station.scenario.weights
+
+    @property
+    def phase(self) -> str:
+        return self._phase
+
+    @phase.setter
+    def phase(self, name: str) -> None:
+        self._phase = name
+        if self.on_phase is not None:
+            self.on_phase(name, self.context.get_time())
 
     # ---- measurement -------------------------------------------------------------------------
     def object_pose(self) -> RigidTransform:
