@@ -24,7 +24,7 @@ def test_list_has_every_bundled_scenario_with_its_description(capsys):
 def test_copy_to_makes_a_loadable_scenario_and_refuses_to_overwrite(tmp_path, capsys):
     target = tmp_path / "mine.yaml"
     assert main(["scenarios", "t_shape", "--copy-to", str(target)]) == 0
-    assert load_scenario(target) == load_scenario("t_shape")
+    assert load_scenario(target).to_dict() == load_scenario("t_shape").to_dict()
     target.write_text("# edited\n" + target.read_text())
     edited = target.read_text()
     capsys.readouterr()
