@@ -90,14 +90,17 @@ def _draw_pads(ax, plan: dict, radius_mm: float) -> None:
     from matplotlib.patches import Circle
 
     states = np.array(plan["states"], dtype=float)
+    labelled = []                   # theta is written beside states at least 4 mm apart, so labels do not pile up
     for n, state in enumerate(states):
         ax.add_patch(Circle((state[0] * 1e3, state[1] * 1e3), radius_mm, fill=False, color="0.35", lw=0.8,
                             ls=":", label="pad footprint" if n == 0 else None))
         tick = pad_tick(state * [1e3, 1e3, 1.0], radius_mm)
         ax.plot(tick[:, 0], tick[:, 1], "-", color="0.2", lw=1.2,
                 label="pad orientation (theta from +z, CCW)" if n == 0 else None)
-        ax.annotate(f"θ {state[2]:+.2f}", (state[0] * 1e3, state[1] * 1e3), xytext=(4, -9),
-                    textcoords="offset points", fontsize=6, color="0.2")
+        if all(np.hypot(*(state[:2] - other)) >= 4e-3 for other in labelled):
+            labelled.append(state[:2])
+            ax.annotate(f"θ {state[2]:+.2f}", (state[0] * 1e3, state[1] * 1e3), xytext=(4, -9),
+                        textcoords="offset points", fontsize=6, color="0.2")
 
 
 def plot_plan(plan: dict, scenario, path: str) -> None:
