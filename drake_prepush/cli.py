@@ -6,10 +6,10 @@ subcommand on the command line is imported, and a module's top level imports
 only argparse-level things (its solvers, numpy and Drake are imported inside
 run()), so `prepush --help` and `prepush plan --help` answer at once.
 
-Exit codes (every subcommand): 0 success; 1 a result was produced but does not
+Exit codes, the same for every command: 0 success; 1 a result that does not
 meet its goal (a plan that does not reach epsilon, also when `prepush check`
-finds it valid; a simulation that misses 6e-3 or drops the object); 2 bad
-input or a failed solve.
+finds the plan file valid; a simulation that misses 6e-3 or drops the object);
+2 bad input or a failed solve.
 """
 
 from __future__ import annotations
@@ -33,8 +33,10 @@ COMMANDS = [
     ("experiment", "drake_prepush.commands.experiment", "run an experiment of the evaluation: CSV, figure and table"),
 ]
 
-EXIT_CODES = ("exit codes: 0 success; 1 a result that does not meet its goal (a plan that does not reach "
-              "epsilon, a simulation that misses 6e-3 or drops the object); 2 bad input or a failed solve")
+# Said word for word in this module's docstring and in README.md (tests/test_cli_help.py checks).
+EXIT_CODES = ("Exit codes, the same for every command: 0 success; 1 a result that does not meet its goal (a plan "
+              "that does not reach epsilon, also when `prepush check` finds the plan file valid; a simulation "
+              "that misses 6e-3 or drops the object); 2 bad input or a failed solve.")
 
 _NEGATIVE_NUMBERS = re.compile(r"^-\.?\d[\d.,eE+-]*$")
 

@@ -55,10 +55,14 @@ def test_every_subcommand_documents_its_exit_codes(capsys):
         assert re.search(r"Exit codes: 0 ", text), name
 
 
-def test_readme_cli_and_check_agree_on_exit_1():
-    readme = exit_code_text((ROOT / "README.md").read_text())
+def test_readme_cli_and_check_state_the_same_exit_codes(capsys):
     from drake_prepush import cli
     from drake_prepush.commands import check
-    phrase = "a plan that does not reach epsilon"
-    assert phrase in readme and phrase in exit_code_text(cli.__doc__) and phrase in exit_code_text(cli.EXIT_CODES)
+    said = exit_code_text(cli.EXIT_CODES)
+    assert "a plan that does not reach epsilon" in said
+    assert said in exit_code_text((ROOT / "README.md").read_text())
+    assert said in exit_code_text(cli.__doc__)
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert said in exit_code_text(capsys.readouterr().out)
     assert "valid but does not reach its goal" in exit_code_text(check.__doc__)
