@@ -1,9 +1,10 @@
 """What `prepush simulate --record` costs: the same plan simulated with and without it, side by side.
 
 Runs `prepush simulate PLAN` and `prepush simulate PLAN --record OUT.html` in turn (ABAB...,
---pairs times, fresh processes) and prints each run's wall time, the medians and their ratio.
-Exits 1 when recording costs more than --limit (default 20 %). A sim_square plan takes about a
-minute per run on a quiet 2-core machine, so the default (one pair) takes about two.
+--pairs times, fresh processes) and prints each run's wall and CPU time (user + system of the
+child process, all its threads), the medians and their ratios. Exits 1 when recording costs more
+than --limit (default 20 %) in CPU time, which the other jobs of a shared machine distort far less
+than wall time. A sim_square plan takes about a minute per run, so one pair takes about two.
 
   prepush plan --scenario sim_square --force-margin 0.1 --out /tmp/p.json
   python scripts/record_cost.py /tmp/p.json --pairs 1
@@ -12,6 +13,7 @@ minute per run on a quiet 2-core machine, so the default (one pair) takes about 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
@@ -20,13 +22,16 @@ import time
 from pathlib import Path
 
 
-def timed_run(command: list[str]) -> float:
+def timed_run(command: list[str]) -> tuple[float, float]:
+    """(wall s, CPU s) of one run of `command` in a fresh process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     begin = time.perf_counter()
     done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     elapsed = time.perf_counter() - begin
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode not in (0, 1):
         sys.exit(f"{' '.join(command)} failed ({done.returncode}): {done.stderr.strip().splitlines()[-1:]}")
-    return elapsed
+    return elapsed, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> int:
@@ -41,12 +46,15 @@ def main() -> int:
         log = ["--log", str(Path(folder) / "log.json")]
         for pair in range(args.pairs):
             for kind, extra in (("without --record", []), ("with --record", ["--record", str(Path(folder) / "r.html")])):
-                seconds = timed_run(prepush + log + extra)
-                times[kind].append(seconds)
-                print(f"pair {pair + 1}, {kind}: {seconds:.1f} s wall", flush=True)
-    plain, recorded = (statistics.median(times[kind]) for kind in times)
-    ratio = recorded / plain
-    print(f"median wall: without --record {plain:.1f} s, with --record {recorded:.1f} s; "
+                wall, cpu = timed_run(prepush + log + extra)
+                times[kind].append((wall, cpu))
+                print(f"pair {pair + 1}, {kind}: {wall:.1f} s wall, {cpu:.1f} s CPU", flush=True)
+    (plain_wall, plain_cpu), (recorded_wall, recorded_cpu) = (
+        (statistics.median(w for w, _ in times[kind]), statistics.median(c for _, c in times[kind])) for kind in times)
+    print(f"median wall: without --record {plain_wall:.1f} s, with --record {recorded_wall:.1f} s; "
+          f"ratio {recorded_wall / plain_wall:.3f}")
+    ratio = recorded_cpu / plain_cpu
+    print(f"median CPU: without --record {plain_cpu:.1f} s, with --record {recorded_cpu:.1f} s; "
           f"ratio {ratio:.3f} (limit {1 + args.limit:.2f})")
     return 0 if ratio <= 1 + args.limit else 1
 
