@@ -35,7 +35,6 @@ from pathlib import Path
 from drake_prepush import files
 from drake_prepush.commands.options import parse_steps, require_seed
 from drake_prepush.errors import InputError
-from drake_prepush.scenario import load_scenario
 
 COLUMNS = [
     "instance", "start", "goal",

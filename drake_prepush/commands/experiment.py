@@ -22,6 +22,8 @@ Examples:
   prepush experiment budget --quick --out /tmp/exp
   prepush experiment simulation --methods nlp --pads spheres,hydroelastic --workers 1
   prepush experiment all --out /tmp/experiments_full --workers 2
+
+Exit codes: 0 done; 2 bad input, or an experiment of `all` failed (the others still run).
 """
 
 from __future__ import annotations

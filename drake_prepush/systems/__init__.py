@@ -9,9 +9,10 @@ Modules, in the order they build on each other:
                 the finish on another pusher;
   report     -- what a run returns (ExecutionResult, SegmentReport, the log's columns);
   execute    -- plan (drake_prepush.plan.ExecutablePlan) -> gripper motion, phase by phase (settle, transfer, approach, push, relax,
-                retract, finish), the in-grasp pose log.
+                retract, finish), the in-grasp pose log;
+  plan_scene -- a plan itself drawn and animated in Meshcat (no robot), for `prepush view`.
 
-`prepush simulate` (drake_prepush.commands.simulate) and scripts/sim_eval.py are the entry points.
+`prepush simulate` (drake_prepush.commands.simulate) and `prepush view` are the entry points.
 Import the public API from here: `from drake_prepush.systems import Executor, ExecutionConfig, build_station`.
 """
 
