@@ -32,7 +32,6 @@ import json
 import math
 from pathlib import Path
 
-from drake_prepush import files
 from drake_prepush.commands.options import parse_steps, require_seed
 from drake_prepush.errors import InputError
 
@@ -121,6 +120,7 @@ def summary_lines(summary: dict) -> list[str]:
 
 
 def write_table(rows: list[dict], summary: dict, scenario_name: str, path: Path) -> None:
+    from drake_prepush import files
     header = "| " + " | ".join(title for title, _ in TABLE) + " |"
     rule = "|" + "|".join("---" for _ in TABLE) + "|"
     body = ["| " + " | ".join(_cell(row.get(key)) for _, key in TABLE) + " |" for row in rows]
@@ -132,8 +132,10 @@ def write_table(rows: list[dict], summary: dict, scenario_name: str, path: Path)
 
 
 def run(args) -> int:
+    from drake_prepush import files
     from drake_prepush.experiments import common, compare
     from drake_prepush.minlp import scip
+    from drake_prepush.scenario import load_scenario
 
     if args.instances < 1:
         raise InputError(f"--instances {args.instances}: expected an integer K >= 1")

@@ -33,7 +33,6 @@ import inspect
 import os
 import sys
 
-from drake_prepush import files
 from drake_prepush.errors import InputError, PrepushError
 
 NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
@@ -41,6 +40,7 @@ NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
 
 def runner(name: str):
     """The run_NAME function of drake_prepush.experiments.NAME."""
+    from drake_prepush import files
     if name not in NAMES:
         raise InputError(f"experiment {files.quote(name)}: expected one of {', '.join(NAMES)} or all")
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
@@ -98,6 +98,7 @@ def _interrupt(signum, frame):
 
 
 def run(args) -> int:
+    from drake_prepush import files
     import signal
 
     # `kill PID` of a long run stops its worker processes too (parallel_map handles the interrupt).

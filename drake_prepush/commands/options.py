@@ -12,8 +12,16 @@ import math
 from dataclasses import dataclass
 
 from drake_prepush.errors import InputError
-from drake_prepush.files import quote
-from drake_prepush.scenario import MAX_STEPS
+
+# Kept in step with scenario.MAX_STEPS (tests/commands check): this module is imported for --help,
+# which must not pay for numpy, shapely and the scenario loader.
+MAX_STEPS = 60
+
+
+def quote(value, limit: int = 200) -> str:
+    """files.quote, imported when an error is raised (files pulls in numpy and yaml)."""
+    from drake_prepush.files import quote as quote_value
+    return quote_value(value, limit)
 
 MAX_BUDGET_S = 24 * 3600.0    # a time budget beyond a day is a typo, not a plan
 MAX_REPEATS = 100             # restarts, polishes: each is a full NLP solve

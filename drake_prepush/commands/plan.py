@@ -21,13 +21,9 @@ failed solve (no finite point to round: the message gives the solver status).
 
 from __future__ import annotations
 
-import numpy as np
-
-from drake_prepush import files
 from drake_prepush.commands import options
 from drake_prepush.commands.cones import parse_numbers
 from drake_prepush.errors import InputError
-from drake_prepush.scenario import load_scenario
 
 VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
@@ -117,6 +113,10 @@ METHOD_OPTIONS = tuple(options.MethodOption(*row) for row in (
 
 def check_arguments(args) -> None:
     """Every value and output path, before the scenario is solved (InputError / FileError)."""
+    import numpy as np
+
+    from drake_prepush import files
+
     options.require_positive(args.tolerance, "--tolerance")
     options.require_positive(args.budget, "--budget", "a positive number of seconds", options.MAX_BUDGET_S)
     options.require_positive(args.step, "--step", "a positive step length in m")
@@ -141,7 +141,10 @@ def check_arguments(args) -> None:
 def run(args) -> int:
     options.apply_method_options(args, METHOD_OPTIONS)
     check_arguments(args)
-    from drake_prepush import planners
+    import numpy as np
+
+    from drake_prepush import files, planners
+    from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     start = None if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")

@@ -29,7 +29,6 @@ import json
 import sys
 from pathlib import Path
 
-from drake_prepush import files
 from drake_prepush.errors import InputError
 
 
@@ -92,7 +91,8 @@ def _fmt(state) -> str:
 
 
 def run(args) -> int:
-    from drake_prepush.systems.execute import ExecutionConfig, Executor, SUCCESS_THRESHOLDS
+    from drake_prepush import files
+    from drake_prepush.systems.execute import ExecutionConfig, Executor
     from drake_prepush.plan import check_plan_matches, load_executable, segments_leaving_region, station_scenario_for
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
