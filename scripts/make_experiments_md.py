@@ -51,8 +51,10 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
 
     lines = [f"## {title}", ""]
     meta_path = runs / f"{name}.json"
-    partial_csv = runs / f"{name}.partial.csv"
-    if not meta_path.is_file() and partial_csv.is_file():
+    # A run under way or interrupted: its NAME.started.json (removed when it finishes), or the
+    # NAME.partial.csv of the runs before campaigns.
+    if (runs / f"{name}.started.json").is_file() or (not meta_path.is_file()
+                                                     and (runs / f"{name}.partial.csv").is_file()):
         return partial_section(name, title, runs, figures, out, max_figure_kb)
     if not meta_path.is_file():
         log = runs / f"{name}.log"
@@ -102,7 +104,8 @@ def section(name: str, title: str, runs: Path, figures: Path, out: Path, max_fig
 
 
 def partial_section(name: str, title: str, runs: Path, figures: Path, out: Path, max_figure_kb: float) -> list[str]:
-    """A run that has not finished: the table of the tasks it finished (NAME.partial.csv), marked PARTIAL."""
+    """A run that has not finished: the table of the tasks it finished (its campaign CSV, or NAME.partial.csv
+    of an older run), marked PARTIAL."""
     from drake_prepush.experiments import common
 
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
@@ -111,24 +114,26 @@ def partial_section(name: str, title: str, runs: Path, figures: Path, out: Path,
         meta = json.loads(started.read_text())
         origin = f"`{meta['command']}` (started {meta['started_utc']})"
         settings, workers, total = meta["settings"], meta["workers"], meta["tasks"]
+        source, csv_name = runs / meta.get("csv", f"{name}.partial.csv"), meta.get("csv", f"{name}.csv")
     else:
         # Runs started before NAME.started.json existed: the full run's default settings.
         settings = module.settings_for(False)
         origin, workers, total = f"`prepush experiment {name} --out {runs}` (full-run defaults)", 2, None
+        source, csv_name = runs / f"{name}.partial.csv", f"{name}.csv"
     partial_dir = runs / f"{name}_partial"
     partial_dir.mkdir(exist_ok=True)
-    shutil.copy(runs / f"{name}.partial.csv", partial_dir / f"{name}.csv")
-    done = len(common.read_csv(partial_dir / f"{name}.csv"))
+    shutil.copy(source, partial_dir / csv_name)
+    done = len(common.read_results(partial_dir / csv_name))
     header, rows, summary, notes, figure = module.report(partial_dir, settings, workers)
     png = figures / f"{name}.png"
     figures.mkdir(parents=True, exist_ok=True)
     figure.savefig(png, dpi=100)
     import matplotlib.pyplot as plt
     plt.close(figure)
-    shutil.copy(partial_dir / f"{name}.csv", figures / f"{name}.partial.csv")
+    shutil.copy(partial_dir / csv_name, figures / f"{name}.partial.csv")
     lines = [f"## {title}", "",
              f"**PARTIAL**: {origin} had not finished when this file was generated: {done}"
-             + (f" of {total}" if total else "") + f" runs done ({name}.partial.csv); the table covers those runs only.",
+             + (f" of {total}" if total else "") + f" tasks done ({name}.partial.csv); the table covers those tasks only.",
              "",
              common.markdown_table(header, rows), ""] + summary + [""]
     lines += [f"Settings: {', '.join(f'{k} = {v}' for k, v in settings.items())}.", ""]

@@ -10,9 +10,19 @@ NAME is one of:
   all         every experiment above, in this order
 
 Each writes NAME.csv (raw results), NAME.md (the table), NAME.png (the figure) and
-NAME.json (command, date, settings) into --out, and shows a progress bar on stderr.
---quick runs a handful of instances (about a minute each on an idle 2-core machine;
-simulation longer). Wall-clock times grow with the load of a shared machine, CPU times do not.
+NAME.json (command, date, settings) into --out, and shows a progress bar on stderr (tasks
+done, failures, ETA). --quick runs a handful of instances (about a minute each on an idle
+2-core machine; simulation longer). Wall-clock times grow with the load of a shared machine,
+CPU times do not.
+
+Campaigns: an experiment's independent tasks run on Ray when it is installed
+(pip install '.[cluster]'; a local Ray runtime with --workers CPUs, or the cluster at
+--address, e.g. the address `ray start --head` printed), else on --workers spawned
+processes (--backend picks one; serial runs in this process). Every finished task is
+appended to NAME.csv at once (budget: budget_runs.csv), so an interrupted run (Ctrl-C,
+kill, a lost node) keeps what it finished, and the same command with --resume runs only
+the tasks without a row. A task that fails is recorded in the CSV's error column and
+left out of the table; --resume runs it again.
 
 The options after --seed override an experiment's settings where it has them (--objects: every
 experiment; --methods, --pads, --pairs, --rrt-budget, --force-margin, --mode,
@@ -22,8 +32,10 @@ Examples:
   prepush experiment budget --quick --out /tmp/exp
   prepush experiment simulation --methods nlp --pads spheres,hydroelastic --workers 1
   prepush experiment all --out /tmp/experiments_full --workers 2
+  prepush experiment budget --out /tmp/exp --address 10.0.0.5:6379 --resume
 
-Exit codes: 0 done; 2 bad input, or an experiment of `all` failed (the others still run).
+Exit codes: 0 done; 2 bad input, or an experiment of `all` failed (the others still run);
+130 interrupted (rerun with --resume to keep the finished tasks).
 """
 
 from __future__ import annotations
@@ -35,7 +47,15 @@ import sys
 
 from drake_prepush.errors import InputError, PrepushError
 
-NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
+NAMES = (
+    "budget",
+    "variables",
+    "switching",
+    "exact",
+    "scaling",
+    "simulation",
+)
+BACKENDS = ("auto", "ray", "process", "serial")     # experiments.campaign.BACKENDS (not imported: --help stays fast)
 
 
 def runner(name: str):
@@ -52,7 +72,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--quick", action="store_true", help="a handful of instances")
     parser.add_argument("--out", default="experiments", metavar="DIR",
                         help="output folder (default ./experiments)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="tasks at once: worker processes, or the local Ray runtime's CPUs (default 2)")
+    parser.add_argument("--backend", choices=BACKENDS, default="auto",
+                        help="where tasks run: ray, process (a local pool), serial (this process); "
+                             "default auto: ray when installed, else process")
+    parser.add_argument("--address", metavar="ADDR",
+                        help="join the running Ray cluster at ADDR (HOST:PORT, or auto) instead of a local runtime")
+    parser.add_argument("--resume", action="store_true",
+                        help="skip the tasks that already have a row without error in DIR/NAME.csv")
     parser.add_argument("--seed", type=int, default=0, help="experiment seed (default 0)")
     parser.add_argument("--objects", type=_names, help="comma-separated scenario names (default: the experiment's)")
     parser.add_argument("--methods", type=_names, help="simulation: nlp and/or rrt, comma-separated")
@@ -101,7 +129,7 @@ def run(args) -> int:
     from drake_prepush import files
     import signal
 
-    # `kill PID` of a long run stops its worker processes too (parallel_map handles the interrupt).
+    # `kill PID` of a long run stops its worker processes too (run_campaign handles the interrupt).
     signal.signal(signal.SIGTERM, _interrupt)
     most = max(64, 4 * (os.cpu_count() or 1))
     if not 1 <= args.workers <= most:
@@ -111,11 +139,19 @@ def run(args) -> int:
     names = list(NAMES) if args.name == "all" else [args.name]
     functions = [(name, runner(name)) for name in names]
     settings = {name: overrides(args, name, function, strict=args.name != "all") for name, function in functions}
+    if args.address and args.backend not in ("auto", "ray"):
+        raise InputError(f"--address {args.address!r}: needs --backend ray or auto, not {args.backend}")
     files.check_folder(args.out, "--out")   # before hours of work, not after
     failed = []
+    campaign = {"backend": "ray" if args.address else args.backend, "address": args.address, "resume": args.resume}
     for name, function in functions:
         try:
-            result = function(args.out, quick=args.quick, workers=args.workers, seed=args.seed, **settings[name])
+            result = function(args.out, quick=args.quick, workers=args.workers, seed=args.seed, **campaign,
+                              **settings[name])
+        except KeyboardInterrupt:
+            print(f"prepush experiment {name}: interrupted; the finished tasks are kept in {args.out}: run the same "
+                  "command again with --resume to run only the others", file=sys.stderr)
+            return 130
         except PrepushError as error:
             if len(functions) == 1:
                 raise

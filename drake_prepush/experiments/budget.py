@@ -68,53 +68,79 @@ def iteration_limited(settings_class, limit: int):
     return settings_class(**limits)
 
 
-def _nlp_task(task: dict) -> list[dict]:
+def _nlp_task(task: dict) -> dict:
+    """One NLP run of an instance with one setting (an iteration limit, or the planner's defaults)."""
     from drake_prepush.scenario import load_scenario
     from drake_prepush.nlp import SolveError, SolverSettings, plan_nlp
 
     scenario = load_scenario(task["object"])
     start, goal = np.array(task["start"]), np.array(task["goal"])
     d_start = scenario.goal_distance(start, goal)
-    rows = []
-    runs = [(f"iterations={k}", {"settings": iteration_limited(SolverSettings, k), "restarts": 0})
-            for k in task["iteration_limits"]] + [("default", {})]
-    for rank, (setting, kwargs) in enumerate(runs):
-        began, cpu = time.perf_counter(), time.process_time()
-        try:
-            plan, _ = plan_nlp(scenario, start, goal, steps=3, seed=task["seed"], **kwargs)
-            row = {"solve_time_s": plan["solve_time_s"], "solve_cpu_s": plan.get("solve_cpu_s", ""),
-                   "goal_distance": plan["goal_distance"], "reached": plan["reached"], "status": plan["status"]}
-        except SolveError as error:
-            # No usable point: the pad stays at the start; the time spent still counts.
-            row = {"solve_time_s": time.perf_counter() - began, "solve_cpu_s": "", "goal_distance": d_start,
-                   "reached": False, "status": f"SolveError: {error}"}
-        # The machine is shared: the CPU share this process got says how much the load slowed it.
-        row["cpu_share"] = (time.process_time() - cpu) / max(time.perf_counter() - began, 1e-9)
-        rows.append({"object": task["object"], "instance": task["instance"], "method": "nlp",
-                     "setting": setting, "rank": rank, **row, "nodes": "", "iterations": ""})
-    return rows
+    limit = task["iterations"]
+    kwargs = {} if limit is None else {"settings": iteration_limited(SolverSettings, limit), "restarts": 0}
+    began, cpu = time.perf_counter(), time.process_time()
+    try:
+        plan, _ = plan_nlp(scenario, start, goal, steps=3, seed=task["seed"], **kwargs)
+        row = {"solve_time_s": plan["solve_time_s"], "solve_cpu_s": plan.get("solve_cpu_s", ""),
+               "goal_distance": plan["goal_distance"], "reached": plan["reached"], "status": plan["status"]}
+    except SolveError as error:
+        # No usable point: the pad stays at the start; the time spent still counts.
+        row = {"solve_time_s": time.perf_counter() - began, "solve_cpu_s": "", "goal_distance": d_start,
+               "reached": False, "status": f"SolveError: {error}"}
+    # The machine is shared: the CPU share this process got says how much the load slowed it.
+    row["cpu_share"] = (time.process_time() - cpu) / max(time.perf_counter() - began, 1e-9)
+    return {**_instance_columns(task, "nlp", d_start), **row, "nodes": "", "iterations": ""}
 
 
-def _rrt_task(task: dict) -> list[dict]:
+def _instance_columns(task: dict, method: str, start_distance: float) -> dict:
+    return {"object": task["object"], "instance": task["instance"], "method": method, "setting": task["setting"],
+            "rank": task["rank"], "start_distance": start_distance, "start": task["start"]}
+
+
+HISTORY = ("history_time_s", "history_distance", "history_nodes", "history_iterations")
+
+
+def _rrt_task(task: dict) -> dict:
+    """One RRT-MC run at the cap: its final state, and its anytime history in the HISTORY columns
+    (space-separated, one entry per improvement; `history_rows` expands them)."""
     from drake_prepush.rrt import plan_rrt
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario(task["object"])
+    start, goal = np.array(task["start"]), np.array(task["goal"])
     began, cpu = time.perf_counter(), time.process_time()
-    plan, _ = plan_rrt(scenario, np.array(task["start"]), np.array(task["goal"]), budget_s=task["cap_s"],
-                       step=RRT_STEP_M, goal_bias=RRT_GOAL_BIAS, seed=task["seed"])
+    plan, _ = plan_rrt(scenario, start, goal, budget_s=task["cap_s"], step=RRT_STEP_M, goal_bias=RRT_GOAL_BIAS,
+                       seed=task["seed"])
     # RRT-MC's budget is wall time: on a shared machine the tree grows by the CPU share it gets.
     cpu_share = (time.process_time() - cpu) / max(time.perf_counter() - began, 1e-9)
-    rows = []
-    for rank, (elapsed, best, nodes, iterations) in enumerate(plan["best_distance_history"]):
-        rows.append({"object": task["object"], "instance": task["instance"], "method": "rrt",
-                     "setting": "history", "rank": rank, "solve_time_s": elapsed, "goal_distance": best,
-                     "reached": best <= scenario.problem.epsilon, "status": plan["status"],
-                     "cpu_share": cpu_share, "nodes": nodes, "iterations": iterations})
-    return rows
+    history = np.array(plan["best_distance_history"], dtype=float).reshape(-1, 4)
+    elapsed, best, nodes, iterations = history[-1]
+    row = {**_instance_columns(task, "rrt", scenario.goal_distance(start, goal)),
+           "solve_time_s": elapsed, "solve_cpu_s": "", "goal_distance": best,
+           "reached": best <= scenario.problem.epsilon, "status": plan["status"], "cpu_share": cpu_share,
+           "nodes": int(nodes), "iterations": int(iterations)}
+    for name, column in zip(HISTORY, history.T):
+        row[name] = [float(v) for v in column] if name in HISTORY[:2] else [int(v) for v in column]
+    return row
 
 
-def _run_task(task: dict) -> list[dict]:
+def history_rows(raw_rows: list[dict]) -> list[dict]:
+    """The raw runs with every RRT-MC run expanded into one row per history entry (rank = its index,
+    solve_time_s, goal_distance, nodes and iterations those of that entry; status, reached and
+    cpu_share the run's): what `distance_at` reads."""
+    out = []
+    for row in raw_rows:
+        if row["method"] != "rrt":
+            out.append(row)
+            continue
+        columns = [row[name].split() for name in HISTORY]
+        for rank, (elapsed, best, nodes, iterations) in enumerate(zip(*columns)):
+            out.append({**{k: v for k, v in row.items() if k not in HISTORY}, "rank": str(rank),
+                        "solve_time_s": elapsed, "goal_distance": best, "nodes": nodes, "iterations": iterations})
+    return out
+
+
+def _run_task(task: dict) -> dict:
     return _nlp_task(task) if task["method"] == "nlp" else _rrt_task(task)
 
 
@@ -176,7 +202,7 @@ def table_from_csv(csv_path, cap_s: float, epsilon_of: dict | None = None) -> tu
     A cell is over the instances measured at that budget (RRT-MC on the CPU clock
     stops where its run's CPU time ends); the count is in the cell when it is not all.
     """
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     budgets = [b for b in TABLE_BUDGETS if b < cap_s] + [cap_s]
     header = ["clock", "object", "method", "starts"] + [f"d @ {b:g} s" for b in budgets] + [f"reached @ {cap_s:g} s"]
     table = []
@@ -208,7 +234,7 @@ def table_from_csv(csv_path, cap_s: float, epsilon_of: dict | None = None) -> tu
 
 
 def plot(csv_path, cap_s: float, epsilon: float):
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     clocks = list(dict.fromkeys(r.get("clock", "wall") for r in rows))
     figure, axes = common.new_figure(ncols=len(objects), nrows=len(clocks), height_in=3.2)
@@ -253,8 +279,8 @@ def report(out_dir, settings: dict, workers: int) -> tuple[list, list, list, lis
     out_dir = common.prepare_out_dir(out_dir)
     cap = float(settings["cap_s"])
     runs_path = out_dir / f"{NAME}_runs.csv"
-    raw = common.read_csv(runs_path)
-    csv_path = common.write_csv(out_dir / f"{NAME}.csv", curves(raw, budget_grid(cap)))
+    raw = common.read_results(runs_path)          # one row per run: an RRT-MC run's history in its HISTORY columns
+    csv_path = common.write_csv(out_dir / f"{NAME}.csv", curves(history_rows(raw), budget_grid(cap)))
     epsilon_of = {obj: load_scenario(obj).problem.epsilon for obj in settings["objects"]}
     header, rows = table_from_csv(csv_path, cap, epsilon_of)
     nlp_default = [r for r in raw if r["method"] == "nlp" and r["setting"] == "default"]
@@ -288,29 +314,30 @@ def report(out_dir, settings: dict, workers: int) -> tuple[list, list, list, lis
     return header, rows, summary, notes, figure
 
 
-def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, cap_s: float | None = None,
+def run_budget(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, backend: str = "auto",
+               address: str | None = None, resume: bool = False, cap_s: float | None = None,
                starts: int | None = None, objects=None) -> common.ExperimentResult:
-    """Runs the budget experiment and writes budget_runs.csv (raw), budget.csv, budget.md/.png/.json."""
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
+    """Runs the budget experiment: budget_runs.csv (the campaign's raw runs, one row per task), then
+    budget.csv (the curves derived from it), budget.md/.png/.json."""
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     settings = settings_for(quick, cap_s, starts)
     if objects:
         settings["objects"] = list(objects)
     cap = settings["cap_s"]
     if not cap > 0.01:
         raise common.InputError(f"cap_s = {cap}: expected a budget cap above 0.01 s")
-    tasks, start_distance = [], {}
+    tasks = []
+    runs = [(f"iterations={k}", k) for k in settings["iteration_limits"]] + [("default", None)]
     for obj, scenario, poses in common.object_starts(NAME, seed, settings["objects"], settings["starts"]):
         goal = scenario.problem.goal
         for index, start in enumerate(poses):
-            start_distance[(obj, index)] = scenario.goal_distance(start, goal)
-            for method in ("rrt", "nlp"):      # RRT first: the long tasks start early
-                tasks.append({"object": obj, "instance": index, "method": method, "start": start.tolist(),
-                              "goal": goal.tolist(), "cap_s": cap, "iteration_limits": settings["iteration_limits"],
-                              "seed": common.task_seed(seed, NAME, obj, index)})
-    results = run.map(_run_task, tasks, preload=("drake_prepush.nlp.relax", "drake_prepush.rrt"))
-    raw = [row for rows in results for row in rows]
-    starts_of = {(t["object"], t["instance"]): t["start"] for t in tasks}
-    for row in raw:
-        row["start_distance"] = start_distance[(row["object"], row["instance"])]
-        row["start"] = starts_of[(row["object"], row["instance"])]
-    return run.finish(report, settings, raw, csv_name=f"{NAME}_runs")
+            instance = {"object": obj, "instance": index, "start": start.tolist(), "goal": goal.tolist(),
+                        "seed": common.task_seed(seed, NAME, obj, index)}
+            # RRT first: the long tasks start early.
+            tasks.append({**instance, "method": "rrt", "setting": "history", "rank": 0, "cap_s": cap})
+            tasks += [{**instance, "method": "nlp", "setting": setting, "rank": rank, "iterations": limit}
+                      for rank, (setting, limit) in enumerate(runs)]
+    run.campaign(_run_task, tasks, lambda t: common.task_key(t["object"], t["instance"], t["method"], t["setting"],
+                                                             task=t),
+                 settings, preload=("drake_prepush.nlp.relax", "drake_prepush.rrt"), csv_name=f"{NAME}_runs")
+    return run.finish(report, settings)

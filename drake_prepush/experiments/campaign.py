@@ -19,8 +19,9 @@ CSV on disk up to date:
 
 Backends: "ray" (a local Ray runtime with `workers` CPUs, or the cluster at
 `address`; needs the extra ``pip install '.[cluster]'``), "process" (spawned
-worker processes, as `common.parallel_map`), "serial" (this process; tests and
-debugging) and "auto" (Ray when it is installed, else the process pool).
+worker processes: a fresh interpreter each, so no Drake or solver state is
+shared through fork), "serial" (this process; tests and debugging) and "auto"
+(Ray when it is installed, else the process pool).
 """
 
 from __future__ import annotations
@@ -56,8 +57,9 @@ def run_campaign(function: Callable[[object], dict], tasks: Sequence, *, key: Ca
     `common.read_csv` gives), so they include the rows a resumed campaign
     found on disk and agree with the file. `columns` fixes the order of the
     first columns after ``task`` (columns a row adds come after them). `preload`
-    names modules every worker imports before its first task (see
-    `common.parallel_map`). backend="auto" runs in this process when
+    names modules every worker imports before its first task (the package is
+    edited while long runs go on, and a module first imported mid-run could come
+    from a newer checkout than the ones imported before it). backend="auto" runs in this process when
     workers == 1 and no address is given (starting Ray takes seconds). With an
     address, the cluster's CPUs, not `workers`, decide how many tasks run at
     once, and every node needs this package installed. Raises InputError for bad

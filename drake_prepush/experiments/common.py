@@ -1,4 +1,4 @@
-"""What every experiment shares: seeded instances, a parallel map, a progress bar, and the writers.
+"""What every experiment shares: seeded instances, the campaign of its tasks, and the writers.
 
 An experiment writes into its output folder
 
@@ -9,9 +9,10 @@ An experiment writes into its output folder
 * ``NAME.json``: the metadata: the command, the date, the settings, the wall
   time and the notes, which `scripts/make_experiments_md.py` puts in EXPERIMENTS.md.
 
-Parallelism: `parallel_map` runs module-level functions on at most `workers`
-processes started with "spawn" (a fresh interpreter per worker, so no Drake or
-solver state is shared through fork). Every task carries its own seed, so the
+Parallelism: `Run.campaign` runs an experiment's independent tasks through
+`experiments.campaign.run_campaign` (Ray when installed, else spawned worker
+processes; every finished row is appended to the CSV at once, and --resume
+skips the tasks that have one). Every task carries its own seed, so the
 results do not depend on which worker ran it or in what order; wall-clock
 timings do depend on the machine's load, and the metadata records the load.
 """
@@ -22,11 +23,8 @@ import csv
 import datetime as _dt
 import json
 import math
-import multiprocessing
 import os
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -131,106 +129,6 @@ def plan_pushers(plan: dict) -> list:
     return [int(segment["pusher"]) for segment in plan["segments"]]
 
 
-# ----------------------------------------------------------------------------- progress and parallel map
-
-class Progress:
-    """A plain-text progress bar on stderr: ``[name] |#####-----| 12/40 30% 1m02s eta 2m25s``.
-
-    On a terminal it redraws one line; otherwise (a log file) it prints a line at
-    most every 30 s and at the end, so logs stay short.
-    """
-
-    def __init__(self, label: str, total: int, stream=None, width: int = 28):
-        self.label, self.total, self.width = label, max(int(total), 0), width
-        self.stream = stream or sys.stderr
-        self.done = 0
-        self.began = time.perf_counter()
-        self._last_print = -math.inf
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._draw(force=True)
-
-    def advance(self, count: int = 1) -> None:
-        self.done += count
-        self._draw(force=self.done >= self.total)
-
-    def _draw(self, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not self._tty and not force and now - self._last_print < 30.0:
-            return
-        self._last_print = now
-        fraction = self.done / self.total if self.total else 1.0
-        filled = int(round(self.width * fraction))
-        elapsed = now - self.began
-        eta = elapsed / self.done * (self.total - self.done) if self.done else math.nan
-        line = (f"[{self.label}] |{'#' * filled}{'-' * (self.width - filled)}| {self.done}/{self.total} "
-                f"{100 * fraction:3.0f}% {_clock(elapsed)}" + (f" eta {_clock(eta)}" if self.done < self.total
-                                                               and math.isfinite(eta) else ""))
-        if self._tty:
-            self.stream.write("\r" + line + ("\n" if self.done >= self.total else ""))
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    seconds = int(round(seconds))
-    return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
-
-
-def _preload(modules) -> None:
-    import importlib
-    for name in modules:
-        importlib.import_module(name)
-
-
-def parallel_map(function: Callable, tasks: Sequence, workers: int = 2, label: str = "run",
-                 on_result: Callable | None = None, preload: Sequence[str] = ()) -> list:
-    """[function(task) for task in tasks] on up to `workers` spawned processes, results in task order.
-
-    `function` must be a module-level function and the tasks picklable. With
-    workers <= 1 (or a single task) everything runs in this process, which tests
-    and debugging prefer. Long tasks first would balance better, but the order
-    is kept as given so the progress bar reads naturally. on_result(index,
-    result) is called as each task finishes (e.g. to keep a partial CSV of a
-    long run). `preload` names modules every worker imports when it starts: the
-    package is edited while long runs go on, and a module first imported
-    mid-run could come from a newer checkout than the ones imported before it.
-    """
-    tasks = list(tasks)
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise InputError(f"--workers {workers!r}: expected a positive integer")
-    progress = Progress(label, len(tasks))
-    if workers == 1 or len(tasks) <= 1:
-        results = []
-        for index, task in enumerate(tasks):
-            results.append(function(task))
-            if on_result:
-                on_result(index, results[-1])
-            progress.advance()
-        return results
-    results: list = [None] * len(tasks)
-    context = multiprocessing.get_context("spawn")
-    from concurrent.futures import as_completed
-    pool = ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context,
-                               initializer=_preload, initargs=(tuple(preload),))
-    try:
-        futures = {pool.submit(function, task): index for index, task in enumerate(tasks)}
-        for future in as_completed(futures):
-            results[futures[future]] = future.result()
-            if on_result:
-                on_result(futures[future], results[futures[future]])
-            progress.advance()
-    except BaseException:
-        # Interrupted (Ctrl-C, SIGTERM) or a task raised: stop the workers now instead of
-        # waiting for their running tasks, so no orphaned solver keeps a core busy.
-        for process in list(getattr(pool, "_processes", {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
-    return results
-
-
 # ----------------------------------------------------------------------------- writers and readers
 
 def prepare_out_dir(out_dir) -> Path:
@@ -247,7 +145,7 @@ def report_inputs(out_dir, name: str, table_from_csv: Callable) -> tuple[Path, l
     dicts of strings) of out_dir/NAME.csv, the table made by the experiment's table_from_csv."""
     csv_path = prepare_out_dir(out_dir) / f"{name}.csv"
     header, table = table_from_csv(csv_path)
-    return csv_path, header, table, read_csv(csv_path)
+    return csv_path, header, table, read_results(csv_path)
 
 
 def _cell(value) -> Any:
@@ -334,15 +232,20 @@ def parse_markdown_table(text: str) -> tuple[list, list]:
     return table[0], table[2:]
 
 
-def command_line(name: str, quick: bool, out_dir: Path, workers: int, seed: int) -> str:
+def command_line(name: str, quick: bool, out_dir: Path, workers: int, seed: int, backend: str = "auto",
+                 address: str | None = None, resume: bool = False) -> str:
     return (f"prepush experiment {name}" + (" --quick" if quick else "") + f" --out {out_dir}"
-            + f" --workers {workers}" + (f" --seed {seed}" if seed else ""))
+            + f" --workers {workers}" + (f" --seed {seed}" if seed else "")
+            + (f" --backend {backend}" if backend != "auto" else "") + (f" --address {address}" if address else "")
+            + (" --resume" if resume else ""))
 
 
 def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, began: float,
            settings: dict, notes: list, header: list, rows: list, summary: list, figure,
-           code: dict | None = None) -> ExperimentResult:
-    """Writes NAME.md, NAME.png and NAME.json beside NAME.csv and returns the result."""
+           code: dict | None = None, campaign: dict | None = None) -> ExperimentResult:
+    """Writes NAME.md, NAME.png and NAME.json beside NAME.csv and returns the result. `campaign`: the
+    run's backend, address and resume (`Run.options`), in the command and the metadata."""
+    campaign = campaign or {}
     md_path, png_path, json_path = (out_dir / f"{name}.{ext}" for ext in ("md", "png", "json"))
     with file_io.atomic_output(png_path, "--out") as temporary:
         figure.savefig(temporary, dpi=100)
@@ -350,7 +253,7 @@ def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, be
     plt.close(figure)
     wall = time.perf_counter() - began
     finished = _dt.datetime.now(_dt.timezone.utc)
-    command = command_line(name, quick, out_dir, workers, seed)
+    command = command_line(name, quick, out_dir, workers, seed, **campaign)
     settings_text = ", ".join(f"{k} = {v}" for k, v in settings.items())
     md = [f"### {name}" + (" (quick)" if quick else ""), "", markdown_table(header, rows), ""]
     md += [*summary, ""] if summary else []
@@ -358,7 +261,7 @@ def finish(name: str, out_dir: Path, *, quick: bool, workers: int, seed: int, be
     md += [f"- {note}" for note in notes]
     md += ["", f"Made by `{command}` on {finished:%Y-%m-%d %H:%M} UTC in {wall:.0f} s.", ""]
     file_io.write_atomic(md_path, "\n".join(md), "--out")
-    meta = {"name": name, "command": command, "quick": quick, "workers": workers, "seed": seed,
+    meta = {"name": name, "command": command, "quick": quick, "workers": workers, "seed": seed, **campaign,
             "code": code or code_version(),
             "finished_utc": finished.isoformat(timespec="seconds"), "wall_time_s": wall,
             "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
@@ -377,10 +280,29 @@ def report_and_finish(name: str, out_dir: Path, report: Callable, *, settings: d
                   summary=summary, figure=figure, **finish_args)
 
 
+def results(rows: Iterable[dict]) -> list[dict]:
+    """The rows of a campaign's CSV whose task finished: those with an empty ``error`` cell (a failed
+    task's row has only its key and its message; `Run.finish` says how many failed)."""
+    return [row for row in rows if not row.get("error")]
+
+
+def read_results(path) -> list[dict]:
+    """results(read_csv(path)): what every table and figure is computed from."""
+    return results(read_csv(path))
+
+
+def task_key(*labels, task: dict) -> str:
+    """A campaign key: the readable labels, then a digest of every field of the task, so a resumed
+    run reuses a row only when the task (its settings, its seed, its start) is the same."""
+    import hashlib
+    digest = hashlib.sha1(json.dumps(task, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return "/".join([*(str(label) for label in labels), digest])
+
+
 @dataclass
 class Run:
     """One run of an experiment: its name, output folder, options, clock and the checkout its workers
-    import (`start_run`); `map` runs its tasks, `finish` writes the CSV and the report's files."""
+    import (`start_run`); `campaign` runs its tasks into its CSV, `finish` writes the report's files."""
 
     name: str
     out_dir: Path
@@ -389,34 +311,67 @@ class Run:
     seed: int
     began: float
     code: dict
+    backend: str = "auto"
+    address: str | None = None
+    resume: bool = False
+    failed: list = field(default_factory=list)      # one line per campaign with failed tasks
 
-    def map(self, function: Callable, tasks: Sequence, preload: Sequence[str] = (),
-            on_result: Callable | None = None) -> list:
-        return parallel_map(function, tasks, self.workers, self.name, on_result=on_result, preload=preload)
+    @property
+    def options(self) -> dict:
+        return {"backend": self.backend, "address": self.address, "resume": self.resume}
 
-    def finish(self, report: Callable, settings: dict, rows: list | None = None,
-               csv_name: str | None = None) -> ExperimentResult:
-        """Writes `rows` to csv_name.csv (default NAME.csv; none when rows is None), then the report."""
-        if rows is not None:
-            write_csv(self.out_dir / f"{csv_name or self.name}.csv", rows)
-        return report_and_finish(self.name, self.out_dir, report, settings=settings, workers=self.workers,
-                                 code=self.code, quick=self.quick, seed=self.seed, began=self.began)
+    def campaign(self, function: Callable, tasks: Sequence, key: Callable, settings: dict,
+                 preload: Sequence[str] = (), columns: Sequence[str] | None = None,
+                 csv_name: str | None = None) -> list[dict]:
+        """run_campaign of `function` over `tasks` into csv_name.csv (default NAME.csv): the CSV's rows
+        (dicts of strings, failed tasks included; `results` drops them). NAME.started.json says what
+        an unfinished run is doing (scripts/make_experiments_md.py reports its CSV as PARTIAL)."""
+        from drake_prepush.experiments.campaign import run_campaign
+
+        csv_path = self.out_dir / f"{csv_name or self.name}.csv"
+        started = write_started(self, settings, tasks=len(tasks), csv_name=csv_path.name)
+        try:
+            rows = run_campaign(function, tasks, key=key, csv_path=csv_path, columns=columns, backend=self.backend,
+                                workers=self.workers, address=self.address, resume=self.resume, label=self.name,
+                                preload=preload)
+        except PrepushError:
+            started.unlink()        # bad arguments, no cluster: nothing ran (an interrupt keeps it: partial)
+            raise
+        failed = len(rows) - len(results(rows))
+        if failed:
+            self.failed.append(f"{failed} of {len(rows)} tasks failed (their message is in the 'error' column of "
+                               f"{csv_path.name}; they are left out of the table); rerun with --resume to retry them.")
+        return rows
+
+    def finish(self, report: Callable, settings: dict) -> ExperimentResult:
+        """Writes the report's files from the campaign's CSV and removes NAME.started.json."""
+        def with_failures(out_dir, settings, workers):
+            header, rows, summary, notes, figure = report(out_dir, settings, workers)
+            return header, rows, [*summary, *self.failed], notes, figure
+
+        result = report_and_finish(self.name, self.out_dir, with_failures, settings=settings, workers=self.workers,
+                                   code=self.code, quick=self.quick, seed=self.seed, began=self.began,
+                                   campaign=self.options)
+        (self.out_dir / f"{self.name}.started.json").unlink(missing_ok=True)
+        return result
 
 
-def start_run(name: str, out_dir, quick: bool, workers: int, seed: int) -> Run:
+def start_run(name: str, out_dir, quick: bool, workers: int, seed: int, backend: str = "auto",
+              address: str | None = None, resume: bool = False) -> Run:
     began = time.perf_counter()
     code = code_version()          # what the workers import
     return Run(name=name, out_dir=prepare_out_dir(out_dir), quick=quick, workers=workers, seed=seed,
-               began=began, code=code)
+               began=began, code=code, backend=backend, address=address, resume=resume)
 
 
-def write_started(out_dir: Path, name: str, *, quick: bool, workers: int, seed: int, settings: dict, code: dict,
-                  tasks: int) -> Path:
-    """NAME.started.json: what a long run is doing, so an interrupted run's partial CSV can be reported."""
-    path = out_dir / f"{name}.started.json"
+def write_started(run: Run, settings: dict, *, tasks: int, csv_name: str) -> Path:
+    """NAME.started.json: what a run is doing, so an interrupted run's CSV can be reported as partial."""
+    path = run.out_dir / f"{run.name}.started.json"
     file_io.write_atomic(path, json.dumps({
-        "name": name, "command": command_line(name, quick, out_dir, workers, seed), "quick": quick,
-        "workers": workers, "seed": seed, "settings": settings, "code": code, "tasks": tasks,
+        "name": run.name, "command": command_line(run.name, run.quick, run.out_dir, run.workers, run.seed,
+                                                  **run.options),
+        "quick": run.quick, "workers": run.workers, "seed": run.seed, **run.options, "settings": settings,
+        "code": run.code, "tasks": tasks, "csv": csv_name,
         "started_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}, indent=1, default=str))
     return path
 

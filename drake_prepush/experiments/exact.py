@@ -51,7 +51,7 @@ def _exact_reached(row: dict) -> bool:
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     header = ["object", "instances", "relaxed within 1%", "same sequence", "median relaxed cost",
               "median exact cost", "median relaxed d", "median B&B d", "reached relaxed / B&B",
               "median relaxed s", "median B&B s", "median B&B nodes", "SCIP certified", "median SCIP gap",
@@ -79,7 +79,7 @@ def table_from_csv(csv_path) -> tuple[list, list]:
 
 
 def plot(csv_path):
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     figure, axes = common.new_figure(ncols=2, width_in=5.0)
     low, high = np.inf, 0.0
@@ -157,13 +157,14 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     return header, table, summary, notes, plot(csv_path)
 
 
-def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, instances: int | None = None,
-              objects=None, scip_time_s: float | None = None, bnb_time_s: float | None = None,
+def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, backend: str = "auto",
+              address: str | None = None, resume: bool = False, instances: int | None = None, objects=None,
+              scip_time_s: float | None = None, bnb_time_s: float | None = None,
               steps: int = 3) -> common.ExperimentResult:
     from drake_prepush.minlp import scip
     from drake_prepush.scenario import load_scenario
 
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     settings = {"objects": list(objects or (["square"] if quick else common.OBJECTS)),
                 "instances": instances or (1 if quick else 10), "N": steps,
                 "scip": bool(scip.available()), "scip_time_s": float(scip_time_s or (5.0 if quick else 30.0)),
@@ -176,6 +177,7 @@ def run_exact(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, 
             tasks.append({"object": obj, "instance": index, "start": start.tolist(), "goal": goal.tolist(),
                           "steps": steps, "scip": settings["scip"], "scip_time_s": settings["scip_time_s"],
                           "bnb_time_s": settings["bnb_time_s"], "seed": common.task_seed(seed, NAME, obj, index)})
-    rows = run.map(_task, tasks, preload=("drake_prepush.nlp.relax", "drake_prepush.minlp.exact",
-                                          "drake_prepush.minlp.scip", "drake_prepush.experiments.compare"))
-    return run.finish(report, settings, rows)
+    run.campaign(_task, tasks, lambda t: common.task_key(t["object"], t["instance"], task=t), settings,
+                 preload=("drake_prepush.nlp.relax", "drake_prepush.minlp.exact", "drake_prepush.minlp.scip",
+                          "drake_prepush.experiments.compare"))
+    return run.finish(report, settings)

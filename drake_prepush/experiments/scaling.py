@@ -118,7 +118,7 @@ def exponents(rows) -> dict:
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     header = ["sweep", "N", "M", "object", "runs", "median time (s)", "worst time (s)", "median CPU (s)",
               "build CPU (s)", "reached", "median d"]
     table = []
@@ -141,7 +141,7 @@ def table_from_csv(csv_path) -> tuple[list, list]:
 
 
 def exponent_lines(csv_path) -> list[str]:
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     found = exponents(rows)
     lines = []
     for sweep, symbol in (("steps", "N"), ("pushers", "M")):
@@ -158,7 +158,7 @@ def exponent_lines(csv_path) -> list[str]:
 def plot(csv_path):
     from matplotlib.ticker import NullFormatter
 
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     figure, axes = common.new_figure(ncols=2, nrows=2, width_in=5.0, height_in=3.0)
     for col, (sweep, key, label) in enumerate((("steps", "N", "number of steps N (4 pushers)"),
@@ -210,9 +210,10 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     return header, table, summary, notes, plot(csv_path)
 
 
-def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, starts: int | None = None,
-                objects=None, steps=None, pushers=None) -> common.ExperimentResult:
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
+def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, backend: str = "auto",
+                address: str | None = None, resume: bool = False, starts: int | None = None, objects=None,
+                steps=None, pushers=None) -> common.ExperimentResult:
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     settings = {"objects": list(objects or (["square"] if quick else common.OBJECTS)),
                 # 3 starts per object in the full run: at N = 40 one solve takes minutes on this shared machine.
                 "starts": starts or (1 if quick else 3),
@@ -226,10 +227,8 @@ def run_scaling(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *
                 tasks.append({"sweep": sweep, "object": obj, "N": N, "M": M, "instance": index,
                               "start": start.tolist(), "goal": scenario.problem.goal.tolist(),
                               "seed": common.task_seed(seed, NAME, obj, index)})
-    # Largest programs first so the two workers finish together.
-    order = sorted(range(len(tasks)), key=lambda i: -tasks[i]["N"] * tasks[i]["M"])
-    results = run.map(_task, [tasks[i] for i in order], preload=("drake_prepush.nlp.relax",))
-    rows = [None] * len(tasks)
-    for position, index in enumerate(order):
-        rows[index] = results[position]
-    return run.finish(report, settings, rows)
+    # Largest programs first so the workers finish together (the CSV keeps this order).
+    tasks.sort(key=lambda t: -t["N"] * t["M"])
+    run.campaign(_task, tasks, lambda t: common.task_key(t["sweep"], t["object"], t["N"], t["M"], t["instance"],
+                                                         task=t), settings, preload=("drake_prepush.nlp.relax",))
+    return run.finish(report, settings)

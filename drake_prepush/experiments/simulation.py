@@ -17,7 +17,6 @@ simulation diverged counts as a failure at both thresholds.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -109,42 +108,38 @@ def _simulate(plan_dict: dict, mode: str = "closed", pads: str = "spheres") -> d
             "realtime_factor": result.realtime_factor, "released_goal_distance": result.released_goal_distance}
 
 
-def _task(task: dict) -> list[dict]:
-    """One planned pair, simulated on each of the task's pad models (one after the other, so their
-    real-time factors are measured under the same load): one row per pad model."""
+def _task(task: dict) -> dict:
+    """One planned pair simulated on one pad model: one CSV row. With several pad models each task
+    plans its pair again: the NLP's seeded plan is the same every time; RRT-MC's, which stops on a
+    wall-clock budget, can differ between them."""
     from drake_prepush.errors import PrepushError
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario(task["object"])
     start, goal = np.array(task["start"]), np.array(task["goal"])
     row = {key: task[key] for key in ("object", "method", "pair", "start", "goal")}
-    empty = {"reached": False, "planned_distance": "", "segments": "", "plan_time_s": "",
-             "sim_goal_distance": "", "tracking_distance": "", "failure": "", "sim_time_s": "",
-             "wall_time_s": "", "realtime_factor": "", "released_goal_distance": "", "plan_error": ""}
-    row.update(empty)
-    pad_models = task.get("pads", ["spheres"])
+    row.update({"reached": False, "planned_distance": "", "segments": "", "plan_time_s": "",
+                "sim_goal_distance": "", "tracking_distance": "", "failure": "", "sim_time_s": "",
+                "wall_time_s": "", "realtime_factor": "", "released_goal_distance": "", "plan_error": "",
+                "pads": task["pads"]})
     began = time.perf_counter()
     try:
         plan = plan_pair(task["method"], scenario, start, goal, task["seed"], task["rrt_budget_s"],
                          task.get("force_margin", FORCE_MARGIN))
     except PrepushError as error:
         row["plan_error"] = str(error)
-        return [dict(row, pads=model) for model in pad_models]
+        return row
     row.update(reached=plan["reached"], planned_distance=plan["goal_distance"], segments=len(plan["segments"]),
                plan_time_s=time.perf_counter() - began)
-    runs = []
-    for model in pad_models:
-        run = dict(row, pads=model)
-        if plan["segments"]:
-            try:
-                run.update(_simulate(plan, task.get("mode", "closed"), model))
-            except Exception as error:      # noqa: BLE001 - one broken run must not end the other 29
-                # Recorded as a failed run with its message (counted as a failure at both thresholds).
-                run["failure"] = f"{type(error).__name__}: {error}"
-        else:
-            run["failure"] = "the plan has no segments"
-        runs.append(run)
-    return runs
+    if not plan["segments"]:
+        row["failure"] = "the plan has no segments"
+        return row
+    try:
+        row.update(_simulate(plan, task.get("mode", "closed"), task["pads"]))
+    except Exception as error:      # noqa: BLE001 - one broken run must not end the others
+        # Recorded as a failed run with its message (counted as a failure at both thresholds).
+        row["failure"] = f"{type(error).__name__}: {error}"
+    return row
 
 
 def _final_distances(group) -> np.ndarray:
@@ -155,7 +150,7 @@ def _final_distances(group) -> np.ndarray:
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     header = ["object", "method", "runs", "planned reached", "success @ 5e-4", "success @ 6e-3",
               "median final d", "median tracking d", "median rtf"]
     pad_models = list(dict.fromkeys(r.get("pads") or "spheres" for r in rows))
@@ -184,7 +179,7 @@ def _table_row(obj: str, method: str, group: list, pads: str | None) -> list:
 
 
 def plot(csv_path):
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     figure, axes = common.new_figure(ncols=2, width_in=5.2)
     colours = {"nlp": "tab:blue", "rrt": "tab:red"}
@@ -270,7 +265,8 @@ def settings_for(quick: bool, objects=None, pairs_per_object=None, methods=("nlp
             "mode": mode, "pads": list(pads)}
 
 
-def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, pairs_per_object: int | None = None,
+def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, backend: str = "auto",
+                   address: str | None = None, resume: bool = False, pairs_per_object: int | None = None,
                    objects=None, methods=("nlp", "rrt"), rrt_budget_s: float | None = None,
                    force_margin: float | None = None, pads=("spheres",), mode: str = "closed",
                    theta_limit_rad: float | None = None,
@@ -278,53 +274,23 @@ def run_simulation(out_dir, quick: bool = False, workers: int = 2, seed: int = 0
     """pads: pad contact models, each plan simulated on every one (scripts/sim_eval.py's comparison)."""
     from drake_prepush.scenario import load_scenario
 
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
-    out_dir = run.out_dir
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     settings = settings_for(quick, objects, pairs_per_object, methods, rrt_budget_s, force_margin, pads, mode,
                             theta_limit_rad, min_separation_m)
-    common.write_started(out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings, code=run.code,
-                         tasks=settings["pairs"] * len(settings["objects"]) * len(settings["methods"]))
     chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj),
                          settings["theta_limit_rad"], settings["min_separation_m"])
               for obj in settings["objects"]}
     tasks = []
-    # Pair-major order: an interrupted run (see the partial CSV) still covers every object and method.
+    # Pair-major order: an interrupted run (its CSV is reported as PARTIAL) still covers every object and method.
     for index in range(settings["pairs"]):
         for obj in settings["objects"]:
             start, goal = chosen[obj][index]
             for method in settings["methods"]:
-                tasks.append({"object": obj, "method": method, "pair": index, "start": start.tolist(),
-                              "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
-                              "rrt_budget_s": settings["rrt_budget_s"], "force_margin": settings["force_margin"],
-                              "pads": settings["pads"], "mode": settings["mode"]})
-    # Resume: runs of an interrupted run with the same settings (NAME.partial.csv, same object,
-    # method, pair and seeded start) are kept, not simulated again.
-    done: dict = {}
-    previous = out_dir / f"{NAME}.partial.csv"
-    if previous.is_file():
-        old_rows: dict = {}
-        for r in common.read_csv(previous):
-            old_rows.setdefault((r["object"], r["method"], r["pair"], r["start"]), []).append(r)
-        for index, task in enumerate(tasks):
-            key = (task["object"], task["method"], str(task["pair"]), " ".join(repr(float(v)) for v in task["start"]))
-            if [r.get("pads") or "spheres" for r in old_rows.get(key, [])] == task["pads"]:
-                done[index] = old_rows[key]
-    todo = [i for i in range(len(tasks)) if i not in done]
-    settings["resumed_runs"] = len(done)       # recorded in NAME.json and EXPERIMENTS.md
-
-    def keep_partial(position, row):
-        index = todo[position]
-        # Simulations are long: a partial CSV survives an interrupted run.
-        done[index] = row
-        common.write_csv(out_dir / f"{NAME}.partial.csv", [r for k in sorted(done) for r in done[k]])
-
-    if done:
-        print(f"[{NAME}] resuming: {len(done)} runs kept from {previous}", file=sys.stderr)
-    fresh = run.map(_task, [tasks[i] for i in todo], on_result=keep_partial,
-                    preload=("drake_prepush.nlp.relax", "drake_prepush.rrt", "drake_prepush.systems.execute",
-                                        "drake_prepush.plan", "drake_prepush.systems.station"))
-    for position, index in enumerate(todo):
-        done[index] = fresh[position]
-    rows = [r for i in range(len(tasks)) for r in done[i]]
-    (out_dir / f"{NAME}.partial.csv").unlink(missing_ok=True)
-    return run.finish(report, settings, rows)
+                tasks += [{"object": obj, "method": method, "pair": index, "start": start.tolist(),
+                           "goal": goal.tolist(), "seed": common.task_seed(seed, NAME, obj, index),
+                           "rrt_budget_s": settings["rrt_budget_s"], "force_margin": settings["force_margin"],
+                           "pads": model, "mode": settings["mode"]} for model in settings["pads"]]
+    run.campaign(_task, tasks, lambda t: common.task_key(t["object"], t["method"], t["pair"], t["pads"], task=t),
+                 settings, preload=("drake_prepush.nlp.relax", "drake_prepush.rrt", "drake_prepush.systems.execute",
+                                    "drake_prepush.plan", "drake_prepush.systems.station"))
+    return run.finish(report, settings)

@@ -112,7 +112,7 @@ def q_interval(pairs: np.ndarray, resamples: int = 2000, seed: int = 0) -> tuple
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     header = ["N", "mu"] + [f"{common.OBJECT_LABELS.get(o, o)} Delta / Delta_kl" for o in objects] + \
              ["all: Delta", "all: Delta_kl", "all: Q (%)", "Q 95% CI (bootstrap)", "pairs"]
@@ -132,7 +132,7 @@ def table_from_csv(csv_path) -> tuple[list, list]:
 
 
 def plot(csv_path):
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     steps = sorted({int(r["N"]) for r in rows})
     mus = sorted({float(r["mu"]) for r in rows})
@@ -190,9 +190,10 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     return header, table, summary, notes, plot(csv_path)
 
 
-def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, starts: int | None = None,
-                  objects=None, mus=None, steps=None) -> common.ExperimentResult:
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
+def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, backend: str = "auto",
+                  address: str | None = None, resume: bool = False, starts: int | None = None, objects=None,
+                  mus=None, steps=None) -> common.ExperimentResult:
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     settings = {"objects": list(objects or common.OBJECTS), "starts": starts or (1 if quick else 10),
                 "mu": [float(m) for m in (mus or (QUICK_MU_GRID if quick else MU_GRID))],
                 "N": list(steps or (3,)), "lambda_kl": [0.0, LAMBDA_KL]}
@@ -205,4 +206,6 @@ def run_switching(out_dir, quick: bool = False, workers: int = 2, seed: int = 0,
                         tasks.append({"object": obj, "N": N, "mu": mu, "lambda_kl": lam, "instance": index,
                                       "start": start.tolist(), "goal": scenario.problem.goal.tolist(),
                                       "seed": common.task_seed(seed, NAME, obj, index)})
-    return run.finish(report, settings, run.map(_task, tasks, preload=("drake_prepush.nlp.relax",)))
+    run.campaign(_task, tasks, lambda t: common.task_key(t["object"], t["N"], t["mu"], t["lambda_kl"], t["instance"],
+                                                         task=t), settings, preload=("drake_prepush.nlp.relax",))
+    return run.finish(report, settings)

@@ -59,7 +59,7 @@ def _task(task: dict) -> dict:
 
 
 def table_from_csv(csv_path) -> tuple[list, list]:
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     header = ["variables", "object", "runs", "median time (s)", "worst time (s)", "median CPU (s)",
               "relaxed objective",
               "goal term", "rounded d", "reached"]
@@ -81,7 +81,7 @@ def table_from_csv(csv_path) -> tuple[list, list]:
 
 
 def plot(csv_path):
-    rows = common.read_csv(csv_path)
+    rows = common.read_results(csv_path)
     objects = list(dict.fromkeys(r["object"] for r in rows))
     figure, axes = common.new_figure(ncols=2, width_in=5.5)
     width = 0.8 / max(len(objects), 1)
@@ -132,9 +132,10 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     return header, table, summary, notes, plot(csv_path)
 
 
-def run_variables(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, starts: int | None = None,
-                  objects=None, steps: int = 3) -> common.ExperimentResult:
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
+def run_variables(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, backend: str = "auto",
+                  address: str | None = None, resume: bool = False, starts: int | None = None, objects=None,
+                  steps: int = 3) -> common.ExperimentResult:
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     # Quick: the square and one start; single shooting takes 10-40 s per solve on a loaded machine.
     objects = objects or (["square"] if quick else common.OBJECTS)
     settings = {"objects": list(objects), "starts": starts or (1 if quick else 20), "N": steps,
@@ -146,4 +147,6 @@ def run_variables(out_dir, quick: bool = False, workers: int = 2, seed: int = 0,
                 tasks.append({"object": obj, "variables": variables, "instance": index, "start": start.tolist(),
                               "goal": scenario.problem.goal.tolist(), "steps": steps,
                               "seed": common.task_seed(seed, NAME, obj, index)})
-    return run.finish(report, settings, run.map(_task, tasks, preload=("drake_prepush.nlp.relax",)))
+    run.campaign(_task, tasks, lambda t: common.task_key(t["object"], t["instance"], t["variables"], task=t), settings,
+                 preload=("drake_prepush.nlp.relax",))
+    return run.finish(report, settings)

@@ -23,8 +23,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def run_quick(name, out_dir, workers=1, **kwargs):
-    """run_NAME in quick mode, in this process by default (no worker start-up; the worker pool is
-    test_parallel_map's)."""
+    """run_NAME in quick mode, in this process by default (no worker start-up; the backends are
+    test_campaign's)."""
     import importlib
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
     return getattr(module, f"run_{name}")(out_dir, quick=True, workers=workers, seed=0, **kwargs)
@@ -125,12 +125,6 @@ def test_budget_reading_of_raw_runs():
     assert distance_at(rrt, 1.5, 0.05, "cpu") == 0.01      # a run that reached the goal keeps its answer
 
 
-def test_parallel_map_keeps_order_and_rejects_bad_workers():
-    assert common.parallel_map(abs, [-3, 2, -1], workers=2, label="test") == [3, 2, 1]
-    with pytest.raises(common.InputError):
-        common.parallel_map(abs, [1], workers=0)
-
-
 def test_cli_rejects_unknown_experiment_workers_and_settings(capsys):
     from drake_prepush.cli import main
     for argv, text in ((["experiment", "nosuch"], "nosuch"), (["experiment", "budget", "--workers", "0"], "--workers"),
@@ -157,7 +151,7 @@ def test_budget_quick(out_dir):
     assert_files(result)
     header, rows = assert_table_is_csv(result, budget, BUDGET_CAP_S, {"square": 1e-4, "t_shape": 1e-4})
     curves = common.read_csv(result.files["csv"])
-    raw = common.read_csv(out_dir / "budget_runs.csv")
+    raw = budget.history_rows(common.read_csv(out_dir / "budget_runs.csv"))
     for obj in ("square", "t_shape"):
         for method in ("nlp", "rrt"):
             group = [r for r in curves if r["clock"] == "wall" and r["object"] == obj and r["method"] == method]
