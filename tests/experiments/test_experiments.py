@@ -217,7 +217,7 @@ def test_switching_quick(out_dir):
 
 def test_exact_quick(out_dir):
     from drake_prepush.experiments import exact
-    result = run_quick("exact", out_dir, scip_time_s=3.0, bnb_time_s=10.0, steps=2)
+    result = run_quick("exact", out_dir, scip_time_s=1.0, bnb_time_s=2.0, steps=2)
     assert_files(result)
     header, rows = assert_table_is_csv(result, exact)
     data = common.read_csv(result.files["csv"])
@@ -264,7 +264,9 @@ def test_make_experiments_md(out_dir, tmp_path):
 @pytest.mark.slow
 def test_simulation_quick(out_dir):
     from drake_prepush.experiments import simulation
-    result = run_quick("simulation", out_dir, rrt_budget_s=1.0)
+    # One pair with small rotations; RRT-MC stops after its first extension (a one-segment plan): the
+    # cost is the simulated pushes (about 1 s of CPU per simulated second), not the planning.
+    result = run_quick("simulation", out_dir, rrt_budget_s=0.001, theta_limit_rad=0.02)
     assert_files(result)
     header, rows = assert_table_is_csv(result, simulation)
     data = common.read_csv(result.files["csv"])
