@@ -82,3 +82,96 @@ def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(
     assert not (tmp_path / "parts" / "switching.started.json").exists()
     meta = json.loads((tmp_path / "parts" / "switching.json").read_text())
     assert meta["backend"] == "ray" and meta["resume"] is True and "--backend ray --resume" in meta["command"]
+
+
+# ----------------------------------------------------------------------------- the fast pieces
+
+def test_tables_leave_out_failed_tasks(tmp_path):
+    """A failed task's row (its key and error, nothing else) is not a run of the table."""
+    from drake_prepush.experiments import switching
+
+    good = {"task": "a", "object": "square", "N": "3", "mu": "0.4", "lambda_kl": "0.0", "instance": "0",
+            "switches": "1", "pushers": "0 1", "goal_distance": "1e-05", "reached": "1", "solve_time_s": "0.1",
+            "status": "ok", "error": ""}
+    rows = [good, dict(good, task="b", lambda_kl="0.1", switches="0", pushers="0"),
+            {**{name: "" for name in good}, "task": "c", "error": "ValueError: on purpose"}]
+    common.write_csv(tmp_path / "switching.csv", rows)
+    assert [row["task"] for row in common.read_results(tmp_path / "switching.csv")] == ["a", "b"]
+    header, table = switching.table_from_csv(tmp_path / "switching.csv")
+    assert len(table) == 1 and table[0][header.index("all: Delta")] == "1"
+    assert table[0][header.index("pairs")] == "1"
+
+
+def test_task_keys_change_with_any_setting_of_the_task():
+    task = {"object": "square", "instance": 0, "start": [0.01, 0.0, 0.1], "mu": 0.4}
+    key = common.task_key("square", 0, task=task)
+    assert key.startswith("square/0/") and key == common.task_key("square", 0, task=dict(task))
+    assert key != common.task_key("square", 0, task=dict(task, mu=0.5))
+    assert key != common.task_key("square", 0, task=dict(task, start=[0.01, 0.0, 0.2]))
+
+
+def test_campaign_options_reach_the_command_line_and_bad_ones_are_one_line(tmp_path, capsys):
+    from drake_prepush.cli import main
+
+    assert common.command_line("budget", True, Path("out"), 2, 0) == "prepush experiment budget --quick --out out --workers 2"
+    assert common.command_line("budget", False, Path("out"), 2, 3, "ray", "10.0.0.5:6379", True) == (
+        "prepush experiment budget --out out --workers 2 --seed 3 --backend ray --address 10.0.0.5:6379 --resume")
+    assert main(["experiment", "switching", "--backend", "process", "--address", "127.0.0.1:1",
+                 "--out", str(tmp_path)]) == 2
+    assert "--address '127.0.0.1:1': needs --backend ray or auto" in capsys.readouterr().err
+    # Nobody listens on port 1: one line at once (Ray itself would retry for a minute), or Ray is missing.
+    assert main(["experiment", "switching", "--quick", "--objects", "square", "--address", "127.0.0.1:1",
+                 "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]      # after the progress bar's first line
+    assert err.startswith("prepush experiment: error: --") and ("no Ray cluster answers" in err
+                                                                or "Ray is not installed" in err)
+    assert not (tmp_path / "switching.started.json").exists()      # nothing ran: not reported as partial
+
+
+def test_ctrl_c_exits_130_with_the_resume_hint(monkeypatch, tmp_path, capsys):
+    from drake_prepush.cli import main
+    from drake_prepush.commands import experiment
+
+    seen = {}
+
+    def interrupted(out_dir, **kwargs):
+        seen.update(kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "runner", lambda name: interrupted)
+    assert main(["experiment", "variables", "--out", str(tmp_path), "--resume", "--backend", "serial"]) == 130
+    assert "run the same command again with --resume" in capsys.readouterr().err
+    assert seen["backend"] == "serial" and seen["resume"] is True and seen["address"] is None
+
+
+def test_failed_tasks_are_reported_left_out_and_run_again_on_resume(monkeypatch, tmp_path):
+    """switching --quick on the square in this process, one task failing: its row has the error, the
+    table is of the others, the summary says so; --resume runs only that task."""
+    from drake_prepush.experiments import switching
+
+    real, ran = switching._task, []
+
+    def failing(task):
+        ran.append((task["mu"], task["lambda_kl"]))
+        if ran[-1] == (1.0, 0.0):
+            raise RuntimeError("solver crashed")
+        return real(task)
+
+    monkeypatch.setattr(switching, "_task", failing)
+    result = switching.run_switching(tmp_path, quick=True, workers=1, objects=["square"], steps=(2,))
+    rows = common.read_csv(result.files["csv"])
+    assert len(ran) == 4 and [row["error"] for row in rows if row["error"]] == ["RuntimeError: solver crashed"]
+    header, table = switching.table_from_csv(result.files["csv"])
+    assert table[-1][header.index("pairs")] == "0 (1 failed)"     # mu = 1.0: the plan without KL is missing
+    assert any("1 of 4 tasks failed" in line and "--resume" in line for line in result.summary)
+    assert "1 of 4 tasks failed" in result.files["md"].read_text()
+
+    ran.clear()
+    monkeypatch.setattr(switching, "_task", lambda task: ran.append(task["mu"]) or real(task))
+    again = switching.run_switching(tmp_path, quick=True, workers=1, objects=["square"], steps=(2,), resume=True)
+    rows_again = common.read_csv(again.files["csv"])
+    assert ran == [1.0] and "error" not in rows_again[0] and len(rows_again) == 4
+    assert again.rows[-1][header.index("pairs")] == "1"
+    # The three finished tasks were kept as they were.
+    kept = [r for r in rows_again if (r["mu"], r["lambda_kl"]) != ("1.0", "0.0")]
+    assert kept == [{k: v for k, v in r.items() if k != "error"} for r in rows if r["error"] == ""]
