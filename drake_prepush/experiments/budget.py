@@ -130,7 +130,7 @@ def history_rows(raw_rows: list[dict]) -> list[dict]:
     cpu_share the run's): what `distance_at` reads."""
     out = []
     for row in raw_rows:
-        if row["method"] != "rrt":
+        if row["method"] != "rrt" or HISTORY[0] not in row:     # runs before campaigns: a row per entry
             out.append(row)
             continue
         columns = [row[name].split() for name in HISTORY]
