@@ -133,7 +133,8 @@ def partial_section(name: str, title: str, runs: Path, figures: Path, out: Path,
     shutil.copy(partial_dir / csv_name, figures / f"{name}.partial.csv")
     lines = [f"## {title}", "",
              f"**PARTIAL**: {origin} had not finished when this file was generated: {done}"
-             + (f" of {total}" if total else "") + f" tasks done ({name}.partial.csv); the table covers those tasks only.",
+             + (f" of {total}" if total else "")
+             + f" tasks done ({name}.partial.csv); the table covers those tasks only.",
              "",
              common.markdown_table(header, rows), ""] + summary + [""]
     lines += [f"Settings: {', '.join(f'{k} = {v}' for k, v in settings.items())}.", ""]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import runpy
 import signal
 import subprocess
 import sys
@@ -68,7 +69,13 @@ def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(
     assert "--resume" in err.splitlines()[-1]
     assert 1 <= len(kept) < len(whole), "the run was not interrupted part-way; more tasks are needed"
     assert not (tmp_path / "parts" / "switching.md").exists()
-    assert (tmp_path / "parts" / "switching.started.json").is_file()      # reported as PARTIAL meanwhile
+    assert (tmp_path / "parts" / "switching.started.json").is_file()
+    # Meanwhile EXPERIMENTS.md reports the rows the campaign kept, marked PARTIAL.
+    script = runpy.run_path(str(Path(__file__).resolve().parents[2] / "scripts" / "make_experiments_md.py"))
+    assert script["main"](["--runs", str(tmp_path / "parts"), "--out", str(tmp_path / "E.md"),
+                           "--figures", str(tmp_path / "figs")]) == 0
+    section = (tmp_path / "E.md").read_text().split("## Switch reduction")[1].split("\n## ")[0]
+    assert "**PARTIAL**" in section and f": {len(kept)} of {len(whole)} tasks done" in section
 
     process = prepush(*COMMAND, "--out", str(tmp_path / "parts"), "--resume", env=dict(os.environ))
     out, err = process.communicate(timeout=600)
@@ -113,7 +120,8 @@ def test_task_keys_change_with_any_setting_of_the_task():
 def test_campaign_options_reach_the_command_line_and_bad_ones_are_one_line(tmp_path, capsys):
     from drake_prepush.cli import main
 
-    assert common.command_line("budget", True, Path("out"), 2, 0) == "prepush experiment budget --quick --out out --workers 2"
+    assert common.command_line("budget", True, Path("out"), 2, 0) == (
+        "prepush experiment budget --quick --out out --workers 2")
     assert common.command_line("budget", False, Path("out"), 2, 3, "ray", "10.0.0.5:6379", True) == (
         "prepush experiment budget --out out --workers 2 --seed 3 --backend ray --address 10.0.0.5:6379 --resume")
     assert main(["experiment", "switching", "--backend", "process", "--address", "127.0.0.1:1",
