@@ -26,7 +26,7 @@ COMMANDS = [
     ("scenarios", "drake_prepush.commands.scenarios", "list the bundled scenarios, or copy one as the start of your own"),
     ("cones", "drake_prepush.commands.cones", "print the motion cones of every pusher at a pad position"),
     ("plan", "drake_prepush.commands.plan", "plan pushes from a start to a goal pad pose and write a checked plan file"),
-    ("check", "drake_prepush.commands.check", "re-verify a plan file from its contents alone"),
+    ("check", "drake_prepush.commands.check", "re-verify a plan file against its bundled (or trusted) scenario"),
     ("view", "drake_prepush.commands.view", "show a plan in Meshcat (animated), or write it as a standalone HTML"),
     ("compare", "drake_prepush.commands.compare", "compare the relaxation with the exact mixed-integer program on seeded instances"),
     ("simulate", "drake_prepush.commands.simulate", "execute a plan on the simulated Panda and compare with the plan"),

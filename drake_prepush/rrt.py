@@ -437,7 +437,8 @@ def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, g
     Grows the tree (see `grow_tree` for the budgets and reproducibility) and turns
     the path from the root to the best node into plan segments, one per edge, each
     with its executed twist (state rate), the pusher whose exact cone holds it at
-    the edge's start and the duration EDGE_DURATION_S. `make_plan` re-checks every
+    the edge's start and the duration EDGE_DURATION_S (longer where the edge would be faster than
+    the scenario's speed limit). `make_plan` re-checks every
     segment and sets `reached`. Extras: `nodes`, `iterations`, `stop_reason`,
     `best_distance_history` as [elapsed_s, best goal distance, nodes, iterations]
     rows, and `rrt` with the parameters, which edges were projected, and counters
@@ -461,8 +462,11 @@ def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, g
             "counters": {key: int(value) for key, value in tree.counters.items()},
         },
     }
+    twists = tree.twists[edges].reshape(-1, 3)
+    # An edge faster than the scenario's speed limit takes longer: the same displacement, within the limit.
+    stretch = np.maximum(1.0, plan.peak_speeds(scenario, twists) / scenario.problem.speed_limit_mps)
     result = plan.make_plan(
         scenario, start, goal, method="rrt", solver="rrt-mc", status=tree.stop_reason,
         solve_time_s=tree.elapsed_s, pushers=tree.pushers[edges].tolist(),
-        twists=tree.twists[edges].reshape(-1, 3), durations=EDGE_DURATION_S, extra=extra)
+        twists=twists / stretch[:, None], durations=EDGE_DURATION_S * stretch, extra=extra)
     return result, {"tree": tree}

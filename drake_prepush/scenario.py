@@ -25,6 +25,7 @@ This module is the YAML format's documentation. A scenario file looks like::
       horizon_s: 2.0                   # T; delta = T / N (see drake_prepush.nlp.program)
       epsilon: 1.0e-4                  # goal threshold on d(P_N, P_g)
       theta_limit_rad: 0.5             # |theta| bound of the pad's relative angle
+      speed_limit_mps: 0.06            # optional: bound on each of |x_dot|, |z_dot|, |r e theta_dot|
     weights:
       lambda_s: 0.9                    # goal distance: lambda_s ||dxz|| + lambda_theta |dtheta|
       lambda_theta: 0.1
@@ -66,6 +67,10 @@ MAX_STEPS = 60
 # (the limit surface's (r e)^-2, squared wrenches) then stay far from float overflow and underflow.
 MAGNITUDE = (1e-12, 1e12)
 MAX_COORDINATE = 1e3
+# m/s, the default of problem.speed_limit_mps: the largest of |x_dot|, |z_dot| and |r e theta_dot| a
+# planner commands (the NLP and the MINLP bound their twists by it, `prepush check` tests every plan
+# against the scenario's limit).
+SPEED_LIMIT_MPS = 0.06
 
 
 def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
@@ -250,6 +255,7 @@ class ProblemSpec:
     horizon_s: float              # s, T
     epsilon: float                # goal threshold on d (m-weighted, see Weights)
     theta_limit_rad: float        # rad, bound on |theta|
+    speed_limit_mps: float = SPEED_LIMIT_MPS   # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot|
 
 
 @dataclass(frozen=True)
@@ -332,6 +338,7 @@ class Scenario:
                 "start": prob.start.tolist(), "goal": prob.goal.tolist(),
                 "num_steps": prob.num_steps, "horizon_s": prob.horizon_s,
                 "epsilon": prob.epsilon, "theta_limit_rad": prob.theta_limit_rad,
+                "speed_limit_mps": prob.speed_limit_mps,
             },
             "weights": dataclasses.asdict(self.weights),
         }
@@ -420,6 +427,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
         epsilon=pr.number("epsilon", 1e-4, positive=True),
         theta_limit_rad=theta_limit,
+        speed_limit_mps=pr.number("speed_limit_mps", SPEED_LIMIT_MPS, positive=True, unit="m/s"),
     )
 
     weights = _weights(source, top)

@@ -18,8 +18,7 @@ from drake_prepush.plan import make_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 from tests.fuzz_inputs import RAW, SEED, Case, bomb_text, set_path, del_path
 
-CHECKER_XFAIL = ("needs the plan-checker rework (issue 14): check re-derives the scenario from the "
-                 "bundled file, the pusher name must match its index, simulate runs check first")
+CHECKER_XFAIL = None
 
 
 def _push(scenario, pusher: int, state, weights, speed=0.001):

@@ -51,17 +51,17 @@ def time_limit(seconds: float):
 @pytest.fixture
 def no_work(monkeypatch):
     """Planners, compare, experiments and the simulator station replaced by sentinels."""
-    from drake_prepush import exact
-    from drake_prepush.commands import experiment, plan
+    from drake_prepush import planners
+    from drake_prepush.commands import experiment
+    from drake_prepush.experiments import compare
 
     def sentinel(what):
         def stop(*args, **kwargs):
             raise WouldRunWork(f"reached {what}: the input passed every check")
         return stop
 
-    for method in list(plan.METHODS):
-        monkeypatch.setitem(plan.METHODS, method, sentinel(f"the {method} planner"))
-    monkeypatch.setattr(exact, "compare", sentinel("exact.compare"))
+    monkeypatch.setattr(planners, "plan", sentinel("a planner"))
+    monkeypatch.setattr(compare, "compare", sentinel("experiments.compare.compare"))
     real_runner = experiment.runner
     monkeypatch.setattr(experiment, "runner", lambda name: real_runner(name) and sentinel(f"experiment {name}"))
     try:

@@ -1,10 +1,17 @@
-"""Re-verify a plan file from its contents alone.
+"""Re-verify a plan file against a trusted scenario.
+
+The scenario that decides physics and success is the bundled file when the plan names a bundled
+scenario (any difference of the plan's own copy is a failure); otherwise the plan's copy, validated
+as strictly as a scenario file, and the report says it was trusted. Epsilon, the weights and the
+theta and speed limits come from that scenario, never from the plan's own fields.
 
 Checks the rollout of the stored segments against the stored states, that
 every state keeps the pad on the object (exact polygon test) with the grasp
 holding, that every executed twist is a stable push of its pusher at its
 segment's start state (the motion cone and the exact membership check of
-mechanics.md 2.6), and that the stored goal distance and `reached` agree.
+mechanics.md 2.6), that every pusher name matches its index and every twist
+is within the scenario's speed limit, and that the stored goal distance and
+`reached` agree.
 
 Example:
   prepush check plan.json
@@ -32,6 +39,9 @@ def run(args) -> int:
     if not args.quiet:
         print(f"{args.plan}: {pushers_line(plan)}")
         print(f"{args.plan}: {solver_line(plan)}")
+    if report.scenario:
+        print(f"{args.plan}: {report.scenario}")
+    if not args.quiet:
         for note in report.notes:
             print(f"note: {note}")
     for failure in report.failures:
@@ -39,6 +49,6 @@ def run(args) -> int:
     if not report.ok:
         print(f"{args.plan}: {len(report.failures)} check(s) failed")
         return 1
-    verdict = goal_line(plan, distance=report.goal_distance, failures=0)
+    verdict = goal_line(plan, distance=report.goal_distance, failures=0, epsilon=report.epsilon)
     print(f"{args.plan}: every check passes; {verdict}")
-    return 0 if report.goal_distance <= plan["epsilon"] else 1
+    return 0 if report.goal_distance <= report.epsilon else 1

@@ -7,15 +7,22 @@ reaches the goal; printing "status kIterationLimit" first reads as a failure, so
 
 from __future__ import annotations
 
+from drake_prepush.files import clip
 
-def goal_line(plan: dict, distance: float | None = None, failures: int | None = None) -> str:
+NAME_CHARS = 60       # longest method, solver, status or pusher name printed (a plan file is user input)
+LINE_CHARS = 2000     # longest pusher sequence printed (60 segments of the longest bundled name fit)
+
+
+def goal_line(plan: dict, distance: float | None = None, failures: int | None = None,
+              epsilon: float | None = None) -> str:
     """'reached the goal (d = ... <= epsilon ...)' or 'did not reach the goal (...)'.
 
     distance: the goal distance to quote (default: the plan's stored one); failures: how many
-    checks fail (default: the plan's stored check failures).
+    checks fail (default: the plan's stored check failures); epsilon: the threshold (default: the
+    plan's; `prepush check` passes its trusted scenario's).
     """
     d = plan["goal_distance"] if distance is None else distance
-    eps = plan["epsilon"]
+    eps = plan["epsilon"] if epsilon is None else epsilon
     failing = len(plan.get("check_failures") or []) if failures is None else failures
     if not plan["segments"]:
         return f"did not reach the goal: no plan (no pusher sequence was found; d = {d:.1e} from the start)"
@@ -29,18 +36,19 @@ def goal_line(plan: dict, distance: float | None = None, failures: int | None = 
 
 def solver_line(plan: dict) -> str:
     """The solver's statuses, as reported by the solver, and the solve time."""
+    def text(key, default="?"):
+        return clip(plan.get(key, default), NAME_CHARS)
+
     if plan.get("polish_status"):
-        detail = (f"relaxed solve {plan['status']}, polish {plan['polish_status']}, "
-                  f"executed: {plan.get('kept', '?')}")
+        detail = f"relaxed solve {text('status')}, polish {text('polish_status')}, executed: {text('kept')}"
     else:
-        detail = f"status {plan['status']}"
-    return (f"solver: method {plan['method']} ({plan['solver']}), {detail}; "
-            f"solve time {plan['solve_time_s']:.3f} s")
+        detail = f"status {text('status')}"
+    return f"solver: method {text('method')} ({text('solver')}), {detail}; solve time {plan['solve_time_s']:.3f} s"
 
 
 def pushers_line(plan: dict) -> str:
-    names = [s.get("pusher_name") or str(s["pusher"]) for s in plan["segments"]]
-    return f"pushers ({len(names)} segments): {' -> '.join(names) if names else '(none)'}"
+    names = [clip(s.get("pusher_name") or s["pusher"], NAME_CHARS) for s in plan["segments"]]
+    return f"pushers ({len(names)} segments): {clip(' -> '.join(names), LINE_CHARS) if names else '(none)'}"
 
 
 def plan_lines(plan: dict) -> list[str]:

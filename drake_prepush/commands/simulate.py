@@ -1,5 +1,7 @@
 """Execute a plan on the simulated Panda (Drake) and compare the achieved in-grasp pose with the plan.
 
+The plan is checked first, as `prepush check` does: a plan that fails a check is refused (exit 2)
+unless --force, which simulates it and reports the failures on stderr, in the log and at the end.
 The station (Panda, object, one fixture slab per pusher) is built from the plan's scenario, or from
 --scenario; a plan made for another scenario is refused. Per segment the command prints the planned
 and achieved in-grasp state (pad centre x, z in m in the object frame, relative angle theta in rad),
@@ -17,7 +19,7 @@ factor so far; a summary line ends the run. With --meshcat the view keeps servin
 until Ctrl-C; --record alone serves nothing to look at and prints no URL.
 
 Exit codes: 0 success at eps = 6e-3; 1 the run ended but missed it or the simulation diverged
-(the object dropped out of the grasp); 2 bad input.
+(the object dropped out of the grasp); 2 bad input, or a plan that prepush check rejects (without --force).
 
 Example:
   prepush simulate plan.json --record run.html
@@ -51,6 +53,8 @@ def add_arguments(parser) -> None:
                         help="pad contact model: a ring of 24 point contacts per pad at radius e r (default) "
                              "or compliant-hydroelastic discs (about 1.5x slower, somewhat more creep)")
     parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
+    parser.add_argument("--force", action="store_true",
+                        help="simulate a plan that `prepush check` rejects (the failures are reported)")
 
 
 class Progress:
@@ -86,6 +90,23 @@ class Progress:
         print(f"  sim {sim_time_s:6.2f} s, wall {wall:6.1f} s ({rate}): {label}", file=self.stream, flush=True)
 
 
+def checked_plan(args):
+    """The plan after `prepush check`'s checks: a PlanError naming the first failure, unless --force
+    (then the failures are printed on stderr and returned). Returns (ExecutablePlan, failures)."""
+    from drake_prepush.files import clip
+    from drake_prepush.plan import PlanError, check_plan, executable_plan, load_plan
+
+    raw = load_plan(args.plan)
+    failures = check_plan(raw).failures
+    if failures and not args.force:
+        raise PlanError(f"{args.plan}: prepush check rejects this plan ({len(failures)} failing check(s); the "
+                        f"first: {clip(failures[0], 300)}); see `prepush check`, or pass --force to simulate it anyway")
+    for failure in failures:
+        print(f"warning: --force: simulating a plan that prepush check rejects: {clip(failure, 300)}",
+              file=sys.stderr)
+    return executable_plan(raw, str(args.plan)), failures
+
+
 def _fmt(state) -> str:
     return f"({state[0] * 1e3:+7.2f} mm, {state[1] * 1e3:+7.2f} mm, {state[2]:+.4f} rad)"
 
@@ -93,14 +114,14 @@ def _fmt(state) -> str:
 def run(args) -> int:
     from drake_prepush import files
     from drake_prepush.systems.execute import ExecutionConfig, Executor
-    from drake_prepush.plan import check_plan_matches, load_executable, segments_leaving_region, station_scenario_for
+    from drake_prepush.plan import check_plan_matches, segments_leaving_region, station_scenario_for
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
     if not (args.realtime == 0 or 0.01 <= args.realtime <= 1000):
         raise InputError(f"--realtime {args.realtime}: expected 0 (as fast as possible) or a rate in [0.01, 1000]")
     if not 1e-4 <= args.time_step <= 5e-3:
         raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
-    plan = load_executable(args.plan)
+    plan, forced = checked_plan(args)    # prepush check first: a failing plan is refused unless --force
     scenario = station_scenario_for(plan, args.scenario)
     check_plan_matches(plan, scenario)
     # Every output is checked before the (long) simulation, so a bad path cannot lose the run.
@@ -145,9 +166,15 @@ def run(args) -> int:
             station.visualizer.PublishRecording()
             files.write_atomic(args.record, meshcat.StaticHtml(), "--record")
             print(f"recording: {args.record}")
-    files.write_atomic(log_path, json.dumps(result.to_dict(), indent=1), "--log")
+    log = result.to_dict()
+    if forced:
+        log["forced_past_check"] = forced     # --force: the failures prepush check reported
+    files.write_atomic(log_path, json.dumps(log, indent=1), "--log")
     print(f"log: {log_path}")
     code = _report(result, failure)
+    if forced:
+        print(f"prepush simulate: --force: the plan fails {len(forced)} check(s) of prepush check; this run "
+              "does not validate it", file=sys.stderr)
     if args.meshcat:
         from drake_prepush.commands.view import serve_until_interrupted
         print("meshcat: the run has finished; the view stays open", file=sys.stderr)

@@ -22,7 +22,9 @@ HORIZON_BOUNDS_S = (0.08, 2.8)  # T range when optimised (mechanics.md 3.4, [R])
 class Tolerances:
     """Numeric bounds, smoothing lengths and margins of the program. Units in the comments."""
 
-    speed_limit_mps: float = 0.06        # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot|
+    speed_limit_mps: float | None = None # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot| (with the exact
+                                         # cone on the norm of the scaled twist); None: the scenario's
+                                         # problem.speed_limit_mps, the limit `prepush check` tests
     generator_max: float = 10.0          # polyhedral: bound on the weights of the unit-norm scaled edges
     pusher_force_max: float = 10.0       # exact: bound on each edge force lambda_k, in friction budgets
     probability_floor: float = 1e-3      # p >= floor keeps log p finite and its curvature (1/p) moderate
@@ -34,6 +36,8 @@ class Tolerances:
                                          # it is at most s/2 more conservative than the exact one)
 
     def __post_init__(self):
+        if self.speed_limit_mps is not None and not self.speed_limit_mps > 0:
+            raise ValueError(f"speed_limit_mps = {self.speed_limit_mps!r}: expected a speed > 0 (m/s), or None")
         if not self.cover_smoothing_m > 0:
             raise ValueError(f"cover_smoothing_m = {self.cover_smoothing_m!r}: expected a length > 0 (m)")
 

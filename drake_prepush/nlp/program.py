@@ -10,7 +10,7 @@ Variables (per push segment n = 0..N-1 and pusher m = 0..M-1):
   constraints); in single shooting, or with ``twist_variables=True``, it is a
   variable tied to that expression by equalities (as expressions, rollout states
   would nest without bound). The scaled speed |xi| is at most
-  ``tolerances.speed_limit_mps`` (0.06 m/s, so a segment of T/N = 2/3 s moves the pad at
+  ``tolerances.speed_limit_mps``, by default the scenario's ``problem.speed_limit_mps`` (0.06 m/s, so a segment of T/N = 2/3 s moves the pad at
   most 4 cm, about half the object, and one of 2 s 12 cm, its diagonal). The
   motion cone is scale invariant, so this bound and T only fix how fast a push
   is, never which pushes exist. A tight bound matters for the relaxation: a
@@ -129,6 +129,7 @@ mechanics.edge_twists and its AutoDiffXd gradient). No finite differences.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -245,6 +246,14 @@ class Program:
         }
 
 
+def resolved_options(scenario: Scenario, options: Options) -> Options:
+    """`options` with the scenario's speed limit where its tolerances leave it unset (None)."""
+    if options.tolerances.speed_limit_mps is not None:
+        return options
+    tolerances = dataclasses.replace(options.tolerances, speed_limit_mps=scenario.problem.speed_limit_mps)
+    return dataclasses.replace(options, tolerances=tolerances)
+
+
 def build_program(scenario: Scenario, start=None, goal=None, options: Options | None = None) -> Program:
     """Builds the relaxation (or, with options, the polish / MINLP variants) for one problem size.
 
@@ -253,7 +262,7 @@ def build_program(scenario: Scenario, start=None, goal=None, options: Options | 
     order (variables, forces, twists and p, speeds, states with the cone and the
     dynamics, the polyhedral cone, the region, the state constraints, the costs).
     """
-    options = options or Options()
+    options = resolved_options(scenario, options or Options())
     with np.errstate(invalid="ignore"):  # numpy flags object arrays of Variables spuriously
         draft = blocks.Draft.new(scenario, options)
         blocks.add_problem_variables(draft, start, goal)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_prepush import mechanics
-from drake_prepush.plan import switch_count
+from drake_prepush.plan import peak_speeds, switch_count
 from drake_prepush.scenario import Scenario
 
 
@@ -24,19 +24,26 @@ def rounded_rollout(scenario: Scenario, start, pushers, lam, speeds, durations,
     force has the direction of the solver's edge forces lam_n (4,), at the rounded
     state P_n, with the solver's scaled speed (mechanics.exact_cone_twists). It is a
     stable push there by construction, not to the solver's tolerance.
-    Polyhedral: twist n = sum_k lam_nk E_k(P_n). Returns (twists (N, 3), states (N+1, 3)).
+    Polyhedral: twist n = sum_k lam_nk E_k(P_n). Every twist is clipped to the scenario's speed
+    limit (`plan.peak_speeds`). Returns (twists (N, 3), states (N+1, 3)).
     """
     state = np.asarray(start, dtype=float).copy()
     twists, states = [], [state.copy()]
+    limit = scenario.problem.speed_limit_mps
     for n, m in enumerate(pushers):
         weights = np.maximum(np.asarray(lam[n], float), 0.0)
         if mechanics.grasp_margin(scenario, state[:2]) <= 0 or not np.any(weights):
             twist = np.zeros(3)
         elif cone == "exact":
             direction = mechanics.exact_cone_twists(scenario, int(m), state[:2], weights / weights.sum())[0]
-            twist = float(speeds[n]) * direction
+            twist = max(float(speeds[n]), 0.0) * direction
         else:
             twist = weights @ mechanics.motion_cone(scenario, int(m), state[:2]).edges
+        # Clipped to the scenario's speed limit, the one `prepush check` tests (the solver holds it to
+        # its tolerance only; a stable push stays one when scaled).
+        peak = float(peak_speeds(scenario, twist)[0])
+        if peak > limit:
+            twist = twist * (limit / peak)
         twists.append(twist)
         state = state + durations[n] * twist
         states.append(state.copy())

@@ -16,12 +16,12 @@ from drake_prepush.plan.file import (
     ExecutablePlan, PlanSegment, check_plan_matches, executable_plan, load_executable, load_plan,
     station_scenario_for, validate_plan, write_plan)
 from drake_prepush.plan.model import (
-    CONE_REL_TOL, EXACT_REL_TOL, ROLLOUT_TOL, SCHEMA, PlanError, plan_cost, require_grasp, rollout, summary_lines,
-    switch_count)
+    CONE_REL_TOL, EXACT_REL_TOL, ROLLOUT_TOL, SCHEMA, SPEED_REL_TOL, PlanError, peak_speeds, plan_cost, require_grasp,
+    rollout, summary_lines, switch_count)
 from drake_prepush.plan.problem import Problem, problem
 
 __all__ = [
-    "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "CheckReport", "ExecutablePlan", "PlanError",
+    "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "SPEED_REL_TOL", "CheckReport", "ExecutablePlan", "PlanError",
     "PlanSegment", "Problem", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
-    "load_executable", "load_plan", "make_plan", "plan_cost", "problem", "require_grasp", "rollout", "segments_leaving_region",
+    "load_executable", "load_plan", "make_plan", "peak_speeds", "plan_cost", "problem", "require_grasp", "rollout", "segments_leaving_region",
     "station_scenario_for", "summary_lines", "switch_count", "validate_plan", "write_plan"]

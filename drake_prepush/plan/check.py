@@ -1,6 +1,7 @@
-"""The independent check of a plan: rollout, containment, grasp, both motion-cone tests, goal distance.
+"""The independent check of a plan: rollout, containment, grasp, speeds, both motion-cone tests, goal distance.
 
-`check_plan` re-verifies a plan dict from its own contents (`prepush check`); `check_against` does the
+`check_plan` re-verifies a plan dict against a trusted scenario (`prepush check`: the bundled file of the
+scenario it names, else its own copy validated as a scenario file); `check_against` does the
 same against a Scenario already in memory (what `make_plan` uses for every candidate plan, so the
 scenario is never serialised and re-parsed there). Whether a straight pad path stays on the object is
 `geometry.segment_inside`, the one exact test (`segments_leaving_region`).
@@ -9,13 +10,15 @@ scenario is never serialised and re-parsed there). Whether a straight pad path s
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from drake_prepush import geometry, mechanics
-from drake_prepush.plan.file import is_number, validate_plan
-from drake_prepush.plan.model import EXACT_REL_TOL, ROLLOUT_TOL, PlanError, rollout
+from drake_prepush.files import quote
+from drake_prepush.plan.file import is_number, trusted_scenario, validate_plan
+from drake_prepush.plan.model import EXACT_REL_TOL, ROLLOUT_TOL, SPEED_REL_TOL, PlanError, peak_speeds, rollout
 from drake_prepush.scenario import Scenario
 
 
@@ -39,6 +42,8 @@ class CheckReport:
     notes: list = field(default_factory=list)
     segments: list = field(default_factory=list)
     goal_distance: float = float("nan")
+    epsilon: float = float("nan")   # the trusted scenario's goal threshold
+    scenario: str = ""              # which scenario the plan was judged by (the bundled file, or trusted)
 
     @property
     def ok(self) -> bool:
@@ -57,42 +62,67 @@ def segments_leaving_region(scenario: Scenario, states) -> list[int]:
 
 
 def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:
-    """Re-verifies a plan from its own contents (no solver, no scenario file).
+    """Re-verifies a plan from its contents and a trusted scenario (no solver).
 
-    Validates the plan (`validate_plan`, a failure if malformed) and checks it against its
-    embedded scenario (`check_against`).
+    Validates the plan (`validate_plan`, a failure if malformed). A plan naming a bundled scenario is
+    judged by the bundled file, and any difference of its own copy is a failure; another plan's copy is
+    validated as a scenario file and trusted, which `CheckReport.scenario` says. Then `check_against`.
     """
     try:
-        scenario = validate_plan(plan)
+        embedded = validate_plan(plan)
     except PlanError as error:
         return CheckReport(failures=[str(error)])
-    return check_against(plan, scenario, check_reached=check_reached)
+    trusted = trusted_scenario(plan, embedded)
+    report = check_against(plan, trusted.scenario, check_reached=check_reached)
+    name = quote(trusted.scenario.name)
+    if trusted.bundled:
+        report.scenario = f"judged by the bundled scenario {name}"
+    else:
+        report.scenario = (f"judged by the plan's own copy of scenario {name}: not a bundled scenario, so that "
+                           "copy was trusted (validated as a scenario file)")
+    if trusted.difference is not None:
+        report.failures.insert(0, trusted.difference)
+        if check_reached and plan["reached"]:
+            report.failures.append("reached = true, but the plan's scenario is not the bundled one it names")
+    return report
 
 
 def check_against(plan: dict, scenario: Scenario, *, check_reached: bool = True) -> CheckReport:
-    """Checks a well-formed plan dict against `scenario` (its embedded one, in memory).
+    """Checks a well-formed plan dict against `scenario` (the trusted one, in memory).
 
-    Checks: the stored states equal a fresh rollout of the segments from
-    `start`; every state lies in the pad region (exact polygon test) with
-    |theta| within the limit and the grasp holding, and so does every straight
-    segment between them; every executed twist is in its pusher's motion cone at
-    its segment's start state (MotionCone.contains) and passes the exact
-    membership check of mechanics.md 2.6; the stored goal distance and `reached`
-    agree with the rollout. Membership at each segment's end state is a note.
+    Every threshold comes from `scenario` (epsilon, weights, theta and speed limits) or this module,
+    never from the plan's own fields, which must agree with them. Checks: the stored states equal
+    a fresh rollout of the segments from `start`; every state lies in the pad region (exact polygon
+    test) with |theta| within the limit and the grasp holding, and so does every straight segment
+    between them; every pusher name matches its index and every twist is within the speed limit,
+    in its pusher's motion cone at its segment's start state (MotionCone.contains) and passes the
+    exact membership check of mechanics.md 2.6; the stored goal distance and `reached` agree with
+    the rollout. Membership at each segment's end state is a note.
     """
-    report = CheckReport()
+    report = CheckReport(epsilon=scenario.problem.epsilon)
     fail = report.failures.append
     for key, value in dataclasses.asdict(scenario.weights).items():
         stored = plan["weights"].get(key)
         if not is_number(stored) or abs(stored - value) > 1e-12:
-            fail(f"weights.{key} = {stored!r} differs from the scenario's {value!r}")
-    if not plan["epsilon"] > 0:
-        fail(f"epsilon = {plan['epsilon']!r}: expected a positive threshold")
+            fail(f"weights.{key} = {quote(stored)} differs from the scenario's {value!r}")
+    if not math.isclose(plan["epsilon"], scenario.problem.epsilon, rel_tol=1e-12, abs_tol=0.0):
+        fail(f"epsilon = {plan['epsilon']!r} differs from the scenario's {scenario.problem.epsilon!r}")
     states = _check_rollout(plan, fail)
     _check_region(scenario, states, fail)
+    _check_speeds(plan, scenario, fail)
     _check_cones(plan, scenario, states, report)
     _check_distance(plan, scenario, states, report, check_reached)
     return report
+
+
+def _check_speeds(plan: dict, scenario: Scenario, fail) -> None:
+    """Every twist within the scenario's speed limit (each of |x_dot|, |z_dot|, |r e theta_dot|)."""
+    limit = scenario.problem.speed_limit_mps
+    twists = [segment["twist"] for segment in plan["segments"]]
+    for n, peak in enumerate(peak_speeds(scenario, twists) if twists else []):
+        if peak > limit * (1 + SPEED_REL_TOL):
+            fail(f"segment {n}: twist {twists[n]} moves at {peak:.6g} m/s (the largest of |x_dot|, |z_dot|, "
+                 f"|r e theta_dot|): expected at most the scenario's speed limit {limit:g} m/s")
 
 
 def _check_rollout(plan: dict, fail) -> np.ndarray:
@@ -147,6 +177,9 @@ def _check_cones(plan: dict, scenario: Scenario, states: np.ndarray, report: Che
             fail(f"segments[{n}].pusher = {index}: expected an index in 0..{len(scenario.pushers) - 1}")
             continue
         name = scenario.pushers[index].name
+        if segment.get("pusher_name", name) != name:
+            fail(f"segments[{n}].pusher_name = {quote(segment['pusher_name'])} contradicts its index {index}: "
+                 f"pusher {index} of the scenario is {quote(name)}")
         twist, s0, s1 = np.array(segment["twist"], dtype=float), states[n], states[n + 1]
         cone = mechanics.motion_cone(scenario, index, s0[:2])
         in_cone = cone.contains(twist, rel_tol=EXACT_REL_TOL)   # MotionCone.contains is the exact cone
@@ -169,15 +202,16 @@ def _check_distance(plan: dict, scenario: Scenario, states: np.ndarray, report: 
                     check_reached: bool) -> None:
     """The stored goal distance is the rollout's; `reached` agrees with it and the other checks."""
     fail = report.failures.append
+    epsilon = scenario.problem.epsilon
     distance = scenario.weights.goal_distance(states[-1], np.array(plan["goal"], dtype=float))
     report.goal_distance = distance
     if abs(plan["goal_distance"] - distance) > 1e-12 + 1e-9 * distance:
         fail(f"goal_distance = {plan['goal_distance']!r} differs from the rollout's {distance!r}")
     if check_reached:
-        should = bool(distance <= plan["epsilon"] and not report.failures)
+        should = bool(distance <= epsilon and not report.failures)
         if plan["reached"] and not should:
-            why = (f"the rollout ends at distance {distance:.3g} > epsilon {plan['epsilon']:g}"
-                   if distance > plan["epsilon"] else "other checks fail")
+            why = (f"the rollout ends at distance {distance:.3g} > epsilon {epsilon:g}"
+                   if distance > epsilon else "other checks fail")
             fail(f"reached = true, but {why}")
         elif not plan["reached"] and should:
             fail(f"reached = false, but the rollout ends within epsilon ({distance:.3g}) and every check passes")

@@ -9,6 +9,7 @@ value and what was expected.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -183,32 +184,62 @@ def load_executable(path) -> ExecutablePlan:
     return executable_plan(load_plan(path), str(path))
 
 
-def _differences(expected, actual, path=""):
-    """Yields (field path, expected, actual) where two JSON-like values differ (numbers to 1e-9)."""
+def _differences(expected, actual, path="", missing_ok=False):
+    """Yields (field path, expected, actual) where two JSON-like values differ (numbers to 1e-9 relative):
+    keys of `expected` that `actual` lacks (unless `missing_ok`: then they take their defaults), keys of
+    `actual` that `expected` lacks, and different values. `description` (text only) is not compared."""
     if isinstance(expected, dict) and isinstance(actual, dict):
-        for key in expected:
-            if key in ("description",):
-                continue
+        for key in list(expected) + [key for key in actual if key not in expected]:
             sub = f"{path}.{key}" if path else key
-            if key not in actual:
-                yield sub, expected[key], "<missing>"
+            if key == "description" or (key not in actual and missing_ok):
+                continue
+            if key not in actual or key not in expected:
+                yield sub, expected.get(key, "<missing>"), actual.get(key, "<missing>")
             else:
-                yield from _differences(expected[key], actual[key], sub)
+                yield from _differences(expected[key], actual[key], sub, missing_ok)
         return
     if isinstance(expected, (list, tuple)) and isinstance(actual, (list, tuple)):
         if len(expected) != len(actual):
             yield path, expected, actual
             return
         for i, (a, b) in enumerate(zip(expected, actual)):
-            yield from _differences(a, b, f"{path}[{i}]")
+            yield from _differences(a, b, f"{path}[{i}]", missing_ok)
         return
-    if isinstance(expected, (int, float)) and isinstance(actual, (int, float)) \
-            and not isinstance(expected, bool) and not isinstance(actual, bool):
+    if is_number(expected) and is_number(actual):
         if not math.isclose(expected, actual, rel_tol=1e-9, abs_tol=1e-12):
             yield path, expected, actual
         return
-    if expected != actual:
+    if type(expected) is not type(actual) or expected != actual:
         yield path, expected, actual
+
+
+@dataclass(frozen=True)
+class TrustedScenario:
+    """The scenario `prepush check` judges a plan by, and where it came from."""
+
+    scenario: Scenario          # the bundled file's scenario, or (not bundled) the plan's own copy
+    bundled: bool               # the plan names a bundled scenario: its file decides, not the plan's copy
+    difference: str | None      # the first field where the plan's copy differs from the bundled file
+
+
+def trusted_scenario(plan: dict, embedded: Scenario) -> TrustedScenario:
+    """For a plan naming a bundled scenario, the bundled file (and the first field where the plan's copy,
+    as stored and as resolved, differs from it); else the plan's own copy, validated as strictly as a
+    scenario file (`scenario_from_dict`, which made `embedded`)."""
+    from drake_prepush.scenario import bundled_scenarios
+
+    if embedded.name not in bundled_scenarios():
+        return TrustedScenario(embedded, False, None)
+    bundled = load_scenario(embedded.name)
+    expected = bundled.to_dict()
+    found = itertools.chain(_differences(expected, embedded.to_dict()),
+                            _differences(expected, plan["scenario"], missing_ok=True))
+    for field_path, want, got in found:
+        return TrustedScenario(bundled, True, (
+            f"field 'scenario.{field_path}' = {quote(got, 80)} differs from the bundled scenario "
+            f"{quote(embedded.name)}'s {quote(want, 80)}: a plan naming a bundled scenario is checked against "
+            f"the bundled file (a changed scenario needs a name of its own)"))
+    return TrustedScenario(bundled, True, None)
 
 
 def check_plan_matches(plan: ExecutablePlan, station_scenario: Scenario) -> None:

@@ -45,6 +45,8 @@ ROLLOUT_TOL = 1e-9
 EXACT_REL_TOL = 1e-7
 # The polyhedral cone{edge twists} test's tolerance (kept: drake_prepush.rrt imports it).
 CONE_REL_TOL = 1e-9
+# Relative rounding allowance of the speed-limit test (planners clip their twists to the limit).
+SPEED_REL_TOL = 1e-12
 
 
 class PlanError(PrepushError):
@@ -64,6 +66,13 @@ def require_grasp(scenario: Scenario, pose, what: str) -> None:
         raise PlanError(f"{what} = {pose.tolist()}: the grasp cannot hold the object against gravity there "
                         f"(expected |x - c_x| < {half:.4g} m with the centre of mass at c_x = {centre:.4g} m, "
                         f"i.e. x in ({centre - half:.4g}, {centre + half:.4g}) m)")
+
+
+def peak_speeds(scenario: Scenario, twists) -> np.ndarray:
+    """(N,) the largest of |x_dot|, |z_dot| and |r e theta_dot| (m/s) of each twist (N, 3): what the
+    scenario's problem.speed_limit_mps bounds."""
+    twists = np.asarray(twists, dtype=float).reshape(-1, 3)
+    return np.max(np.abs(twists * mechanics.scaling(scenario)), axis=1, initial=0.0)
 
 
 def switch_count(pushers) -> int:

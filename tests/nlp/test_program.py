@@ -362,7 +362,7 @@ def test_relaxed_solution_reports_edge_forces_and_speeds(square):
 
 def test_variable_scaling_covers_states_and_speeds(square):
     # Solver scaling only (SetVariableScaling): states by half the pad region's extent, speeds by vmax.
-    vmax = nlp.Tolerances().speed_limit_mps
+    vmax = square.problem.speed_limit_mps   # Tolerances() leaves it to the scenario
     for options in (nlp.Options(num_steps=3), nlp.Options(num_steps=3, pushers=(0, 1, 2))):
         program = nlp.build_program(square, options=options)
         scaling = program.prog.GetVariableScaling()
