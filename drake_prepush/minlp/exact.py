@@ -33,8 +33,8 @@ Solvers:
   in the plan says so.
 * ``scip``: `scip.solve` on the same program, a global optimum or a gap.
   SCIP needs a finite box on every variable; the states P_1..P_N get the pad
-  region's bounding box and the theta limit (implied by the constraints, so
-  the problem is unchanged).
+  region's bounding box (implied by the constraints) and the theta limit less
+  THETA_MARGIN_RAD, so that the written plan meets the limit exactly.
 """
 
 from __future__ import annotations
@@ -54,6 +54,11 @@ from drake_prepush.plan import make_plan, plan_cost, problem
 from drake_prepush.scenario import Scenario
 
 EXACT_SOLVERS = ("bnb", "scip")
+# rad. The exact program bounds |theta| by the limit less THETA_MARGIN_RAD (a margin above the node
+# solves' feasibility tolerance), and a rebuilt twist that still overshoots the limit by at most
+# THETA_CLIP_RAD is scaled back onto it (`within_theta_limit`): the written plan meets the bound.
+THETA_MARGIN_RAD = 1e-6
+THETA_CLIP_RAD = 1e-5
 
 
 def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
@@ -79,11 +84,12 @@ def build_exact(scenario: Scenario, start, goal, steps: int, variables: str = "x
 
 def add_state_bounds(program: Program) -> None:
     """Bounding boxes on the state variables P_1..P_N (transcription only): the pad region's box and
-    the theta limit. Implied by the containment and theta constraints; SCIP needs them explicitly."""
+    the theta limit less THETA_MARGIN_RAD. The box is implied by the containment constraints; SCIP
+    needs it explicitly."""
     if not program.options.transcription:
         return
     x0, z0, x1, z1 = program.scenario.pad_region.bounds
-    limit = program.scenario.problem.theta_limit_rad
+    limit = program.scenario.problem.theta_limit_rad - THETA_MARGIN_RAD
     states = np.asarray(program.P[1:])
     lower = np.tile([x0, z0, -limit], len(states))
     upper = np.tile([x1, z1, limit], len(states))
@@ -109,12 +115,30 @@ def plan_from(program: Program, arrays: dict, start, goal, *, solver: str, statu
     lam = arrays["lam"][rows, pushers]
     speeds = None if arrays["speed"] is None else arrays["speed"][rows, pushers]
     durations = np.full(steps, arrays["T"] / steps)
-    twists, _ = rounded_rollout(scenario, start, pushers, lam, speeds, durations, program.options.cone)
+    twists = []
+    state = np.asarray(start, dtype=float)
+    for n in range(steps):   # one segment at a time: each twist is rebuilt at the state the clipped plan reaches
+        twist = rounded_rollout(scenario, state, pushers[n:n + 1], lam[n:n + 1],
+                                None if speeds is None else speeds[n:n + 1], durations[n:n + 1],
+                                program.options.cone)[0][0]
+        twists.append(within_theta_limit(scenario, state, twist, durations[n]))
+        state = state + durations[n] * twists[-1]
     plan = make_plan(scenario, start, goal, method="minlp", solver=solver, status=status, solve_time_s=time_s,
                      pushers=pushers, twists=twists, durations=durations,
                      extra={**extra, "horizon_s": float(arrays["T"]), "variables": program.options.variables})
     plan["cost"] = plan_cost(plan)
     return plan
+
+
+def within_theta_limit(scenario: Scenario, state, twist, duration: float) -> np.ndarray:
+    """`twist`, scaled down where it would carry |theta| past the limit by at most THETA_CLIP_RAD (what the
+    solver's tolerance leaves), so that the plan meets the bound exactly as `prepush check` tests it.
+    A scaled stable push is one (the cone is a cone); a larger overshoot is left for the check to report."""
+    limit = scenario.problem.theta_limit_rad
+    end = state[2] + duration * twist[2]
+    if not limit < abs(end) <= limit + THETA_CLIP_RAD:
+        return twist
+    return twist * max(0.0, (math.copysign(limit, end) - state[2]) / (duration * twist[2]))
 
 
 def _no_plan(scenario: Scenario, start, goal, *, solver: str, status: str, time_s: float, extra: dict) -> dict:

@@ -219,3 +219,30 @@ def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square):
     cost = sum(binding.evaluator().Eval(guess[[position[v.get_id()] for v in binding.variables()]])[0]
                for binding in prog.GetAllCosts())
     assert cost == pytest.approx(plan["cost"], abs=1e-4)
+
+
+@pytest.mark.parametrize("margin", [exact.THETA_MARGIN_RAD, 0.0])
+def test_a_minlp_plan_to_a_goal_at_the_theta_limit_meets_the_limit_as_check_tests_it(square, margin, monkeypatch):
+    # Without the margin the node solve ends 1.1e-6 rad past the limit here (and the rebuilt rollout
+    # with it): the clip at the solver boundary puts it back; with the margin the bound never binds.
+    monkeypatch.setattr(exact, "THETA_MARGIN_RAD", margin)
+    limit = square.problem.theta_limit_rad
+    plan = exact.plan_minlp(square, (0.0, 0.0, 0.0), (-0.02, 0.0, limit), budget_s=20)
+    thetas = np.abs(np.array(plan["states"])[:, 2])
+    assert thetas.max() <= limit and thetas.max() > limit - 1e-5
+    report = check_plan(plan)
+    assert report.ok, report.failures
+    assert plan["reached"]
+
+
+def test_within_theta_limit_scales_only_a_solver_sized_overshoot(square):
+    limit = square.problem.theta_limit_rad
+    state = np.array([0.0, 0.0, limit - 1e-3])
+    twist = np.array([1e-3, -2e-3, (1e-3 + 1e-9) / 0.5])        # ends 1e-9 rad past the limit
+    clipped = exact.within_theta_limit(square, state, twist, 0.5)
+    assert abs(state[2] + 0.5 * clipped[2]) <= limit + 1e-15
+    np.testing.assert_allclose(clipped / np.linalg.norm(clipped), twist / np.linalg.norm(twist), rtol=1e-12)
+    far = np.array([0.0, 0.0, 0.1])                              # 0.049 rad past: left for check to report
+    assert np.array_equal(exact.within_theta_limit(square, state, far, 0.5), far)
+    inside = np.array([0.0, 0.0, -0.1])
+    assert np.array_equal(exact.within_theta_limit(square, state, inside, 0.5), inside)
