@@ -19,6 +19,7 @@ from shapely.geometry import LineString, Polygon
 
 
 RELATIVE_TOL = 1e-9      # of the polygon's size: near-duplicate vertices, collinearity, containment
+COLLINEAR_TOL = 1e-12    # of the polygon's size squared: the cross product below which a vertex is dropped
 MAX_RAY_REFLEX = 12      # reflex vertices up to which the cover starts from the ray arrangement's cells
 MAX_RAY_CELLS = 80       # ... if it has at most this many cells; otherwise from Hertel-Mehlhorn pieces
 MAX_BRANCHING_CELLS = 40  # cells up to which every first neighbour of a seed is tried as a growth branch
@@ -122,14 +123,17 @@ def ccw_vertices(shape) -> np.ndarray:
 
 
 def remove_collinear(vertices) -> np.ndarray:
-    """The vertices without those where the boundary runs straight on (|cross| <= 1e-14 m^2)."""
+    """The vertices without those where the boundary runs straight on: |cross| of the two edges at most
+    COLLINEAR_TOL times the polygon's size squared (1e-14 m^2 on a 0.1 m object; scale invariant, so a
+    polygon of 10 um keeps its corners)."""
     v = np.asarray(vertices, dtype=float)
     keep = []
     n = len(v)
+    tol = COLLINEAR_TOL * size_of(v) ** 2 if n else 0.0
     for i in range(n):
         a, b, c = v[i - 1], v[i], v[(i + 1) % n]
         cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-        if abs(cross) > 1e-14:
+        if abs(cross) > tol:
             keep.append(b)
     return np.array(keep)
 

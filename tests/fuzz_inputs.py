@@ -262,10 +262,6 @@ def regular(count: int, radius: float) -> list:
             for k in range(count)]
 
 
-GEOMETRY_XFAIL = ("degenerate geometry that passes validation (the geometry rewrite, issue 14's "
-                  "geometry part, refuses or handles it)")
-
-
 def bad_polygon_cases(rng: random.Random) -> list[Case]:
     """Polygons that are never valid (error) and ones the geometry rewrite makes valid (clean)."""
     errors = [
@@ -299,7 +295,7 @@ def bad_polygon_cases(rng: random.Random) -> list[Case]:
     ]
     for i, data in enumerate(degenerate):
         cases.append(scenario_case("degenerate", i, lambda d=data: scenario_yaml(d), expect="clean",
-                                   xfail=GEOMETRY_XFAIL if i == 0 else None, extra=("--pad", "0,0")))
+                                   extra=("--pad", "0,0")))
     return cases
 
 

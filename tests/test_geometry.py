@@ -477,3 +477,16 @@ def test_new_scenarios_have_a_grasp_holding_problem_within_two_pieces(name):
                for i in np.flatnonzero(held[0]) for j in np.flatnonzero(held[1]))
     waypoints = restart_waypoints(scenario, problem.start, problem.goal, 4, np.random.default_rng(0))
     assert len(waypoints) == 4 and np.all(region.contains(np.array(waypoints)[:, :2]))
+
+
+@pytest.mark.parametrize("radius", [1e-5, 0.05, 10.0])
+def test_a_regular_200_gon_keeps_every_corner_at_any_size(radius):
+    # Collinearity is judged relative to the polygon's size: a 10 um 200-gon is a polygon, not a line.
+    angles = 2 * np.pi * np.arange(200) / 200
+    vertices = radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    assert len(polygons.remove_collinear(vertices)) == 200
+    region = Region.inset(vertices, 0.1 * radius)
+    assert len(region.polygon) == 200
+    assert region.contains(np.zeros((1, 2)))[0] and not region.contains(np.array([[0.95 * radius, 0.0]]))[0]
+    straight = np.array([[0.0, 0.0], [radius, 0.0], [2 * radius, 1e-13 * radius], [radius, radius]])
+    assert len(polygons.remove_collinear(straight)) == 3
