@@ -39,6 +39,7 @@ EXIT_CODES = ("Exit codes, the same for every command: 0 success; 1 a result tha
               "that misses 6e-3 or drops the object); 2 bad input or a failed solve.")
 
 _NEGATIVE_NUMBERS = re.compile(r"^-\.?\d[\d.,eE+-]*$")
+_QUOTED = re.compile(r"'([^']{81,})'")
 
 
 class _Version(argparse.Action):
@@ -57,6 +58,18 @@ class _Version(argparse.Action):
         parser.exit()
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its own messages clipped (`files.clip`): a 5000-digit --seed is not echoed whole.
+    Subcommand parsers are of the same class (add_subparsers uses the parent's)."""
+
+    def error(self, message):
+        from drake_prepush.files import QUOTE_CHARS, clip
+        # Each quoted value cut to 80 characters (argparse quotes them '...'), the line to 400, so the
+        # expected values after a long one ("choose from ...") stay on the line.
+        message = _QUOTED.sub(lambda match: repr(clip(match.group(1), 80)), message)
+        super().error(clip(message, 2 * QUOTE_CHARS))
+
+
 def _selected(argv) -> str | None:
     """The subcommand named on the command line: its first word that is not an option."""
     for word in argv:
@@ -67,7 +80,7 @@ def _selected(argv) -> str | None:
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser; with `argv`, only the subcommand it names is imported and given its options."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="prepush", description="Probabilistic prehensile pushing on Drake.", epilog=EXIT_CODES)
     parser.add_argument("--version", action=_Version, help="print the package version and exit")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -98,8 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser(argv)
     args, extra = parser.parse_known_args(argv)
     if extra:   # reported by the subcommand's parser: "prepush plan: error: ...", like its other errors
-        from drake_prepush.files import clip
-        parser.subcommand_parsers.get(args.command, parser).error(f"unrecognized arguments: {clip(' '.join(extra))}")
+        words = " ".join(f"'{word}'" if len(word) > 80 else word for word in extra)
+        parser.subcommand_parsers.get(args.command, parser).error(f"unrecognized arguments: {words}")
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -19,6 +19,7 @@ when their method runs.
 from __future__ import annotations
 
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.plan.problem import Problem, problem
 
 __all__ = ["METHODS", "PLANNERS", "Problem", "plan", "problem"]
@@ -47,5 +48,5 @@ METHODS = tuple(PLANNERS)
 def plan(method: str, checked: Problem, **options) -> tuple[dict, dict]:
     """Runs planner `method` on a checked problem (`problem(...)`) with its own options; returns (plan, info)."""
     if method not in PLANNERS:
-        raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+        raise InputError(f"method {quote(method)}: expected one of {', '.join(METHODS)}")
     return PLANNERS[method](checked.scenario, checked.start, checked.goal, steps=checked.steps, **options)

@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 
 from drake_prepush import mechanics, plan
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.scenario import Scenario
 
 # s. The reference integrates every edge over dt = 1 (mechanics.md 4.1). Cones are
@@ -281,16 +282,16 @@ def validate_parameters(budget_s, step, goal_bias, seed, max_nodes) -> None:
         return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
     if not number(budget_s) or not math.isfinite(budget_s) or budget_s <= 0:
-        raise InputError(f"--budget {budget_s!r}: expected a positive, finite number of seconds")
+        raise InputError(f"--budget {quote(budget_s)}: expected a positive, finite number of seconds")
     if not number(step) or not math.isfinite(step) or step <= 0:
-        raise InputError(f"--step {step!r}: expected a positive, finite step length in m")
+        raise InputError(f"--step {quote(step)}: expected a positive, finite step length in m")
     if not number(goal_bias) or not math.isfinite(goal_bias) or not 0.0 <= goal_bias <= 1.0:
-        raise InputError(f"--goal-bias {goal_bias!r}: expected a probability in [0, 1]")
+        raise InputError(f"--goal-bias {quote(goal_bias)}: expected a probability in [0, 1]")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"--seed {seed!r}: expected a non-negative integer")
+        raise InputError(f"--seed {quote(seed)}: expected a non-negative integer")
     if max_nodes is not None and (isinstance(max_nodes, bool) or not isinstance(max_nodes, (int, np.integer))
                                   or max_nodes < 1):
-        raise InputError(f"--max-nodes {max_nodes!r}: expected a positive integer (or no node limit)")
+        raise InputError(f"--max-nodes {quote(max_nodes)}: expected a positive integer (or no node limit)")
 
 
 def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, goal_bias: float,

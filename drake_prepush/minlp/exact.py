@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from drake_prepush import mechanics
 from drake_prepush import nlp as formulation
+from drake_prepush.files import quote
 from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
 from drake_prepush.minlp.solution import solution_getter
 from drake_prepush.errors import InputError
@@ -197,7 +198,7 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
     incumbent candidate, so the result is never worse than it (up to the leaf solve).
     """
     if exact_solver not in EXACT_SOLVERS:
-        raise InputError(f"exact solver {exact_solver!r}: expected one of {', '.join(EXACT_SOLVERS)}")
+        raise InputError(f"exact solver {quote(exact_solver)}: expected one of {', '.join(EXACT_SOLVERS)}")
     began, began_cpu = time.perf_counter(), time.process_time()
     if exact_solver == "bnb" or warm is None:
         bnb = branch_and_bound(program.prog, BnbOptions(
@@ -271,9 +272,9 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     plan has no segment, so it is never reached.
     """
     if exact_solver not in EXACT_SOLVERS:
-        raise InputError(f"exact solver {exact_solver!r}: expected one of {', '.join(EXACT_SOLVERS)}")
+        raise InputError(f"exact solver {quote(exact_solver)}: expected one of {', '.join(EXACT_SOLVERS)}")
     if not (budget_s > 0):
-        raise InputError(f"budget {budget_s!r}: expected a positive number of seconds")
+        raise InputError(f"budget {quote(budget_s)}: expected a positive number of seconds")
     checked = problem(scenario, start, goal, steps)
     start, goal, steps = checked.start, checked.goal, checked.steps
     began = time.perf_counter()

@@ -8,15 +8,17 @@ import numpy as np
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver
 from pydrake.symbolic import Variable
 
+from drake_prepush.files import quote
+
 
 def make_solver(name: str):
     """The local NLP solver for node problems: 'snopt' or 'ipopt'. Raises ValueError otherwise."""
     solvers = {"snopt": SnoptSolver, "ipopt": IpoptSolver}
     if name not in solvers:
-        raise ValueError(f"solver = {name!r}: expected one of {', '.join(solvers)}")
+        raise ValueError(f"solver = {quote(name)}: expected one of {', '.join(solvers)}")
     solver = solvers[name]()
     if not solver.available() or not solver.enabled():
-        raise ValueError(f"solver {name!r} is not available in this Drake build")
+        raise ValueError(f"solver {quote(name)} is not available in this Drake build")
     return solver
 
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_prepush.files import quote
+
 VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 CONE_MODELS = ("exact", "polyhedral")
 REGION_MODELS = ("cover", "sigmoid", "binary")
@@ -37,9 +39,9 @@ class Tolerances:
 
     def __post_init__(self):
         if self.speed_limit_mps is not None and not self.speed_limit_mps > 0:
-            raise ValueError(f"speed_limit_mps = {self.speed_limit_mps!r}: expected a speed > 0 (m/s), or None")
+            raise ValueError(f"speed_limit_mps = {quote(self.speed_limit_mps)}: expected a speed > 0 (m/s) or None")
         if not self.cover_smoothing_m > 0:
-            raise ValueError(f"cover_smoothing_m = {self.cover_smoothing_m!r}: expected a length > 0 (m)")
+            raise ValueError(f"cover_smoothing_m = {quote(self.cover_smoothing_m)}: expected a length > 0 (m)")
 
 
 @dataclass(frozen=True)
@@ -74,27 +76,27 @@ class Options:
 
     def __post_init__(self):
         if self.variables not in VARIABLE_SETS:
-            raise ValueError(f"variables = {self.variables!r}: expected one of {', '.join(VARIABLE_SETS)}")
+            raise ValueError(f"variables = {quote(self.variables)}: expected one of {', '.join(VARIABLE_SETS)}")
         if self.num_steps is not None and (isinstance(self.num_steps, bool) or int(self.num_steps) != self.num_steps
                                            or self.num_steps < 1):
-            raise ValueError(f"num_steps = {self.num_steps!r}: expected an integer >= 1")
+            raise ValueError(f"num_steps = {quote(self.num_steps)}: expected an integer >= 1")
         if self.cone not in CONE_MODELS:
-            raise ValueError(f"cone = {self.cone!r}: expected one of {', '.join(CONE_MODELS)}")
+            raise ValueError(f"cone = {quote(self.cone)}: expected one of {', '.join(CONE_MODELS)}")
         if self.region not in REGION_MODELS:
-            raise ValueError(f"region = {self.region!r}: expected one of {', '.join(REGION_MODELS)}")
+            raise ValueError(f"region = {quote(self.region)}: expected one of {', '.join(REGION_MODELS)}")
         if not isinstance(self.tolerances, Tolerances):
-            raise ValueError(f"tolerances = {self.tolerances!r}: expected a Tolerances")
+            raise ValueError(f"tolerances = {quote(self.tolerances)}: expected a Tolerances")
         if self.cone == "polyhedral" and not self.twist_variables:
             raise ValueError("cone = 'polyhedral' needs twist_variables=True")
         margin = self.force_margin
         if (isinstance(margin, bool) or not isinstance(margin, (int, float, np.floating, np.integer))
                 or not 0.0 <= margin < 0.25):
             # 0.25 would force all four edge forces equal: a single ray, no cone left.
-            raise ValueError(f"force_margin = {margin!r}: expected a fraction of the total edge force "
+            raise ValueError(f"force_margin = {quote(margin)}: expected a fraction of the total edge force "
                              f"in [0, 0.25)")
         if margin > 0 and self.cone != "exact":
-            raise ValueError(f"force_margin = {margin!r}: applies to cone = 'exact' only (the polyhedral "
-                             f"cone's weights are not forces); got cone = {self.cone!r}")
+            raise ValueError(f"force_margin = {quote(margin)}: applies to cone = 'exact' only (the polyhedral "
+                             f"cone's weights are not forces); got cone = {quote(self.cone)}")
 
     @property
     def transcription(self) -> bool:

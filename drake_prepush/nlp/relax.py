@@ -48,6 +48,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.nlp.guess import initial_guess, restart_waypoints, sharpen_probabilities, warm_start_polish
 from drake_prepush.nlp.options import VARIABLE_SETS, Options
 from drake_prepush.nlp.rounding import fewer_switch_sequences, polish_candidates, rounded_rollout
@@ -91,13 +92,13 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     Raises SolveError when the first relaxed solve returns no usable point.
     """
     if isinstance(neighbours, bool) or int(neighbours) != neighbours or neighbours < 0:
-        raise InputError(f"neighbours = {neighbours!r}: expected an integer >= 0")
+        raise InputError(f"neighbours = {quote(neighbours)}: expected an integer >= 0")
     if isinstance(switch_polishes, bool) or int(switch_polishes) != switch_polishes or switch_polishes < 0:
-        raise InputError(f"switch_polishes = {switch_polishes!r}: expected an integer >= 0")
+        raise InputError(f"switch_polishes = {quote(switch_polishes)}: expected an integer >= 0")
     if isinstance(constant_sequences, bool) or int(constant_sequences) != constant_sequences or constant_sequences < 0:
-        raise InputError(f"constant_sequences = {constant_sequences!r}: expected an integer >= 0")
+        raise InputError(f"constant_sequences = {quote(constant_sequences)}: expected an integer >= 0")
     if variables not in VARIABLE_SETS:
-        raise InputError(f"variables {variables!r}: expected one of {', '.join(VARIABLE_SETS)}")
+        raise InputError(f"variables {quote(variables)}: expected one of {', '.join(VARIABLE_SETS)}")
     checked = problem(scenario, start, goal, steps)
     start, goal, steps = checked.start, checked.goal, checked.steps
     settings = replace(settings or SolverSettings(), solver=solver)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
 
 from drake_prepush.errors import InputError, PrepushError
+from drake_prepush.files import quote
 from drake_prepush.nlp.options import Options
 from drake_prepush.nlp.program import Program, build_program
 from drake_prepush.scenario import Scenario
@@ -63,7 +64,7 @@ class SolverSettings:
             options.SetOption(sid, "print_level", 0)
             options.SetOption(sid, "sb", "yes")
         else:
-            raise InputError(f"solver {self.solver!r}: expected one of {', '.join(SOLVERS)}")
+            raise InputError(f"solver {quote(self.solver)}: expected one of {', '.join(SOLVERS)}")
         if not solver.available():
             raise SolveError(f"solver {self.solver} is not available in this Drake build")
         return solver, options

@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 
+from drake_prepush.files import quote
 from drake_prepush.plan.check import check_against
 from drake_prepush.plan.model import SCHEMA, PlanError, rollout
 from drake_prepush.scenario import Scenario
@@ -36,7 +37,7 @@ def make_plan(scenario: Scenario, start, goal, *, method: str, solver: str, stat
             raise PlanError(f"make_plan: pusher index {index} is not in 0..{len(scenario.pushers) - 1}")
     for n, duration in enumerate(durations):
         if not duration > 0:
-            raise PlanError(f"make_plan: durations[{n}] = {duration!r}: expected a positive number of seconds")
+            raise PlanError(f"make_plan: durations[{n}] = {quote(duration)}: expected a positive number of seconds")
     states = rollout(start, twists, durations)
     segments = [{
         "pusher": pushers[n],

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.plan.model import require_grasp
 from drake_prepush.scenario import Scenario, check_pose
 
@@ -37,5 +38,5 @@ def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goa
     require_grasp(scenario, goal, goal_name)
     steps = scenario.problem.num_steps if steps is None else steps
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise InputError(f"{steps_name} = {steps!r}: expected an integer N >= 1")
+        raise InputError(f"{steps_name} = {quote(steps)}: expected an integer N >= 1")
     return Problem(scenario, start, goal, int(steps))

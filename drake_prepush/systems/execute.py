@@ -47,6 +47,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
 from drake_prepush import geometry
+from drake_prepush.files import quote
 from drake_prepush.systems import correction
 from drake_prepush.systems.correction import Corrections
 from drake_prepush.errors import PrepushError
@@ -97,7 +98,7 @@ class ExecutionConfig:
         for name, value, expected in (("mode", self.mode, MODES), ("last_target", self.last_target, LAST_TARGETS),
                                       ("corrections.cone", self.corrections.cone, correction.CONES)):
             if value not in expected:
-                raise ExecutionConfigError(f"{name} = {value!r}: expected " + " or ".join(map(repr, expected)))
+                raise ExecutionConfigError(f"{name} = {quote(value)}: expected " + " or ".join(map(repr, expected)))
 
 
 def _state_pose(state, y_offset: float = 0.0) -> RigidTransform:

@@ -64,6 +64,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
 
 from drake_prepush.errors import PrepushError
+from drake_prepush.files import quote
 from drake_prepush.scenario import Scenario
 from drake_prepush.systems import models, panda
 
@@ -290,7 +291,7 @@ def build_station(scenario: Scenario, config: StationConfig | None = None,
                 pad_ids.append(plant.RegisterCollisionGeometry(
                     body, RigidTransform(centre), Sphere(radius), f"{side}_pad_sphere{k}", props))
         else:
-            raise ValueError(f"pad_contact = {config.pad_contact!r}: expected 'hydroelastic' or 'spheres'")
+            raise ValueError(f"pad_contact = {quote(config.pad_contact)}: expected 'hydroelastic' or 'spheres'")
     hand = plant.GetFrameByName("panda_hand", panda_instance)
     pad_frame = plant.AddFrame(FixedOffsetFrame("pad_centre", hand, RigidTransform([0, 0, pads.pad_centre_z_m])))
 
