@@ -24,7 +24,9 @@ def test_list_has_every_bundled_scenario_with_its_description(capsys):
 def test_copy_to_makes_a_loadable_scenario_and_refuses_to_overwrite(tmp_path, capsys):
     target = tmp_path / "mine.yaml"
     assert main(["scenarios", "t_shape", "--copy-to", str(target)]) == 0
-    assert load_scenario(target).to_dict() == load_scenario("t_shape").to_dict()
+    copied, bundled = load_scenario(target).to_dict(), load_scenario("t_shape").to_dict()
+    assert copied.pop("name") == "mine" and bundled.pop("name") == "t_shape"   # its own name: see check
+    assert copied == bundled
     target.write_text("# edited\n" + target.read_text())
     edited = target.read_text()
     capsys.readouterr()
@@ -33,7 +35,11 @@ def test_copy_to_makes_a_loadable_scenario_and_refuses_to_overwrite(tmp_path, ca
     assert len(err.splitlines()) == 1 and "--force" in err and str(target) in err
     assert target.read_text() == edited
     assert main(["scenarios", "square", "--copy-to", str(target), "--force"]) == 0
-    assert load_scenario(target).name == "square"
+    assert load_scenario(target).name == "mine"
+    assert main(["scenarios", "square", "--copy-to", str(tmp_path / "square.yaml")]) == 0
+    assert load_scenario(tmp_path / "square.yaml").name == "square_copy"
+    assert main(["scenarios", "square", "--copy-to", str(tmp_path / "my plate.yaml")]) == 0
+    assert load_scenario(tmp_path / "my plate.yaml").name == "my plate"
 
 
 @pytest.mark.parametrize("args, message", [

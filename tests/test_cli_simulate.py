@@ -73,3 +73,32 @@ def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, short_plan):
             run.kill()
     assert run.returncode == 0 and "success at eps = 6e-03: yes" in out
     assert out.count("meshcat: http://") == 1
+
+
+class _Built(Exception):
+    """Raised in place of building the station: the run got past every check."""
+
+
+def test_simulate_refuses_a_plan_that_check_rejects_unless_forced(tmp_path, short_plan, capsys, monkeypatch):
+    from drake_prepush.systems import station
+
+    def built(*args, **kwargs):
+        raise _Built()
+
+    monkeypatch.setattr(station, "build_station", built)
+    plan = json.loads(short_plan.read_text())
+    plan["segments"][0]["pusher_name"] = "ceiling"            # contradicts its index (the floor)
+    path = tmp_path / "tampered.json"
+    path.write_text(json.dumps(plan))
+    capsys.readouterr()
+    assert main(["simulate", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("prepush simulate: error: ") and "--force" in err[0]
+    assert "prepush check rejects this plan" in err[0] and "pusher_name = 'ceiling'" in err[0]
+    with pytest.raises(_Built):                                 # --force: on to the simulation, reported
+        main(["simulate", str(path), "--force"])
+    err = capsys.readouterr().err
+    assert "warning: --force: simulating a plan that prepush check rejects: segments[0].pusher_name" in err
+    with pytest.raises(_Built):                                 # the untouched plan passes the check
+        main(["simulate", str(short_plan)])
+    assert "warning" not in capsys.readouterr().err

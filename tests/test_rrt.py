@@ -260,3 +260,24 @@ def test_cli_bad_parameters_exit_2(tmp_path, capsys, option, value):
     code, path = _cli_plan(tmp_path, "bad.json", option, value)
     assert code == 2 and not path.exists()
     assert option in capsys.readouterr().err
+
+
+def test_an_edge_faster_than_the_speed_limit_takes_longer(square):
+    # A scenario of its own with a 5 mm/s limit: 1 s edges of step 0.01 m would be twice as fast. The plan
+    # keeps the nodes (the same displacements) and stretches those edges so every twist meets the limit.
+    import dataclasses
+
+    from drake_prepush.plan import peak_speeds
+
+    slow = square.with_changes(name="slow_square",
+                               problem=dataclasses.replace(square.problem, speed_limit_mps=0.005))
+    plan, info = plan_rrt(slow, (0.0, 0.0, 0.0), (-0.03, -0.02, 0.1), budget_s=GENEROUS_BUDGET_S, step=0.01,
+                          goal_bias=0.5, seed=1, max_nodes=NODES)
+    tree = info["tree"]
+    assert len(plan["segments"]) >= 2, "the fixture must keep some edges"
+    twists = np.array([s["twist"] for s in plan["segments"]])
+    durations = np.array([s["duration_s"] for s in plan["segments"]])
+    assert np.all(peak_speeds(slow, twists) <= 0.005 * (1 + 1e-12))
+    assert np.all(durations > 1.5 * EDGE_DURATION_S)
+    np.testing.assert_allclose(plan["states"], tree.states[tree.path_to(tree.best_index)], atol=1e-12)
+    assert check_plan(plan).ok, check_plan(plan).failures

@@ -3,8 +3,10 @@
 Without NAME it prints one line per bundled scenario: its name, the object
 (size, convex or not, mass), its pushers and its one-line description (the
 YAML's `description:` field). With NAME and --copy-to it copies that
-scenario's YAML file, comments included, to FILE; every command then takes
-FILE in place of a scenario name. An existing FILE is kept unless --force.
+scenario's YAML file, comments included, to FILE, named after FILE (a plan
+that names a bundled scenario is checked against the bundled file, so an
+edited copy needs a name of its own); every command then takes FILE in place
+of a scenario name. An existing FILE is kept unless --force.
 
 Examples:
   prepush scenarios
@@ -16,6 +18,8 @@ Exit codes: 0 done; 2 an unknown name, or FILE exists without --force.
 
 from __future__ import annotations
 
+import json
+import re
 import sys
 
 from drake_prepush.errors import InputError
@@ -44,12 +48,24 @@ def _bundled_file(name: str):
     return models_dir() / "scenarios" / f"{name}.yaml"
 
 
+def own_name(name: str, path) -> str:
+    """The copy's scenario name: the file's stem (or STEM_copy where that is a bundled name), as YAML."""
+    from drake_prepush.scenario import bundled_scenarios
+
+    stem = path.stem or f"{name}_copy"
+    if stem in bundled_scenarios():
+        stem = f"{stem}_copy"
+    return stem if re.fullmatch(r"[A-Za-z][A-Za-z0-9_.-]*", stem) else json.dumps(stem)
+
+
 def copy_scenario(name: str, target: str, force: bool) -> None:
     """Copies the bundled YAML text of `name` to `target` (refusing to overwrite unless force)."""
     from pathlib import Path
 
     text = _bundled_file(name).read_text()
     path = Path(target)
+    text = re.sub(r"^name: .*$", lambda _: f"name: {own_name(name, path)}   # a copy of {name}: a plan naming a "
+                  "bundled scenario is checked against the bundled file", text, count=1, flags=re.M)
     if path.is_dir():
         raise InputError(f"--copy-to {target!r}: is a folder; expected a file name such as {name}.yaml")
     if path.exists() and not force:

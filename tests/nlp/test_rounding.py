@@ -76,3 +76,20 @@ def test_single_pusher_fallback_avoids_a_needless_switch(square):
     assert [s["pusher"] for s in with_constants["segments"]] == [2, 2, 2]
     assert switch_count([s["pusher"] for s in without["segments"]]) >= 1
     assert check_plan(with_constants).ok
+
+
+def test_rounded_twists_are_clipped_to_the_scenario_speed_limit(square):
+    # The solver holds speed <= limit to its tolerance only; the rebuilt twist keeps its direction and
+    # meets the limit exactly as check tests it; a negative speed (a relaxed bound) is no push at all.
+    from drake_prepush.plan import peak_speeds
+
+    limit = square.problem.speed_limit_mps
+    lam = np.array([[0.2, 0.3, 0.3, 0.2]] * 3)
+    speeds = np.array([1.5 * limit, limit * (1 + 1e-7), -1e-9])
+    twists, states = nlp.rounded_rollout(square, [0.01, 0.0, 0.0], [0, 0, 0], lam, speeds, np.full(3, 0.1))
+    peaks = peak_speeds(square, twists)
+    assert np.all(peaks[:2] <= limit) and peaks[0] == pytest.approx(limit, rel=1e-12)
+    assert np.array_equal(twists[2], np.zeros(3))
+    direction = mechanics.exact_cone_twists(square, 0, np.array([0.01, 0.0]), lam[0] / lam[0].sum())[0]
+    np.testing.assert_allclose(twists[0] / np.linalg.norm(twists[0]), direction / np.linalg.norm(direction),
+                               rtol=1e-12)
