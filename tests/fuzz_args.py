@@ -48,7 +48,7 @@ PLAN_BAD = [
 CONES_BAD = [["--pad", "nan,0"], ["--pad", "1,1"], ["--pad", "0"], ["--pad", "a,b"], ["--pad", "1e400,0"],
              ["--pusher", "nope"], ["--pusher", ""], ["--scenario", "{dir}"], ["--scenario", "zzz"],
              ["--pad", "0.045,0"], ["--json", "--pad", ",,"]]
-COMPARE_BAD = [["--instances", "0"], ["--instances", "-1"], ["--steps", "0"], ["--steps", "100"], ["--seed", "-1"],
+COMPARE_BAD = [["--instances", "0"], ["--instances", "-1"], ["--instances", "10001"], ["--scip-time", "1e9"], ["--steps", "0"], ["--steps", "100"], ["--seed", "-1"],
                ["--scip-time", "nan"], ["--bnb-time", "-1"], ["--bnb-time", "inf"], ["--scip-time", "0"],
                ["--scenario", "{dir}"], ["--instances", "abc"]]
 EXPERIMENT_BAD = [["nope"], ["budget", "--workers", "0"], ["budget", "--seed", "-1"], ["all", "--workers", "-2"],
@@ -72,8 +72,8 @@ def _case(category, index, argv, **kwargs) -> Case:
                 **kwargs)
 
 
-def bad_argument_cases(rng: random.Random) -> list[Case]:
-    cases = [_case("bad-argument", i, ["plan", *group]) for i, group in enumerate(PLAN_BAD)]
+def bad_argument_cases(rng: random.Random, combinations_only: bool = False) -> list[Case]:
+    cases = [] if combinations_only else [_case("bad-argument", i, ["plan", *group]) for i, group in enumerate(PLAN_BAD)]
     for i in range(60):
         groups = rng.sample(PLAN_BAD, rng.randint(2, 3))
         ok = rng.choice([[], ["--scenario", "t_shape"], ["--scenario", "l_shape"], ["--out", "{dir}/p.json"]])
@@ -81,6 +81,8 @@ def bad_argument_cases(rng: random.Random) -> list[Case]:
         for group in groups:
             argv += group
         cases.append(_case("bad-argument", 100 + i, argv))
+    if combinations_only:
+        return cases + long_value_cases(rng)
     cases += [_case("bad-argument", 200 + i, ["cones", *group]) for i, group in enumerate(CONES_BAD)]
     cases += [_case("bad-argument", 300 + i, ["compare", *group]) for i, group in enumerate(COMPARE_BAD)]
     cases += [_case("bad-argument", 400 + i, ["experiment", *group]) for i, group in enumerate(EXPERIMENT_BAD)]
@@ -120,6 +122,28 @@ def output_path_cases(rng: random.Random) -> list[Case]:
     return cases
 
 
-def argument_cases() -> list[Case]:
-    rng = random.Random(SEED + 2)
-    return bad_argument_cases(rng) + output_path_cases(rng)
+# Options whose value argparse converts or chooses (its own messages) and ones the commands check.
+LONG_VALUE_OPTIONS = [("plan", "--seed"), ("plan", "--steps"), ("plan", "--method"), ("plan", "--solver"),
+                      ("plan", "--budget"), ("plan", "--start"), ("plan", "--scenario"), ("cones", "--pad"),
+                      ("cones", "--pusher"), ("compare", "--instances"), ("simulate", "--time-step"),
+                      ("simulate", "--mode"), ("experiment", "--workers"), ("check", "--quiet")]
+
+
+def long_value_cases(rng: random.Random, count: int = 20) -> list[Case]:
+    """Values of hundreds to thousands of characters: the error line quotes at most a few hundred."""
+    cases = []
+    for i in range(count):
+        command, option = rng.choice(LONG_VALUE_OPTIONS)
+        value = rng.choice(["9", "x", "-", "1,", "\u00e9", "'", " "]) * rng.choice([300, 1000, 5000])
+        argv = {"simulate": ["simulate", "{dir}/plan.json"], "experiment": ["experiment", "budget"],
+                "check": ["check", "{dir}/plan.json"]}.get(command, [command])
+        cases.append(_case("long-value", i, [*argv, option, value]))
+    return cases
+
+
+def argument_cases(seed: int = SEED, family: str = "") -> list[Case]:
+    """Every argument case; a second `family` (another seed) draws only the random combinations afresh."""
+    rng = random.Random(seed + 2)
+    if family:
+        return bad_argument_cases(rng, combinations_only=True)
+    return bad_argument_cases(rng) + output_path_cases(rng) + long_value_cases(rng)

@@ -6,7 +6,8 @@ expected:
 
 * "error": exit code 2 and one clear stderr line "prepush CMD: error: ..." (argparse: last line);
 * "reject": exit code 1 or 2 (a tampered plan `check` must not pass);
-* "clean": no traceback and no hang, any documented exit code (inputs that later work makes valid).
+* "clean": no traceback and no hang, any documented exit code (inputs that later work makes valid);
+* "pass": exit code 0 (a plan edited in ways that keep it valid: a checker refusing everything fails).
 
 Scenario files go through `prepush cones` (it loads and validates, then computes four cones: no
 solve). Plan files are in tests/fuzz_plans.py.
@@ -15,6 +16,7 @@ solve). Plan files are in tests/fuzz_plans.py.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import random
 from dataclasses import dataclass, field
@@ -26,6 +28,7 @@ import yaml
 from drake_prepush.scenario import load_scenario, models_dir
 
 SEED = 20261217
+SECOND_SEED = 20270311   # the second seed family: the same generators, new draws (tests/test_fuzz.py)
 RAW = "__RAW__"          # placeholder replaced by raw text after dumping
 
 
@@ -34,7 +37,7 @@ class Case:
     id: str
     category: str
     argv: tuple
-    expect: str = "error"                       # "error", "reject" or "clean"
+    expect: str = "error"                       # "error", "reject", "clean" or "pass"
     make: Callable[[], dict] = field(default=dict, compare=False)   # () -> {file name: bytes}
     xfail: str | None = None                    # reason: strict xfail until the named work lands
     slow: bool = False
@@ -340,8 +343,33 @@ def syntax_cases(rng: random.Random) -> list[Case]:
     return [scenario_case("yaml-syntax", i, lambda t=t: t) for i, t in enumerate(texts)]
 
 
-def scenario_cases() -> list[Case]:
-    rng = random.Random(SEED)
+def scenario_cases(seed: int = SEED, family: str = "") -> list[Case]:
+    """Every scenario case; a second `family` (another seed) draws only the groups that use the seed."""
+    rng = random.Random(seed)
     groups = [non_utf8_cases, huge_file_cases, alias_bomb_cases, deep_nesting_cases, huge_int_cases,
               nan_cases, missing_field_cases, wrong_type_cases, bad_polygon_cases, semantic_cases, syntax_cases]
+    if family:
+        groups = [alias_bomb_cases, deep_nesting_cases, huge_int_cases, nan_cases, wrong_type_cases, syntax_cases,
+                  random_value_cases]
     return [case for group in groups for case in group(rng)]
+
+
+def in_family(cases: list[Case], family: str) -> list[Case]:
+    """The cases with ids of their own (`family` in front), for a second seed family."""
+    return [dataclasses.replace(case, id=f"{family}{case.id}") for case in cases] if family else cases
+
+
+HOSTILE_VALUES = [".nan", "-.inf", "1.0e+400", "9" * 400, "-" + "9" * 5000, "'" + "x" * 5000 + "'", "[]", "{}", "''",
+                  "!!binary aGVsbG8=", "'\u00e9\u00e9'", "\"\\ud800\"", "0x1F", "0o17", "1_000", "+.5", "~", "null",
+                  "yes", "'1e-3'", "[1, [2, [3]]]", "-0.0", "1e-320", "5e-324", "1.7976931348623157e308"]
+
+
+def random_value_cases(rng: random.Random, count: int = 30) -> list[Case]:
+    """A random field of the square set to a random hostile value: no traceback, one clean line or a load."""
+    cases = []
+    for i in range(count):
+        path = rng.choice(ANY_FIELDS + ["extra_key", "object.pieces", "problem.speed_limit_mps"])
+        value = rng.choice(HOSTILE_VALUES)
+        cases.append(scenario_case("random-value", i, lambda p=path, v=value: scenario_yaml(with_value(p, RAW), v),
+                                   expect="clean"))
+    return cases

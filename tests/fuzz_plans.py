@@ -18,8 +18,6 @@ from drake_prepush.plan import make_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 from tests.fuzz_inputs import RAW, SEED, Case, bomb_text, set_path, del_path
 
-CHECKER_XFAIL = None
-
 
 def _push(scenario, pusher: int, state, weights, speed=0.001):
     return speed * mechanics.exact_cone_twists(scenario, pusher, np.asarray(state)[:2], np.asarray(weights))[0]
@@ -190,12 +188,12 @@ def _rollout_again(plan: dict) -> None:
 
 
 def checker_cases(rng: random.Random) -> list[Case]:
-    """Edits only the checker rework detects (strict xfail until it lands)."""
+    """Edits the checker detects by re-deriving the scenario (bundled file, pusher names, simulate's check)."""
     cases = []
 
     def add(plan, command="check", extra=()):
         cases.append(plan_case("plan-tampered", 100 + len(cases), lambda p=plan: plan_bytes(p), expect="reject",
-                               command=command, xfail=CHECKER_XFAIL, extra=extra))
+                               command=command, extra=extra))
 
     for epsilon in (1.0, 0.01):            # the goal misses by ~5 mm: a loosened epsilon "reaches"
         plan = base_plan()
@@ -238,6 +236,102 @@ def _friction_plan(friction: float) -> dict:
                      pushers=[0], twists=[twist], durations=[0.5])
 
 
-def plan_cases() -> list[Case]:
-    rng = random.Random(SEED + 1)
-    return file_cases(rng, "check") + file_cases(rng, "simulate") + tampered_cases(rng) + checker_cases(rng)
+# Numbers of the embedded scenario copy: any change beyond rounding is a difference from the bundled file.
+SCENARIO_NUMBERS = ["gravity_mps2", "object.mass_kg", "object.thickness_m", "object.center_of_mass.0",
+                    "object.vertices.1.0", "object.pieces.0.2.1", "grasp.friction_budget_N", "grasp.finger_friction",
+                    "grasp.pad_radius_m", "grasp.pressure_constant", "pushers.0.friction", "pushers.2.friction",
+                    "pushers.1.normal.0", "pushers.3.contacts.0.1", "problem.start.1", "problem.goal.2",
+                    "problem.epsilon", "problem.theta_limit_rad", "problem.speed_limit_mps", "problem.horizon_s",
+                    "weights.lambda_s", "weights.lambda_theta", "weights.lambda_p", "weights.lambda_e",
+                    "weights.lambda_kl", "weights.sigmoid_alpha"]
+
+
+def _get(data, path: str):
+    for part in path.split("."):
+        data = data[int(part)] if part.isdigit() else data[part]
+    return data
+
+
+def _nudged(value: float, rng: random.Random) -> float:
+    """value changed by a random relative 1e-6 .. 1 (an absolute 1e-6 .. 1e-2 for a zero)."""
+    if value == 0:
+        return rng.choice([-1, 1]) * 10 ** rng.uniform(-6, -2)
+    return value * (1 + rng.choice([-1, 1]) * 10 ** rng.uniform(-6, -0.5))
+
+
+def _peak(plan: dict) -> float:
+    from drake_prepush.plan import peak_speeds
+    return float(np.max(peak_speeds(_scenario_of(plan), [s["twist"] for s in plan["segments"]])))
+
+
+def _speed_scaled(plan: dict, factor: float) -> dict:
+    """The same rollout at `factor` times the speed (twists times factor, durations divided by it)."""
+    for segment in plan["segments"]:
+        segment["twist"] = [factor * v for v in segment["twist"]]
+        segment["duration_s"] = segment["duration_s"] / factor
+    return plan
+
+
+def mutation_cases(rng: random.Random, count: int = 40) -> list[Case]:
+    """Random tampering that every checked quantity must catch (reject), and random edits that keep the
+    plan valid (pass: exit 0), so that a checker refusing everything fails too."""
+    cases = []
+
+    def add(plan, expect="reject"):
+        cases.append(plan_case(f"plan-mutated-{expect}", len(cases), lambda p=plan: plan_bytes(p), expect=expect))
+
+    limit = load_scenario("square").problem.speed_limit_mps
+    bundled = [name for name in ("t_shape", "l_shape", "sim_square", "sim_t_shape", "c_shape")]
+    for _ in range(count):
+        plan, kind = base_plan(), rng.randrange(8)
+        if kind == 0:                                   # the embedded copy differs from the bundled file
+            path = rng.choice(SCENARIO_NUMBERS)
+            set_path(plan["scenario"], path, _nudged(_get(plan["scenario"], path), rng))
+        elif kind == 1:                                 # a stored state off the rollout
+            plan["states"][rng.randrange(1, 3)][rng.randrange(3)] += rng.choice([-1, 1]) * 10 ** rng.uniform(-8, -3)
+        elif kind == 2:                                 # a pusher name contradicting its index
+            segment = plan["segments"][rng.randrange(2)]
+            names = [p["name"] for p in plan["scenario"]["pushers"] if p["name"] != segment["pusher_name"]]
+            segment["pusher_name"] = rng.choice(names)
+        elif kind == 3:                                 # faster than the speed limit, the same rollout
+            _speed_scaled(plan, limit / _peak(plan) * rng.uniform(1.001, 5))
+        elif kind == 4:                                 # a goal missed, with a plan epsilon that "reaches" it
+            plan["goal"][rng.randrange(2)] += rng.choice([-1, 1]) * rng.uniform(2e-4, 5e-3)
+            plan["epsilon"] = rng.uniform(1.0, 100.0) * _scenario_of(plan).weights.goal_distance(
+                plan["states"][-1], plan["goal"])
+            plan["goal_distance"] = _scenario_of(plan).weights.goal_distance(plan["states"][-1], plan["goal"])
+        elif kind == 5:                                 # a weight of the plan's own
+            key = rng.choice(sorted(plan["weights"]))
+            plan["weights"][key] = _nudged(plan["weights"][key], rng)
+        elif kind == 6:                                 # another bundled scenario's name on the square
+            plan["scenario"]["name"] = rng.choice(bundled)
+        else:                                           # reached or goal_distance that the rollout denies
+            if rng.random() < 0.5:
+                plan = base_plan(False)
+                plan["reached"] = True
+            else:
+                plan["goal_distance"] += 10 ** rng.uniform(-7, -2)
+        add(plan)
+    for _ in range(count // 4):
+        plan, kind = base_plan(), rng.randrange(3)
+        if kind == 0:                                   # slower: the same pushes, still stable, still within limits
+            _speed_scaled(plan, rng.uniform(0.05, 1.0))
+        elif kind == 1:                                 # not bundled: the copy is trusted
+            plan["scenario"]["name"] = f"my_square_{rng.randrange(1000)}"
+        else:                                           # text only, or rounding-sized noise
+            if rng.random() < 0.5:
+                plan["scenario"]["description"] = "".join(rng.choice("abc xyz") for _ in range(rng.randrange(300)))
+            else:
+                path = rng.choice(SCENARIO_NUMBERS[:4] + SCENARIO_NUMBERS[6:12])
+                set_path(plan["scenario"], path, _get(plan["scenario"], path) * (1 + rng.uniform(-1e-12, 1e-12)))
+        add(plan, expect="pass")
+    return cases
+
+
+def plan_cases(seed: int = SEED, family: str = "") -> list[Case]:
+    """Every plan case; a second `family` (another seed) draws only the random groups afresh."""
+    rng = random.Random(seed + 1)
+    if family:
+        return file_cases(rng, "check") + tampered_cases(rng) + mutation_cases(rng)
+    return (file_cases(rng, "check") + file_cases(rng, "simulate") + tampered_cases(rng) + checker_cases(rng)
+            + mutation_cases(rng))

@@ -19,7 +19,7 @@ import pytest
 
 from drake_prepush import cli
 from tests.fuzz_args import argument_cases
-from tests.fuzz_inputs import scenario_cases
+from tests.fuzz_inputs import SECOND_SEED, in_family, scenario_cases
 from tests.fuzz_plans import plan_cases
 
 TIME_LIMIT_S = 20
@@ -84,13 +84,21 @@ def _params(cases):
 
 
 CASES = scenario_cases() + argument_cases() + plan_cases()
+# The second seed family: the same generators with another seed, so the checks meet draws they were
+# never run against while being written (ids start with "s2-").
+SECOND = "s2-"
+CASES += in_family(scenario_cases(SECOND_SEED, SECOND) + argument_cases(SECOND_SEED, SECOND)
+                   + plan_cases(SECOND_SEED, SECOND), SECOND)
 
 
 def test_the_suite_has_400_cases_and_every_category():
     categories = {case.category for case in CASES}
     assert len(CASES) >= 400, len(CASES)
+    assert len({case.id for case in CASES}) == len(CASES), "case ids must be unique"
+    assert sum(case.id.startswith(SECOND) for case in CASES) >= 200
     for required in ("non-utf8", "huge", "alias-bomb", "deep-nesting", "huge-int", "nan-inf", "missing",
-                     "wrong-type", "bad-polygon", "output-path", "bad-argument", "plan-tampered"):
+                     "wrong-type", "bad-polygon", "output-path", "bad-argument", "plan-tampered", "long-value",
+                     "random-value", "plan-mutated-reject", "plan-mutated-pass"):
         assert required in categories, required
 
 
@@ -126,5 +134,7 @@ def test_hostile_input(case, tmp_path, capsys, no_work):
         assert len(lines[-1]) <= LONGEST_LINE, f"{len(lines[-1])} characters: {lines[-1][:300]}..."
     elif case.expect == "reject":
         assert code == 1, f"a tampered plan was accepted (exit {code}): {out[-500:]}"
+    elif case.expect == "pass":
+        assert code == 0, f"a valid plan was refused (exit {code}): {out[-500:]} {err[-300:]}"
     else:
         assert code in (0, 1), f"exit {code}; stderr {err[-300:]!r}"

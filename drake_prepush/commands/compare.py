@@ -32,7 +32,7 @@ import json
 import math
 from pathlib import Path
 
-from drake_prepush.commands.options import parse_steps, require_seed
+from drake_prepush.commands.options import MAX_BUDGET_S, MAX_INSTANCES, parse_steps, require_count, require_seed
 from drake_prepush.errors import InputError
 
 COLUMNS = [
@@ -137,13 +137,12 @@ def run(args) -> int:
     from drake_prepush.minlp import scip
     from drake_prepush.scenario import load_scenario
 
-    if args.instances < 1:
-        raise InputError(f"--instances {args.instances}: expected an integer K >= 1")
+    require_count(args.instances, "--instances", 1, MAX_INSTANCES)
     parse_steps(args.steps)
     require_seed(args.seed)
     for name, value in (("--scip-time", args.scip_time), ("--bnb-time", args.bnb_time)):
-        if not (math.isfinite(value) and value > 0):
-            raise InputError(f"{name} {value!r}: expected a positive, finite number of seconds")
+        if not (math.isfinite(value) and 0 < value <= MAX_BUDGET_S):
+            raise InputError(f"{name} {value!r}: expected a positive number of seconds, at most {MAX_BUDGET_S:g}")
     scenario = load_scenario(args.scenario)
     use_scip = scip.available() and not args.no_scip
     out = files.check_folder(args.out, "--out")

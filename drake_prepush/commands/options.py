@@ -27,6 +27,7 @@ MAX_BUDGET_S = 24 * 3600.0    # a time budget beyond a day is a typo, not a plan
 MAX_REPEATS = 100             # restarts, polishes: each is a full NLP solve
 MAX_ITERATIONS = 100_000      # major iterations of one solve
 MAX_NODES = 10_000_000        # RRT tree nodes
+MAX_INSTANCES = 10_000        # compare instances: each solves the MINLP (up to --bnb-time + --scip-time)
 
 
 @dataclass(frozen=True)

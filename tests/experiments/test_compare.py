@@ -64,7 +64,7 @@ def test_command_writes_csv_and_table(tmp_path, capsys):
 
 def test_command_rejects_bad_input(capsys):
     assert main(["compare", "--instances", "0"]) == 2
-    assert "--instances 0: expected an integer K >= 1" in capsys.readouterr().err
+    assert "--instances 0: expected an integer >= 1" in capsys.readouterr().err
     assert main(["compare", "--scip-time", "-1"]) == 2
 
 
