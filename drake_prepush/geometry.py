@@ -284,6 +284,22 @@ class Region:
         """(x_min, z_min, x_max, z_max) in m."""
         return np.concatenate([self.polygon.min(axis=0), self.polygon.max(axis=0)])
 
+    def miss(self, xz) -> str:
+        """Where a point off the region is: its distance outside and the region's nearest point.
+
+        The region's real outline is used, not its bounding box (which, on a T or an L, holds points
+        that are off the object).
+        """
+        polygon = np.asarray(self.polygon, dtype=float)
+        point = np.asarray(xz, dtype=float)[:2]
+        a, b = polygon, np.roll(polygon, -1, axis=0)
+        t = np.clip(np.einsum("ej,ej->e", point - a, b - a) / np.einsum("ej,ej->e", b - a, b - a), 0.0, 1.0)
+        closest = a + t[:, None] * (b - a)
+        gaps = np.linalg.norm(closest - point, axis=1)
+        nearest = closest[int(np.argmin(gaps))]
+        return (f"it is {gaps.min() * 1e3:.3g} mm outside the pad region; the nearest point of the region is "
+                f"({nearest[0]:.4g}, {nearest[1]:.4g}) m")
+
     def contains(self, points, tol: float = 1e-12) -> np.ndarray:
         """(P,) bool: is each point (m) in the closed region, within tol m?"""
         p = np.atleast_2d(np.asarray(points, dtype=float))[:, :2]

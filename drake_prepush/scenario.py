@@ -52,7 +52,6 @@ from typing import Any
 
 import numpy as np
 
-
 from drake_prepush import files, geometry, polygons
 from drake_prepush.errors import PrepushError, ScenarioError
 from drake_prepush.validation import check_pieces_cover
@@ -67,9 +66,7 @@ MAX_STEPS = 60
 # (the limit surface's (r e)^-2, squared wrenches) then stay far from float overflow and underflow.
 MAGNITUDE = (1e-12, 1e12)
 MAX_COORDINATE = 1e3
-# m/s, the default of problem.speed_limit_mps: the largest of |x_dot|, |z_dot| and |r e theta_dot| a
-# planner commands (the NLP and the MINLP bound their twists by it, `prepush check` tests every plan
-# against the scenario's limit).
+# m/s, default problem.speed_limit_mps: the planners' bound on |x_dot|, |z_dot|, |r e theta_dot| (check tests it)
 SPEED_LIMIT_MPS = 0.06
 
 
@@ -363,7 +360,6 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     if not isinstance(description, str):
         raise _fail(source, "description", description, "a string")
     gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
-
     o = top.child("object")
     vertices = _simple_polygon(source, "object.vertices", o.raw("vertices"))
     mass = o.number("mass_kg", positive=True, unit="kg")
@@ -430,31 +426,12 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         speed_limit_mps=pr.number("speed_limit_mps", SPEED_LIMIT_MPS, positive=True, unit="m/s"),
     )
 
-    weights = _weights(source, top)
-
     return Scenario(
         name=name, description=description, gravity_mps2=gravity,
         object=ObjectSpec(vertices=_frozen_array(vertices), mass_kg=mass, thickness_m=thickness,
                           center_of_mass=_frozen_array(com),
                           pieces=tuple(_frozen_array(p) for p in pieces)),
-        grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=weights, source=source)
-
-
-def region_miss(region: "geometry.Region", xz) -> str:
-    """Where a point off the pad region is: its distance outside and the region's nearest point.
-
-    The region's real outline is used, not its bounding box (which, on a T or an L, holds points
-    that are off the object).
-    """
-    polygon = np.asarray(region.polygon, dtype=float)
-    point = np.asarray(xz, dtype=float)[:2]
-    a, b = polygon, np.roll(polygon, -1, axis=0)
-    t = np.clip(np.einsum("ej,ej->e", point - a, b - a) / np.einsum("ej,ej->e", b - a, b - a), 0.0, 1.0)
-    closest = a + t[:, None] * (b - a)
-    gaps = np.linalg.norm(closest - point, axis=1)
-    nearest = closest[int(np.argmin(gaps))]
-    return (f"it is {gaps.min() * 1e3:.3g} mm outside the pad region; the nearest point of the region is "
-            f"({nearest[0]:.4g}, {nearest[1]:.4g}) m")
+        grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=_weights(source, top), source=source)
 
 
 def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -> None:
@@ -464,7 +441,7 @@ def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -
         raise ScenarioError(f"{what} = {pose.tolist()}: expected 3 finite numbers (x m, z m, theta rad)")
     if not region.contains(pose[None, :2])[0]:
         raise ScenarioError(f"{what} = {pose.tolist()}: the pad centre (x, z) must lie on the object, inset by "
-                            f"the pad radius; {region_miss(region, pose[:2])}")
+                            f"the pad radius; {region.miss(pose[:2])}")
     if abs(pose[2]) > theta_limit:
         raise ScenarioError(f"{what} = {pose.tolist()}: expected |theta| <= {theta_limit} rad")
 

@@ -72,10 +72,9 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     pad = parse_numbers(args.pad, 2, "--pad", "x, z in m")
     if not scenario.pad_region.contains(pad[None, :])[0]:
-        from drake_prepush.scenario import region_miss
         raise InputError(
             f"--pad {files.quote(args.pad)}: the pad centre must lie on the object inset by the pad radius "
-            f"{scenario.grasp.pad_radius_m} m; {region_miss(scenario.pad_region, pad)}")
+            f"{scenario.grasp.pad_radius_m} m; {scenario.pad_region.miss(pad)}")
     report = cone_report(scenario, pad, args.pusher)
     if args.json:
         print(json.dumps(report, indent=2))
