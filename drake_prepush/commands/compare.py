@@ -32,7 +32,8 @@ import json
 import math
 from pathlib import Path
 
-from drake_prepush.commands.options import MAX_BUDGET_S, MAX_INSTANCES, parse_steps, require_count, require_seed
+from drake_prepush.commands.options import (
+    MAX_BUDGET_S, MAX_INSTANCES, parse_steps, quote, require_count, require_seed)
 from drake_prepush.errors import InputError
 
 COLUMNS = [
@@ -142,7 +143,8 @@ def run(args) -> int:
     require_seed(args.seed)
     for name, value in (("--scip-time", args.scip_time), ("--bnb-time", args.bnb_time)):
         if not (math.isfinite(value) and 0 < value <= MAX_BUDGET_S):
-            raise InputError(f"{name} {value!r}: expected a positive number of seconds, at most {MAX_BUDGET_S:g}")
+            raise InputError(f"{name} {quote(value)}: expected a positive number of seconds, "
+                             f"at most {MAX_BUDGET_S:g}")
     scenario = load_scenario(args.scenario)
     use_scip = scip.available() and not args.no_scip
     out = files.check_folder(args.out, "--out")

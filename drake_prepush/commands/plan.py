@@ -128,7 +128,7 @@ def check_arguments(args) -> None:
                         ("--constant-sequences", args.constant_sequences)):
         options.require_count(value, name, 0, options.MAX_REPEATS)
     if not (np.isfinite(args.force_margin) and 0.0 <= args.force_margin < 0.25):
-        raise InputError(f"--force-margin {args.force_margin!r}: expected a fraction of the total edge force "
+        raise InputError(f"--force-margin {options.quote(args.force_margin)}: expected a fraction of the total edge force "
                          "in [0, 0.25)")
     files.check_distinct({"--scenario": args.scenario if str(args.scenario).endswith((".yaml", ".yml")) else None,
                           "--out": args.out, "--plot": args.plot})

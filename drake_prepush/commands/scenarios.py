@@ -22,6 +22,7 @@ import json
 import re
 import sys
 
+from drake_prepush.commands.options import quote
 from drake_prepush.errors import InputError
 
 
@@ -44,7 +45,7 @@ def _bundled_file(name: str):
 
     names = bundled_scenarios()
     if name not in names:
-        raise InputError(f"scenario {name!r}: expected one of {', '.join(names)}")
+        raise InputError(f"scenario {quote(name)}: expected one of {', '.join(names)}")
     return models_dir() / "scenarios" / f"{name}.yaml"
 
 
@@ -67,13 +68,13 @@ def copy_scenario(name: str, target: str, force: bool) -> None:
     text = re.sub(r"^name: .*$", lambda _: f"name: {own_name(name, path)}   # a copy of {name}: a plan naming a "
                   "bundled scenario is checked against the bundled file", text, count=1, flags=re.M)
     if path.is_dir():
-        raise InputError(f"--copy-to {target!r}: is a folder; expected a file name such as {name}.yaml")
+        raise InputError(f"--copy-to {quote(target)}: is a folder; expected a file name such as {name}.yaml")
     if path.exists() and not force:
-        raise InputError(f"--copy-to {target!r}: the file exists; pass --force to overwrite it")
+        raise InputError(f"--copy-to {quote(target)}: the file exists; pass --force to overwrite it")
     try:
         path.write_text(text)
     except OSError as error:
-        raise InputError(f"--copy-to {target!r}: cannot write it ({error.strerror or error})") from None
+        raise InputError(f"--copy-to {quote(target)}: cannot write it ({error.strerror or error})") from None
 
 
 def run(args) -> int:
