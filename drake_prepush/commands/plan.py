@@ -138,6 +138,19 @@ def check_arguments(args) -> None:
         files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
 
 
+def warn_if_posing_as_bundled(scenario) -> None:
+    """A warning (stderr) for a scenario file that takes a bundled scenario's name but differs from it:
+    `prepush check` judges its plans by the bundled file and rejects them."""
+    import sys
+
+    from drake_prepush.plan.file import trusted_scenario
+
+    difference = trusted_scenario({"scenario": scenario.to_dict()}, scenario).difference
+    if difference is not None:
+        print(f"prepush plan: warning: {scenario.source}: {difference}; its plans will fail prepush check",
+              file=sys.stderr)
+
+
 def run(args) -> int:
     options.apply_method_options(args, METHOD_OPTIONS)
     check_arguments(args)
@@ -147,6 +160,7 @@ def run(args) -> int:
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    warn_if_posing_as_bundled(scenario)
     start = None if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
     goal = None if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
     problem = planners.problem(scenario, start, goal, options.parse_steps(args.steps), names=("--start", "--goal", "--steps"))

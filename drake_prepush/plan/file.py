@@ -237,8 +237,8 @@ def trusted_scenario(plan: dict, embedded: Scenario) -> TrustedScenario:
     for field_path, want, got in found:
         return TrustedScenario(bundled, True, (
             f"field 'scenario.{field_path}' = {quote(got, 80)} differs from the bundled scenario "
-            f"{quote(embedded.name)}'s {quote(want, 80)}: a plan naming a bundled scenario is checked against "
-            f"the bundled file (a changed scenario needs a name of its own)"))
+            f"{quote(embedded.name)}, which has {quote(want, 80)}: a plan naming a bundled scenario is checked "
+            f"against the bundled file (a changed scenario needs a name of its own)"))
     return TrustedScenario(bundled, True, None)
 
 

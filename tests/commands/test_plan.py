@@ -108,3 +108,21 @@ def test_force_margin_option_reaches_the_plan_file(tmp_path, capsys):
     assert code == 0, capsys.readouterr().out
     plan = load_plan(out)
     assert plan["force_margin"] == 0.1 and plan["reached"] is True and check_plan(plan).ok
+
+
+def test_a_changed_scenario_file_under_a_bundled_name_is_warned_about(tmp_path, capsys):
+    from drake_prepush.commands.plan import warn_if_posing_as_bundled
+    from drake_prepush.scenario import load_scenario, models_dir
+
+    text = (models_dir() / "scenarios" / "square.yaml").read_text()
+    posing = tmp_path / "posing.yaml"
+    posing.write_text(text.replace("mass_kg: 0.5", "mass_kg: 0.6"))
+    assert "mass_kg: 0.6" in posing.read_text()
+    warn_if_posing_as_bundled(load_scenario(posing))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "field 'scenario.object.mass_kg' = 0.6" in err[0] and "fail prepush check" in err[0]
+    renamed = tmp_path / "mine.yaml"
+    renamed.write_text(posing.read_text().replace("name: square", "name: mine"))
+    warn_if_posing_as_bundled(load_scenario(renamed))
+    warn_if_posing_as_bundled(load_scenario("square"))
+    assert capsys.readouterr().err == ""
