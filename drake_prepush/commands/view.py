@@ -91,7 +91,8 @@ def run(args) -> int:
     scenario = scenario_from_dict(plan["scenario"], source=f"{args.plan} (scenario)")
     meshcat = start_meshcat(args.port, quiet=True)   # the URL is printed once, below
     show_plan(meshcat, plan, scenario, cones=args.cones)
-    print(f"{args.plan}: {scenario.name}, {pushers_line(plan)}; {goal_line(plan)}")
+    verdict = goal_line(plan, distance=report.goal_distance, failures=len(report.failures), epsilon=report.epsilon)
+    print(f"{args.plan}: {scenario.name}, {pushers_line(plan)}; {verdict}")   # the check's verdict, not the file's
     if args.record:
         files.write_atomic(args.record, meshcat.StaticHtml(), "--record")
         print(f"wrote {args.record} (open it in a browser; Open Controls > Animations plays it)")

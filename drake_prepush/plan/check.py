@@ -82,7 +82,7 @@ def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:
                            "copy was trusted (validated as a scenario file)")
     if trusted.difference is not None:
         report.failures.insert(0, trusted.difference)
-        if check_reached and plan["reached"]:
+        if check_reached and plan["reached"] and not any(f.startswith("reached = true") for f in report.failures):
             report.failures.append("reached = true, but the plan's scenario is not the bundled one it names")
     return report
 
