@@ -90,6 +90,7 @@ def test_view_record_writes_the_scene_atomically_and_quietly(tmp_path, plan_with
     plan_path = tmp_path / "plan.json"
     write_plan(plan_with_short_segment, plan_path)
     html = tmp_path / "out" / "view.html"
+    html.parent.mkdir()                     # outputs go to an existing folder (files.check_writable)
     assert main(["view", str(plan_path), "--record", str(html), "--cones"]) == 0
     printed = capfd.readouterr()
     assert "listening" not in printed.err + printed.out and f"wrote {html}" in printed.out
