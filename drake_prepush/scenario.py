@@ -25,7 +25,7 @@ This module is the YAML format's documentation. A scenario file looks like::
       horizon_s: 2.0                   # T; delta = T / N (see drake_prepush.nlp.program)
       epsilon: 1.0e-4                  # goal threshold on d(P_N, P_g)
       theta_limit_rad: 0.5             # |theta| bound of the pad's relative angle
-      speed_limit_mps: 0.06            # optional: bound on each of |x_dot|, |z_dot|, |r e theta_dot|
+      speed_limit_mps: 0.06            # optional, in [1e-6, 10]: bound on |x_dot|, |z_dot|, |r e theta_dot|
     weights:
       lambda_s: 0.9                    # goal distance: lambda_s ||dxz|| + lambda_theta |dtheta|
       lambda_theta: 0.1
@@ -423,7 +423,7 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
         epsilon=pr.number("epsilon", 1e-4, positive=True),
         theta_limit_rad=theta_limit,
-        speed_limit_mps=pr.number("speed_limit_mps", SPEED_LIMIT_MPS, positive=True, unit="m/s"),
+        speed_limit_mps=pr.number("speed_limit_mps", SPEED_LIMIT_MPS, lo=1e-6, hi=10.0, unit="m/s"),
     )
 
     return Scenario(

@@ -313,7 +313,9 @@ def semantic_cases(rng: random.Random) -> list[Case]:
                                        ("problem.theta_limit_rad", -0.5), ("grasp.pad_radius_m", 0.2),
                                        ("problem.start", [0.2, 0.0, 0.0]), ("problem.goal", [0.0, 0.0, 3.0]),
                                        ("grasp.pressure_constant", 2.0), ("object.center_of_mass", [1.0, 0.0]),
-                                       ("pushers.1.name", "floor"), ("pushers.2.normal", [0.0, 0.0])]):
+                                       ("pushers.1.name", "floor"), ("pushers.2.normal", [0.0, 0.0]),
+                                       ("problem.speed_limit_mps", 0.0), ("problem.speed_limit_mps", 1e3),
+                                       ("problem.speed_limit_mps", -0.06), ("problem.speed_limit_mps", "fast")]):
         cases.append(scenario_case("semantic", i, lambda p=path, v=value: scenario_yaml(with_value(p, v))))
     pieces = [piece.tolist() for piece in load_scenario("l_shape").object.pieces]
 

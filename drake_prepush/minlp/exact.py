@@ -90,7 +90,8 @@ def add_state_bounds(program: Program) -> None:
     if not program.options.transcription:
         return
     x0, z0, x1, z1 = program.scenario.pad_region.bounds
-    limit = program.scenario.problem.theta_limit_rad - THETA_MARGIN_RAD
+    full = program.scenario.problem.theta_limit_rad
+    limit = full - min(THETA_MARGIN_RAD, 1e-3 * full)     # a tiny limit keeps most of its range
     states = np.asarray(program.P[1:])
     lower = np.tile([x0, z0, -limit], len(states))
     upper = np.tile([x1, z1, limit], len(states))

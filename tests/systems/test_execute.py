@@ -83,10 +83,15 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
     # Through the command line: exit code 1, a clear line, the log file written.
     path, log = tmp_path / "heavy.json", tmp_path / "heavy.log.json"
     path.write_text(json.dumps(plan))
-    assert main(["simulate", str(path), "--log", str(log)]) == 1
-    assert "simulation diverged" in capsys.readouterr().err
+    capsys.readouterr()
+    assert main(["simulate", str(path), "--log", str(log)]) == 2       # check rejects it: the grasp cannot hold
+    assert "prepush check rejects this plan" in capsys.readouterr().err and not log.exists()
+    assert main(["simulate", str(path), "--log", str(log), "--force"]) == 1
+    err = capsys.readouterr().err
+    assert "simulation diverged" in err and "--force: the plan fails" in err
     written = json.loads(log.read_text())
     assert written["failure"] and len(written["log"]) == len(partial.log)
+    assert any("grasp does not hold" in failure for failure in written["forced_past_check"])
 
 
 @pytest.mark.slow
