@@ -25,6 +25,7 @@ This module is the YAML format's documentation. A scenario file looks like::
       horizon_s: 2.0                   # T; delta = T / N (see drake_prepush.nlp.program)
       epsilon: 1.0e-4                  # goal threshold on d(P_N, P_g)
       theta_limit_rad: 0.5             # |theta| bound of the pad's relative angle
+      speed_limit_mps: 0.06            # optional, in [1e-6, 10]: bound on |x_dot|, |z_dot|, |r e theta_dot|
     weights:
       lambda_s: 0.9                    # goal distance: lambda_s ||dxz|| + lambda_theta |dtheta|
       lambda_theta: 0.1
@@ -51,7 +52,6 @@ from typing import Any
 
 import numpy as np
 
-
 from drake_prepush import files, geometry, polygons
 from drake_prepush.errors import PrepushError, ScenarioError
 from drake_prepush.validation import check_pieces_cover
@@ -66,6 +66,8 @@ MAX_STEPS = 60
 # (the limit surface's (r e)^-2, squared wrenches) then stay far from float overflow and underflow.
 MAGNITUDE = (1e-12, 1e12)
 MAX_COORDINATE = 1e3
+# m/s, default problem.speed_limit_mps: the planners' bound on |x_dot|, |z_dot|, |r e theta_dot| (check tests it)
+SPEED_LIMIT_MPS = 0.06
 
 
 def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
@@ -250,6 +252,7 @@ class ProblemSpec:
     horizon_s: float              # s, T
     epsilon: float                # goal threshold on d (m-weighted, see Weights)
     theta_limit_rad: float        # rad, bound on |theta|
+    speed_limit_mps: float = SPEED_LIMIT_MPS   # m/s, bound on |x_dot|, |z_dot| and |r e theta_dot|
 
 
 @dataclass(frozen=True)
@@ -332,6 +335,7 @@ class Scenario:
                 "start": prob.start.tolist(), "goal": prob.goal.tolist(),
                 "num_steps": prob.num_steps, "horizon_s": prob.horizon_s,
                 "epsilon": prob.epsilon, "theta_limit_rad": prob.theta_limit_rad,
+                "speed_limit_mps": prob.speed_limit_mps,
             },
             "weights": dataclasses.asdict(self.weights),
         }
@@ -356,7 +360,6 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
     if not isinstance(description, str):
         raise _fail(source, "description", description, "a string")
     gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
-
     o = top.child("object")
     vertices = _simple_polygon(source, "object.vertices", o.raw("vertices"))
     mass = o.number("mass_kg", positive=True, unit="kg")
@@ -420,33 +423,15 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
         epsilon=pr.number("epsilon", 1e-4, positive=True),
         theta_limit_rad=theta_limit,
+        speed_limit_mps=pr.number("speed_limit_mps", SPEED_LIMIT_MPS, lo=1e-6, hi=10.0, unit="m/s"),
     )
-
-    weights = _weights(source, top)
 
     return Scenario(
         name=name, description=description, gravity_mps2=gravity,
         object=ObjectSpec(vertices=_frozen_array(vertices), mass_kg=mass, thickness_m=thickness,
                           center_of_mass=_frozen_array(com),
                           pieces=tuple(_frozen_array(p) for p in pieces)),
-        grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=weights, source=source)
-
-
-def region_miss(region: "geometry.Region", xz) -> str:
-    """Where a point off the pad region is: its distance outside and the region's nearest point.
-
-    The region's real outline is used, not its bounding box (which, on a T or an L, holds points
-    that are off the object).
-    """
-    polygon = np.asarray(region.polygon, dtype=float)
-    point = np.asarray(xz, dtype=float)[:2]
-    a, b = polygon, np.roll(polygon, -1, axis=0)
-    t = np.clip(np.einsum("ej,ej->e", point - a, b - a) / np.einsum("ej,ej->e", b - a, b - a), 0.0, 1.0)
-    closest = a + t[:, None] * (b - a)
-    gaps = np.linalg.norm(closest - point, axis=1)
-    nearest = closest[int(np.argmin(gaps))]
-    return (f"it is {gaps.min() * 1e3:.3g} mm outside the pad region; the nearest point of the region is "
-            f"({nearest[0]:.4g}, {nearest[1]:.4g}) m")
+        grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=_weights(source, top), source=source)
 
 
 def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -> None:
@@ -456,7 +441,7 @@ def check_pose(region: "geometry.Region", pose, theta_limit: float, what: str) -
         raise ScenarioError(f"{what} = {pose.tolist()}: expected 3 finite numbers (x m, z m, theta rad)")
     if not region.contains(pose[None, :2])[0]:
         raise ScenarioError(f"{what} = {pose.tolist()}: the pad centre (x, z) must lie on the object, inset by "
-                            f"the pad radius; {region_miss(region, pose[:2])}")
+                            f"the pad radius; {region.miss(pose[:2])}")
     if abs(pose[2]) > theta_limit:
         raise ScenarioError(f"{what} = {pose.tolist()}: expected |theta| <= {theta_limit} rad")
 
