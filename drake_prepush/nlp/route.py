@@ -1,0 +1,290 @@
+"""The horizon, found: plans through the pad region's convex cover when the goal lies pieces away.
+
+A plan of the scenario's N segments reaches goals within a piece or two of the start; a goal at the
+far arm of a U needs more corners than three segments can turn. `plan_auto` (the nlp planner's default
+when no step count is given) plans directly at N when the start and goal share a cover piece, and
+otherwise, or when that plan misses, by route:
+
+1. the graph of the cover's pieces (`cover_graph`: an edge where two pieces overlap, by the area of
+   their intersection, restricted to where the grasp holds);
+2. the shortest route of pieces from one holding the start to one holding the goal, weighted by the
+   distance through one point of each overlap (`find_route`, Dijkstra on scipy's csgraph);
+3. a waypoint in each overlap along it, theta interpolated by the distance travelled;
+4. legs planned with `plan_nlp`, each of N segments from the previous leg's actual end state to the
+   next waypoint; a leg that misses is retried with more segments, then at another point of the
+   overlap. An intermediate leg counts when its checked plan ends in the route's next piece (the
+   waypoint itself need not be hit); the last leg must reach the goal. Every leg at the same N reuses
+   the cached program (`nlp.solver.cached_program`: the key omits start and goal);
+5. the legs' pushers, twists and durations joined into one plan by `plan.make_plan`, rolled out from
+   the start and checked as a whole: `reached` is that plan's own verdict, never a leg's.
+
+The plan records the route in its `route` field: pieces, waypoints, one entry per leg.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+import shapely.ops
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from drake_prepush import mechanics
+from drake_prepush.plan import make_plan, problem
+from drake_prepush.scenario import MAX_STEPS, Scenario
+
+STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
+WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
+GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width
+
+
+@dataclass(frozen=True)
+class Route:
+    """A route through the cover: pieces[k] holds the path from waypoint k-1 to waypoint k."""
+
+    pieces: tuple[int, ...]
+    overlaps: tuple            # shapely polygons: overlap k joins pieces[k] and pieces[k + 1]
+    waypoints: np.ndarray      # (K, 3) one pose per overlap, K = len(pieces) - 1
+    length_m: float
+
+
+def _holding(scenario: Scenario, shape):
+    """The part of `shape` where the grasp holds with a margin (a strip around the centre of mass)."""
+    half = mechanics.grasp_holding_half_width(scenario)
+    if not np.isfinite(half) or shape.is_empty:
+        return shape
+    cx = float(scenario.object.center_of_mass[0])
+    x0, z0, x1, z1 = shape.bounds
+    return shape.intersection(shapely.box(cx - GRASP_SHRINK * half, z0 - 1.0, cx + GRASP_SHRINK * half, z1 + 1.0))
+
+
+def _holds(scenario: Scenario, point) -> bool:
+    return bool(mechanics.grasp_margin(scenario, np.asarray(point, dtype=float)[:2]) > 0)
+
+
+def cover_graph(scenario: Scenario) -> dict:
+    """{(i, j): overlap polygon} for i < j, the pieces of the pad region's cover that overlap where the
+    grasp holds (an area above the region's tolerance squared)."""
+    region = scenario.pad_region
+    shapes = [shapely.Polygon(p) for p in region.cover_polygons]
+    edges = {}
+    for i in range(len(shapes)):
+        for j in range(i + 1, len(shapes)):
+            overlap = _holding(scenario, shapes[i].intersection(shapes[j]))
+            if overlap.area > region.tolerance_m ** 2:
+                edges[(i, j)] = overlap
+    return edges
+
+
+def _inner_point(scenario: Scenario, shape) -> np.ndarray:
+    """A point of `shape` where the grasp holds: its centroid if inside, else its representative point."""
+    for point in (shape.centroid, shape.representative_point()):
+        xz = np.array(point.coords[0])
+        if shape.contains(point) and _holds(scenario, xz):
+            return xz
+    return np.array(shape.representative_point().coords[0])
+
+
+def find_route(scenario: Scenario, start, goal) -> Route | None:
+    """The shortest route of cover pieces from the start to the goal, or None when no route joins them.
+
+    Nodes: the start, the goal and one point per overlap; the start and the goal join the overlaps of
+    the pieces that hold them, two overlaps join when they share a piece; the weight of an edge is the
+    straight distance between its points (inside one convex piece, so a straight path exists)."""
+    start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    region = scenario.pad_region
+    edges = cover_graph(scenario)
+    keys = list(edges)
+    points = [start[:2], goal[:2]] + [_inner_point(scenario, edges[k]) for k in keys]
+    holds = [set(np.flatnonzero(region.cover_membership(start))), set(np.flatnonzero(region.cover_membership(goal)))]
+    holds += [set(k) for k in keys]
+    count = len(points)
+    weights = np.zeros((count, count))
+    via = {}
+    for a in range(count):
+        for b in range(a + 1, count):
+            shared = holds[a] & holds[b]
+            if shared:
+                weights[a, b] = weights[b, a] = max(float(np.linalg.norm(points[a] - points[b])), 1e-12)
+                via[(a, b)] = via[(b, a)] = min(shared)
+    distances, predecessors = dijkstra(csr_matrix(weights), indices=0, return_predecessors=True)
+    if not np.isfinite(distances[1]):
+        return None
+    nodes = [1]
+    while nodes[-1] != 0:
+        nodes.append(int(predecessors[nodes[-1]]))
+    nodes.reverse()
+    pieces = tuple(int(via[(a, b)]) for a, b in zip(nodes[:-1], nodes[1:]))
+    overlaps = tuple(edges[keys[n - 2]] for n in nodes[1:-1])
+    travelled = np.cumsum([weights[a, b] for a, b in zip(nodes[:-1], nodes[1:])])
+    fraction = travelled / travelled[-1] if travelled[-1] > 0 else np.ones_like(travelled)
+    waypoints = np.array([[*points[n], start[2] + (goal[2] - start[2]) * f]
+                          for n, f in zip(nodes[1:-1], fraction[:-1])]).reshape(-1, 3)
+    return Route(pieces, overlaps, waypoints, float(travelled[-1]))
+
+
+def waypoint_choices(scenario: Scenario, overlap, waypoint, state, target, seed: int) -> list:
+    """Up to WAYPOINT_CHOICES poses in one overlap, the route's own first: then the overlap's point
+    nearest the straight path from the current state to the next target (moved a quarter of the way
+    into the overlap), then seeded random points; each where the grasp holds."""
+    choices = [np.asarray(waypoint, dtype=float)]
+    inner = overlap.buffer(-0.25 * _inradius(overlap))
+    if inner.is_empty:
+        inner = overlap
+    line = shapely.LineString([state[:2], target[:2]])
+    nearest = np.array(shapely.ops.nearest_points(inner, line)[0].coords[0])
+    candidates = [nearest]
+    rng = np.random.default_rng(seed)
+    x0, z0, x1, z1 = inner.bounds
+    for xz in rng.uniform([x0, z0], [x1, z1], size=(64, 2)):
+        if inner.contains(shapely.Point(xz)):
+            candidates.append(xz)
+    for xz in candidates:
+        if len(choices) >= WAYPOINT_CHOICES:
+            break
+        if _holds(scenario, xz) and min(np.linalg.norm(c[:2] - xz) for c in choices) > 1e-6:
+            choices.append(np.array([*xz, waypoint[2]]))
+    return choices
+
+
+def _inradius(shape) -> float:
+    """A size of a convex polygon: the distance from its centroid to its boundary."""
+    return float(shape.exterior.distance(shape.centroid))
+
+def shares_piece(scenario: Scenario, start, goal) -> bool:
+    """Whether one piece of the pad region's cover holds both the start and the goal."""
+    region = scenario.pad_region
+    return bool(np.any(region.cover_membership(start) & region.cover_membership(goal)))
+
+
+def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
+              budget_s: float | None = None, **options) -> tuple[dict, dict]:
+    """The nlp planner's default: `plan_nlp` at `steps` when given (forced), else at the scenario's N when
+    the start and goal share a cover piece, and by route (`plan_route`) when they do not or that plan
+    misses. options: plan_nlp's. budget_s: wall-clock seconds for the route, checked between legs."""
+    from drake_prepush.nlp.relax import plan_nlp
+
+    checked = problem(scenario, start, goal, steps)
+    if steps is not None:
+        return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **options)
+    began = time.perf_counter()
+    direct = None
+    if shares_piece(scenario, checked.start, checked.goal):
+        direct = plan_nlp(scenario, checked.start, checked.goal, steps=checked.steps, **options)
+        if direct[0]["reached"]:
+            return direct
+    remaining = None if budget_s is None else max(0.0, budget_s - (time.perf_counter() - began))
+    routed = plan_route(scenario, checked.start, checked.goal, steps=checked.steps, budget_s=remaining,
+                        tried=None if direct is None else checked.steps, **options)
+    if direct is not None and _rank(direct[0]) < _rank(routed[0]):
+        return direct
+    return routed
+
+
+def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float | None = None,
+               tried: int | None = None, seed: int = 0, **options) -> tuple[dict, dict]:
+    """Plans leg by leg along `find_route` and joins the legs into one checked plan; returns (plan, info).
+
+    steps: each leg's first N (retried at STEP_FACTORS times it, up to scenario.MAX_STEPS segments).
+    tried: a segment count already tried from the start to the goal directly (skipped for a one-leg route).
+    budget_s: wall-clock seconds; once spent, no further leg or retry starts and the legs so far are joined
+    (the plan then does not reach the goal and says so)."""
+    began = time.perf_counter()
+    route = find_route(scenario, start, goal)
+    if route is None:   # no route: the best one can do is the direct plan
+        from drake_prepush.nlp.relax import plan_nlp
+        return plan_nlp(scenario, start, goal, steps=steps, seed=seed, **options)
+    state, legs, plans = np.asarray(start, dtype=float), [], []
+    for k in range(len(route.pieces)):
+        if k < len(route.waypoints) and scenario.pad_region.cover_membership(state)[route.pieces[k + 1]]:
+            continue   # already in the next piece (the start lies in an overlap): no leg needed
+        last = k == len(route.waypoints)
+        out_of_time = budget_s is not None and time.perf_counter() - began > budget_s
+        if out_of_time:
+            legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent"})
+            break
+        leg, leg_plan = _plan_leg(scenario, route, k, state, goal, steps, seed, options,
+                                  tried if last and not plans else None, began, budget_s)
+        legs.append(leg)
+        if leg_plan is None:
+            break
+        plans.append(leg_plan)
+        state = np.asarray(leg_plan["states"][-1], dtype=float)
+        if not leg["counts"]:
+            break
+    return _join(scenario, start, goal, route, legs, plans, options.get("solver", "snopt"),
+                 time.perf_counter() - began)
+
+
+def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, began, budget_s):
+    """One leg, from `state` through piece route.pieces[k]: ({"tries": [...], "counts": bool, ...}, plan).
+
+    The last leg aims at the goal and counts only if it reaches it; an intermediate leg aims at a point of
+    overlap k and counts if its checked plan ends in piece route.pieces[k + 1]. Tries: each aim at the
+    STEP_FACTORS multiples of N, the route's waypoint first, then other points of the overlap."""
+    from drake_prepush.nlp.relax import plan_nlp
+
+    last = k == len(route.waypoints)
+    aims = [np.asarray(goal, dtype=float)] if last else waypoint_choices(
+        scenario, route.overlaps[k], route.waypoints[k], state,
+        goal if k + 1 == len(route.waypoints) else route.waypoints[k + 1], seed + k)
+    counts = [n for n in (f * steps for f in STEP_FACTORS) if n <= MAX_STEPS and n != tried]
+    leg = {"piece": route.pieces[k], "tries": [], "counts": False}
+    best, best_score = None, None
+    for aim in aims:
+        for n in counts:
+            if budget_s is not None and time.perf_counter() - began > budget_s and best is not None:
+                return leg, best
+            plan, _ = plan_nlp(scenario, state, aim, steps=n, seed=seed, **options)
+            ok = plan["reached"] if last else ("check_failures" not in plan and bool(
+                scenario.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]]))
+            leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "reached": bool(plan["reached"]),
+                                 "goal_distance": plan["goal_distance"], "counts": bool(ok)})
+            score = (bool(ok), "check_failures" not in plan, -plan["goal_distance"])
+            if best is None or score > best_score:
+                best, best_score, leg["counts"] = plan, score, bool(ok)
+            if ok:
+                leg.update(goal=np.asarray(aim).tolist(), segments=n)
+                return leg, plan
+    if best is not None and "check_failures" in best:
+        return leg, None   # no leg plan passes its checks: it cannot be joined
+    return leg, best
+
+
+def _rank(plan: dict) -> tuple:
+    return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
+
+
+def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s) -> tuple[dict, dict]:
+    """One plan from the legs' pushes (make_plan: rolled out from the start and checked as a whole)."""
+    pushers = [s["pusher"] for p in plans for s in p["segments"]]
+    twists = [s["twist"] for p in plans for s in p["segments"]]
+    durations = [s["duration_s"] for p in plans for s in p["segments"]]
+    record = {"pieces": list(route.pieces), "waypoints": route.waypoints.tolist(), "length_m": route.length_m,
+              "legs": legs}
+    if not plans:   # not one leg could be planned: no pushes
+        plan = make_plan(scenario, start, goal, method="nlp", solver=solver, status="no leg",
+                         solve_time_s=0.0, pushers=[], twists=np.zeros((0, 3)), durations=[],
+                         extra={"route": record})
+        return plan, {"route": record, "reached": False, "goal_distance": plan["goal_distance"]}
+    last = plans[-1]
+    extra = {key: last[key] for key in ("variables", "relaxed_status", "polish_status", "force_margin") if key in last}
+    extra.update(kept="route: " + " | ".join(str(p.get("kept", "?")) for p in plans),
+                 horizon_s=float(np.sum(durations)), route=record,
+                 attempts=int(sum(p.get("attempts", 1) for p in plans)),
+                 build_time_s=float(sum(p.get("build_time_s", 0.0) for p in plans)),
+                 solve_cpu_s=float(sum(p.get("solve_cpu_s", 0.0) for p in plans)),
+                 route_time_s=float(elapsed_s))
+    probabilities = None
+    if all("probabilities" in p for p in plans):
+        probabilities = [row for p in plans for row in p["probabilities"]]
+    plan = make_plan(scenario, start, goal, method="nlp", solver=last["solver"], status=last["status"],
+                     solve_time_s=float(sum(p["solve_time_s"] for p in plans)), pushers=pushers, twists=twists,
+                     durations=durations, probabilities=probabilities, extra=extra)
+    info = {"route": record, "reached": plan["reached"], "goal_distance": plan["goal_distance"],
+            "solve_time_s": plan["solve_time_s"], "kept": plan["kept"]}
+    return plan, info
+
