@@ -7,11 +7,14 @@ defaults are the scenario's problem. `plan(method, problem, **options)` runs a p
 
     planner(scenario, start, goal, *, steps, **method_options) -> (plan, info)
 
-and checks only its own options (budgets, tolerances, ...). RRT-MC grows its path edge by edge and
+and checks only its own options (budgets, tolerances, ...). `steps` is None when the problem's step count
+was not given (`Problem.steps_given`): the planner then chooses it (the nlp planner plans by route
+through the cover when the goal lies pieces away, `drake_prepush.nlp.route.plan_auto`; the exact MINLP
+takes the scenario's N). RRT-MC grows its path edge by edge and
 takes no step count; it is given one like the others and ignores it. Solver modules are imported only
 when their method runs.
 
-  nlp    the entropy-relaxed NLP of the paper (drake_prepush.nlp.plan_nlp)
+  nlp    the entropy-relaxed NLP of the paper (drake_prepush.nlp.plan_nlp), by route without a given N
   rrt    RRT-MC, the sampling baseline (drake_prepush.rrt.plan_rrt)
   minlp  the exact MINLP by branch-and-bound or SCIP (drake_prepush.minlp.plan_minlp)
 """
@@ -25,8 +28,8 @@ __all__ = ["METHODS", "PLANNERS", "Problem", "plan", "problem"]
 
 
 def _nlp(scenario, start, goal, *, steps, **options):
-    from drake_prepush.nlp import plan_nlp
-    return plan_nlp(scenario, start, goal, steps=steps, **options)
+    from drake_prepush.nlp import plan_auto
+    return plan_auto(scenario, start, goal, steps=steps, **options)
 
 
 def _rrt(scenario, start, goal, *, steps, **options):
@@ -48,4 +51,5 @@ def plan(method: str, checked: Problem, **options) -> tuple[dict, dict]:
     """Runs planner `method` on a checked problem (`problem(...)`) with its own options; returns (plan, info)."""
     if method not in PLANNERS:
         raise InputError(f"method {method!r}: expected one of {', '.join(METHODS)}")
-    return PLANNERS[method](checked.scenario, checked.start, checked.goal, steps=checked.steps, **options)
+    steps = checked.steps if checked.steps_given else None
+    return PLANNERS[method](checked.scenario, checked.start, checked.goal, steps=steps, **options)

@@ -43,6 +43,20 @@ def pushers_line(plan: dict) -> str:
     return f"pushers ({len(names)} segments): {' -> '.join(names) if names else '(none)'}"
 
 
+def route_line(plan: dict) -> str | None:
+    """How a plan planned by route went through the cover (nlp without --steps), or None."""
+    route = plan.get("route")
+    if not route:
+        return None
+    planned = [leg for leg in route["legs"] if "tries" in leg]
+    sizes = " + ".join(str(leg.get("segments", leg["tries"][-1]["segments"] if leg["tries"] else 0))
+                       for leg in planned)
+    tries = sum(len(leg["tries"]) for leg in planned)
+    return (f"route: cover pieces {' -> '.join(str(p) for p in route['pieces'])}, {len(route['waypoints'])} "
+            f"waypoint(s); {len(planned)} leg(s) of {sizes} segments ({tries} leg plan(s); --steps N forces one plan)")
+
+
 def plan_lines(plan: dict) -> list[str]:
-    """The verdict, the pusher sequence and the solver detail of a freshly made plan."""
-    return [goal_line(plan), pushers_line(plan), solver_line(plan)]
+    """The verdict, the pusher sequence, the route (if any) and the solver detail of a freshly made plan."""
+    route = route_line(plan)
+    return [goal_line(plan), pushers_line(plan)] + ([route] if route else []) + [solver_line(plan)]

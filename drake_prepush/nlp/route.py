@@ -33,6 +33,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
+from drake_prepush.nlp.relax import plan_nlp
 from drake_prepush.plan import make_plan, problem
 from drake_prepush.scenario import MAX_STEPS, Scenario
 
@@ -165,8 +166,6 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
     """The nlp planner's default: `plan_nlp` at `steps` when given (forced), else at the scenario's N when
     the start and goal share a cover piece, and by route (`plan_route`) when they do not or that plan
     misses. options: plan_nlp's. budget_s: wall-clock seconds for the route, checked between legs."""
-    from drake_prepush.nlp.relax import plan_nlp
-
     checked = problem(scenario, start, goal, steps)
     if steps is not None:
         return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **options)
@@ -195,7 +194,6 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
     began = time.perf_counter()
     route = find_route(scenario, start, goal)
     if route is None:   # no route: the best one can do is the direct plan
-        from drake_prepush.nlp.relax import plan_nlp
         return plan_nlp(scenario, start, goal, steps=steps, seed=seed, **options)
     state, legs, plans = np.asarray(start, dtype=float), [], []
     for k in range(len(route.pieces)):
@@ -225,8 +223,6 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
     The last leg aims at the goal and counts only if it reaches it; an intermediate leg aims at a point of
     overlap k and counts if its checked plan ends in piece route.pieces[k + 1]. Tries: each aim at the
     STEP_FACTORS multiples of N, the route's waypoint first, then other points of the overlap."""
-    from drake_prepush.nlp.relax import plan_nlp
-
     last = k == len(route.waypoints)
     aims = [np.asarray(goal, dtype=float)] if last else waypoint_choices(
         scenario, route.overlaps[k], route.waypoints[k], state,

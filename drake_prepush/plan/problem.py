@@ -23,6 +23,7 @@ class Problem:
     start: np.ndarray  # (3,)
     goal: np.ndarray   # (3,)
     steps: int         # N push segments
+    steps_given: bool = True   # False: N is the scenario's default, and a planner may choose more (nlp route)
 
 
 def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goal", "steps")) -> Problem:
@@ -35,7 +36,8 @@ def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goa
     check_pose(region, goal, limit, goal_name)
     require_grasp(scenario, start, start_name)
     require_grasp(scenario, goal, goal_name)
+    given = steps is not None
     steps = scenario.problem.num_steps if steps is None else steps
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise InputError(f"{steps_name} = {steps!r}: expected an integer N >= 1")
-    return Problem(scenario, start, goal, int(steps))
+    return Problem(scenario, start, goal, int(steps), given)

@@ -1,0 +1,101 @@
+"""nlp.route: the piece graph of the cover, the shortest route, legs joined into one checked plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+from drake_prepush import mechanics, planners
+from drake_prepush.cli import main
+from drake_prepush.nlp import route as route_module
+from drake_prepush.nlp import cover_graph, find_route, plan_route
+from drake_prepush.plan import check_plan, load_plan
+from drake_prepush.scenario import load_scenario
+
+# Arm to arm on the U and the C, end to end on the zig-zag: the goal lies two or four pieces away.
+FAR_PAIRS = {
+    "u_shape": ([-0.0325, 0.025, 0.0], [0.0325, 0.025, 0.1]),
+    "c_shape": ([0.025, -0.0325, 0.0], [0.025, 0.0325, -0.1]),
+    "zigzag": ([-0.04, -0.0425, 0.0], [0.04, 0.0425, 0.1]),
+}
+
+
+@pytest.fixture(scope="module")
+def shapes():
+    return {name: load_scenario(name) for name in FAR_PAIRS}
+
+
+def test_graph_joins_the_pieces_that_overlap_where_the_grasp_holds(shapes, square):
+    assert cover_graph(square) == {}   # convex: one piece
+    u = shapes["u_shape"]
+    edges = cover_graph(u)
+    assert sorted(edges) == [(0, 1), (1, 2)]   # the arms meet the base, not each other
+    pieces = [shapely.Polygon(p) for p in u.pad_region.cover_polygons]
+    for (i, j), overlap in edges.items():
+        assert overlap.area > 0 and pieces[i].buffer(1e-12).covers(overlap) and pieces[j].buffer(1e-12).covers(overlap)
+
+
+@pytest.mark.parametrize("name, pieces", [("u_shape", (0, 1, 2)), ("c_shape", (1, 0, 2)), ("zigzag", (1, 4, 2, 0, 3))])
+def test_route_goes_piece_by_piece_through_holding_overlaps(shapes, name, pieces):
+    scenario = shapes[name]
+    start, goal = (np.array(v) for v in FAR_PAIRS[name])
+    route = find_route(scenario, start, goal)
+    assert route.pieces == pieces and len(route.waypoints) == len(pieces) - 1
+    region = scenario.pad_region
+    assert region.cover_membership(start)[pieces[0]] and region.cover_membership(goal)[pieces[-1]]
+    for k, waypoint in enumerate(route.waypoints):
+        member = region.cover_membership(waypoint)
+        assert member[pieces[k]] and member[pieces[k + 1]]
+        assert mechanics.grasp_margin(scenario, waypoint[:2]) > 0
+    thetas = [start[2], *route.waypoints[:, 2], goal[2]]
+    assert np.all(np.diff(thetas) * np.sign(goal[2] - start[2]) > 0)   # interpolated, monotone
+    hops = np.diff(np.vstack([start[:2], route.waypoints[:, :2], goal[:2]]), axis=0)
+    assert route.length_m == pytest.approx(np.sum(np.hypot(*hops.T)))
+
+
+def test_start_and_goal_in_one_piece_is_a_one_piece_route(square):
+    route = find_route(square, square.problem.start, square.problem.goal)
+    assert route.pieces == (0,) and route.waypoints.shape == (0, 3)
+
+
+def test_a_spent_budget_yields_an_unreached_plan_that_says_so(shapes):
+    start, goal = FAR_PAIRS["u_shape"]
+    plan, info = plan_route(shapes["u_shape"], np.array(start), np.array(goal), steps=3, budget_s=0.0)
+    assert not plan["reached"] and not info["reached"] and plan["segments"] == []
+    assert plan["route"]["legs"][0]["skipped"] and check_plan(plan).ok
+
+
+def test_given_steps_force_one_plan_of_that_many_segments(monkeypatch, shapes):
+    calls = []
+
+    def recorder(scenario, start, goal, *, steps, **options):
+        calls.append(steps)
+        return {"reached": False}, {}
+
+    monkeypatch.setattr(route_module, "plan_nlp", recorder)
+    start, goal = FAR_PAIRS["u_shape"]
+    planners.plan("nlp", planners.problem(shapes["u_shape"], start, goal, 5))
+    assert calls == [5]
+    assert planners.problem(shapes["u_shape"], start, goal).steps_given is False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(FAR_PAIRS))
+def test_the_default_command_reaches_goals_pieces_away(tmp_path, capsys, name):
+    start, goal = FAR_PAIRS[name]
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", name, "--start", ",".join(map(str, start)), "--goal",
+                 ",".join(map(str, goal)), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0 and "reached the goal" in printed and "route: cover pieces" in printed
+    plan = load_plan(out)
+    report = check_plan(plan)
+    assert report.ok and plan["reached"] and report.goal_distance <= plan["epsilon"]
+    legs = plan["route"]["legs"]
+    assert len(legs) == len(plan["route"]["pieces"]) and plan["num_steps"] == sum(leg["segments"] for leg in legs)
+    # Each leg starts where the one before it actually ended, in the route's next piece.
+    pieces, region = plan["route"]["pieces"], load_scenario(name).pad_region
+    ends = np.cumsum([leg["segments"] for leg in legs])
+    for k, end in enumerate(ends[:-1]):
+        assert legs[k]["piece"] == pieces[k] and region.cover_membership(plan["states"][end])[pieces[k + 1]]
