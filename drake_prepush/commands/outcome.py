@@ -48,12 +48,11 @@ def route_line(plan: dict) -> str | None:
     route = plan.get("route")
     if not route:
         return None
-    planned = [leg for leg in route["legs"] if "tries" in leg]
-    sizes = " + ".join(str(leg.get("segments", leg["tries"][-1]["segments"] if leg["tries"] else 0))
-                       for leg in planned)
-    tries = sum(len(leg["tries"]) for leg in planned)
+    joined = [leg for leg in route["legs"] if leg.get("joined")]
+    sizes = " + ".join(str(leg["segments"]) for leg in joined) or "no"
+    tries = sum(len(leg.get("tries", [])) for leg in route["legs"])
     return (f"route: cover pieces {' -> '.join(str(p) for p in route['pieces'])}, {len(route['waypoints'])} "
-            f"waypoint(s); {len(planned)} leg(s) of {sizes} segments ({tries} leg plan(s); --steps N forces one plan)")
+            f"waypoint(s); {len(joined)} leg(s) of {sizes} segments ({tries} leg plan(s); --steps N forces one plan)")
 
 
 def plan_lines(plan: dict) -> list[str]:

@@ -3,8 +3,9 @@
 Inside: `options` (model choices and tolerances), `program` with `blocks` and `evaluators` (the
 MathematicalProgram, shared with the exact MINLP, which adds binaries), `solver` (SNOPT or IPOPT runs,
 the program cache), `guess` (initial guesses), `rounding` (Eq. 10 and the pusher sequences polished),
-`relax` (`plan_nlp`: solve, round, polish, roll out), `route` (`plan_auto`: the default horizon, legs planned
-along a route through the cover's pieces and joined when the goal lies pieces away). Code outside this package imports from here.
+`relax` (`plan_nlp`: solve, round, polish, roll out), `route` (`plan_auto`: the default horizon, legs
+planned along a route through the cover's pieces and joined when the goal lies pieces away). Code
+outside this package imports from here.
 """
 
 from drake_prepush.nlp.guess import edge_force_scale, exact_cone_point, initial_guess, restart_waypoints
@@ -19,7 +20,7 @@ from drake_prepush.nlp.solver import (SOLVERS, SolveError, SolverSettings, cache
                                       clear_cache, program_key)
 
 __all__ = ["CONE_MODELS", "COVER_EXCLUDED", "HORIZON_BOUNDS_S", "REGION_MODELS", "SOLVERS", "VARIABLE_SETS",
-           "Options", "Program", "Route", "SolveError", "SolverSettings", "Tolerances", "build_program", "cached_program",
-           "cached_programs", "clear_cache", "cover_graph", "edge_force_scale", "exact_cone_point", "fewer_switch_sequences", "find_route",
-           "initial_guess", "neighbour_sequences", "plan_auto", "plan_nlp", "plan_route", "program_key", "restart_waypoints",
-           "rounded_rollout", "solver"]
+           "Options", "Program", "Route", "SolveError", "SolverSettings", "Tolerances", "build_program",
+           "cached_program", "cached_programs", "clear_cache", "cover_graph", "edge_force_scale",
+           "exact_cone_point", "fewer_switch_sequences", "find_route", "initial_guess", "neighbour_sequences",
+           "plan_auto", "plan_nlp", "plan_route", "program_key", "restart_waypoints", "rounded_rollout", "solver"]

@@ -34,6 +34,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
 from drake_prepush.nlp.relax import plan_nlp
+from drake_prepush.nlp.solver import SolveError
 from drake_prepush.plan import make_plan, problem
 from drake_prepush.scenario import MAX_STEPS, Scenario
 
@@ -155,6 +156,7 @@ def _inradius(shape) -> float:
     """A size of a convex polygon: the distance from its centroid to its boundary."""
     return float(shape.exterior.distance(shape.centroid))
 
+
 def shares_piece(scenario: Scenario, start, goal) -> bool:
     """Whether one piece of the pad region's cover holds both the start and the goal."""
     region = scenario.pad_region
@@ -198,14 +200,16 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
     state, legs, plans = np.asarray(start, dtype=float), [], []
     for k in range(len(route.pieces)):
         if k < len(route.waypoints) and scenario.pad_region.cover_membership(state)[route.pieces[k + 1]]:
-            continue   # already in the next piece (the start lies in an overlap): no leg needed
+            legs.append({"piece": route.pieces[k], "skipped": "already in the next piece", "joined": False})
+            continue   # the start lies in the overlap: no leg needed
         last = k == len(route.waypoints)
         out_of_time = budget_s is not None and time.perf_counter() - began > budget_s
         if out_of_time:
-            legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent"})
+            legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent", "joined": False})
             break
         leg, leg_plan = _plan_leg(scenario, route, k, state, goal, steps, seed, options,
                                   tried if last and not plans else None, began, budget_s)
+        leg["joined"] = leg_plan is not None
         legs.append(leg)
         if leg_plan is None:
             break
@@ -233,8 +237,13 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
     for aim in aims:
         for n in counts:
             if budget_s is not None and time.perf_counter() - began > budget_s and best is not None:
+                leg.update(goal=best["goal"], segments=best["num_steps"])
                 return leg, best
-            plan, _ = plan_nlp(scenario, state, aim, steps=n, seed=seed, **options)
+            try:
+                plan, _ = plan_nlp(scenario, state, aim, steps=n, seed=seed, **options)
+            except SolveError as error:   # no finite point to round: this try gives no plan
+                leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
+                continue
             ok = plan["reached"] if last else ("check_failures" not in plan and bool(
                 scenario.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]]))
             leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "reached": bool(plan["reached"]),
@@ -245,8 +254,9 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
             if ok:
                 leg.update(goal=np.asarray(aim).tolist(), segments=n)
                 return leg, plan
-    if best is not None and "check_failures" in best:
+    if best is None or "check_failures" in best:
         return leg, None   # no leg plan passes its checks: it cannot be joined
+    leg.update(goal=best["goal"], segments=best["num_steps"])
     return leg, best
 
 

@@ -93,7 +93,8 @@ def test_the_default_command_reaches_goals_pieces_away(tmp_path, capsys, name):
     report = check_plan(plan)
     assert report.ok and plan["reached"] and report.goal_distance <= plan["epsilon"]
     legs = plan["route"]["legs"]
-    assert len(legs) == len(plan["route"]["pieces"]) and plan["num_steps"] == sum(leg["segments"] for leg in legs)
+    assert len(legs) == len(plan["route"]["pieces"]) and all(leg["joined"] for leg in legs)
+    assert plan["num_steps"] == sum(leg["segments"] for leg in legs) > plan["scenario"]["problem"]["num_steps"]
     # Each leg starts where the one before it actually ended, in the route's next piece.
     pieces, region = plan["route"]["pieces"], load_scenario(name).pad_region
     ends = np.cumsum([leg["segments"] for leg in legs])
