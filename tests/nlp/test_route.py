@@ -100,3 +100,16 @@ def test_the_default_command_reaches_goals_pieces_away(tmp_path, capsys, name):
     ends = np.cumsum([leg["segments"] for leg in legs])
     for k, end in enumerate(ends[:-1]):
         assert legs[k]["piece"] == pieces[k] and region.cover_membership(plan["states"][end])[pieces[k + 1]]
+
+
+def test_a_direct_plan_that_misses_is_retried_with_more_segments(square):
+    """One segment cannot reach the square's default goal: by default the planner tries 2N, --steps 1 does not."""
+    from tests.conftest import vary
+
+    one = vary(square, **{"problem.num_steps": 1})
+    forced, _ = planners.plan("nlp", planners.problem(one, steps=1))
+    assert not forced["reached"] and forced["num_steps"] == 1 and "route" not in forced
+    plan, _ = planners.plan("nlp", planners.problem(one))
+    assert plan["reached"] and plan["num_steps"] == 2 and check_plan(plan).ok
+    (leg,) = plan["route"]["legs"]
+    assert [t["segments"] for t in leg["tries"]] == [2] and leg["joined"] and plan["route"]["pieces"] == [0]
