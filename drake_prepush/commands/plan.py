@@ -57,7 +57,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--scenario", default="square", help="bundled scenario name or YAML path (default: square)")
     parser.add_argument("--start", help="start state X,Z,THETA (m, m, rad; default: the scenario's)")
     parser.add_argument("--goal", help="goal state X,Z,THETA (m, m, rad; default: the scenario's)")
-    parser.add_argument("--steps", help="number of push segments N >= 1 (default: the scenario's)")
+    parser.add_argument("--steps", help="number of push segments N >= 1, one plan of exactly N (default: the "
+                        "scenario's N; nlp: legs of N joined along a route through the cover, with more segments "
+                        "where one leg misses, when the goal lies pieces away or the direct plan misses)")
     parser.add_argument("--method", choices=sorted(METHODS), default="nlp", help="planner (default: nlp)")
     parser.add_argument("--variables", choices=VARIABLE_SETS,
                         help="NLP decision variables (Table I; P = direct transcription, T = free time)")
