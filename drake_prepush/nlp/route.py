@@ -167,17 +167,19 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
               budget_s: float | None = None, **options) -> tuple[dict, dict]:
     """The nlp planner's default: `plan_nlp` at `steps` when given (forced), else at the scenario's N when
     the start and goal share a cover piece, and by route (`plan_route`) when they do not or that plan
-    misses. options: plan_nlp's. budget_s: wall-clock seconds for the route, checked between legs."""
+    misses. options: plan_nlp's. budget_s: wall-clock seconds for the whole call: checked between legs and
+    tries, and what is left of it given to each plan_nlp call (its own `budget_s`)."""
     checked = problem(scenario, start, goal, steps)
     if steps is not None:
-        return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **options)
+        return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **_budget(budget_s), **options)
     began = time.perf_counter()
     direct = None
     if shares_piece(scenario, checked.start, checked.goal):
-        direct = plan_nlp(scenario, checked.start, checked.goal, steps=checked.steps, **options)
+        direct = plan_nlp(scenario, checked.start, checked.goal, steps=checked.steps, **_budget(budget_s),
+                          **options)
         if direct[0]["reached"]:
             return direct
-    remaining = None if budget_s is None else max(0.0, budget_s - (time.perf_counter() - began))
+    remaining = _remaining(budget_s, began)
     routed = plan_route(scenario, checked.start, checked.goal, steps=checked.steps, budget_s=remaining,
                         tried=None if direct is None else checked.steps, **options)
     if direct is not None and _rank(direct[0]) < _rank(routed[0]):
@@ -196,15 +198,15 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
     began = time.perf_counter()
     route = find_route(scenario, start, goal)
     if route is None:   # no route: the best one can do is the direct plan
-        return plan_nlp(scenario, start, goal, steps=steps, seed=seed, **options)
+        return plan_nlp(scenario, start, goal, steps=steps, seed=seed, **_budget(budget_s), **options)
     state, legs, plans = np.asarray(start, dtype=float), [], []
     for k in range(len(route.pieces)):
         if k < len(route.waypoints) and scenario.pad_region.cover_membership(state)[route.pieces[k + 1]]:
             legs.append({"piece": route.pieces[k], "skipped": "already in the next piece", "joined": False})
             continue   # the start lies in the overlap: no leg needed
         last = k == len(route.waypoints)
-        out_of_time = budget_s is not None and time.perf_counter() - began > budget_s
-        if out_of_time:
+        remaining = _remaining(budget_s, began)
+        if remaining is not None and remaining <= 0:
             legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent", "joined": False})
             break
         leg, leg_plan = _plan_leg(scenario, route, k, state, goal, steps, seed, options,
@@ -236,11 +238,11 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
     best, best_score = None, None
     for aim in aims:
         for n in counts:
-            if budget_s is not None and time.perf_counter() - began > budget_s and best is not None:
-                leg.update(goal=best["goal"], segments=best["num_steps"])
-                return leg, best
+            remaining = _remaining(budget_s, began)
+            if remaining is not None and remaining <= 0:
+                break   # the route's budget is spent: keep the best try so far
             try:
-                plan, _ = plan_nlp(scenario, state, aim, steps=n, seed=seed, **options)
+                plan, _ = plan_nlp(scenario, state, aim, steps=n, seed=seed, **_budget(remaining), **options)
             except SolveError as error:   # no finite point to round: this try gives no plan
                 leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
                 continue
@@ -258,6 +260,16 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         return leg, None   # no leg plan passes its checks: it cannot be joined
     leg.update(goal=best["goal"], segments=best["num_steps"])
     return leg, best
+
+
+def _remaining(budget_s: float | None, began: float) -> float | None:
+    """Seconds left of a wall-clock budget started at `began` (perf_counter), None without a budget."""
+    return None if budget_s is None else max(0.0, budget_s - (time.perf_counter() - began))
+
+
+def _budget(seconds: float | None) -> dict:
+    """plan_nlp's budget option for what is left of the route's (none without a budget)."""
+    return {} if seconds is None else {"budget_s": seconds}
 
 
 def _rank(plan: dict) -> tuple:

@@ -70,13 +70,15 @@ def test_given_steps_force_one_plan_of_that_many_segments(monkeypatch, shapes):
     calls = []
 
     def recorder(scenario, start, goal, *, steps, **options):
-        calls.append(steps)
+        calls.append((steps, options))
         return {"reached": False}, {}
 
     monkeypatch.setattr(route_module, "plan_nlp", recorder)
     start, goal = FAR_PAIRS["u_shape"]
-    planners.plan("nlp", planners.problem(shapes["u_shape"], start, goal, 5))
-    assert calls == [5]
+    planners.plan("nlp", planners.problem(shapes["u_shape"], start, goal, 5), seed=2)
+    assert calls == [(5, {"seed": 2})]
+    planners.plan("nlp", planners.problem(shapes["u_shape"], start, goal, 5), budget_s=7.0)
+    assert calls[-1] == (5, {"budget_s": 7.0})   # the budget goes on to plan_nlp
     assert planners.problem(shapes["u_shape"], start, goal).steps_given is False
 
 
