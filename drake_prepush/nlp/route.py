@@ -40,7 +40,7 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
-GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width
+GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
 
 
 @dataclass(frozen=True)
@@ -54,13 +54,18 @@ class Route:
 
 
 def _holding(scenario: Scenario, shape):
-    """The part of `shape` where the grasp holds with a margin (a strip around the centre of mass)."""
+    """The part of `shape` where the grasp holds (a strip around the centre of mass): within GRASP_SHRINK of
+    the holding half-width where that leaves some of `shape`, else within the half-width itself."""
     half = mechanics.grasp_holding_half_width(scenario)
     if not np.isfinite(half) or shape.is_empty:
         return shape
     cx = float(scenario.object.center_of_mass[0])
     x0, z0, x1, z1 = shape.bounds
-    return shape.intersection(shapely.box(cx - GRASP_SHRINK * half, z0 - 1.0, cx + GRASP_SHRINK * half, z1 + 1.0))
+    for shrink in (GRASP_SHRINK, 1.0):
+        part = shape.intersection(shapely.box(cx - shrink * half, z0 - 1.0, cx + shrink * half, z1 + 1.0))
+        if part.area > scenario.pad_region.tolerance_m ** 2:
+            break
+    return part
 
 
 def _holds(scenario: Scenario, point) -> bool:

@@ -115,3 +115,16 @@ def test_a_direct_plan_that_misses_is_retried_with_more_segments(square):
     assert plan["reached"] and plan["num_steps"] == 2 and check_plan(plan).ok
     (leg,) = plan["route"]["legs"]
     assert [t["segments"] for t in leg["tries"]] == [2] and leg["joined"] and plan["route"]["pieces"] == [0]
+
+
+def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
+    """A G-shaped plate: its last corner lies where the grasp holds only in a sliver (x < 0.0445 m)."""
+    from tests.conftest import vary
+
+    g = vary(shapes["u_shape"], **{"object.vertices": [
+        [-0.06, -0.06], [0.06, -0.06], [0.06, 0.0], [0.03, 0.0], [0.03, -0.03], [-0.03, -0.03], [-0.03, 0.03],
+        [0.06, 0.03], [0.06, 0.06], [-0.06, 0.06]], "problem.start": [0.04, -0.015, 0.0],
+        "problem.goal": [0.04, 0.045, 0.1]})
+    route = find_route(g, g.problem.start, g.problem.goal)
+    assert route is not None and len(route.pieces) == 4
+    assert all(mechanics.grasp_margin(g, w[:2]) > 0 for w in route.waypoints)
