@@ -3,21 +3,24 @@
 Inside: `options` (model choices and tolerances), `program` with `blocks` and `evaluators` (the
 MathematicalProgram, shared with the exact MINLP, which adds binaries), `solver` (SNOPT or IPOPT runs,
 the program cache), `guess` (initial guesses), `rounding` (Eq. 10 and the pusher sequences polished),
-`relax` (`plan_nlp`: solve, round, polish, roll out). Code outside this package imports from here.
+`relax` (`plan_nlp`: solve, round, polish, roll out; the paper's pipeline), `search` (the default
+pipeline: best-first over pusher sequences, within a budget). Code outside this package imports from here.
 """
 
 from drake_prepush.nlp.guess import edge_force_scale, exact_cone_point, initial_guess, restart_waypoints
 from drake_prepush.nlp.options import (CONE_MODELS, COVER_EXCLUDED, HORIZON_BOUNDS_S, REGION_MODELS,
                                        VARIABLE_SETS, Options, Tolerances)
 from drake_prepush.nlp.program import Program, build_program
-from drake_prepush.nlp.relax import plan_nlp
-from drake_prepush.nlp.rounding import fewer_switch_sequences, neighbour_sequences, rounded_rollout
+from drake_prepush.nlp.relax import PIPELINES, plan_nlp
+from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, rounded_rollout,
+                                        sequence_score)
+from drake_prepush.nlp.search import Clock
 from drake_prepush.nlp import solver
 from drake_prepush.nlp.solver import (SOLVERS, SolveError, SolverSettings, cached_program, cached_programs,
                                       clear_cache, program_key)
 
-__all__ = ["CONE_MODELS", "COVER_EXCLUDED", "HORIZON_BOUNDS_S", "REGION_MODELS", "SOLVERS", "VARIABLE_SETS",
+__all__ = ["CONE_MODELS", "PIPELINES", "Clock", "COVER_EXCLUDED", "HORIZON_BOUNDS_S", "REGION_MODELS", "SOLVERS", "VARIABLE_SETS",
            "Options", "Program", "SolveError", "SolverSettings", "Tolerances", "build_program", "cached_program",
            "cached_programs", "clear_cache", "edge_force_scale", "exact_cone_point", "fewer_switch_sequences",
-           "initial_guess", "neighbour_sequences", "plan_nlp", "program_key", "restart_waypoints",
-           "rounded_rollout", "solver"]
+           "initial_guess", "one_segment_changes", "plan_nlp", "program_key", "restart_waypoints",
+           "rounded_rollout", "sequence_score", "solver"]

@@ -1,10 +1,10 @@
-"""Rounding of a relaxed solve (Eq. 10) and the pusher sequences the pipeline polishes, in order.
+"""Rounding of a relaxed solve (Eq. 10) and the pusher sequences the search polishes.
 
-`polish_candidates` lists what `relax` polishes after a relaxed solve: the Eq. 10 rounding (argmax p),
-then, with the exact cone, each generator of `EXACT_ROUNDINGS` in turn (the argmax of p * speed, the
-single-pusher sequences, the two roundings of the stage-1 blend), then the sequences one segment away
-from the roundings (`neighbour_sequences`). Once a plan reaches the goal, `fewer_switch_sequences`
-gives the ones next to it with fewer switches. `rounded_rollout` rebuilds the executed twists.
+`root_candidates` lists the roots of a relaxed solve: the Eq. 10 rounding (argmax p), then, with the
+exact cone, each generator of `EXACT_ROUNDINGS` (the argmax of p * speed, the single-pusher sequences,
+the two roundings of the stage-1 blend). `one_segment_changes` gives a polished sequence's children,
+`sequence_score` the heuristic that orders them, `fewer_switch_sequences` the ones next to a plan that
+reaches the goal with fewer switches. `rounded_rollout` rebuilds the executed twists.
 """
 
 from __future__ import annotations
@@ -74,22 +74,37 @@ def blend_roundings(relaxed: dict, blend: dict | None, constant_sequences: int) 
 EXACT_ROUNDINGS = (carried_rounding, constant_roundings, blend_roundings)
 
 
-def polish_candidates(relaxed: dict, chosen, blend: dict | None, cone: str, constant_sequences: int,
-                      neighbours: int) -> list:
-    """(label, solution to warm-start from or None, pusher sequence) to polish, in order: Eq. 10
-    (`chosen`), the `EXACT_ROUNDINGS`, then up to `neighbours` sequences one segment from the
-    roundings (from the paper's initial guess: no solution). `kept` of a plan records the label."""
+def root_candidates(relaxed: dict, chosen, blend: dict | None, cone: str, constant_sequences: int) -> list:
+    """(label, solution to warm-start from, pusher sequence) of one relaxed solve, the roots of the
+    search: Eq. 10 (`chosen`) first, then, with the exact cone, each generator of `EXACT_ROUNDINGS`;
+    a sequence given twice is kept once (the first). `kept` of a plan records the label."""
     candidates = [("eq10", relaxed, chosen)]
     if cone == "exact":
         for generator in EXACT_ROUNDINGS:
             candidates += generator(relaxed, blend, constant_sequences)
-    scores = (blend or relaxed)["p"]
-    # Neighbours of the roundings only (a single-pusher fallback is no rounding of p).
-    roundings = [c[2] for c in candidates if c[0] != "constant"]
-    constants = [c[2] for c in candidates if c[0] == "constant"]
-    candidates += [("neighbour", None, sequence)
-                   for sequence in neighbour_sequences(roundings, scores, neighbours, exclude=constants)]
-    return candidates
+    seen, out = set(), []
+    for label, source, sequence in candidates:
+        key = tuple(int(m) for m in sequence)
+        if key not in seen:
+            seen.add(key)
+            out.append((label, source, key))
+    return out
+
+
+def sequence_score(sequence, probabilities, switch_weight: float, floor: float = 1e-3) -> float:
+    """The search's heuristic of a pusher sequence: sum_n -log p[n, m_n] (p of a relaxed solve, at least
+    `floor`) plus `switch_weight` per switch (nats). Lower is more promising."""
+    rows = np.arange(len(sequence))
+    p = np.maximum(np.asarray(probabilities, float)[rows, np.asarray(sequence, int)], floor)
+    return float(-np.sum(np.log(p)) + switch_weight * switch_count(sequence))
+
+
+def one_segment_changes(sequence, pushers: int) -> list:
+    """(segment n, pusher m, sequence) for every sequence that differs from `sequence` in segment n
+    only, where it uses pusher m (0 <= m < pushers), in segment then pusher order."""
+    sequence = tuple(int(m) for m in sequence)
+    return [(n, m, sequence[:n] + (m,) + sequence[n + 1:])
+            for n in range(len(sequence)) for m in range(pushers) if m != sequence[n]]
 
 
 def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
@@ -110,28 +125,3 @@ def fewer_switch_sequences(sequence, probabilities, limit: int) -> list:
         if changed not in out and len(out) < limit:
             out.append(changed)
     return out
-
-
-def neighbour_sequences(roundings, probabilities, limit: int, exclude=()) -> list:
-    """Pusher sequences one segment away from the roundings, most probable change first.
-
-    roundings: pusher sequences already tried; probabilities: (N, M) p of a relaxed
-    solve (the blend's, which has not been driven one-hot). A change of segment n to
-    pusher m scores p[n, m]. At most `limit` sequences, none of them a rounding or in
-    `exclude` (sequences tried too, whose neighbours are not wanted).
-    """
-    seen = {tuple(int(m) for m in r) for r in list(roundings) + list(exclude)}
-    scored = []
-    for rank, rounding in enumerate(roundings):
-        for n in range(len(rounding)):
-            for m in range(probabilities.shape[1]):
-                if m != rounding[n]:
-                    sequence = tuple(int(v) for v in rounding[:n]) + (m,) + tuple(int(v) for v in rounding[n + 1:])
-                    scored.append((-float(probabilities[n, m]), rank, sequence))
-    out = []
-    for _, _, sequence in sorted(scored):
-        if sequence not in seen and len(out) < limit:
-            seen.add(sequence)
-            out.append(sequence)
-    return out
-

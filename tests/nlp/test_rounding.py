@@ -1,4 +1,4 @@
-"""Rounding (Eq. 10): the rounded rollout, neighbour and fewer-switch sequences, single-pusher fallbacks."""
+"""Rounding (Eq. 10): the rounded rollout, the search's sequences and scores, single-pusher roots."""
 
 from __future__ import annotations
 
@@ -25,16 +25,22 @@ def test_rounded_rollout_is_what_is_reported(square_plan, square):
     assert plan["goal_distance"] == pytest.approx(square.weights.goal_distance(state, plan["goal"]), abs=1e-15)
 
 
-def test_neighbour_sequences_change_one_segment_most_probable_first():
+def test_one_segment_changes_differ_in_exactly_one_segment():
+    out = nlp.one_segment_changes((0, 2), 3)
+    assert [sequence for _, _, sequence in out] == [(1, 2), (2, 2), (0, 0), (0, 1)]
+    for n, m, sequence in out:
+        assert sequence[n] == m and sum(a != b for a, b in zip(sequence, (0, 2))) == 1
+    assert nlp.one_segment_changes((0,), 1) == []
+
+
+def test_sequence_score_is_minus_log_p_plus_lambda_kl_per_switch():
     p = np.array([[0.7, 0.2, 0.1], [0.1, 0.1, 0.8]])
-    out = nlp.neighbour_sequences([(0, 2), (0, 1)], p, limit=10)
-    assert (0, 2) not in out and (0, 1) not in out                 # never a rounding again
-    assert all(sum(a != b for a, b in zip(seq, (0, 2))) == 1 or sum(a != b for a, b in zip(seq, (0, 1))) == 1
-               for seq in out)
-    assert out[0] == (1, 2)                                        # p[0, 1] = 0.2 is the largest change
-    assert len(set(out)) == len(out)
-    assert nlp.neighbour_sequences([(0, 2)], p, limit=1) == [(1, 2)]
-    assert nlp.neighbour_sequences([(0, 2)], p, limit=0) == []
+    assert nlp.sequence_score((0, 2), p, 0.1) == pytest.approx(-np.log(0.7) - np.log(0.8) + 0.1)
+    assert nlp.sequence_score((0, 0), p, 0.1) == pytest.approx(-np.log(0.7) - np.log(0.1))
+    # The most probable sequence scores lowest; a probability below the floor counts as the floor.
+    assert nlp.sequence_score((0, 2), p, 0.0) < min(nlp.sequence_score(s, p, 0.0) for _, _, s in
+                                                    nlp.one_segment_changes((0, 2), 3))
+    assert nlp.sequence_score((0,), np.array([[0.0, 1.0]]), 0.0) == pytest.approx(-np.log(1e-3))
 
 
 def test_fewer_switch_sequences_change_one_segment_to_a_neighbours_pusher():

@@ -1,0 +1,227 @@
+"""The default pipeline of `plan_nlp`: an anytime best-first search over pusher sequences.
+
+The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search decides which to polish
+(`relax.polish_sequence`) next:
+
+* nodes are pusher sequences, kept in a priority queue. The roots of a relaxed solve are its
+  roundings (`rounding.root_candidates`: Eq. 10 first, always polished first, then the argmax of
+  p * speed, single-pusher sequences and the blend's roundings), each warm-started from the solution
+  it rounds;
+* a node's priority is the heuristic `rounding.sequence_score`, sum_n -log p_n^{m_n} of the blend's p
+  (the relaxed p when there is no blend: it has been driven one-hot) plus lambda_kl / lambda_e nats
+  per switch (`switch_nats`: a switch's weight in Eq. 14 relative to the entropy's, which is in nats),
+  and, for a child, log(d_parent / epsilon) (nats too) of its parent's goal distance d_parent
+  (at least 0): children of a plan that came closer are tried first;
+* polishing a node evaluates it: its rounded rollout's exact goal distance and checks (and its Eq. 6a
+  cost, plan.plan_cost, with switch polishes). A node that misses the goal is expanded: every
+  sequence one segment away (`rounding.one_segment_changes`) is queued, warm-started from the
+  parent's polished solution, the changed segment from the relaxed solution of the new pusher at its
+  own speed (`child_source`); at most `neighbours` children are polished per relaxed solve;
+* restarts (relaxed solves from a path through a waypoint, `guess.restart_waypoints`) are nodes too,
+  at the priority of the first Eq. 10 rounding plus RESTART_NATS per restart: expanding one solves the
+  relaxation again and queues its roots;
+* the search stops at the first plan that reaches the goal; with `switch_polishes` > 0 it then polishes
+  up to that many sequences next to reached plans with fewer switches (warm-started from them) and
+  keeps the lowest Eq. 6a cost. It also stops when the queue is empty or the budget runs out (`Clock`,
+  checked between solves): the best plan so far is returned.
+
+This is the pattern of `drake_prepush.minlp.branch_and_bound` (best-first, warm-started from the parent,
+incumbent kept, anytime under a time limit), on fixed sequences instead of relaxed binaries: a polish
+is a branch-and-bound leaf (the same program with every pusher fixed) solved on the smaller program of
+its sequence; `Clock` gives both searches the same budget and progress lines.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_prepush.nlp.guess import restart_waypoints
+from drake_prepush.nlp.relax import finish, polish_sequence, rank, rank_by_cost, solve_relaxed
+from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, root_candidates,
+                                        sequence_score)
+from drake_prepush.nlp.solver import SolveError
+
+PROGRESS_AFTER_S = 2.0   # s: the first progress line, then one about every PROGRESS_EVERY_S
+PROGRESS_EVERY_S = 2.0
+RESTART_NATS = 6.0       # priority of restart k: the first Eq. 10 rounding's score + k * this (about a
+                         # pusher of p = 0.0025 more, or a parent 400 epsilon from the goal)
+
+
+class Clock:
+    """A wall-clock budget (None: none) and a progress callback (None: silent) for a search.
+
+    `report` calls progress(line) past PROGRESS_AFTER_S, then about every PROGRESS_EVERY_S."""
+
+    def __init__(self, budget_s: float | None = None, progress=None, label: str = "nlp"):
+        self.budget_s, self.progress, self.label = budget_s, progress, label
+        self.began = time.perf_counter()
+        self.next_report = PROGRESS_AFTER_S
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.began
+
+    def remaining(self) -> float:
+        return math.inf if self.budget_s is None else self.budget_s - self.elapsed()
+
+    def exhausted(self) -> bool:
+        return self.remaining() <= 0.0
+
+    def report(self, stage: str, tried: int, best_d: float) -> None:
+        elapsed = self.elapsed()
+        if self.progress is None or elapsed < self.next_report:
+            return
+        self.next_report = elapsed + PROGRESS_EVERY_S
+        budget = "" if self.budget_s is None else f" of {self.budget_s:g} s"
+        self.progress(f"{self.label}: {stage}, {tried} candidates tried, best d = {best_d:.2e}, "
+                      f"{elapsed:.1f} s{budget}")
+
+
+def switch_nats(weights) -> float:
+    """What a switch adds to the heuristic, in nats: lambda_kl / lambda_e, the weight of a switch in Eq. 14
+    (KL term) relative to the entropy's (nats); 1 without entropy (lambda_e = 0), 0 without KL."""
+    if weights.lambda_kl <= 0:
+        return 0.0
+    return weights.lambda_kl / weights.lambda_e if weights.lambda_e > 0 else 1.0
+
+
+@dataclass(order=True)
+class _Node:
+    priority: float
+    tie: int
+    label: str = field(compare=False)          # kept label ("eq10", "neighbour", ...) or "restart"
+    attempt: object = field(compare=False)     # relax._Attempt the sequence belongs to (None: restart)
+    sequence: tuple = field(compare=False, default=())
+    source: dict | None = field(compare=False, default=None)   # warm start (N, M arrays)
+    waypoint: np.ndarray | None = field(compare=False, default=None)
+
+
+def child_source(relaxed: dict, parent: dict, parent_sequence, changed: int, pusher: int) -> dict:
+    """A warm start with (N, M) arrays (`guess.warm_start_polish`) for a sequence that differs from
+    `parent_sequence` in segment `changed` only, where it uses `pusher`: the parent's polished
+    solution (states, T, edge forces, speeds at p = 1) and, in the changed segment, the relaxed
+    solution's twist and forces of that pusher at its own speed (p = 1)."""
+    source = {key: None if relaxed[key] is None else np.array(relaxed[key], dtype=float, copy=True)
+              for key in ("xi", "lam", "p", "speed")}
+    source["P"], source["T"] = np.array(parent["P"], dtype=float), float(parent["T"])
+    for n, m in enumerate(parent_sequence):
+        if n == changed:
+            source["p"][n, pusher] = 1.0
+            continue
+        source["xi"][n, m], source["lam"][n, m], source["p"][n, m] = parent["xi"][n, 0], parent["lam"][n, 0], 1.0
+        if source["speed"] is not None:
+            source["speed"][n, m] = parent["speed"][n, 0]
+    return source
+
+
+class _Search:
+    """The queue, the attempts, the incumbent and the counters of one `search_plan`."""
+
+    def __init__(self, make_attempt, neighbours: int, switch_polishes: int):
+        self.make_attempt, self.switch_polishes = make_attempt, switch_polishes
+        self.frontier: list[_Node] = []
+        self.counter = itertools.count()
+        self.attempts: list = []
+        self.queued: dict = {}        # id(attempt) -> sequences queued from it
+        self.children_left: dict = {}
+        self.neighbours = neighbours
+        self.best = None
+        self.tried = 0
+        self.rank = rank_by_cost if switch_polishes else rank
+
+    def push(self, priority: float, label: str, attempt, sequence=(), source=None, waypoint=None) -> None:
+        heapq.heappush(self.frontier, _Node(priority, next(self.counter), label, attempt, tuple(sequence),
+                                            source, waypoint))
+
+    def score(self, attempt, sequence) -> float:
+        return sequence_score(sequence, attempt.scores, switch_nats(attempt.scenario.weights))
+
+    def offer(self, plan) -> None:
+        if plan is not None and (self.best is None or self.rank(plan) < self.rank(self.best)):
+            self.best = plan
+
+    def open(self, waypoint, constant_sequences: int):
+        """A relaxed solve (raises SolveError) and its roots queued; returns the attempt."""
+        a = self.make_attempt(waypoint)
+        self.offer(solve_relaxed(a))
+        self.attempts.append(a)
+        self.queued[id(a)], self.children_left[id(a)] = set(), self.neighbours
+        chosen = np.argmax(a.relaxed["p"], axis=1)
+        for label, source, sequence in root_candidates(a.relaxed, chosen, a.blend, a.base.cone, constant_sequences):
+            self.queued[id(a)].add(sequence)
+            self.push(-math.inf if label == "eq10" else self.score(a, sequence), label, a, sequence, source)
+        return a
+
+    def expand(self, node: _Node, plan: dict, polished: dict) -> None:
+        """Queues the sequences one segment from a polished node that missed the goal."""
+        a = node.attempt
+        distance = max(plan["goal_distance"] / plan["epsilon"], 1.0)
+        for n, m, sequence in one_segment_changes(node.sequence, a.relaxed["p"].shape[1]):
+            if sequence in self.queued[id(a)]:
+                continue
+            self.queued[id(a)].add(sequence)
+            self.push(self.score(a, sequence) + math.log(distance), "neighbour", a, sequence,
+                      child_source(a.relaxed, polished, node.sequence, n, m))
+
+    def fewer_switches(self, node: _Node, polished: dict) -> None:
+        """Queues the sequences next to a reached plan with fewer switches, warm-started from it."""
+        a = node.attempt
+        for sequence in fewer_switch_sequences(node.sequence, a.scores, self.switch_polishes):
+            changed = next(n for n, (x, y) in enumerate(zip(sequence, node.sequence)) if x != y)
+            self.push(self.score(a, sequence), "fewer-switches", a, sequence,
+                      child_source(a.relaxed, polished, node.sequence, changed, sequence[changed]))
+
+
+def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, neighbours: int,
+                switch_polishes: int, constant_sequences: int) -> tuple[dict, dict]:
+    """The search of the module doc; make_attempt(waypoint) -> relax._Attempt (with the shared Clock).
+    Returns `relax.finish`'s (plan, info). Raises SolveError when the first relaxed solve fails."""
+    s = _Search(make_attempt, neighbours, switch_polishes)
+    first = s.open(None, constant_sequences)
+    clock = first.clock
+    waypoints = restart_waypoints(scenario, checked.start, checked.goal, restarts, np.random.default_rng(seed))
+    head = s.score(first, np.argmax(first.relaxed["p"], axis=1))
+    for k, waypoint in enumerate(waypoints):
+        s.push(head + RESTART_NATS * (k + 1), "restart", None, waypoint=waypoint)
+    reached, switch_left = False, switch_polishes
+    while s.frontier and not clock.exhausted():
+        node = heapq.heappop(s.frontier)
+        stage = "relaxed solve (restart)" if node.label == "restart" else f"polish {node.label}"
+        clock.report(stage, s.tried, s.best["goal_distance"])
+        if node.label == "restart":
+            try:
+                s.open(node.waypoint, 0)
+            except SolveError:
+                pass
+            continue
+        a = node.attempt
+        if node.label == "neighbour":
+            if s.children_left[id(a)] <= 0:
+                continue
+            s.children_left[id(a)] -= 1
+        if node.label == "fewer-switches":
+            if switch_left <= 0:
+                continue
+            switch_left -= 1
+        plan, polished = polish_sequence(a, node.label, node.source, node.sequence)
+        s.tried += 1
+        if plan is None:
+            continue
+        s.offer(plan)
+        if plan["reached"]:
+            if not reached:
+                reached = True
+                s.frontier = []   # from now on only sequences with fewer switches next to a reached plan
+            if switch_left > 0:
+                s.fewer_switches(node, polished)
+        elif not reached:
+            s.expand(node, plan, polished)
+    for a in s.attempts:
+        if a.plans and a.info.get("polish_status"):
+            a.plans[0]["polish_status"] = a.info["polish_status"]
+    return finish(s.best, s.attempts, s.tried)
