@@ -34,7 +34,10 @@ class MethodOption:
     dest: str            # argparse destination
     flag: str            # as typed
     methods: tuple       # the --method values it applies to
-    default: object      # the value used when it is not given
+    default: object      # the value used when it is not given, or a dict of one per method
+
+    def default_for(self, method: str):
+        return self.default.get(method) if isinstance(self.default, dict) else self.default
 
 
 def apply_method_options(args, table, method_attr: str = "method") -> None:
@@ -44,7 +47,7 @@ def apply_method_options(args, table, method_attr: str = "method") -> None:
     for option in table:
         value = getattr(args, option.dest, None)
         if value is None:
-            setattr(args, option.dest, option.default)
+            setattr(args, option.dest, option.default_for(method))
         elif method not in option.methods:
             shown = option.flag if value is True else f"{option.flag} {quote(value)}"
             raise InputError(f"{shown}: applies to --method {' or '.join(option.methods)} only "

@@ -3,7 +3,11 @@
 States are (x m, z m, theta rad): the pad centre in the object frame and the
 relative angle. The default method is the entropy-relaxed NLP of the paper
 (SNOPT; argmax rounding; a polish with the chosen pushers fixed; a rollout of
-the rounded plan that is checked independently). `--method rrt` runs RRT-MC.
+the rounded plan that is checked independently), followed by a best-first
+search over the pusher sequences the relaxation proposes while no plan reaches
+the goal (`--pipeline paper`: the paper's single rounding and polish). Every
+method stops at `--budget` seconds with the best plan found so far; past about
+2 s the NLP prints a progress line on stderr every 2 s. `--method rrt` runs RRT-MC.
 `--method minlp` solves the exact mixed-integer program (Eq. 6-8) by
 branch-and-bound (`--exact-solver bnb`, local bounds) or SCIP (`scip`, global
 bound and gap); an instance with no feasible pusher sequence gives status
@@ -28,12 +32,19 @@ from drake_prepush.errors import InputError
 VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 
 
+def progress_line(line: str) -> None:
+    """A planner's progress line, on stderr (the plan summary stays on stdout)."""
+    import sys
+    print(line, file=sys.stderr, flush=True)
+
+
 def _nlp_options(args) -> dict:
     from drake_prepush.nlp import Options, SolverSettings
     settings = SolverSettings(solver=args.solver, optimality_tol=args.tolerance,
                               major_iterations=args.iterations)
     return dict(variables=args.variables, solver=args.solver, polish=not args.no_polish, settings=settings,
                 restarts=args.restarts, seed=args.seed, switch_polishes=args.switch_polishes,
+                pipeline=args.pipeline, budget_s=args.budget, progress=progress_line,
                 **({} if args.constant_sequences is None else {"constant_sequences": args.constant_sequences}),
                 options=Options(region=args.region, force_margin=args.force_margin))
 
@@ -45,7 +56,7 @@ def _rrt_options(args) -> dict:
 
 def _minlp_options(args) -> dict:
     return dict(solver=args.solver, exact_solver=args.exact_solver, budget_s=args.budget, seed=args.seed,
-                variables=args.variables)
+                variables=args.variables, progress=progress_line)
 
 
 # --method -> its options for drake_prepush.planners.plan, from the parsed arguments. A new planner is
@@ -75,9 +86,8 @@ def add_arguments(parser) -> None:
                         help="nlp: once a plan reaches the goal, also polish up to K pusher sequences next to it "
                         "with fewer switches and keep the lowest Eq. 6a cost (default 0: the paper's rounding)")
     parser.add_argument("--constant-sequences", type=int, default=None, metavar="K",
-                        help="nlp: when the Eq. 10 rounding misses the goal, polish up to K single-pusher "
-                        "sequences before the blend's roundings (default: solve.CONSTANT_SEQUENCES, 4; 0: only the "
-                        "roundings and their neighbours)")
+                        help="nlp search: up to K single-pusher sequences among the candidates of the first relaxed "
+                        "solve (default 4; 0: only the roundings and the sequences next to them)")
     parser.add_argument("--restarts", type=int,
                         help="NLP restarts through waypoints while the plan does not reach the goal (default 3)")
     parser.add_argument("--region", choices=("cover", "sigmoid"),
@@ -86,7 +96,14 @@ def add_arguments(parser) -> None:
                         "made conservative (sigmoid: it leaves a band 6/alpha wide beside each junction where no "
                         "goal can be reached); convex objects use their exact half-planes either way")
     parser.add_argument("--seed", type=int, default=0, help="random seed (nlp restart waypoints, rrt, minlp; default 0)")
-    parser.add_argument("--budget", type=float, help="time budget in s (rrt, minlp; default 10)")
+    parser.add_argument("--budget", type=float, metavar="SECONDS",
+                        help="wall-clock time budget of the planner in s, every method: when it runs out the best "
+                        "plan found so far is written and its status says so (default: nlp 60, rrt and minlp 10; "
+                        "minlp's includes the relaxation that seeds it)")
+    parser.add_argument("--pipeline", choices=("search", "paper"),
+                        help="nlp: best-first search over pusher sequences proposed by the relaxation, each polish "
+                        "warm-started from its parent (search, default), or the paper's relaxed solve, Eq. 10 "
+                        "rounding and one polish (paper)")
     parser.add_argument("--exact-solver", choices=("bnb", "scip"),
                         help="minlp: branch-and-bound with local SNOPT node solves (bnb, default) or SCIP's global "
                         "spatial branch-and-bound started from the bnb incumbent (scip; needs drake_prepush[exact])")
@@ -106,7 +123,9 @@ METHOD_OPTIONS = tuple(options.MethodOption(*row) for row in (
     ("iterations", "--iterations", ("nlp",), 40), ("force_margin", "--force-margin", ("nlp",), 0.0),
     ("no_polish", "--no-polish", ("nlp",), False), ("switch_polishes", "--switch-polishes", ("nlp",), 0),
     ("constant_sequences", "--constant-sequences", ("nlp",), None), ("restarts", "--restarts", ("nlp",), 3),
-    ("region", "--region", ("nlp",), "cover"), ("budget", "--budget", ("rrt", "minlp"), 10.0),
+    ("region", "--region", ("nlp",), "cover"),
+    ("budget", "--budget", ("nlp", "rrt", "minlp"), {"nlp": 60.0, "rrt": 10.0, "minlp": 10.0}),
+    ("pipeline", "--pipeline", ("nlp",), "search"),
     ("exact_solver", "--exact-solver", ("minlp",), "bnb"), ("step", "--step", ("rrt",), 0.005),
     ("goal_bias", "--goal-bias", ("rrt",), 0.1), ("max_nodes", "--max-nodes", ("rrt",), None)))
 

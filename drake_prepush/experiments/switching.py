@@ -43,9 +43,10 @@ def _task(task: dict) -> dict:
     row = {key: task[key] for key in ("object", "N", "mu", "lambda_kl", "instance")}
     began = time.perf_counter()
     try:
-        # Without the single-pusher fallbacks (plan_nlp's constant_sequences), which would hide
-        # the KL term's effect whenever the Eq. 10 rounding misses.
-        plan, _ = plan_nlp(scenario, start, goal, steps=task["N"], seed=task["seed"], constant_sequences=0)
+        # The paper's pipeline (Eq. 10 rounding, one polish): the default search polishes other
+        # sequences (single-pusher ones among them) when the rounding misses, which would hide the
+        # KL term's effect on the relaxed solution.
+        plan, _ = plan_nlp(scenario, start, goal, steps=task["N"], seed=task["seed"], pipeline="paper")
     except SolveError as error:
         row.update(switches="", pushers="", goal_distance="", reached=False, solve_time_s=time.perf_counter() - began,
                    status=str(error))
@@ -185,8 +186,9 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
              "Pusher friction mu applies to every pusher; the paper's Fig. 6 reports about 15% at mu = 0.4, falling "
              "toward 0 as mu grows.",
              "CI: percentile interval of Q over 2000 seeded bootstrap resamples of the paired instances.",
-             "plan_nlp without its single-pusher fallbacks (constant_sequences=0), which would give a switch-free "
-             "plan whenever the Eq. 10 rounding misses, with or without the KL cost."]
+             "plan_nlp's paper pipeline (pipeline='paper': Eq. 10 rounding and one polish); the default search "
+             "polishes other sequences, single-pusher ones among them, whenever the Eq. 10 rounding misses, with "
+             "or without the KL cost."]
     return header, table, summary, notes, plot(csv_path)
 
 

@@ -5,12 +5,12 @@ shooting (the states are a rollout of the twists), (xi, p, P) and
 (xi, p, P, T) direct transcription (the states are variables tied by the
 dynamics); "T" makes the horizon a variable. Each object gets `starts` seeded
 starts where the grasp holds, the scenario's fixed goal, N = 3 and the
-paper's weights; each (start, variable set) is one `plan_nlp` call with its
-defaults (SNOPT, polish, up to two seeded restarts when the rounded plan
-misses the goal).
+paper's weights; each (start, variable set) is one `plan_nlp` call with the
+paper's pipeline (pipeline="paper": SNOPT, the relaxed solve, Eq. 10 rounding
+and one polish; no search over other sequences, no restarts).
 
 Reported per object and variable set: median and worst solve time (relaxed
-solve + polish, every restart included, wall clock; the one-off program build
+solve + polish, wall clock; the one-off program build
 apart), the relaxed objective (Eq. 14, corrected signs, at the relaxed
 solution of the kept attempt), its goal term alone, the rounded plan's goal
 distance d and the fraction reached (d <= epsilon and every check passing).
@@ -42,7 +42,8 @@ def _task(task: dict) -> dict:
     began = time.perf_counter()
     try:
         plan, info, cpu_s, build_cpu_s = common.timed_plan_nlp(scenario, start, goal, steps=task["steps"],
-                                                               variables=task["variables"], seed=task["seed"])
+                                                               variables=task["variables"], seed=task["seed"],
+                                                               pipeline="paper")
     except SolveError as error:
         row.update(solve_time_s=time.perf_counter() - began, cpu_time_s="", build_cpu_s="",
                    build_time_s="", objective="", goal_term="",
@@ -120,7 +121,7 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     """(header, rows, summary, notes, figure) from NAME.csv in out_dir: what run_variables writes, and what
     scripts/make_experiments_md.py regenerates from a finished run."""
     csv_path, header, table, _ = common.report_inputs(out_dir, NAME, table_from_csv)
-    notes = ["Time: relaxed solve + polish, every restart included (wall clock, shared 2-core machine); the "
+    notes = ["Time: relaxed solve + polish, the paper's pipeline (wall clock, shared 2-core machine); the "
              "program is built once per object and variable set and reused (build time in the CSV). CPU: process "
              "CPU seconds of the plan_nlp call (rollout and checks included), the relaxed program built before "
              "it (common.timed_plan_nlp); CPU time does not grow with the machine's load, wall time does.",

@@ -231,13 +231,16 @@ def polish_leaf(program: Program, values: np.ndarray, solver: str = "snopt"):
 def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = None, solver: str = "snopt",
                exact_solver: str = "bnb", budget_s: float = 60.0, seed: int = 0,
                variables: str = "xi-p-P-T", node_limit: int = 1000, relative_gap: float = 1e-4,
-               base: Options | None = None, seed_with_relaxation: bool = True) -> dict:
+               base: Options | None = None, seed_with_relaxation: bool = True, progress=None) -> dict:
     """Plans with the exact MINLP; returns the plan dict (method "minlp").
 
     seed_with_relaxation: also solve the relaxation (`solve.plan_nlp`) first and seed
     branch-and-bound with its rounded plan (a feasible point of the exact program), so
     the exact plan is never worse than the relaxation's; its time is included in
     solve_time_s (and reported as relaxation_seed_time_s).
+    budget_s: wall-clock seconds of the whole call, as for every planner: the relaxation seed gets
+    it (`plan_nlp(budget_s=...)`) and branch-and-bound what is left of it (at least 1 % of it);
+    progress: the relaxation's progress lines (`plan_nlp`).
 
     exact_solver: "bnb" (local node solves with `solver`, default SNOPT) or "scip"
     (global, warm-started from branch-and-bound; see `solve_exact`). The plan's
@@ -262,19 +265,24 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
 
         began = time.perf_counter()
         try:
-            warm_plans = [plan_nlp(scenario, start, goal, steps=steps, variables=variables)[0]]
+            warm_plans = [plan_nlp(scenario, start, goal, steps=steps, variables=variables, budget_s=budget_s,
+                                   progress=progress)[0]]
         except PrepushError:
             warm_plans = []   # the relaxation failed: branch-and-bound runs on its own seeds
         seed_time = time.perf_counter() - began
-    outcome = solve_exact(program, exact_solver, solver=solver, budget_s=budget_s, node_limit=node_limit,
+    remaining = max(budget_s - seed_time, 0.01 * budget_s)
+    outcome = solve_exact(program, exact_solver, solver=solver, budget_s=remaining, node_limit=node_limit,
                           relative_gap=relative_gap, seed=seed, warm_plans=warm_plans)
     outcome.time_s += seed_time
     extra = {**outcome.extra, "build_time_s": build_time, "relaxation_seed_time_s": seed_time}
     if not outcome.found:
         return _no_plan(scenario, start, goal, solver=outcome.solver, status=outcome.status,
                         time_s=outcome.time_s, extra=extra)
-    return plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
-                      time_s=outcome.time_s, extra=extra)
+    plan = plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
+                     time_s=outcome.time_s, extra=extra)
+    if outcome.status == "time_limit":
+        plan["status"] = f"budget exhausted: best found d = {plan['goal_distance']:.3g} (time_limit)"
+    return plan
 
 
 def seed_from_plan(program: Program, plan: dict) -> tuple[dict, np.ndarray]:

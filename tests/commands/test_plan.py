@@ -55,6 +55,9 @@ def test_negative_numbers_and_steps(tmp_path, capsys):
     (["--method", "rrt", "--switch-polishes", "2"], "--switch-polishes 2: applies to --method nlp only"),
     (["--constant-sequences", "-2"], "--constant-sequences -2: expected an integer >= 0"),
     (["--method", "rrt", "--constant-sequences", "0"], "--constant-sequences 0: applies to --method nlp only"),
+    (["--method", "rrt", "--pipeline", "paper"], "--pipeline 'paper': applies to --method nlp only"),
+    (["--budget", "0"], "--budget 0"),
+    (["--method", "minlp", "--budget", "-1"], "--budget -1"),
 ])
 def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert main(["plan", *args]) == 2
@@ -108,3 +111,21 @@ def test_force_margin_option_reaches_the_plan_file(tmp_path, capsys):
     assert code == 0, capsys.readouterr().out
     plan = load_plan(out)
     assert plan["force_margin"] == 0.1 and plan["reached"] is True and check_plan(plan).ok
+
+
+def test_budget_applies_to_the_nlp_and_a_spent_one_keeps_the_best_plan(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", "square", "--budget", "0.001", "--out", str(out)])
+    text = capsys.readouterr().out
+    plan = load_plan(out)
+    assert code == 1 and "budget exhausted: best found d = " in text
+    assert plan["status"].startswith("budget exhausted") and plan["pipeline"] == "search"
+    assert check_plan(plan).ok
+
+
+def test_paper_pipeline_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scenario", "square", "--start", START, "--pipeline", "paper", "--out", str(out)])
+    plan = load_plan(out)
+    assert plan["pipeline"] == "paper" and plan["kept"] in ("rounded", "polished-eq10")
+    assert code == (0 if plan["reached"] else 1)
