@@ -39,6 +39,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram, MathematicalProgramResult, SolutionResult, SolverOptions
 from pydrake.symbolic import Variable
 
+from drake_prepush.clock import Clock
 from drake_prepush.minlp.relaxed import RelaxedProgram, make_solver
 from drake_prepush.minlp.solution import solution_getter
 
@@ -238,7 +239,7 @@ class _Search:
 
 
 def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = None,
-                     root_starts=(), seeds=(), rounding=None) -> BnbResult:
+                     root_starts=(), seeds=(), rounding=None, progress=None) -> BnbResult:
     """Minimises `prog` over its binary variables by best-first branch-and-bound (local node solves).
 
     The program's initial guess (continuous and binary) warm-starts the root.
@@ -255,10 +256,13 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
     rounding: optional problem-specific rounding, called with a getter of values at a
     node point (`get(variable or expression or array)`); it returns {binary Variable:
     0 or 1} overrides of the default rounding (used where they respect the node's fixings).
+    progress: None (silent) or a callable given a line past about 2 s, then every 2 s (node, leaf
+    solves, best cost, elapsed: `drake_prepush.clock.Clock`, the NLP search's reporter).
     See the module docstring for what the bound means.
     """
     options = options or BnbOptions()
     search = _Search(prog, options, rounding)
+    clock = Clock(options.time_limit_s, progress, "minlp branch-and-bound")
     relaxed = search.relaxed
     count = len(relaxed.binary_index)
     counter = itertools.count()
@@ -279,6 +283,7 @@ def branch_and_bound(prog: MathematicalProgram, options: BnbOptions | None = Non
         if search.closed(node.bound):
             continue
         nodes += 1
+        clock.report(f"node {nodes}", search.leaf_solves, search.best_cost, measure="cost", counted="leaf solves")
         if count and np.all(node.lower == node.upper):
             search.leaf(node.lower, node.warm)
             continue

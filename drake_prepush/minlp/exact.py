@@ -161,7 +161,7 @@ class ExactSolve:
 
 def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "snopt", budget_s: float = 60.0,
                 node_limit: int = 1000, relative_gap: float = 1e-4, seed: int = 0,
-                warm: BnbResult | None = None, warm_plans=()) -> ExactSolve:
+                warm: BnbResult | None = None, warm_plans=(), progress=None) -> ExactSolve:
     """Solves a built exact program by branch-and-bound or SCIP.
 
     SCIP alone rarely finds a feasible point of this program within a minute (its
@@ -180,7 +180,7 @@ def solve_exact(program: Program, exact_solver: str = "bnb", *, solver: str = "s
             solver=solver, solver_options=solver_settings(solver), node_limit=node_limit,
             time_limit_s=budget_s, relative_gap=relative_gap),
             seeds=[seed_from_plan(program, plan) for plan in warm_plans if plan and plan["segments"]]
-            + constant_sequences(program), rounding=region_rounding(program))
+            + constant_sequences(program), rounding=region_rounding(program), progress=progress)
     else:
         bnb = warm
     if exact_solver == "bnb":
@@ -240,7 +240,7 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     solve_time_s (and reported as relaxation_seed_time_s).
     budget_s: wall-clock seconds of the whole call, as for every planner: the relaxation seed gets
     it (`plan_nlp(budget_s=...)`) and branch-and-bound what is left of it (at least 1 % of it);
-    progress: the relaxation's progress lines (`plan_nlp`).
+    progress: progress lines of the relaxation (`plan_nlp`) and of branch-and-bound.
 
     exact_solver: "bnb" (local node solves with `solver`, default SNOPT) or "scip"
     (global, warm-started from branch-and-bound; see `solve_exact`). The plan's
@@ -272,7 +272,7 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
         seed_time = time.perf_counter() - began
     remaining = max(budget_s - seed_time, 0.01 * budget_s)
     outcome = solve_exact(program, exact_solver, solver=solver, budget_s=remaining, node_limit=node_limit,
-                          relative_gap=relative_gap, seed=seed, warm_plans=warm_plans)
+                          relative_gap=relative_gap, seed=seed, warm_plans=warm_plans, progress=progress)
     outcome.time_s += seed_time
     extra = {**outcome.extra, "build_time_s": build_time, "relaxation_seed_time_s": seed_time}
     if not outcome.found:

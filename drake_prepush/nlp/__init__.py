@@ -14,7 +14,7 @@ from drake_prepush.nlp.program import Program, build_program
 from drake_prepush.nlp.relax import PIPELINES, plan_nlp
 from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, rounded_rollout,
                                         sequence_score)
-from drake_prepush.nlp.search import Clock
+from drake_prepush.clock import Clock
 from drake_prepush.nlp import solver
 from drake_prepush.nlp.solver import (SOLVERS, SolveError, SolverSettings, cached_program, cached_programs,
                                       clear_cache, program_key)

@@ -102,7 +102,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     base = options or Options()
     base = replace(base, variables=variables, num_steps=checked.steps, horizon_s=horizon_s or base.horizon_s,
                    pushers=None)
-    from drake_prepush.nlp.search import Clock, search_plan
+    from drake_prepush.clock import Clock
+    from drake_prepush.nlp.search import search_plan
 
     clock = Clock(budget_s, progress)
 
@@ -171,7 +172,7 @@ class _Attempt:
     base: Options
     settings: SolverSettings
     waypoint: np.ndarray | None
-    clock: object = None               # search.Clock: the budget and the progress lines
+    clock: object = None               # clock.Clock: the budget and the progress lines
     status: str = ""
     relaxed: dict = field(default_factory=dict)
     blend: dict | None = None          # the stage-1 blend's solution (None without it)

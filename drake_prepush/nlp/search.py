@@ -28,7 +28,7 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
 This is the pattern of `drake_prepush.minlp.branch_and_bound` (best-first, warm-started from the parent,
 incumbent kept, anytime under a time limit), on fixed sequences instead of relaxed binaries: a polish
 is a branch-and-bound leaf (the same program with every pusher fixed) solved on the smaller program of
-its sequence; `Clock` gives both searches the same budget and progress lines.
+its sequence; `drake_prepush.clock.Clock` gives both searches the same budget and progress lines.
 """
 
 from __future__ import annotations
@@ -36,7 +36,6 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,39 +46,8 @@ from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_chan
                                         sequence_score)
 from drake_prepush.nlp.solver import SolveError
 
-PROGRESS_AFTER_S = 2.0   # s: the first progress line, then one about every PROGRESS_EVERY_S
-PROGRESS_EVERY_S = 2.0
 RESTART_NATS = 6.0       # priority of restart k: the first Eq. 10 rounding's score + k * this (about a
                          # pusher of p = 0.0025 more, or a parent 400 epsilon from the goal)
-
-
-class Clock:
-    """A wall-clock budget (None: none) and a progress callback (None: silent) for a search.
-
-    `report` calls progress(line) past PROGRESS_AFTER_S, then about every PROGRESS_EVERY_S."""
-
-    def __init__(self, budget_s: float | None = None, progress=None, label: str = "nlp"):
-        self.budget_s, self.progress, self.label = budget_s, progress, label
-        self.began = time.perf_counter()
-        self.next_report = PROGRESS_AFTER_S
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.began
-
-    def remaining(self) -> float:
-        return math.inf if self.budget_s is None else self.budget_s - self.elapsed()
-
-    def exhausted(self) -> bool:
-        return self.remaining() <= 0.0
-
-    def report(self, stage: str, tried: int, best_d: float) -> None:
-        elapsed = self.elapsed()
-        if self.progress is None or elapsed < self.next_report:
-            return
-        self.next_report = elapsed + PROGRESS_EVERY_S
-        budget = "" if self.budget_s is None else f" of {self.budget_s:g} s"
-        self.progress(f"{self.label}: {stage}, {tried} candidates tried, best d = {best_d:.2e}, "
-                      f"{elapsed:.1f} s{budget}")
 
 
 def switch_nats(weights) -> float:

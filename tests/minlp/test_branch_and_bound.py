@@ -192,3 +192,16 @@ def test_rounding_hook_overrides_where_fixings_allow():
     assert calls and len(calls[0]) == 4
     assert result.history[0][1] == pytest.approx(reference.cost)   # the first leaf is the proposal
     assert result.cost == pytest.approx(reference.cost)
+
+
+def test_progress_lines_come_from_the_shared_clock(monkeypatch):
+    from drake_prepush import clock
+
+    monkeypatch.setattr(clock, "PROGRESS_AFTER_S", 0.0)
+    monkeypatch.setattr(clock, "PROGRESS_EVERY_S", 0.0)
+    prog, *_ = mode_selection(1)
+    lines = []
+    tree = branch_and_bound(prog, progress=lines.append)
+    assert len(lines) == tree.nodes >= 1
+    assert lines[0].startswith("minlp branch-and-bound: node 1, ") and "leaf solves, best cost = " in lines[0]
+    assert branch_and_bound(prog).cost == tree.cost      # reporting changes nothing

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_prepush import nlp
+from drake_prepush import clock as clocks, nlp
 from drake_prepush.errors import InputError
 from drake_prepush.nlp import search
 from drake_prepush.plan import check_plan
@@ -40,8 +40,8 @@ def test_a_spent_budget_returns_the_best_plan_so_far_and_says_so(square):
 
 
 def test_progress_lines_name_stage_candidates_best_distance_and_time(square, monkeypatch):
-    monkeypatch.setattr(search, "PROGRESS_AFTER_S", 0.0)
-    monkeypatch.setattr(search, "PROGRESS_EVERY_S", 0.0)
+    monkeypatch.setattr(clocks, "PROGRESS_AFTER_S", 0.0)
+    monkeypatch.setattr(clocks, "PROGRESS_EVERY_S", 0.0)
     lines = []
     plan, _ = nlp.plan_nlp(square, progress=lines.append)
     assert len(lines) == plan["candidates"] >= 2
@@ -52,10 +52,10 @@ def test_progress_lines_name_stage_candidates_best_distance_and_time(square, mon
 
 
 def test_clock_budget_and_reports():
-    clock = search.Clock(None, None)
+    clock = clocks.Clock(None, None)
     assert not clock.exhausted() and clock.remaining() == np.inf
     lines = []
-    clock = search.Clock(1e-9, lines.append)
+    clock = clocks.Clock(1e-9, lines.append)
     assert clock.exhausted() and clock.remaining() <= 0
     clock.report("stage", 1, 0.5)
     assert lines == []                  # nothing before PROGRESS_AFTER_S
