@@ -10,8 +10,9 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
 * a node's priority is the heuristic `rounding.sequence_score`, sum_n -log p_n^{m_n} of the blend's p
   (the relaxed p when there is no blend: it has been driven one-hot) plus lambda_kl / lambda_e nats
   per switch (`switch_nats`: a switch's weight in Eq. 14 relative to the entropy's, which is in nats),
-  and, for a child, log(d_parent / epsilon) (nats too) of its parent's goal distance d_parent
-  (at least 0): children of a plan that came closer are tried first;
+  plus log(d / epsilon) (nats too, at least 0) of the goal distance d of its warm start's own rounded
+  rollout (`warm_distance`, no solve): a sequence whose starting point already comes close is tried
+  first, and a child of a plan that came closer starts closer;
 * polishing a node evaluates it: its rounded rollout's exact goal distance and checks (and its Eq. 6a
   cost, plan.plan_cost, with switch polishes). A node that misses the goal is expanded: every
   sequence one segment away (`rounding.one_segment_changes`) is queued, warm-started from the
@@ -43,11 +44,11 @@ import numpy as np
 from drake_prepush.nlp.guess import restart_waypoints
 from drake_prepush.nlp.relax import finish, polish_sequence, rank, rank_by_cost, solve_relaxed
 from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, root_candidates,
-                                        sequence_score)
+                                        rounded_rollout, sequence_score)
 from drake_prepush.nlp.solver import SolveError
 
 RESTART_NATS = 6.0       # priority of restart k: the first Eq. 10 rounding's score + k * this (about a
-                         # pusher of p = 0.0025 more, or a parent 400 epsilon from the goal)
+                         # pusher of p = 0.0025 more, or a warm start 400 epsilon farther from the goal)
 
 
 def switch_nats(weights) -> float:
@@ -87,6 +88,21 @@ def child_source(relaxed: dict, parent: dict, parent_sequence, changed: int, pus
     return source
 
 
+def warm_distance(attempt, sequence, source) -> float:
+    """Goal distance of the rounded rollout (`rounded_rollout`) of a warm start: each segment's pusher
+    with the source's edge forces and carried speed p * speed, over the source's T. No solve: the
+    search's look-ahead at what a polish starts from."""
+    rows, sequence = np.arange(len(sequence)), np.asarray(sequence, dtype=int)
+    p = source["p"][rows, sequence]
+    if attempt.base.cone == "exact":
+        lam, speeds = source["lam"][rows, sequence], source["speed"][rows, sequence] * p
+    else:
+        lam, speeds = source["lam"][rows, sequence] * p[:, None], None
+    durations = np.full(len(sequence), float(source["T"]) / len(sequence))
+    _, states = rounded_rollout(attempt.scenario, attempt.start, sequence, lam, speeds, durations, attempt.base.cone)
+    return attempt.scenario.goal_distance(states[-1], attempt.goal)
+
+
 class _Search:
     """The queue, the attempts, the incumbent and the counters of one `search_plan`."""
 
@@ -106,8 +122,12 @@ class _Search:
         heapq.heappush(self.frontier, _Node(priority, next(self.counter), label, attempt, tuple(sequence),
                                             source, waypoint))
 
-    def score(self, attempt, sequence) -> float:
-        return sequence_score(sequence, attempt.scores, switch_nats(attempt.scenario.weights))
+    def score(self, attempt, sequence, source) -> float:
+        """The priority of a sequence warm-started from `source`: `sequence_score` plus log(d / epsilon)
+        (at least 0) of the rounded rollout of the warm start itself (`warm_distance`, no solve)."""
+        distance = warm_distance(attempt, sequence, source) / attempt.scenario.problem.epsilon
+        return (sequence_score(sequence, attempt.scores, switch_nats(attempt.scenario.weights))
+                + math.log(max(distance, 1.0)))
 
     def offer(self, plan) -> None:
         if plan is not None and (self.best is None or self.rank(plan) < self.rank(self.best)):
@@ -122,27 +142,26 @@ class _Search:
         chosen = np.argmax(a.relaxed["p"], axis=1)
         for label, source, sequence in root_candidates(a.relaxed, chosen, a.blend, a.base.cone, constant_sequences):
             self.queued[id(a)].add(sequence)
-            self.push(-math.inf if label == "eq10" else self.score(a, sequence), label, a, sequence, source)
+            self.push(-math.inf if label == "eq10" else self.score(a, sequence, source), label, a, sequence, source)
         return a
 
     def expand(self, node: _Node, plan: dict, polished: dict) -> None:
         """Queues the sequences one segment from a polished node that missed the goal."""
         a = node.attempt
-        distance = max(plan["goal_distance"] / plan["epsilon"], 1.0)
         for n, m, sequence in one_segment_changes(node.sequence, a.relaxed["p"].shape[1]):
             if sequence in self.queued[id(a)]:
                 continue
             self.queued[id(a)].add(sequence)
-            self.push(self.score(a, sequence) + math.log(distance), "neighbour", a, sequence,
-                      child_source(a.relaxed, polished, node.sequence, n, m))
+            source = child_source(a.relaxed, polished, node.sequence, n, m)
+            self.push(self.score(a, sequence, source), "neighbour", a, sequence, source)
 
     def fewer_switches(self, node: _Node, polished: dict) -> None:
         """Queues the sequences next to a reached plan with fewer switches, warm-started from it."""
         a = node.attempt
         for sequence in fewer_switch_sequences(node.sequence, a.scores, self.switch_polishes):
             changed = next(n for n, (x, y) in enumerate(zip(sequence, node.sequence)) if x != y)
-            self.push(self.score(a, sequence), "fewer-switches", a, sequence,
-                      child_source(a.relaxed, polished, node.sequence, changed, sequence[changed]))
+            source = child_source(a.relaxed, polished, node.sequence, changed, sequence[changed])
+            self.push(self.score(a, sequence, source), "fewer-switches", a, sequence, source)
 
 
 def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, neighbours: int,
@@ -153,7 +172,7 @@ def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, ne
     first = s.open(None, constant_sequences)
     clock = first.clock
     waypoints = restart_waypoints(scenario, checked.start, checked.goal, restarts, np.random.default_rng(seed))
-    head = s.score(first, np.argmax(first.relaxed["p"], axis=1))
+    head = s.score(first, np.argmax(first.relaxed["p"], axis=1), first.relaxed)
     for k, waypoint in enumerate(waypoints):
         s.push(head + RESTART_NATS * (k + 1), "restart", None, waypoint=waypoint)
     reached, switch_left = False, switch_polishes

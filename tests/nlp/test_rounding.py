@@ -58,7 +58,7 @@ def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
     from drake_prepush.minlp.exact import plan_cost
 
     scenario = load_scenario("square")
-    start = [0.013649953175490427, 0.011775160925940005, -0.04342149630186276]   # bench_nlp square start 11
+    start = [0.014843358758455577, 0.012036742101425302, 0.407498923376134]   # bench_nlp square start 14
     plain, _ = nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3)
     pruned, _ = nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=4)
     switches = [switch_count([s["pusher"] for s in plan["segments"]]) for plan in (plain, pruned)]
