@@ -57,7 +57,10 @@ PIPELINES = ("search", "paper")
 BLEND_ITERATIONS = 30   # major iterations of the stage-1 blend (a warm start only)
 NEIGHBOURS = 12         # search: polishes of sequences changed from a polished one, per relaxed solve
 CONSTANT_SEQUENCES = 4  # search: single-pusher sequences among the first relaxed solve's candidates
-CONSTANT_MAJOR_ITERATIONS = 100  # their SNOPT major-iteration limit (no resume)
+CONSTANT_MAJOR_ITERATIONS = 100  # SNOPT major-iteration limit of the SHORT_POLISHES (no resume)
+SHORT_POLISHES = ("constant", "neighbour")   # labels polished that briefly: a single-pusher sequence, or
+                                             # one warm-started from its parent's polish, either reaches
+                                             # the goal in a few iterations or does not
 SWITCH_POLISHES = 0     # after a plan reaches the goal: polishes of sequences with fewer switches next to it
                         # (off by default: it would mask the KL term's own effect, `prepush experiment switching`)
 
@@ -271,7 +274,7 @@ def polish_sequence(a: _Attempt, label: str, source: dict | None, sequence) -> t
         initial_guess(polisher, a.start, a.goal, a.waypoint)
     else:
         warm_start_polish(polisher, source, sequence, a.start, a.goal)
-    constant = label == "constant"
+    constant = label in SHORT_POLISHES
     polish_settings = a.settings.for_polish()
     if constant:
         polish_settings = replace(polish_settings, major_iterations=min(
