@@ -276,7 +276,8 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     outcome.time_s += seed_time
     extra = {**outcome.extra, "build_time_s": build_time, "relaxation_seed_time_s": seed_time}
     if not outcome.found:
-        return _no_plan(scenario, start, goal, solver=outcome.solver, status=outcome.status,
+        status = "budget exhausted: no plan found (time_limit)" if outcome.status == "time_limit" else outcome.status
+        return _no_plan(scenario, start, goal, solver=outcome.solver, status=status,
                         time_s=outcome.time_s, extra=extra)
     plan = plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
                      time_s=outcome.time_s, extra=extra)

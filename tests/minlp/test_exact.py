@@ -219,3 +219,12 @@ def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square):
     cost = sum(binding.evaluator().Eval(guess[[position[v.get_id()] for v in binding.variables()]])[0]
                for binding in prog.GetAllCosts())
     assert cost == pytest.approx(plan["cost"], abs=1e-4)
+
+
+def test_a_spent_budget_covers_the_relaxation_seed_and_says_so(square):
+    # --budget means the same for every method: wall-clock seconds of the whole call, the relaxation
+    # that seeds branch-and-bound included; when it runs out the status says so.
+    plan = exact.plan_minlp(square, budget_s=0.05)
+    assert plan["status"].startswith("budget exhausted: ")
+    if plan["segments"]:
+        assert check_plan(plan).ok
