@@ -21,10 +21,12 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
 * restarts (relaxed solves from a path through a waypoint, `guess.restart_waypoints`) are nodes too,
   at the priority of the first Eq. 10 rounding plus RESTART_NATS per restart: expanding one solves the
   relaxation again and queues its roots;
-* the search stops at the first plan that reaches the goal; with `switch_polishes` > 0 it then polishes
-  up to that many sequences next to reached plans with fewer switches (warm-started from them) and
-  keeps the lowest Eq. 6a cost. It also stops when the queue is empty or the budget runs out (`Clock`,
-  checked between solves): the best plan so far is returned.
+* the search stops at the first plan that reaches the goal; with `switch_polishes` > 0 it goes on for up
+  to that many polishes, in the same order, of the queued sequences and of those next to reached plans
+  with fewer switches (warm-started from them), skipping every sequence whose switches alone cost at
+  least the best reached plan's Eq. 6a cost (lambda_kl each; the other terms are >= 0: a bound, as in
+  branch-and-bound), and keeps the lowest Eq. 6a cost. It also stops when the queue is empty or the
+  budget runs out (`Clock`, checked between solves): the best plan so far is returned.
 
 This is the pattern of `drake_prepush.minlp.branch_and_bound` (best-first, warm-started from the parent,
 incumbent kept, anytime under a time limit), on fixed sequences instead of relaxed binaries: a polish
@@ -46,6 +48,7 @@ from drake_prepush.nlp.relax import finish, polish_sequence, rank, rank_by_cost,
 from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, root_candidates,
                                         rounded_rollout, sequence_score)
 from drake_prepush.nlp.solver import SolveError
+from drake_prepush.plan import plan_cost, switch_count
 
 RESTART_NATS = 6.0       # priority of restart k: the first Eq. 10 rounding's score + k * this (about a
                          # pusher of p = 0.0025 more, or a warm start 400 epsilon farther from the goal)
@@ -180,6 +183,15 @@ def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, ne
         node = heapq.heappop(s.frontier)
         stage = "relaxed solve (restart)" if node.label == "restart" else f"polish {node.label}"
         clock.report(stage, s.tried, s.best["goal_distance"])
+        if reached:
+            # Improving a reached plan: only sequences whose switches alone cost less than it (Eq. 6a
+            # charges lambda_kl each, every other term is >= 0: a bound), up to switch_polishes.
+            if node.label == "restart" or scenario.weights.lambda_kl * switch_count(node.sequence) >= \
+                    plan_cost(s.best):
+                continue
+            if switch_left <= 0:
+                break
+            switch_left -= 1
         if node.label == "restart":
             try:
                 s.open(node.waypoint, 0)
@@ -187,25 +199,20 @@ def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, ne
                 pass
             continue
         a = node.attempt
-        if node.label == "neighbour":
+        if node.label == "neighbour" and not reached:
             if s.children_left[id(a)] <= 0:
                 continue
             s.children_left[id(a)] -= 1
-        if node.label == "fewer-switches":
-            if switch_left <= 0:
-                continue
-            switch_left -= 1
         plan, polished = polish_sequence(a, node.label, node.source, node.sequence)
         s.tried += 1
         if plan is None:
             continue
         s.offer(plan)
         if plan["reached"]:
-            if not reached:
-                reached = True
-                s.frontier = []   # from now on only sequences with fewer switches next to a reached plan
-            if switch_left > 0:
-                s.fewer_switches(node, polished)
+            reached = True
+            if switch_polishes == 0:
+                break
+            s.fewer_switches(node, polished)
         elif not reached:
             s.expand(node, plan, polished)
     for a in s.attempts:
