@@ -96,3 +96,18 @@ def test_switch_nats_is_the_kl_weight_over_the_entropy_weight(square):
 def test_bad_search_arguments_are_refused(square, kwargs, message):
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
         nlp.plan_nlp(square, **kwargs)
+
+
+def test_switch_polishes_search_on_past_the_first_plan_for_a_lower_cost(square):
+    # prepush compare --seed 1, instance 0: the first plan that reaches the goal switches once; going
+    # on (sequences whose switches alone cost less than that plan) finds pusher 2 alone, the exact optimum.
+    from drake_prepush.experiments.compare import sample_instances
+    from drake_prepush.plan import plan_cost, switch_count
+
+    start, goal = sample_instances(square, 5, 1)[0]
+    first, _ = nlp.plan_nlp(square, start, goal, steps=3)
+    better, _ = nlp.plan_nlp(square, start, goal, steps=3, switch_polishes=4)
+    assert first["reached"] and better["reached"] and check_plan(better).ok
+    assert switch_count([s["pusher"] for s in first["segments"]]) >= 1
+    assert plan_cost(better) < plan_cost(first) - 0.05        # one lambda_kl = 0.1 switch fewer
+    assert better["candidates"] <= first["candidates"] + 4
