@@ -46,6 +46,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.nlp.guess import initial_guess, sharpen_probabilities, warm_start_polish
 from drake_prepush.nlp.options import VARIABLE_SETS, Options
 from drake_prepush.nlp.rounding import rounded_rollout
@@ -93,13 +94,13 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     for name, value in (("neighbours", neighbours), ("switch_polishes", switch_polishes),
                         ("constant_sequences", constant_sequences), ("restarts", restarts)):
         if isinstance(value, bool) or int(value) != value or value < 0:
-            raise InputError(f"{name} = {value!r}: expected an integer >= 0")
+            raise InputError(f"{name} = {quote(value)}: expected an integer >= 0")
     if variables not in VARIABLE_SETS:
-        raise InputError(f"variables {variables!r}: expected one of {', '.join(VARIABLE_SETS)}")
+        raise InputError(f"variables {quote(variables)}: expected one of {', '.join(VARIABLE_SETS)}")
     if pipeline not in PIPELINES:
-        raise InputError(f"pipeline {pipeline!r}: expected one of {', '.join(PIPELINES)}")
+        raise InputError(f"pipeline {quote(pipeline)}: expected one of {', '.join(PIPELINES)}")
     if budget_s is not None and (isinstance(budget_s, bool) or not budget_s > 0 or not np.isfinite(budget_s)):
-        raise InputError(f"budget_s = {budget_s!r}: expected a positive number of seconds or None")
+        raise InputError(f"budget_s = {quote(budget_s)}: expected a positive number of seconds or None")
     checked = problem(scenario, start, goal, steps)
     settings = replace(settings or SolverSettings(), solver=solver)
     base = options or Options()
