@@ -14,13 +14,12 @@ from drake_prepush.nlp.program import Program, build_program
 from drake_prepush.nlp.relax import PIPELINES, plan_nlp
 from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, rounded_rollout,
                                         sequence_score)
-from drake_prepush.clock import Clock
 from drake_prepush.nlp import solver
 from drake_prepush.nlp.solver import (SOLVERS, SolveError, SolverSettings, cached_program, cached_programs,
                                       clear_cache, program_key)
 
-__all__ = ["CONE_MODELS", "PIPELINES", "Clock", "COVER_EXCLUDED", "HORIZON_BOUNDS_S", "REGION_MODELS", "SOLVERS", "VARIABLE_SETS",
-           "Options", "Program", "SolveError", "SolverSettings", "Tolerances", "build_program", "cached_program",
+__all__ = ["CONE_MODELS", "COVER_EXCLUDED", "HORIZON_BOUNDS_S", "PIPELINES", "REGION_MODELS", "SOLVERS",
+           "VARIABLE_SETS", "Options", "Program", "SolveError", "SolverSettings", "Tolerances", "build_program", "cached_program",
            "cached_programs", "clear_cache", "edge_force_scale", "exact_cone_point", "fewer_switch_sequences",
            "initial_guess", "one_segment_changes", "plan_nlp", "program_key", "restart_waypoints",
            "rounded_rollout", "sequence_score", "solver"]
