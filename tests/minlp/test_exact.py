@@ -246,3 +246,12 @@ def test_within_theta_limit_scales_only_a_solver_sized_overshoot(square):
     assert np.array_equal(exact.within_theta_limit(square, state, far, 0.5), far)
     inside = np.array([0.0, 0.0, -0.1])
     assert np.array_equal(exact.within_theta_limit(square, state, inside, 0.5), inside)
+
+
+def test_a_spent_budget_covers_the_relaxation_seed_and_says_so(square):
+    # --budget means the same for every method: wall-clock seconds of the whole call, the relaxation
+    # that seeds branch-and-bound included; when it runs out the status says so.
+    plan = exact.plan_minlp(square, budget_s=0.05)
+    assert plan["status"].startswith("budget exhausted: ")
+    if plan["segments"]:
+        assert check_plan(plan).ok
