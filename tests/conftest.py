@@ -13,9 +13,11 @@ def vary(scenario, **changes):
     """A copy of `scenario` with dotted fields changed, e.g. vary(s, **{"grasp.friction_budget_N": 1e6}).
 
     Goes through the YAML-level dict so every derived quantity (contacts, centre of mass,
-    pad region) is recomputed exactly as when loading a file.
+    pad region) is recomputed exactly as when loading a file. The copy is renamed NAME_varied (unless
+    "name" is among the changes): a changed scenario under a bundled name fails `prepush check`.
     """
     data = copy.deepcopy(scenario.to_dict())
+    data["name"] = f"{scenario.name}_varied"
     for dotted, value in changes.items():
         *path, key = dotted.split(".")
         target = data
