@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from drake_prepush import mechanics
+from drake_prepush.mechanics.exact_cone import _largest_weight_floor
 from drake_prepush.mechanics import (cross2, edge_solution, edge_wrenches, exact_membership,
                                      grasp_holding_half_width, grasp_margin, motion_cone)
 from tests.conftest import vary
@@ -426,7 +427,7 @@ def test_largest_weight_floor_closed_form_equals_the_lp(name):
                 weights[rng.integers(4)] = 0.0
             wrench = edges.T @ weights * rng.uniform(0.1, 30.0)
             expected = _weight_floor_by_lp(edges, wrench)
-            got = mechanics._largest_weight_floor(edges, wrench)
+            got = _largest_weight_floor(edges, wrench)
             if np.isinf(expected):
                 assert got == -np.inf
                 seen_outside += 1

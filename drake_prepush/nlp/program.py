@@ -67,7 +67,7 @@ the limit-surface normal. This is the generator form of the exact cone: the
 edge forces generate it, as the edge twists generate the polyhedral one.
 ``cone="polyhedral"`` is the paper's generator form over edge twists,
 xi = sum_k lam_k E_k(P_n) (mechanics.md 2.5), kept for parity; under gravity
-it is far too large (for the floor it spans all of R^3, see mechanics.py), so
+it is far too large (for the floor it spans all of R^3, see mechanics.MotionCone), so
 its plans fail the exact check. Further: the grasp holds at every state,
 grasp_margin(P_n) >= ``tolerances.grasp_margin_min`` (mechanics.md 2.3); |theta| <= the
 scenario's limit; the pad stays in the pad region (Eq. 7, 11-12), with a margin
