@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import os
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -54,109 +53,22 @@ import numpy as np
 
 from drake_prepush import files, geometry, polygons
 from drake_prepush.errors import PrepushError, ScenarioError
-from drake_prepush.validation import check_pieces_cover
+from drake_prepush.validation import FieldReader, as_polygon, check_pieces_cover, field_error
+# Re-exported: the plan file's checks bound coordinates as the scenario's do.
+from drake_prepush.validation import MAGNITUDE, MAX_COORDINATE  # noqa: F401
 
 SCENARIO_PACKAGE = "drake_prepush.models"
 log = logging.getLogger(__name__)
 # The most push segments a plan may have (scenario num_steps, --steps): the largest N the
 # scaling experiment measures is 40; beyond 60 a solve takes many minutes with no progress shown.
 MAX_STEPS = 60
-# Every scalar quantity (masses, lengths, frictions, weights, ...) that is not 0 has a magnitude in
-# this range, and every coordinate is within MAX_COORDINATE: products and inverses in the mechanics
-# (the limit surface's (r e)^-2, squared wrenches) then stay far from float overflow and underflow.
-MAGNITUDE = (1e-12, 1e12)
-MAX_COORDINATE = 1e3
-
-
-def _fail(source: str, field_path: str, value: Any, expected: str) -> ScenarioError:
-    return ScenarioError(f"{source}: field '{field_path}' = {files.quote(value)}: expected {expected}")
-
-
-class _Reader:
-    """Reads typed fields out of a YAML mapping, naming the file and field on error."""
-
-    def __init__(self, source: str, data: Any, path: str = ""):
-        if not isinstance(data, dict):
-            raise _fail(source, path or "<top level>", data, "a mapping")
-        self.source, self.data, self.path = source, data, path
-
-    def _name(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def has(self, key: str) -> bool:
-        return key in self.data and self.data[key] is not None
-
-    def raw(self, key: str, default: Any = dataclasses.MISSING) -> Any:
-        if key not in self.data or self.data[key] is None:
-            if default is dataclasses.MISSING:
-                raise ScenarioError(f"{self.source}: field '{self._name(key)}' is missing")
-            return default
-        return self.data[key]
-
-    def child(self, key: str) -> "_Reader":
-        return _Reader(self.source, self.raw(key), self._name(key))
-
-    def number(self, key: str, default: Any = dataclasses.MISSING, *, positive=False,
-               nonnegative=False, unit: str = "", lo=None, hi=None) -> float:
-        value = self.raw(key, default)
-        name = self._name(key)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _fail(self.source, name, value, f"a finite number{' in ' + unit if unit else ''}")
-        if positive and value <= 0:
-            raise _fail(self.source, name, value, f"a positive number{' in ' + unit if unit else ''}")
-        if nonnegative and value < 0:
-            raise _fail(self.source, name, value, f"a non-negative number{' in ' + unit if unit else ''}")
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise _fail(self.source, name, value, f"a number in [{lo}, {hi}]{' ' + unit if unit else ''}")
-        if value != 0 and not MAGNITUDE[0] <= abs(value) <= MAGNITUDE[1]:
-            raise _fail(self.source, name, value, f"a number of magnitude in [{MAGNITUDE[0]:g}, "
-                        f"{MAGNITUDE[1]:g}]{' ' + unit if unit else ''} (or 0 where allowed)")
-        return float(value)
-
-    def integer(self, key: str, default: Any = dataclasses.MISSING, *, minimum: int = 1,
-                maximum: int | None = None) -> int:
-        value = self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (
-                maximum is not None and value > maximum):
-            expected = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
-            raise _fail(self.source, self._name(key), value, expected)
-        return int(value)
-
-    def vector(self, key: str, length: int, default: Any = dataclasses.MISSING, unit: str = "") -> np.ndarray:
-        value = self.raw(key, default)
-        return _as_vector(self.source, self._name(key), value, length, unit)
-
-    def text(self, key: str, default: Any = dataclasses.MISSING) -> str:
-        value = self.raw(key, default)
-        if not isinstance(value, str) or not value:
-            raise _fail(self.source, self._name(key), value, "a non-empty string")
-        return value
-
-
-def _as_vector(source: str, name: str, value: Any, length: int, unit: str = "") -> np.ndarray:
-    ok = isinstance(value, (list, tuple)) and len(value) == length and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-    if not ok:
-        raise _fail(source, name, value, f"a list of {length} finite numbers{' in ' + unit if unit else ''}")
-    if any(abs(v) > MAX_COORDINATE for v in value):
-        raise _fail(source, name, value, f"numbers within +/-{MAX_COORDINATE:g}{' ' + unit if unit else ''}")
-    return np.array(value, dtype=float)
-
-
-def _as_polygon(source: str, name: str, value: Any) -> np.ndarray:
-    if not isinstance(value, (list, tuple)) or len(value) < 3:
-        raise _fail(source, name, value, "a list of at least 3 [x, z] vertices in m")
-    points = np.array([_as_vector(source, f"{name}[{i}]", v, 2, "m") for i, v in enumerate(value)])
-    return points
-
-
 def _simple_polygon(source: str, name: str, value: Any) -> np.ndarray:
     """The normalised polygon (polygons.simple_polygon); what normalisation changed is logged."""
-    points = _as_polygon(source, name, value)
+    points = as_polygon(source, name, value)
     try:
         polygon = polygons.simple_polygon(points)
     except polygons.PolygonError as error:
-        raise _fail(source, name, value, str(error)) from None
+        raise field_error(source, name, value, str(error)) from None
     for note in polygon.notes:
         log.warning("%s: field '%s': %s", source, name, note)
     return polygon.vertices.copy()
@@ -166,11 +78,11 @@ def _convex_pieces(source: str, raw_pieces: Any, vertices: np.ndarray) -> list:
     """Given convex pieces: each a convex polygon, inside the object, disjoint, together the object
     (validation.check_pieces_cover, to a tolerance relative to the object's area)."""
     if not isinstance(raw_pieces, list) or not raw_pieces:
-        raise _fail(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
+        raise field_error(source, "object.pieces", raw_pieces, "a non-empty list of convex polygons")
     pieces = [_simple_polygon(source, f"object.pieces[{i}]", p) for i, p in enumerate(raw_pieces)]
     for i, piece in enumerate(pieces):
         if not geometry.is_convex(piece):
-            raise _fail(source, f"object.pieces[{i}]", raw_pieces[i], "a convex polygon")
+            raise field_error(source, f"object.pieces[{i}]", raw_pieces[i], "a convex polygon")
     check_pieces_cover(source, vertices, pieces, raw_pieces)
     return pieces
 
@@ -337,8 +249,8 @@ class Scenario:
         }
 
 
-def _weights(source: str, top: _Reader) -> Weights:
-    w = top.child("weights") if top.has("weights") else _Reader(source, {}, "weights")
+def _weights(source: str, top: FieldReader) -> Weights:
+    w = top.child("weights") if top.has("weights") else FieldReader(source, {}, "weights")
     defaults = Weights()
     # Zero goal weights would make d(P, P_g) blind to position or angle: a plan "reaches" anywhere.
     positive = {"lambda_s": "1/m", "lambda_theta": "1/rad", "sigmoid_alpha": "1/m"}
@@ -348,15 +260,7 @@ def _weights(source: str, top: _Reader) -> Weights:
         for f in dataclasses.fields(Weights)})
 
 
-def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
-    """Validates and resolves a scenario mapping (as in YAML or a plan file's `scenario`)."""
-    top = _Reader(source, data)
-    name = top.text("name")
-    description = top.raw("description", "")
-    if not isinstance(description, str):
-        raise _fail(source, "description", description, "a string")
-    gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
-
+def _object(source: str, top: FieldReader) -> ObjectSpec:
     o = top.child("object")
     vertices = _simple_polygon(source, "object.vertices", o.raw("vertices"))
     mass = o.number("mass_kg", positive=True, unit="kg")
@@ -366,33 +270,40 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         com = o.vector("center_of_mass", 2, unit="m")
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         if np.any(com < lo) or np.any(com > hi):
-            raise _fail(source, "object.center_of_mass", com.tolist(), "a point within the object's bounding box")
+            raise field_error(source, "object.center_of_mass", com.tolist(),
+                              "a point within the object's bounding box")
     else:
         com = geometry.polygon_centroid(vertices)
     if o.has("pieces"):
         pieces = _convex_pieces(source, o.raw("pieces"), vertices)
     else:
         pieces = geometry.convex_decomposition(vertices)
+    return ObjectSpec(vertices=_frozen_array(vertices), mass_kg=mass, thickness_m=thickness,
+                      center_of_mass=_frozen_array(com), pieces=tuple(_frozen_array(p) for p in pieces))
 
+
+def _grasp(top: FieldReader) -> GraspSpec:
     g = top.child("grasp")
-    grasp = GraspSpec(
+    return GraspSpec(
         friction_budget_N=g.number("friction_budget_N", positive=True, unit="N"),
         finger_friction=g.number("finger_friction", 0.8, positive=True),
         pad_radius_m=g.number("pad_radius_m", positive=True, unit="m"),
         pressure_constant=g.number("pressure_constant", 0.6, lo=1e-6, hi=1.0),
     )
 
+
+def _pushers(source: str, top: FieldReader, vertices: np.ndarray) -> tuple:
     raw_pushers = top.raw("pushers")
     if not isinstance(raw_pushers, list) or not raw_pushers:
-        raise _fail(source, "pushers", raw_pushers, "a non-empty list of pushers")
+        raise field_error(source, "pushers", raw_pushers, "a non-empty list of pushers")
     pushers = []
     for i, raw in enumerate(raw_pushers):
-        p = _Reader(source, raw, f"pushers[{i}]")
+        p = FieldReader(source, raw, f"pushers[{i}]")
         normal = p.vector("normal", 2)
         scale = float(np.max(np.abs(normal)))         # scaled first: |(1e308, 1e308)| overflows
         length = scale * float(np.hypot(*(normal / scale))) if scale > 0 else 0.0
         if length < 1e-9:
-            raise _fail(source, f"pushers[{i}].normal", normal.tolist(), "a non-zero 2-vector")
+            raise field_error(source, f"pushers[{i}].normal", normal.tolist(), "a non-zero 2-vector")
         normal = (normal / scale) / float(np.hypot(*(normal / scale)))
         pushers.append(Pusher(
             name=p.text("name"),
@@ -402,19 +313,18 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         ))
     names = [p.name for p in pushers]
     if len(set(names)) != len(names):
-        raise _fail(source, "pushers", names, "pushers with distinct names")
+        raise field_error(source, "pushers", names, "pushers with distinct names")
+    return tuple(pushers)
 
-    try:
-        region = geometry.Region.inset(vertices, grasp.pad_radius_m)
-    except ValueError as error:
-        raise _fail(source, "grasp.pad_radius_m", grasp.pad_radius_m, str(error)) from None
+
+def _problem(source: str, top: FieldReader, region: geometry.Region) -> ProblemSpec:
     pr = top.child("problem")
     theta_limit = pr.number("theta_limit_rad", 0.5, positive=True, unit="rad")
     start = pr.vector("start", 3, unit="(m, m, rad)")
     goal = pr.vector("goal", 3, unit="(m, m, rad)")
     for key, pose in (("start", start), ("goal", goal)):
         check_pose(region, pose, theta_limit, f"{source}: field 'problem.{key}'")
-    problem_spec = ProblemSpec(
+    return ProblemSpec(
         start=_frozen_array(start), goal=_frozen_array(goal),
         num_steps=pr.integer("num_steps", 3, maximum=MAX_STEPS),
         horizon_s=pr.number("horizon_s", 2.0, positive=True, unit="s"),
@@ -422,14 +332,26 @@ def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
         theta_limit_rad=theta_limit,
     )
 
-    weights = _weights(source, top)
 
-    return Scenario(
-        name=name, description=description, gravity_mps2=gravity,
-        object=ObjectSpec(vertices=_frozen_array(vertices), mass_kg=mass, thickness_m=thickness,
-                          center_of_mass=_frozen_array(com),
-                          pieces=tuple(_frozen_array(p) for p in pieces)),
-        grasp=grasp, pushers=tuple(pushers), problem=problem_spec, weights=weights, source=source)
+def scenario_from_dict(data: Any, source: str = "<dict>") -> Scenario:
+    """Validates and resolves a scenario mapping (as in YAML or a plan file's `scenario`)."""
+    top = FieldReader(source, data)
+    name = top.text("name")
+    description = top.raw("description", "")
+    if not isinstance(description, str):
+        raise field_error(source, "description", description, "a string")
+    gravity = top.number("gravity_mps2", nonnegative=True, unit="m/s^2")
+    obj = _object(source, top)
+    grasp = _grasp(top)
+    pushers = _pushers(source, top, obj.vertices)
+    try:
+        region = geometry.Region.inset(obj.vertices, grasp.pad_radius_m)
+    except ValueError as error:
+        raise field_error(source, "grasp.pad_radius_m", grasp.pad_radius_m, str(error)) from None
+    problem_spec = _problem(source, top, region)
+    weights = _weights(source, top)
+    return Scenario(name=name, description=description, gravity_mps2=gravity, object=obj, grasp=grasp,
+                    pushers=pushers, problem=problem_spec, weights=weights, source=source)
 
 
 def region_miss(region: "geometry.Region", xz) -> str:
