@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
+import json
+import os
+import sys
+import tempfile
+from types import SimpleNamespace
 
 import pytest
 
@@ -41,3 +48,47 @@ def t_shape():
 @pytest.fixture(scope="session")
 def l_shape():
     return load_scenario("l_shape")
+
+
+@contextlib.contextmanager
+def captured_stderr():
+    """Everything written to stderr inside the block, Python's and C++'s (Drake logs to fd 2) alike:
+    yields a list that holds the text once the block ends."""
+    text = []
+    with tempfile.TemporaryFile(mode="a+", encoding="utf-8") as sink:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(sink.fileno(), 2)
+        try:
+            with contextlib.redirect_stderr(sink), contextlib.redirect_stdout(io.StringIO()):
+                yield text
+        finally:
+            sink.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            text.append(sink.read())
+
+
+@pytest.fixture(scope="session")
+def short_sim_plan(tmp_path_factory):
+    """A one-push plan on sim_square (3 mm along the floor in 0.3 s), as a plan file."""
+    from tests.systems.sim_plans import handmade_plan
+
+    path = tmp_path_factory.mktemp("plan") / "short.json"
+    path.write_text(json.dumps(handmade_plan(load_scenario("sim_square"), [0.0, 0.0, 0.0],
+                                             [("floor", 0.003, 0.3, 0.0, 0.0)])))
+    return path
+
+
+@pytest.fixture(scope="session")
+def short_sim_run(tmp_path_factory, short_sim_plan):
+    """`prepush simulate` of the short plan with --record and --log, run once for the tests that read
+    its outcome: code (exit code), err (stderr), html (the recording) and log (the log file)."""
+    from drake_prepush.cli import main
+
+    folder = tmp_path_factory.mktemp("short_run")
+    html, log = folder / "run.html", folder / "log.json"
+    with captured_stderr() as err:
+        code = main(["simulate", str(short_sim_plan), "--record", str(html), "--log", str(log)])
+    return SimpleNamespace(code=code, err=err[0], html=html, log=log)

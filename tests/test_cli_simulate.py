@@ -3,7 +3,6 @@ serving after the run until Ctrl-C."""
 
 from __future__ import annotations
 
-import json
 import re
 import signal
 import subprocess
@@ -11,20 +10,9 @@ import sys
 
 import pytest
 
-from drake_prepush.cli import main
 from drake_prepush.commands.simulate import Progress
-from tests.systems.sim_plans import handmade_plan
 
 LINE = re.compile(r"^  sim +([\d.]+) s, wall +([\d.]+) s \((?:[\d.]+x real time|starting)\): (.+)$")
-
-
-@pytest.fixture(scope="module")
-def short_plan(tmp_path_factory):
-    from drake_prepush.scenario import load_scenario
-    path = tmp_path_factory.mktemp("plan") / "short.json"
-    path.write_text(json.dumps(handmade_plan(load_scenario("sim_square"), [0.0, 0.0, 0.0],
-                                             [("floor", 0.003, 0.3, 0.0, 0.0)])))
-    return path
 
 
 def test_progress_labels():
@@ -37,10 +25,9 @@ def test_progress_labels():
 
 
 @pytest.mark.slow
-def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(tmp_path, short_plan, capfd):
-    html = tmp_path / "run.html"
-    assert main(["simulate", str(short_plan), "--record", str(html), "--log", str(tmp_path / "log.json")]) == 0
-    err = capfd.readouterr().err
+def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(short_sim_run):
+    html, err = short_sim_run.html, short_sim_run.err
+    assert short_sim_run.code == 0
     assert "listening" not in err and "http://" not in err
     lines = [LINE.match(line) for line in err.splitlines() if line.startswith("  sim")]
     assert all(lines), err
@@ -54,8 +41,8 @@ def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(tmp_path, 
 
 
 @pytest.mark.slow
-def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, short_plan):
-    run = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "simulate", str(short_plan), "--meshcat",
+def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, short_sim_plan):
+    run = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "simulate", str(short_sim_plan), "--meshcat",
                             "--log", str(tmp_path / "log.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True)
     try:

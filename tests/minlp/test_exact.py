@@ -21,17 +21,18 @@ pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is 
 MODELS = Path(__file__).resolve().parents[2] / "models" / "scenarios"
 
 
-@pytest.fixture(scope="module")
-def square():
-    return load_scenario("square")
-
-
 def sequence_of(program, values_of):
     return tuple(int(m) for m in np.argmax(values_of(program.p), axis=1))
 
 
-def test_exact_program_is_the_relaxation_builder_with_binaries(square):
-    program = exact.build_exact(square, square.problem.start, square.problem.goal, 3)
+@pytest.fixture(scope="module")
+def default_program(square):
+    """The exact program of the square's own problem, N = 3 (read, never solved)."""
+    return exact.build_exact(square, square.problem.start, square.problem.goal, 3)
+
+
+def test_exact_program_is_the_relaxation_builder_with_binaries(square, default_program):
+    program = default_program
     binaries = [v for v in program.prog.decision_variables() if v.get_type() == Variable.Type.BINARY]
     assert len(binaries) == 3 * len(square.pushers)                       # p_n^m, Eq. 6f
     assert set(program.terms) == {"goal", "path", "switches"}            # Eq. 6a (+ switch count)
@@ -40,8 +41,8 @@ def test_exact_program_is_the_relaxation_builder_with_binaries(square):
     assert program.speed.shape == (3, len(square.pushers))
 
 
-def test_switch_term_counts_switches(square):
-    program = exact.build_exact(square, square.problem.start, square.problem.goal, 3)
+def test_switch_term_counts_switches(square, default_program):
+    program = default_program
     p = program.p
     env = {v: 0.0 for v in p.reshape(-1)}
     for n, m in enumerate((0, 0, 2)):   # one switch
@@ -51,11 +52,10 @@ def test_switch_term_counts_switches(square):
 
 
 @pytest.mark.parametrize("seed", [11, 12])
-def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square, seed):
+def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square_exact_n2, seed):
     """N = 2, four pushers: the 16 sequences, each the continuous program with p fixed."""
-    start, goal = sample_instances(square, 1, seed)[0]
-    program = exact.build_exact(square, start, goal, 2)
-    tree = exact.solve_exact(program, "bnb")
+    instance = square_exact_n2(seed)
+    program, tree = instance.program, instance.bnb
     every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
                                                         leaf_starts="program"))
     assert tree.status == "locally_optimal" and every.status == "enumerated"
@@ -203,13 +203,13 @@ def test_plan_cost_is_infinite_nowhere_and_counts_switches():
     assert math.isfinite(plan_cost(plan))
 
 
-def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square):
+def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square, square_exact_n2):
     """seed_from_plan turns a checked plan into a point that satisfies every constraint of the
     exact program (the rollout, each executed push's force decomposition, idle pushers on the
     limit surface), with the plan's cost up to the solver's smoothing."""
-    start, goal = sample_instances(square, 1, 11)[0]
-    program = exact.build_exact(square, start, goal, 2)
-    plan = exact.plan_minlp(square, start, goal, steps=2, seed_with_relaxation=False)
+    instance = square_exact_n2(11)
+    program = instance.program
+    plan = exact.plan_minlp(square, instance.start, instance.goal, steps=2, seed_with_relaxation=False)
     assignment, guess = exact.seed_from_plan(program, plan)
     prog = program.prog
     position = {v.get_id(): i for i, v in enumerate(prog.decision_variables())}

@@ -127,22 +127,18 @@ def test_translation_counts_and_bounds():
 
 
 @pytest.mark.skipif(not SnoptSolver().available(), reason="the warm start comes from branch-and-bound (SNOPT)")
-def test_exact_program_translates_and_scip_keeps_the_warm_start():
+def test_exact_program_translates_and_scip_keeps_the_warm_start(square_exact_n2):
     """The exact MINLP of the square (N = 2) goes to SCIP as is: every variable is boxed, every
     term symbolic. Warm-started from branch-and-bound, SCIP's incumbent is no worse and its
-    bound (global) is below it."""
-    from drake_prepush.experiments.compare import sample_instances
+    bound (global) is below it. (A 1 s budget: SCIP stops on its time limit at 1 s as at 5 s.)"""
     from drake_prepush.minlp import exact
-    from drake_prepush.scenario import load_scenario
 
-    scenario = load_scenario("square")
-    start, goal = sample_instances(scenario, 1, 11)[0]
-    program = exact.build_exact(scenario, start, goal, 2)
+    instance = square_exact_n2(11)
+    program, bnb = instance.program, instance.bnb
     translation = scip.translate(program.prog)
     assert len(translation.scip_variables) == program.prog.num_vars()
     assert translation.nonlinear_constraints > 0 and translation.nonlinear_costs > 0
-    bnb = exact.solve_exact(program, "bnb")
-    outcome = exact.solve_exact(program, "scip", budget_s=5.0, warm=bnb.result)
+    outcome = exact.solve_exact(program, "scip", budget_s=1.0, warm=bnb.result)
     result = outcome.result
     assert result.found and not result.bounds_are_local
     assert result.cost <= bnb.result.cost + 1e-6

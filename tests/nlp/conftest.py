@@ -12,8 +12,23 @@ MARGIN = 0.1
 
 
 @pytest.fixture(scope="session")
-def square_plan(square):
-    return nlp.plan_nlp(square, start=SQUARE_START)
+def square_plan_and_log(square):
+    """(plan, info, solve log): the square's default plan, planned with solver.SOLVE_LOG on."""
+    from drake_prepush.nlp import solver
+
+    assert solver.SOLVE_LOG is None
+    solver.SOLVE_LOG = log = []
+    try:
+        plan, info = nlp.plan_nlp(square, start=SQUARE_START)
+    finally:
+        solver.SOLVE_LOG = None
+    return plan, info, log
+
+
+@pytest.fixture(scope="session")
+def square_plan(square_plan_and_log):
+    plan, info, _ = square_plan_and_log
+    return plan, info
 
 
 @pytest.fixture(scope="session")

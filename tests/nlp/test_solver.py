@@ -29,15 +29,11 @@ def test_ipopt_option(square):
     assert plan["reached"] is True
 
 
-def test_solve_log_records_every_solve_of_a_plan(square):
+def test_solve_log_records_every_solve_of_a_plan(square_plan_and_log):
     """solver.SOLVE_LOG (scripts/profile_nlp.py): one record per solve, in pipeline order, whose
-    times add up to the plan's solve time; off (None) by default."""
-    assert solver.SOLVE_LOG is None
-    solver.SOLVE_LOG = log = []
-    try:
-        plan, info = nlp.plan_nlp(square, start=SQUARE_START)
-    finally:
-        solver.SOLVE_LOG = None
+    times add up to the plan's solve time; off (None) by default (the fixture sets it for its plan)."""
+    plan, info, log = square_plan_and_log
+    assert solver.SOLVE_LOG is None                     # the fixture switched it off again
     stages = [record["stage"] for record in log]
     assert stages[:2] == ["blend", "relaxed"] and set(stages[2:]) == {"polish"}
     assert log[1]["status"] == info["relaxed_status"]

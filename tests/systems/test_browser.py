@@ -54,16 +54,9 @@ def assert_scene_drawn(image):
     assert dark.sum() > 200, f"the robot is not drawn ({dark.sum()} dark pixels)"
 
 
-@pytest.fixture(scope="module")
-def short_plan(tmp_path_factory, square):
-    path = tmp_path_factory.mktemp("plan") / "short.json"
-    path.write_text(json.dumps(handmade_plan(square, [0.0, 0.0, 0.0], [("floor", 0.003, 0.3, 0.0, 0.0)])))
-    return path
-
-
-def test_recorded_html_plays_without_a_server(tmp_path, short_plan):
-    html = tmp_path / "run.html"
-    assert main(["simulate", str(short_plan), "--record", str(html), "--log", str(tmp_path / "log.json")]) == 0
+def test_recorded_html_plays_without_a_server(tmp_path, short_sim_run):
+    html = short_sim_run.html
+    assert short_sim_run.code == 0
     text = html.read_text()
     assert "<html" in text.lower() and "embedded-json" in text   # the scene is embedded
     image = screenshot(html.as_uri(), tmp_path / "recorded.png", tmp_path / "profile")
