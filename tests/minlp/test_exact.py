@@ -13,7 +13,7 @@ from drake_prepush.experiments.compare import COMPARE_THETA_RAD, sample_instance
 from drake_prepush.minlp import exact
 from drake_prepush.minlp.branch_and_bound import BnbOptions, enumerate_binaries
 from drake_prepush.cli import main
-from drake_prepush.plan import check_plan, plan_cost
+from drake_prepush.plan import check_plan, load_plan, plan_cost
 from drake_prepush.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(not SnoptSolver().available(), reason="SNOPT is not in this Drake build")
@@ -126,14 +126,15 @@ def barely_held_square(tmp_path):
 
 
 def test_no_feasible_pusher_sequence_is_reported_as_infeasible(barely_held_square, tmp_path):
-    scenario = load_scenario(barely_held_square)
-    plan = exact.plan_minlp(scenario, steps=1)
-    assert plan["status"] == "infeasible" and plan["segments"] == [] and plan["reached"] is False
-    assert plan["cost"] is None and plan["objective"] is None
+    # One solve, through the command line: exit code 1 and plan_minlp's plan, as written.
     out = tmp_path / "plan.json"
     code = main(["plan", "--scenario", str(barely_held_square), "--method", "minlp", "--steps", "1",
                  "--out", str(out)])
     assert code == 1 and out.exists()
+    plan = load_plan(out)
+    assert plan["method"] == "minlp" and plan["scenario"]["name"] == "barely_held_square"
+    assert plan["status"] == "infeasible" and plan["segments"] == [] and plan["reached"] is False
+    assert plan["cost"] is None and plan["objective"] is None
 
 
 def test_start_where_the_grasp_slips_is_bad_input(tmp_path):

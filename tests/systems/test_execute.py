@@ -28,10 +28,24 @@ def test_grasp_holds_the_object_still(name, station_of):
     assert abs(drift[2]) < 3e-3                          # rad: creep under the gravity torque
 
 
+@pytest.fixture(scope="module")
+def floor_then_still(square, station_of):
+    """One closed-loop run, read by two tests: a floor push (8 mm, 0.5 s) then a still ceiling segment.
+
+    The relaxation often leaves such a zero step on some pusher; the executor skips it, so the run
+    is the floor push's alone (the same deviation, goal distance and sim time as without it)."""
+    moving = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)])
+    segment = moving["segments"][0]
+    plan = make_plan(square, moving["start"], moving["goal"], method="handmade", solver="none",
+                     status="handmade", solve_time_s=0.0,
+                     pushers=[segment["pusher"], square.pusher_index("ceiling")],
+                     twists=[segment["twist"], [0.0, 0.0, 0.0]], durations=[segment["duration_s"], 0.5])
+    return Executor(station_of("sim_square")).run(executable_plan(plan))
+
+
 @pytest.mark.slow
-def test_push_on_the_floor_reaches_the_planned_state(square, station_of):
-    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.008, 0.5, 0.3, 0.03)]))
-    result = Executor(station_of("sim_square")).run(plan)
+def test_push_on_the_floor_reaches_the_planned_state(floor_then_still):
+    result = floor_then_still
     assert result.failure is None
     assert result.segments[0].deviation < 2e-4
     assert result.goal_distance < 5e-4 and result.success["5e-04"]
@@ -90,17 +104,11 @@ def test_dropped_object_is_reported_and_the_log_kept(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_still_segment_is_skipped_not_executed(square, station_of):
+def test_a_still_segment_is_skipped_not_executed(floor_then_still):
     # The relaxation often leaves a zero step on some pusher. Executing it would transfer the object
     # to that pusher's station and back, off every face, where the held object creeps in the grasp;
     # the executor skips it and reports it as skipped, with the measured state.
-    moving = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.003, 0.3, 0.3, 0.01)])
-    segment = moving["segments"][0]
-    plan = make_plan(square, moving["start"], moving["goal"], method="handmade", solver="none",
-                     status="handmade", solve_time_s=0.0,
-                     pushers=[segment["pusher"], square.pusher_index("ceiling")],
-                     twists=[segment["twist"], [0.0, 0.0, 0.0]], durations=[segment["duration_s"], 0.5])
-    result = Executor(station_of("sim_square")).run(executable_plan(plan))
+    result = floor_then_still
     assert result.failure is None
     assert [s.skipped for s in result.segments] == [False, True]
     assert result.segments[1].achieved_start == result.segments[1].achieved_end
