@@ -128,7 +128,7 @@ def check_arguments(args) -> None:
                         ("--constant-sequences", args.constant_sequences)):
         options.require_count(value, name, 0, options.MAX_REPEATS)
     if not (np.isfinite(args.force_margin) and 0.0 <= args.force_margin < 0.25):
-        raise InputError(f"--force-margin {args.force_margin!r}: expected a fraction of the total edge force "
+        raise InputError(f"--force-margin {options.quote(args.force_margin)}: expected a fraction of the total edge force "
                          "in [0, 0.25)")
     files.check_distinct({"--scenario": args.scenario if str(args.scenario).endswith((".yaml", ".yml")) else None,
                           "--out": args.out, "--plot": args.plot})
@@ -136,6 +136,19 @@ def check_arguments(args) -> None:
         files.check_writable(args.out, "--out")
     if args.plot is not None:
         files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
+
+
+def warn_if_posing_as_bundled(scenario) -> None:
+    """A warning (stderr) for a scenario file that takes a bundled scenario's name but differs from it:
+    `prepush check` judges its plans by the bundled file and rejects them."""
+    import sys
+
+    from drake_prepush.plan.file import trusted_scenario
+
+    difference = trusted_scenario({"scenario": scenario.to_dict()}, scenario).difference
+    if difference is not None:
+        print(f"prepush plan: warning: {scenario.source}: {difference}; its plans will fail prepush check",
+              file=sys.stderr)
 
 
 def run(args) -> int:
@@ -147,6 +160,7 @@ def run(args) -> int:
     from drake_prepush.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    warn_if_posing_as_bundled(scenario)
     start = None if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
     goal = None if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
     problem = planners.problem(scenario, start, goal, options.parse_steps(args.steps), names=("--start", "--goal", "--steps"))

@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from drake_prepush import mechanics, plan
 from drake_prepush.errors import InputError
+from drake_prepush.files import quote
 from drake_prepush.rrt.cones import NodeCones, choose_pusher
 from drake_prepush.scenario import Scenario
 
@@ -133,16 +134,16 @@ def validate_parameters(budget_s, step, goal_bias, seed, max_nodes) -> None:
         return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
     if not number(budget_s) or not math.isfinite(budget_s) or budget_s <= 0:
-        raise InputError(f"--budget {budget_s!r}: expected a positive, finite number of seconds")
+        raise InputError(f"--budget {quote(budget_s)}: expected a positive, finite number of seconds")
     if not number(step) or not math.isfinite(step) or step <= 0:
-        raise InputError(f"--step {step!r}: expected a positive, finite step length in m")
+        raise InputError(f"--step {quote(step)}: expected a positive, finite step length in m")
     if not number(goal_bias) or not math.isfinite(goal_bias) or not 0.0 <= goal_bias <= 1.0:
-        raise InputError(f"--goal-bias {goal_bias!r}: expected a probability in [0, 1]")
+        raise InputError(f"--goal-bias {quote(goal_bias)}: expected a probability in [0, 1]")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"--seed {seed!r}: expected a non-negative integer")
+        raise InputError(f"--seed {quote(seed)}: expected a non-negative integer")
     if max_nodes is not None and (isinstance(max_nodes, bool) or not isinstance(max_nodes, (int, np.integer))
                                   or max_nodes < 1):
-        raise InputError(f"--max-nodes {max_nodes!r}: expected a positive integer (or no node limit)")
+        raise InputError(f"--max-nodes {quote(max_nodes)}: expected a positive integer (or no node limit)")
 
 
 # Why a candidate node is not added, in the order the checks run (RrtTree.counters), then how it was.
@@ -338,7 +339,8 @@ def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, g
     Grows the tree (see `grow_tree` for the budgets and reproducibility) and turns
     the path from the root to the best node into plan segments, one per edge, each
     with its executed twist (state rate), the pusher whose exact cone holds it at
-    the edge's start and the duration EDGE_DURATION_S. `make_plan` re-checks every
+    the edge's start and the duration EDGE_DURATION_S (longer where the edge would be faster than
+    the scenario's speed limit). `make_plan` re-checks every
     segment and sets `reached`. Extras: `nodes`, `iterations`, `stop_reason`,
     `best_distance_history` as [elapsed_s, best goal distance, nodes, iterations]
     rows, and `rrt` with the parameters, which edges were projected, and counters
@@ -362,8 +364,11 @@ def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, g
             "counters": {key: int(value) for key, value in tree.counters.items()},
         },
     }
+    twists = tree.twists[edges].reshape(-1, 3)
+    # An edge faster than the scenario's speed limit takes longer: the same displacement, within the limit.
+    stretch = np.maximum(1.0, plan.peak_speeds(scenario, twists) / scenario.problem.speed_limit_mps)
     result = plan.make_plan(
         scenario, start, goal, method="rrt", solver="rrt-mc", status=tree.stop_reason,
         solve_time_s=tree.elapsed_s, pushers=tree.pushers[edges].tolist(),
-        twists=tree.twists[edges].reshape(-1, 3), durations=EDGE_DURATION_S, extra=extra)
+        twists=twists / stretch[:, None], durations=EDGE_DURATION_S * stretch, extra=extra)
     return result, {"tree": tree}
