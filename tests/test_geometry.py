@@ -180,10 +180,11 @@ def test_cover_value_implies_the_whole_segment_is_inside(name):
     rng = np.random.default_rng(5)
     a = region.sample(rng, 3000)
     b = a + rng.normal(scale=0.02, size=a.shape)
-    certified = 0
+    certified = inside = 0
     for p, q in zip(a, b):
         value = region.cover_value([p, q], 1e-5)
         exact = geometry.segment_inside(region.polygon, p, q)
+        inside += exact
         if value >= 0:
             assert exact, (p, q, value)
             certified += 1
@@ -191,7 +192,6 @@ def test_cover_value_implies_the_whole_segment_is_inside(name):
         depth = max(min(np.min(bb - A @ p), np.min(bb - A @ q)) for A, bb in region.cover)
         assert depth - 3e-5 <= value <= depth + 1e-15
     # ... and certifies most segments that are inside.
-    inside = sum(geometry.segment_inside(region.polygon, p, q) for p, q in zip(a, b))
     assert certified >= 0.8 * inside
 
 
