@@ -51,7 +51,7 @@ def test_switch_term_counts_switches(square, default_program):
     assert value == pytest.approx(square.weights.lambda_kl * 1)
 
 
-@pytest.mark.parametrize("seed", [11, 12])
+@pytest.mark.parametrize("seed", [pytest.param(11, marks=pytest.mark.slow), 12])   # 11: 3 s of CPU
 def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square_exact_n2, seed):
     """N = 2, four pushers: the 16 sequences, each the continuous program with p fixed."""
     instance = square_exact_n2(seed)
