@@ -13,18 +13,8 @@ import pytest
 
 from drake_prepush.cli import main
 from drake_prepush.commands.simulate import Progress
-from tests.systems.sim_plans import handmade_plan
 
 LINE = re.compile(r"^  sim +([\d.]+) s, wall +([\d.]+) s \((?:[\d.]+x real time|starting)\): (.+)$")
-
-
-@pytest.fixture(scope="module")
-def short_plan(tmp_path_factory):
-    from drake_prepush.scenario import load_scenario
-    path = tmp_path_factory.mktemp("plan") / "short.json"
-    path.write_text(json.dumps(handmade_plan(load_scenario("sim_square"), [0.0, 0.0, 0.0],
-                                             [("floor", 0.003, 0.3, 0.0, 0.0)])))
-    return path
 
 
 def test_progress_labels():
@@ -37,10 +27,9 @@ def test_progress_labels():
 
 
 @pytest.mark.slow
-def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(tmp_path, short_plan, capfd):
-    html = tmp_path / "run.html"
-    assert main(["simulate", str(short_plan), "--record", str(html), "--log", str(tmp_path / "log.json")]) == 0
-    err = capfd.readouterr().err
+def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(short_sim_run):
+    html, err = short_sim_run.html, short_sim_run.err
+    assert short_sim_run.code == 0
     assert "listening" not in err and "http://" not in err
     lines = [LINE.match(line) for line in err.splitlines() if line.startswith("  sim")]
     assert all(lines), err
@@ -54,8 +43,8 @@ def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(tmp_path, 
 
 
 @pytest.mark.slow
-def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, short_plan):
-    run = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "simulate", str(short_plan), "--meshcat",
+def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, short_sim_plan):
+    run = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "simulate", str(short_sim_plan), "--meshcat",
                             "--log", str(tmp_path / "log.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True)
     try:
@@ -79,14 +68,14 @@ class _Built(Exception):
     """Raised in place of building the station: the run got past every check."""
 
 
-def test_simulate_refuses_a_plan_that_check_rejects_unless_forced(tmp_path, short_plan, capsys, monkeypatch):
+def test_simulate_refuses_a_plan_that_check_rejects_unless_forced(tmp_path, short_sim_plan, capsys, monkeypatch):
     from drake_prepush.systems import station
 
     def built(*args, **kwargs):
         raise _Built()
 
     monkeypatch.setattr(station, "build_station", built)
-    plan = json.loads(short_plan.read_text())
+    plan = json.loads(short_sim_plan.read_text())
     plan["segments"][0]["pusher_name"] = "ceiling"            # contradicts its index (the floor)
     path = tmp_path / "tampered.json"
     path.write_text(json.dumps(plan))
@@ -100,5 +89,5 @@ def test_simulate_refuses_a_plan_that_check_rejects_unless_forced(tmp_path, shor
     err = capsys.readouterr().err
     assert "warning: --force: simulating a plan that prepush check rejects: segments[0].pusher_name" in err
     with pytest.raises(_Built):                                 # the untouched plan passes the check
-        main(["simulate", str(short_plan)])
+        main(["simulate", str(short_sim_plan)])
     assert "warning" not in capsys.readouterr().err
