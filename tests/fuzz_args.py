@@ -16,7 +16,7 @@ LONG = "x" * 300
 # Each group is bad on its own; a group naming --method carries an option that method refuses, so
 # any combination (argparse keeps the last --method) is still refused.
 PLAN_BAD = [
-    ["--seed", "-1"], ["--seed", "-100"], ["--method", "rrt", "--seed", "-3"], ["--budget", "5"], ["--step", "0.01"],
+    ["--seed", "-1"], ["--seed", "-100"], ["--method", "rrt", "--seed", "-3"], ["--budget", "-5"], ["--step", "0.01"],
     ["--goal-bias", "0.2"], ["--max-nodes", "10"], ["--exact-solver", "scip"],
     ["--method", "rrt", "--restarts", "2"], ["--method", "rrt", "--tolerance", "1e-4"],
     ["--method", "rrt", "--iterations", "5"], ["--method", "rrt", "--steps", "3"],
