@@ -16,11 +16,19 @@ finish, final hold) with the simulated time, the wall time spent simulating and 
 factor so far; a summary line ends the run. With --meshcat the view keeps serving after the run
 until Ctrl-C; --record alone serves nothing to look at and prints no URL.
 
+--mode replan re-plans the remainder with the NLP from the measured pose after each push and when the
+pose leaves a tube around the push (drake_prepush.systems.replan); one line per re-plan is printed
+(simulated time, trigger, measured pose, the pusher sequence before and after, planning time, outcome)
+and the run log holds them under "replans". The simulated clock waits for the planner: the planning
+time is reported apart. --perturb builds the station from a perturbed copy of the scenario
+(drake_prepush.systems.perturbation) while the plan, the corrections and the re-plans keep the nominal one.
+
 Exit codes: 0 success at eps = 6e-3; 1 the run ended but missed it or the simulation diverged
 (the object dropped out of the grasp); 2 bad input.
 
-Example:
+Examples:
   prepush simulate plan.json --record run.html
+  prepush simulate plan.json --mode replan --perturb friction=0.7,mass=1.2,com=0.003,0
 """
 
 from __future__ import annotations
@@ -42,15 +50,37 @@ def add_arguments(parser) -> None:
                         help="write a self-contained HTML animation of the run (plays with no server)")
     parser.add_argument("--realtime", type=float, default=0.0, metavar="R",
                         help="target real-time rate (default 0: as fast as possible)")
-    parser.add_argument("--mode", choices=("closed", "open"), default="closed",
+    parser.add_argument("--mode", choices=("closed", "open", "replan"), default="closed",
                         help="closed: aim each push at the plan's end state from the measured pose and "
-                             "correct the shortfall (default); open: replay twist * duration")
+                             "correct the shortfall (default); open: replay twist * duration; replan: closed, "
+                             "and re-plan the remainder (NLP) from the measured pose after each push and when "
+                             "the pose leaves a tube around the push")
+    parser.add_argument("--perturb", type=_perturbation, metavar="KEY=V,...",
+                        help="simulate a world that differs from the plan's scenario (the planner's and the "
+                             "controller's model stays nominal): factors friction (pushers), finger (pad "
+                             "friction), force (pinch), mass, pad (pad radius), and com=X,Z (m), e.g. "
+                             "friction=0.7,mass=1.2,com=0.003,0")
+    parser.add_argument("--replan-budget", type=float, default=None, metavar="S",
+                        help="replan mode: wall-time budget per re-plan in s (default 10); a slower plan "
+                             "is discarded and the remaining plan kept")
     parser.add_argument("--time-step", type=float, default=1e-3, metavar="S",
                         help="plant time step in s (default 1e-3)")
     parser.add_argument("--pads", choices=("spheres", "hydroelastic"), default="spheres",
                         help="pad contact model: a ring of 24 point contacts per pad at radius e r (default) "
                              "or compliant-hydroelastic discs (about 1.5x slower, somewhat more creep)")
     parser.add_argument("--log", metavar="LOG.json", help="where to write the run log")
+
+
+def _perturbation(text: str):
+    """--perturb's type: a WorldPerturbation, or argparse's one-line error (exit code 2)."""
+    import argparse
+
+    from drake_prepush.errors import PrepushError
+    from drake_prepush.systems.perturbation import parse_perturbation
+    try:
+        return parse_perturbation(text)
+    except PrepushError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 class Progress:
@@ -72,7 +102,7 @@ class Progress:
         finish = re.fullmatch(r"finish \((.+)\) correction \d+", phase)
         if finish:
             return f"finish on {finish.group(1)}"
-        if phase.startswith(("settle", "transfer", "approach", "retract", "final hold")):
+        if phase.startswith(("settle", "transfer", "approach", "retract", "final hold", "replan")):
             return phase
         return None
 
@@ -86,13 +116,28 @@ class Progress:
         print(f"  sim {sim_time_s:6.2f} s, wall {wall:6.1f} s ({rate}): {label}", file=self.stream, flush=True)
 
 
+def _execution_config(args):
+    """The executor's settings from the options (--replan-budget only in replan mode)."""
+    from dataclasses import replace
+
+    from drake_prepush.systems.execute import ExecutionConfig
+    from drake_prepush.systems.replan import Replanning
+    if args.replan_budget is not None:
+        if args.mode != "replan":
+            raise InputError(f"--replan-budget {args.replan_budget}: only with --mode replan")
+        if not 0 < args.replan_budget <= 3600:
+            raise InputError(f"--replan-budget {args.replan_budget}: expected seconds in (0, 3600]")
+    replanning = Replanning() if args.replan_budget is None else replace(Replanning(), budget_s=args.replan_budget)
+    return ExecutionConfig(mode=args.mode, realtime_rate=args.realtime, replanning=replanning)
+
+
 def _fmt(state) -> str:
     return f"({state[0] * 1e3:+7.2f} mm, {state[1] * 1e3:+7.2f} mm, {state[2]:+.4f} rad)"
 
 
 def run(args) -> int:
     from drake_prepush import files
-    from drake_prepush.systems.execute import ExecutionConfig, Executor
+    from drake_prepush.systems.execute import Executor
     from drake_prepush.plan import check_plan_matches, load_executable, segments_leaving_region, station_scenario_for
     from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
@@ -124,15 +169,18 @@ def run(args) -> int:
         meshcat = start_meshcat(None, quiet=True)      # no "listening" line: the URL is printed once, here
         if args.meshcat:
             print(f"meshcat: {meshcat.web_url()}", flush=True)
-    station = build_station(scenario, StationConfig(time_step_s=args.time_step, pad_contact=args.pads), meshcat=meshcat)
+    world = args.perturb.perturbed(scenario) if args.perturb is not None else scenario
+    station = build_station(world, StationConfig(time_step_s=args.time_step, pad_contact=args.pads), meshcat=meshcat)
     if meshcat is not None:
         frame_camera(meshcat, station)
-    executor = Executor(station, ExecutionConfig(mode=args.mode, realtime_rate=args.realtime))
+    executor = Executor(station, _execution_config(args), model=scenario)
     executor.on_phase = Progress(executor, len(plan.segments))
     if station.visualizer is not None and args.record:
         station.visualizer.StartRecording(False)
+    world_label = "" if args.perturb is None else f", perturbed world {args.perturb.label()}"
     print(f"simulating {len(plan.segments)} segment(s) of {args.plan} on {scenario.name} "
-          f"({args.mode} loop, {args.time_step * 1e3:g} ms step)", flush=True)
+          f"({args.mode} {'loop' if args.mode != 'replan' else 'mode'}, {args.time_step * 1e3:g} ms step"
+          f"{world_label})", flush=True)
     failure = None
     try:
         result = executor.run(plan)
@@ -169,8 +217,10 @@ def _report(result, failure) -> int:
         print(f"finish on {finish['pusher']} (the last pusher's cone could not close the error): "
               f"d = {finish['distance_before']:.2e} -> {finish['distance_after']:.2e} "
               f"({finish['corrections_used']} corrections)")
+    _report_replans(result)
     timing = (f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
-              f"real-time factor {result.realtime_factor:.2f}")
+              f"real-time factor {result.realtime_factor:.2f}"
+              + (f", planning {result.planning_time_s:.1f} s (the simulated clock waits)" if result.replans else ""))
     print(timing)
     if failure is not None:
         print(f"prepush simulate: simulation diverged: {failure}", file=sys.stderr)
@@ -185,3 +235,12 @@ def _report(result, failure) -> int:
     print(f"prepush simulate: done: {timing}; goal distance {result.goal_distance:.2e}, "
           f"{'success' if reached else 'missed'} at eps = {SUCCESS_THRESHOLDS[-1]:.0e}", file=sys.stderr)
     return 0 if reached else 1
+
+
+def _report_replans(result) -> None:
+    """One line per re-plan (replan mode): when, why, from where, the sequences, the planning time."""
+    for number, record in enumerate(result.replans, 1):
+        after = " ".join(record.after) if record.after else "kept"
+        print(f"re-plan {number} at sim {record.sim_time_s:.2f} s ({record.trigger}) from {_fmt(record.measured)}: "
+              f"{' '.join(record.before) or '-'} -> {after}, {record.planning_time_s:.2f} s planning: "
+              f"{record.outcome}")

@@ -8,6 +8,8 @@ Modules, in the order they build on each other:
   correction -- the closed-loop policy: a measured error -> the next push within the motion cone, and
                 the finish on another pusher;
   report     -- what a run returns (ExecutionResult, SegmentReport, the log's columns);
+  replan     -- replan mode: the remainder re-planned from the measured pose (NLP), the tube, the records;
+  perturbation -- WorldPerturbation: the simulated world differs from the planner's scenario;
   execute    -- plan (drake_prepush.plan.ExecutablePlan) -> gripper motion, phase by phase (settle, transfer, approach, push, relax,
                 retract, finish), the in-grasp pose log;
   plan_scene -- a plan itself drawn and animated in Meshcat (no robot), for `prepush view`.
@@ -17,10 +19,13 @@ Import the public API from here: `from drake_prepush.systems import Executor, Ex
 """
 
 from drake_prepush.systems.correction import Corrections
+from drake_prepush.systems.perturbation import WorldPerturbation, parse_perturbation, sample_perturbation
+from drake_prepush.systems.replan import ReplanRecord, Replanning
 from drake_prepush.systems.execute import ExecutionConfig, ExecutionConfigError, Executor, Speeds, Timing
 from drake_prepush.systems.report import LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport
 from drake_prepush.systems.station import SimulationError, Station, StationConfig, build_station
 
 __all__ = ["Corrections", "ExecutionConfig", "ExecutionConfigError", "Executor", "Speeds", "Timing",
            "LOG_COLUMNS", "SUCCESS_THRESHOLDS", "ExecutionResult", "SegmentReport",
-           "SimulationError", "Station", "StationConfig", "build_station"]
+           "SimulationError", "Station", "StationConfig", "build_station", "ReplanRecord", "Replanning",
+           "WorldPerturbation", "parse_perturbation", "sample_perturbation"]

@@ -12,7 +12,7 @@ Per segment (docs/mechanics.md, execution), on the segment pusher's station (dra
 4. relax, then retract along +normal back to hover, when the next segment uses another pusher or at
    the end; after the last segment (closed mode) possibly a finish on another pusher.
 
-Two modes:
+Three modes:
 * `open`: each push executes twist * duration_s (stretched in time) from wherever the pad is. Errors
   (the preload's slip, the arm's deflection under the ~40 N friction load) accumulate.
 * `closed` (default): each push aims at the plan's end_state from the measured in-grasp pose, and
@@ -20,6 +20,11 @@ Two modes:
   pusher's motion cone (drake_prepush.systems.correction). This is feedback on the in-grasp pose at
   segment ends, as a motion-capture system gives on a real robot; the motion between measurements is
   still the plan's (linear in (x, z, theta)).
+* `replan`: closed mode, and the remainder of the plan is planned again from the measured pose after
+  each push and whenever the pose leaves a tube around the push's path (drake_prepush.systems.replan).
+
+The executor's `model` is the scenario the controller believes (the planner's): the corrections and
+re-plans use it, while the station may be built from a perturbed copy (systems.perturbation).
 
 In closed mode the last segment's push and corrections aim at the goal itself (`last_target`), so a
 plan that stops short of it by up to its epsilon is finished by the feedback; `tracking` in
@@ -38,7 +43,6 @@ expressed in the object frame O, and the in-plane angle of R_OS (drake_prepush.s
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -46,16 +50,17 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from drake_prepush import geometry
-from drake_prepush.systems import correction
+from drake_prepush.systems import correction, replan
 from drake_prepush.systems.correction import Corrections
 from drake_prepush.errors import PrepushError
 from drake_prepush.plan import ExecutablePlan
+from drake_prepush.scenario import Scenario
+from drake_prepush.systems.replan import Replanning
 from drake_prepush.systems.report import LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport
 from drake_prepush.systems.station import (
-    SimulationError, Station, in_plane_angle, pad_rotation, solve_arm_configuration)
+    SimulationError, Station, check_held, in_plane_angle, pad_rotation, solve_arm_configuration)
 
-MODES = ("closed", "open")
+MODES = ("closed", "open", "replan")
 LAST_TARGETS = ("goal", "plan")
 __all__ = ["ExecutionConfig", "ExecutionConfigError", "Executor", "Speeds", "Timing", "Corrections",
            "ExecutionResult", "SegmentReport", "LOG_COLUMNS", "SUCCESS_THRESHOLDS"]
@@ -85,13 +90,14 @@ class Timing:
 
 @dataclass(frozen=True)
 class ExecutionConfig:
-    mode: str = "closed"                # "closed" or "open" (module docstring)
+    mode: str = "closed"                # "closed", "open" or "replan" (module docstring)
     last_target: str = "goal"           # closed mode, last segment: "goal" or "plan" (its planned end state)
     preload_m: float = 0.0002           # how far past first contact the approach commands the face
     realtime_rate: float = 0.0          # 0: as fast as possible
     speeds: Speeds = Speeds()
     timing: Timing = Timing()
     corrections: Corrections = Corrections()
+    replanning: Replanning = Replanning()   # replan mode (drake_prepush.systems.replan)
 
     def __post_init__(self):
         for name, value, expected in (("mode", self.mode, MODES), ("last_target", self.last_target, LAST_TARGETS),
@@ -110,17 +116,16 @@ def _pose_state(X_OS: RigidTransform) -> np.ndarray:
     return np.array([p[0], p[2], in_plane_angle(X_OS.rotation())])
 
 
-def _still(segment) -> bool:
-    """True when the segment plans no motion of the pad (its twist is zero)."""
-    return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
-
-
 class Executor:
-    """Runs plans on a built station. One executor runs one plan (the simulator is not reset)."""
+    """Runs plans on a built station. One executor runs one plan (the simulator is not reset).
+    `model`: the scenario the corrections and re-plans use (default the station's)."""
 
-    def __init__(self, station: Station, config: ExecutionConfig | None = None):
+    def __init__(self, station: Station, config: ExecutionConfig | None = None, model: Scenario | None = None):
         self.station = station
         self.config = config or ExecutionConfig()
+        self.model = model or station.scenario
+        self.replans: list = []             # replan mode: ReplanRecord per re-plan
+        self.watch = None                   # a callable; advance_to stops early when it returns True
         self.simulator = Simulator(station.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = station.plant.GetMyMutableContextFromRoot(self.context)
@@ -129,7 +134,7 @@ class Executor:
         self.on_phase = None                # progress hook: on_phase(phase name, sim time s) at each change
         self.phase = "init"
         self.wall_s = 0.0
-        self.weights = station.scenario.weights
+        self.weights = self.model.weights
 
     @property
     def phase(self) -> str:
@@ -160,35 +165,10 @@ class Executor:
         self.log.append([round(self.context.get_time(), 6), self.phase, *state.tolist(), *p.tolist(),
                          in_plane_angle(X_WO.rotation() @ pad_rotation(0.0)), *command.tolist(),
                          command_angle])
-        self._check(X_WO, state)
+        check_held(self.station, X_WO, self.pad_pose(), state, self.context.get_time(), self.phase)
 
-    def _check(self, X_WO: RigidTransform, state: np.ndarray) -> None:
-        """Raises SimulationError when the object is no longer held (the simulation diverged)."""
-        scenario = self.station.scenario
-        t = self.context.get_time()
-        if not np.all(np.isfinite(state)):
-            raise SimulationError(f"t = {t:.3f} s ({self.phase}): the simulated state is not finite")
-        X_SO = self.pad_pose().inverse() @ X_WO
-        offset = X_SO.translation()[1]
-        if abs(offset) > scenario.object.thickness_m / 2:
-            raise SimulationError(
-                f"t = {t:.3f} s ({self.phase}): the object left the pinch (its mid-plane is "
-                f"{offset * 1e3:.1f} mm from the pads' mid-plane; the pads hold it within "
-                f"{scenario.object.thickness_m * 500:.1f} mm)")
-        vertices = scenario.object.vertices
-        if (not geometry.contains(vertices, state[None, :2])[0]
-                and geometry.distance_to_boundary(vertices, state[None, :2])[0] > self.station.pads.radius_m):
-            # Off the object by more than a pad radius: the pads no longer touch it.
-            raise SimulationError(
-                f"t = {t:.3f} s ({self.phase}): the object slid out of the grasp: the pad centre is at "
-                f"({state[0] * 1e3:.1f}, {state[1] * 1e3:.1f}) mm in the object frame, off the object")
-        tilt = math.acos(max(-1.0, min(1.0, X_WO.rotation().matrix()[1, 1])))
-        if tilt > 0.3:
-            raise SimulationError(
-                f"t = {t:.3f} s ({self.phase}): the object tilted {math.degrees(tilt):.0f} deg out of the "
-                f"task plane")
-
-    def advance_to(self, end_time_s: float) -> None:
+    def advance_to(self, end_time_s: float) -> bool:
+        """Simulates to `end_time_s`, logging; True when `watch` stopped it early."""
         period = self.config.timing.log_period_s
         started = time.perf_counter()
         try:
@@ -201,6 +181,9 @@ class Executor:
                         f"t = {self.context.get_time():.3f} s ({self.phase}): the simulator failed: "
                         f"{str(error).splitlines()[0]}") from None
                 self._record()
+                if self.watch is not None and self.watch():
+                    return True
+            return False
         finally:
             self.wall_s += time.perf_counter() - started
 
@@ -234,7 +217,7 @@ class Executor:
     def _hold(self, duration_s: float) -> None:
         self.advance_to(self.context.get_time() + duration_s)
 
-    def _push(self, X_WO: RigidTransform, command_from, command_to, y_offset: float) -> None:
+    def _push(self, X_WO: RigidTransform, command_from, command_to, y_offset: float) -> bool:
         """Linear (constant twist) pad motion from one relative state to another, about the pad centre."""
         delta = np.asarray(command_to) - np.asarray(command_from)
         cfg = self.config
@@ -244,7 +227,7 @@ class Executor:
         self._restart_from_command()
         end = self.trajectory.append(duration, X_WS.translation(),
                                      in_plane_angle(X_WS.rotation()), "linear")
-        self.advance_to(end)
+        return self.advance_to(end)
 
 
     def _command_state(self, X_WO: RigidTransform):
@@ -258,7 +241,7 @@ class Executor:
         the policy's next step (correction.next_step). With `adapt`, a push is divided by the fraction
         of its command the previous one achieved (correction.achieved_fraction).
         Returns (corrections used, goal distance to the target before each)."""
-        policy, scenario = self.config.corrections, self.station.scenario
+        policy, scenario = self.config.corrections, self.model
         used, trace, efficiency = 0, [], 1.0
         for attempt in range(1, policy.count + 1):
             state = self.in_grasp()
@@ -331,43 +314,54 @@ class Executor:
             self._transfer(pusher_index)
         self._approach(pusher_index)
 
-    def _push_segment(self, plan: ExecutablePlan, index: int, last: bool) -> SegmentReport:
-        """The segment's push from the measured state and, in closed mode, its corrections."""
-        cfg, segment = self.config, plan.segments[index]
-        pusher = self.station.scenario.pushers[segment.pusher]
+    def _push_segment(self, goal, segment, index: int, last: bool) -> SegmentReport:
+        """The segment's push from the measured state and, in closed and replan mode, its corrections.
+        In replan mode the push stops when the measured pose leaves the tube around its path
+        (`stopped`: not corrected here; the caller re-plans)."""
+        cfg = self.config
+        pusher = self.model.pushers[segment.pusher]
         label = f"push {index} ({pusher.name})"
         self._begin(label)
         X_WO = self.object_pose()
         y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
         measured = self.in_grasp()
         command = self._command_state(X_WO)
-        if cfg.mode == "closed":
+        if cfg.mode == "open":
+            target_state = measured + segment.twist * segment.duration_s
+            command_to = target_state
+        else:
             # Aim at the plan's end state from the measured one: the plan's own twist when nothing
             # went wrong, nearly so otherwise (errors are ~1e-3 against segments of ~1e-2). The last
             # push aims at the goal itself: a plan that stops short of it (by up to epsilon) is
             # finished by the feedback.
-            target_state = plan.goal if last and cfg.last_target == "goal" else segment.end_state
+            target_state = np.asarray(goal, float) if last and cfg.last_target == "goal" else segment.end_state
             command_to = command + (target_state - measured)
-        else:
-            target_state = measured + segment.twist * segment.duration_s
-            command_to = target_state
-        self._push(X_WO, command, command_to, y_offset)
+        if cfg.mode == "replan":
+            tube = cfg.replanning.tube_m
+            self.watch = lambda: replan.tube_deviation(self.model, self.in_grasp(), measured, target_state) > tube
+        try:
+            stopped = self._push(X_WO, command, command_to, y_offset)
+        finally:
+            self.watch = None
+        if stopped:
+            self._relax()
         self._hold(cfg.timing.hold_s)
         used = 0
-        if cfg.mode == "closed":
+        if cfg.mode != "open" and not stopped:
             used, _ = self._correct(segment.pusher, target_state, X_WO, y_offset, label)
         achieved_end = self.in_grasp()
         return SegmentReport(
             index=index, pusher=pusher.name, planned_start=segment.start_state.tolist(),
             planned_end=segment.end_state.tolist(), achieved_start=measured.tolist(),
             achieved_end=achieved_end.tolist(), corrections_used=used,
-            deviation=self.weights.goal_distance(achieved_end, segment.end_state))
+            deviation=self.weights.goal_distance(achieved_end, segment.end_state), stopped=stopped,
+            target=np.asarray(target_state, float).tolist())
 
     def _skipped(self, index: int, segment) -> SegmentReport:
         """The report of a still segment, not executed: the measured state, unchanged."""
         state = self.in_grasp()
         return SegmentReport(
-            index=index, pusher=self.station.scenario.pushers[segment.pusher].name,
+            index=index, pusher=self.model.pushers[segment.pusher].name,
             planned_start=segment.start_state.tolist(), planned_end=segment.end_state.tolist(),
             achieved_start=state.tolist(), achieved_end=state.tolist(), corrections_used=0,
             deviation=self.weights.goal_distance(state, segment.end_state), skipped=True)
@@ -376,7 +370,7 @@ class Executor:
         """Lets the arm's PD deflection (the command runs ahead of the pad by about budget / stiffness)
         go before leaving the face: released during the retract, it would spring the pad back while
         the face still holds the object, a slip."""
-        self._begin(f"relax {self.station.scenario.pushers[pusher_index].name}")
+        self._begin(f"relax {self.model.pushers[pusher_index].name}")
         self._relax()
 
     def _retract(self, pusher_index: int) -> None:
@@ -390,8 +384,8 @@ class Executor:
         """After the last segment (closed mode): when the policy chooses another pusher
         (correction.finish_choice), retract, transfer to it, approach its face and correct towards the
         goal, then relax. Returns the pusher whose face the object ends on. Recorded in result.finish."""
-        pushers = self.station.scenario.pushers
-        choice = correction.finish_choice(self.station.scenario, pusher_index, self.in_grasp(), goal,
+        pushers = self.model.pushers
+        choice = correction.finish_choice(self.model, pusher_index, self.in_grasp(), goal,
                                           self.config.corrections.cone)
         if choice is None:
             return pusher_index
@@ -411,22 +405,22 @@ class Executor:
                          "distance_after": float(self.weights.goal_distance(self.in_grasp(), goal))}
         return choice.pusher
 
-    def _leave_face(self, plan: ExecutablePlan, pusher_index: int, last: bool, result: ExecutionResult) -> int:
-        """Relax and retract; after the last segment, first the finish (closed mode) and the final state
-        ([P] measures the pose at the end of the trajectory, the arm no longer pushing, and describes no
-        retract). Returns the pusher whose station the object is at."""
+    def _leave_face(self, goal, pusher_index: int, last: bool, result: ExecutionResult) -> int:
+        """Relax and retract; after the last segment, first the finish (closed and replan mode) and the
+        final state ([P] measures the pose at the end of the trajectory, the arm no longer pushing, and
+        describes no retract). Returns the pusher whose station the object is at."""
         cfg = self.config
         self._relax_on(pusher_index)
         at = pusher_index
-        if last and cfg.mode == "closed" and cfg.corrections.finish_elsewhere:
-            at = self._finish(plan.goal, pusher_index, result)
+        if last and cfg.mode != "open" and cfg.corrections.finish_elsewhere:
+            at = self._finish(goal, pusher_index, result)
         if last:
             final = self.in_grasp()
-            result.set_final(final.tolist(), self.weights.goal_distance(final, plan.goal))
+            result.set_final(final.tolist(), self.weights.goal_distance(final, goal))
         self._retract(at)
         return at
 
-    def _release(self, plan: ExecutablePlan, result: ExecutionResult, executed: bool) -> None:
+    def _release(self, goal, result: ExecutionResult, executed: bool) -> None:
         """Held only by the pads, off every face: the released state. Measured soon, as the object
         creeps in the grasp under its gravity torque (an artefact of SAP's regularised friction: ~7
         mrad/s at a third of the torsional limit with the default pad mesh, none in real friction)."""
@@ -434,41 +428,52 @@ class Executor:
         self._hold(self.config.timing.final_hold_s)
         released = self.in_grasp()
         result.released_state = released.tolist()
-        result.released_goal_distance = self.weights.goal_distance(released, plan.goal)
+        result.released_goal_distance = self.weights.goal_distance(released, goal)
         if not executed:
             result.set_final(result.released_state, result.released_goal_distance)
 
     # ---- the run -----------------------------------------------------------------------------
+    def _execute(self, plan: ExecutablePlan, result: ExecutionResult) -> None:
+        """The segments still to run (`pending`; replan mode replaces them as it re-plans), in order.
+        A still segment (the relaxation's zero step on some pusher) is skipped: it would only cost a
+        transfer and an approach, off the faces, where the held object creeps."""
+        pending = list(plan.segments)
+        first = next((s for s in pending if not replan.still(s)), None)
+        at = first.pusher if first is not None else 0      # the station the object is at
+        self._settle(plan.start, at)
+        result.achieved_initial = self.in_grasp().tolist()
+        on_face = executed = False
+        while pending:
+            segment, index = pending.pop(0), len(result.segments)
+            if replan.still(segment):
+                result.segments.append(self._skipped(index, segment))
+                continue
+            if not on_face:
+                self._go_to_face(segment.pusher, at)
+                at = segment.pusher
+            last = replan.active_count(pending) == 0
+            report = self._push_segment(plan.goal, segment, index, last)
+            result.segments.append(report)
+            executed = True
+            if self.config.mode == "replan":
+                pending = replan.after_push(self, plan.goal, segment, report, pending)
+            following = next((s for s in pending if not replan.still(s)), None)
+            on_face = following is not None and following.pusher == segment.pusher
+            if not on_face:
+                at = self._leave_face(plan.goal, segment.pusher, following is None, result)
+        self._release(plan.goal, result, executed)
+
     def run(self, plan: ExecutablePlan) -> ExecutionResult:
         """Executes the plan, phase by phase. On divergence, raises SimulationError with `.result` set
         to the partial result."""
-        segments = plan.segments
-        # A still segment (the relaxation's zero step on some pusher) would only cost a transfer and
-        # an approach, off the faces, where the held object creeps.
-        active = [index for index, segment in enumerate(segments) if not _still(segment)]
         result = ExecutionResult(
             scenario=self.station.scenario.name, mode=self.config.mode, start=plan.start.tolist(),
             goal=plan.goal.tolist(), achieved_initial=[], final_state=[], goal_distance=float("nan"),
             success={}, segments=[], sim_time_s=0.0, wall_time_s=0.0, realtime_factor=float("nan"),
             log=self.log)
+        self.replans = result.replans
         try:
-            at = segments[active[0]].pusher if active else 0      # the station the object is at
-            self._settle(plan.start, at)
-            result.achieved_initial = self.in_grasp().tolist()
-            on_face = False
-            for index, segment in enumerate(segments):
-                if index not in active:
-                    result.segments.append(self._skipped(index, segment))
-                    continue
-                following = next((i for i in active if i > index), None)
-                if not on_face:
-                    self._go_to_face(segment.pusher, at)
-                    at = segment.pusher
-                result.segments.append(self._push_segment(plan, index, last=following is None))
-                on_face = following is not None and segments[following].pusher == segment.pusher
-                if not on_face:
-                    at = self._leave_face(plan, segment.pusher, following is None, result)
-            self._release(plan, result, executed=bool(active))
+            self._execute(plan, result)
         except SimulationError as error:
             result.failure = str(error)
             error.result = result
@@ -477,4 +482,5 @@ class Executor:
             result.sim_time_s = self.context.get_time()
             result.wall_time_s = self.wall_s
             result.realtime_factor = result.sim_time_s / self.wall_s if self.wall_s > 0 else float("nan")
+            result.planning_time_s = float(sum(r.planning_time_s for r in result.replans))
         return result

@@ -20,6 +20,8 @@ class SegmentReport:
     corrections_used: int
     deviation: float                    # d(achieved_end, planned_end)
     skipped: bool = False               # a still segment, not executed (module docstring)
+    stopped: bool = False               # replan mode: stopped when the pose left the tube (systems.replan)
+    target: list = field(default_factory=list)   # the state the push aimed at
 
 
 @dataclass
@@ -40,6 +42,8 @@ class ExecutionResult:
     released_state: list = field(default_factory=list)   # after the retract, off every face
     released_goal_distance: float = float("nan")
     finish: dict = field(default_factory=dict)   # the final correction on another pusher, if one ran
+    replans: list = field(default_factory=list)  # replan mode: systems.replan.ReplanRecord per re-plan
+    planning_time_s: float = 0.0        # wall time of the re-plans (the simulated clock waits for them)
     log: list = field(default_factory=list)   # rows, see LOG_COLUMNS
 
     def to_dict(self) -> dict:

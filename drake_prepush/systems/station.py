@@ -63,6 +63,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, StateInterpolatorWithDiscreteDerivative
 
+from drake_prepush import geometry
 from drake_prepush.errors import PrepushError
 from drake_prepush.scenario import Scenario
 from drake_prepush.systems import models, panda
@@ -376,6 +377,31 @@ def build_station(scenario: Scenario, config: StationConfig | None = None,
                    pad_frame=pad_frame, control_plant=control_plant, control_pad_frame=control_pad_frame,
                    pose_source=pose_source, diffik=diffik, interpolator=interpolator,
                    meshcat=meshcat, visualizer=visualizer)
+
+
+def check_held(station: Station, X_WO: RigidTransform, X_WS: RigidTransform, state, t: float, phase: str) -> None:
+    """Raises SimulationError when the object is no longer held (the simulation diverged): `state` is the
+    measured in-grasp pose, X_WO and X_WS the object's and the pad frame's poses at time t."""
+    scenario = station.scenario
+    if not np.all(np.isfinite(state)):
+        raise SimulationError(f"t = {t:.3f} s ({phase}): the simulated state is not finite")
+    offset = (X_WS.inverse() @ X_WO).translation()[1]
+    if abs(offset) > scenario.object.thickness_m / 2:
+        raise SimulationError(
+            f"t = {t:.3f} s ({phase}): the object left the pinch (its mid-plane is "
+            f"{offset * 1e3:.1f} mm from the pads' mid-plane; the pads hold it within "
+            f"{scenario.object.thickness_m * 500:.1f} mm)")
+    vertices = scenario.object.vertices
+    if (not geometry.contains(vertices, state[None, :2])[0]
+            and geometry.distance_to_boundary(vertices, state[None, :2])[0] > station.pads.radius_m):
+        # Off the object by more than a pad radius: the pads no longer touch it.
+        raise SimulationError(
+            f"t = {t:.3f} s ({phase}): the object slid out of the grasp: the pad centre is at "
+            f"({state[0] * 1e3:.1f}, {state[1] * 1e3:.1f}) mm in the object frame, off the object")
+    tilt = math.acos(max(-1.0, min(1.0, X_WO.rotation().matrix()[1, 1])))
+    if tilt > 0.3:
+        raise SimulationError(
+            f"t = {t:.3f} s ({phase}): the object tilted {math.degrees(tilt):.0f} deg out of the task plane")
 
 
 def solve_arm_configuration(station: Station, X_WS: RigidTransform, q_guess=None) -> np.ndarray:

@@ -1,0 +1,200 @@
+"""Re-planning execution (ExecutionConfig mode "replan"): the remainder of a plan planned again from the
+measured in-grasp pose.
+
+The executor (drake_prepush.systems.execute) runs each push as in closed mode (aimed at the segment's
+end state from the measured pose), and
+
+* during a push, watches the measured pose: when it leaves a tube of `Replanning.tube_m` (goal-distance
+  units) around the push's straight path (`tube_deviation`), the push stops (the arm relaxed where it
+  is) and the remainder, this segment included, is re-planned ("tube");
+* after each push (and its corrections), re-plans the remaining segments from the measured pose
+  ("segment end"); after the last one, while the measured pose misses the goal by more than the
+  scenario's epsilon, plans `finish_steps` more segments ("finish").
+
+A re-plan (`plan_remainder`) is `drake_prepush.nlp.plan_nlp` on the planner's (nominal) scenario from
+the measured pose (`planning_start`: its nearest pose in the pad region when a slip has taken the
+pad a little off it) to the goal with as many steps as segments remain, restarts 0 and the robustness
+margin `force_margin` on the pushers' edge forces (then half of it, then none, while the plan misses
+the goal), within `budget_s`. Its plan replaces the remainder
+when it reaches the goal (within epsilon, by the planner's model) inside the budget; otherwise the
+executor keeps the remaining plan and today's corrections (closed mode), and after a failed tube
+re-plan it corrects the stopped push towards its end state. Every re-plan is recorded
+(ExecutionResult.replans: simulated time, trigger, measured pose, the sequence before and after,
+planning time, outcome). The simulated clock stands still while the planner runs: planning time is
+wall time, reported apart from the simulated time (ExecutionResult.planning_time_s).
+
+plan_nlp has no warm start from a given plan: a re-plan starts from its own initial guess; the
+remaining plan is the fallback. While plan_nlp has no `budget_s`, a plan that took longer than the
+budget is discarded after the fact (the call itself is not interrupted); when it has one, the budget is
+passed to it.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from drake_prepush.errors import PrepushError
+from drake_prepush.scenario import Scenario
+
+TRIGGERS = ("segment end", "tube", "finish")
+
+
+@dataclass(frozen=True)
+class Replanning:
+    tube_m: float = 2e-3                # goal-distance units: the push's straight path +- this
+    budget_s: float = 10.0              # wall time per re-plan; a slower plan is discarded
+    max_replans: int = 8                # per run, all triggers together
+    finish_steps: int = 2               # segments planned after the last one when the goal is missed
+    force_margin: float = 0.1           # Options.force_margin of the re-plans (experiments.simulation's)
+    restarts: int = 0
+
+
+@dataclass
+class ReplanRecord:
+    sim_time_s: float
+    trigger: str                        # one of TRIGGERS
+    measured: list                      # (x, z, theta) measured
+    start: list                         # the re-plan's start: measured, or its nearest pose the planner takes
+    before: list                        # pusher names of the remaining segments
+    after: list                         # pusher names of the new segments ([] when not accepted)
+    steps: int
+    planning_time_s: float              # wall time of plan_nlp
+    planned_distance: float             # the new plan's goal distance (nan when none)
+    outcome: str                        # "accepted", or why the remaining plan was kept
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def tube_deviation(scenario: Scenario, state, start, end) -> float:
+    """Goal distance from `state` to the straight path from `start` to `end` (its nearest point in the
+    goal metric's weights)."""
+    weights = scenario.weights
+    metric = np.array([weights.lambda_s, weights.lambda_s, weights.lambda_theta])
+    a, b, p = (np.asarray(v, float) for v in (start, end, state))
+    span = (b - a) * metric
+    length = float(span @ span)
+    tau = 0.0 if length == 0 else float(np.clip(((p - a) * metric) @ span / length, 0.0, 1.0))
+    return weights.goal_distance(p, a + tau * (b - a))
+
+
+def planning_start(model: Scenario, measured) -> np.ndarray:
+    """The measured pose, or, when the pad has left the pad region (it overhangs the object by a
+    fraction of a mm after a slip) or |theta| its limit, the nearest pose the planner accepts."""
+    from shapely.geometry import Point
+    from shapely.ops import nearest_points
+
+    state = np.array(measured, float)
+    region = model.pad_region
+    if not region.contains(state[None, :2])[0]:
+        inner = region.shape.buffer(-1e-5)
+        nearest = nearest_points(inner if not inner.is_empty else region.shape, Point(state[:2]))[0]
+        state[:2] = (nearest.x, nearest.y)
+    limit = model.problem.theta_limit_rad
+    state[2] = float(np.clip(state[2], -limit, limit))
+    return state
+
+
+def _plan_kwargs(settings: Replanning, margin: float, left_s: float) -> dict:
+    from drake_prepush.nlp import Options, plan_nlp
+    kwargs = {"restarts": settings.restarts, "options": Options(force_margin=margin)}
+    if "budget_s" in inspect.signature(plan_nlp).parameters:
+        kwargs["budget_s"] = left_s
+    return kwargs
+
+
+def plan_remainder(model: Scenario, measured, goal, steps: int, settings: Replanning):
+    """(new segments or None, planning time s, planned distance, outcome): a re-plan from `measured`.
+    As experiments.simulation.plan_pair: with `force_margin`, then half of it, then none, while the
+    plan does not reach the goal and the budget lasts; the best plan is judged."""
+    from drake_prepush.nlp import plan_nlp
+    from drake_prepush.plan import executable_plan
+
+    began, best, failure = time.perf_counter(), None, ""
+    for margin in dict.fromkeys((settings.force_margin, 0.5 * settings.force_margin, 0.0)):
+        left = settings.budget_s - (time.perf_counter() - began)
+        if left <= 0:
+            break
+        try:
+            plan, _ = plan_nlp(model, np.asarray(measured, float), np.asarray(goal, float), steps=int(steps),
+                               **_plan_kwargs(settings, margin, left))
+        except PrepushError as error:
+            failure = f"planner failed: {str(error).splitlines()[0]}"
+            continue
+        if best is None or (not plan["reached"], plan["goal_distance"]) < (not best["reached"], best["goal_distance"]):
+            best = plan
+        if best["reached"]:
+            break
+    spent = time.perf_counter() - began
+    if best is None:
+        return None, spent, float("nan"), failure or f"over budget ({spent:.1f} s > {settings.budget_s:g} s)"
+    distance = float(best["goal_distance"])
+    if spent > settings.budget_s:
+        return None, spent, distance, f"over budget ({spent:.1f} s > {settings.budget_s:g} s)"
+    if not best["reached"] or not best["segments"]:
+        return None, spent, distance, f"does not reach the goal (planned d = {distance:.1e})"
+    return executable_plan(best, "<re-plan>").segments, spent, distance, "accepted"
+
+
+def still(segment) -> bool:
+    """True when the segment plans no motion of the pad (its twist is zero)."""
+    return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
+
+
+def active_count(segments) -> int:
+    """The segments that move the pad (still ones are skipped by the executor)."""
+    return sum(not still(s) for s in segments)
+
+
+def replan(executor, goal, pending: list, trigger: str, extra_steps: int = 0) -> tuple[list, bool]:
+    """(segments to execute next, accepted): re-plans the remainder from the executor's measured pose;
+    the new plan's segments, or `pending` unchanged. Recorded in executor.replans. `extra_steps`:
+    segments planned beyond `pending` (the stopped push, or the finish)."""
+    settings = executor.config.replanning
+    steps = active_count(pending) + extra_steps
+    if len(executor.replans) >= settings.max_replans or steps < 1:
+        return pending, False
+    measured = executor.in_grasp()
+    start = planning_start(executor.model, measured)
+    names = [p.name for p in executor.model.pushers]
+    executor.phase = f"replan {len(executor.replans) + 1} ({trigger})"
+    executor._record()                  # a log row at the re-plan (the simulated clock waits for it)
+    segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps, settings)
+    executor.replans.append(ReplanRecord(
+        sim_time_s=round(executor.context.get_time(), 6), trigger=trigger, measured=measured.tolist(), start=start.tolist(),
+        before=[names[s.pusher] for s in pending if not still(s)],
+        after=[names[s.pusher] for s in segments if not still(s)] if segments else [],
+        steps=steps, planning_time_s=spent, planned_distance=distance, outcome=outcome))
+    return (list(segments), True) if segments is not None else (pending, False)
+
+
+def after_push(executor, goal, segment, report, pending: list) -> list:
+    """Replan mode, after a push (report: its SegmentReport): the segments to execute next.
+    A stopped push re-plans at once, else is corrected towards its target (closed mode's fallback);
+    a finished one re-plans the remainder, or after the last segment the finish (module docstring)."""
+    if report.stopped:
+        pending, accepted = replan(executor, goal, pending, "tube", extra_steps=1)
+        if not accepted:
+            X_WO = executor.object_pose()
+            y_offset = (X_WO.inverse() @ executor.pad_pose()).translation()[1]
+            report.corrections_used, _ = executor._correct(segment.pusher, np.asarray(report.target), X_WO,
+                                                           y_offset, f"push {report.index} (fallback)")
+            achieved = executor.in_grasp()
+            report.achieved_end = achieved.tolist()
+            report.deviation = executor.weights.goal_distance(achieved, segment.end_state)
+        return pending
+    if active_count(pending) > 0:
+        return replan(executor, goal, pending, "segment end")[0]
+    if needs_finish(executor, goal):
+        return replan(executor, goal, pending, "finish", executor.config.replanning.finish_steps)[0]
+    return pending
+
+
+def needs_finish(executor, goal) -> bool:
+    """After the last segment: the measured pose misses the goal by more than the model's epsilon."""
+    model = executor.model
+    return model.weights.goal_distance(executor.in_grasp(), goal) > model.problem.epsilon

@@ -1,0 +1,124 @@
+"""World perturbations and re-planning execution (drake_prepush.systems.perturbation, .replan)."""
+
+import numpy as np
+import pytest
+
+from tests.systems.sim_plans import handmade_plan
+from drake_prepush.cli import main
+from drake_prepush.errors import InputError
+from drake_prepush.plan import executable_plan
+from drake_prepush.scenario import load_scenario
+from drake_prepush.systems import (ExecutionConfig, Executor, Replanning, WorldPerturbation, build_station,
+                                   parse_perturbation, sample_perturbation)
+from drake_prepush.systems import perturbation, replan
+
+
+def test_the_command_line_form_parses_with_com_taking_two_numbers():
+    parsed = parse_perturbation("friction=0.7,mass=1.2,com=0.003,0")
+    assert parsed == WorldPerturbation(friction=0.7, mass=1.2, com=(0.003, 0.0))
+    assert parse_perturbation("com=0.001:-0.002,pad=0.9") == WorldPerturbation(com=(0.001, -0.002), pad=0.9)
+    assert parse_perturbation("com=0.002") == WorldPerturbation(com=(0.002, 0.0))
+    assert parse_perturbation("") == WorldPerturbation() and parse_perturbation(None).is_nominal
+    # label() is parse_perturbation's form
+    assert parse_perturbation(parsed.label()) == parsed
+
+
+@pytest.mark.parametrize("text, words", [
+    ("friction=abc", "friction='abc': expected a number"),
+    ("grip=0.9", "unknown key 'grip'"),
+    ("friction=0.7,friction=0.8", "friction given twice"),
+    ("mass", "is not KEY=VALUE"),
+    ("friction=0", "friction = 0.0: expected a factor in"),
+    ("com=0.03,0", "com = (0.03, 0.0): expected an (x, z) offset"),
+    ("com=1:2:3", "expected x,z or x:z"),
+    ("mass=nan", "expected a finite number"),
+])
+def test_bad_perturbations_name_the_field(text, words):
+    with pytest.raises(InputError, match=None) as caught:
+        parse_perturbation(text)
+    assert words in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_bad_perturb_option_is_one_line_and_exit_code_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as caught:
+        main(["simulate", str(tmp_path / "plan.json"), "--perturb", "mass=-1"])
+    assert caught.value.code == 2
+    assert "argument --perturb: perturbation mass = -1.0: expected a factor" in capsys.readouterr().err
+
+
+def test_a_perturbed_copy_changes_only_the_world():
+    nominal = load_scenario("sim_square")
+    world = WorldPerturbation(friction=0.7, finger=1.2, force=0.9, mass=1.1, com=(0.002, -0.001),
+                              pad=0.8).perturbed(nominal)
+    assert [p.friction for p in world.pushers] == pytest.approx([0.7 * p.friction for p in nominal.pushers])
+    assert world.grasp.finger_friction == pytest.approx(1.2 * nominal.grasp.finger_friction)
+    # A finger factor keeps the pinch force, a force factor scales it.
+    assert world.grasp.normal_force_per_finger_N == pytest.approx(0.9 * nominal.grasp.normal_force_per_finger_N)
+    assert world.object.mass_kg == pytest.approx(1.1 * nominal.object.mass_kg)
+    assert world.object.center_of_mass == pytest.approx(nominal.object.center_of_mass + [0.002, -0.001])
+    assert world.grasp.torsion_radius_m == pytest.approx(0.8 * nominal.grasp.torsion_radius_m)
+    assert world.name == nominal.name and np.array_equal(world.problem.goal, nominal.problem.goal)
+    assert nominal.pushers[0].friction == 0.8            # the nominal scenario is untouched
+    assert WorldPerturbation().perturbed(nominal) is nominal
+
+
+def test_sampled_perturbations_are_seeded_and_within_their_ranges():
+    for kind in perturbation.KINDS:
+        draws = [sample_perturbation(kind, seed) for seed in range(20)]
+        assert draws == [sample_perturbation(kind, seed) for seed in range(20)]
+        for draw in draws:
+            for name, width in perturbation.RANGES.items():
+                assert abs(getattr(draw, name) - 1.0) <= width
+            assert np.hypot(*draw.com) <= perturbation.COM_MAX_M
+        changed = {name for draw in draws for name in ("friction", "finger", "force", "mass", "pad", "com")
+                   if getattr(draw, name) != getattr(WorldPerturbation(), name)}
+        assert changed == ({"friction", "finger", "force", "mass", "pad", "com"} if kind == "all" else {kind})
+    with pytest.raises(InputError, match="kind 'wind'"):
+        sample_perturbation("wind", 0)
+
+
+def test_tube_deviation_is_the_distance_to_the_straight_path():
+    scenario = load_scenario("sim_square")
+    start, end = np.zeros(3), np.array([0.01, 0.0, 0.0])
+    assert replan.tube_deviation(scenario, [0.004, 0.0, 0.0], start, end) == pytest.approx(0.0)
+    assert replan.tube_deviation(scenario, [0.004, 0.002, 0.0], start, end) == pytest.approx(0.9 * 0.002)
+    assert replan.tube_deviation(scenario, [0.013, 0.0, 0.0], start, end) == pytest.approx(0.9 * 0.003)
+
+
+def test_a_pose_just_off_the_pad_region_is_replanned_from_its_nearest_point():
+    scenario = load_scenario("sim_square")
+    inside = np.array([0.01, 0.0, 0.1])
+    assert np.array_equal(replan.planning_start(scenario, inside), inside)
+    edge = 0.05 - scenario.grasp.pad_radius_m
+    start = replan.planning_start(scenario, [edge + 3e-4, 0.0, 0.9])
+    assert scenario.pad_region.contains(start[None, :2])[0]
+    assert start[0] == pytest.approx(edge, abs=2e-5) and start[2] == scenario.problem.theta_limit_rad
+
+
+def test_a_remainder_is_replanned_to_the_goal_or_refused_over_budget():
+    scenario = load_scenario("sim_square")
+    segments, spent, distance, outcome = replan.plan_remainder(
+        scenario, [0.01, -0.005, 0.02], scenario.problem.goal, 2, Replanning())
+    assert outcome == "accepted" and distance <= scenario.problem.epsilon and spent > 0
+    assert np.allclose(segments[0].start_state, [0.01, -0.005, 0.02])
+    assert scenario.weights.goal_distance(segments[-1].end_state, scenario.problem.goal) <= scenario.problem.epsilon
+    refused = replan.plan_remainder(scenario, [0.01, -0.005, 0.02], scenario.problem.goal, 2,
+                                    Replanning(budget_s=1e-9))
+    assert refused[0] is None and refused[3].startswith("over budget")
+
+
+@pytest.mark.slow
+def test_replan_mode_on_a_slippery_world_records_its_replans(square):
+    """A two-segment plan on the floor, executed where the pushers' friction is 30 % lower."""
+    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0],
+                                         [("floor", 0.006, 0.5, 0.3, 0.02), ("floor", 0.006, 0.5, -0.3, 0.0)]))
+    world = WorldPerturbation(friction=0.7).perturbed(square)
+    executor = Executor(build_station(world), ExecutionConfig(mode="replan"), model=square)
+    result = executor.run(plan)
+    assert result.failure is None and result.success["6e-03"]
+    assert result.replans and result.replans[0].trigger in ("segment end", "tube")
+    assert all(r.outcome for r in result.replans)
+    assert result.planning_time_s == pytest.approx(sum(r.planning_time_s for r in result.replans))
+    # The run log has a row at each re-plan, labelled with it.
+    assert sum(str(row[1]).startswith("replan") for row in result.log) == len(result.replans)
+    assert result.to_dict()["replans"][0]["measured"] == pytest.approx(result.replans[0].measured)
