@@ -35,7 +35,7 @@ import sys
 
 from drake_prepush.errors import InputError, PrepushError
 
-NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation")
+NAMES = ("budget", "variables", "switching", "exact", "scaling", "simulation", "robustness")
 
 
 def runner(name: str):

@@ -122,3 +122,22 @@ def test_replan_mode_on_a_slippery_world_records_its_replans(square):
     # The run log has a row at each re-plan, labelled with it.
     assert sum(str(row[1]).startswith("replan") for row in result.log) == len(result.replans)
     assert result.to_dict()["replans"][0]["measured"] == pytest.approx(result.replans[0].measured)
+
+
+@pytest.mark.slow
+def test_a_push_that_leaves_the_tube_stops_and_the_remainder_is_replanned(square):
+    """A tube far narrower than the arm's tracking error: the push stops at once, and is re-planned
+    (up to max_replans) or, past it, corrected towards its target as in closed mode."""
+    from dataclasses import replace
+
+    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02)]))
+    config = ExecutionConfig(mode="replan", replanning=replace(Replanning(), tube_m=2e-5, max_replans=1))
+    result = Executor(build_station(square), config).run(plan)
+    assert result.failure is None
+    assert result.replans[0].trigger == "tube" and len(result.replans) == 1
+    first, *rest = result.segments
+    assert first.stopped and first.corrections_used == 0         # stopped, then re-planned at once
+    assert result.replans[0].outcome == "accepted" and rest and rest[-1].stopped
+    # Past max_replans a stopped push falls back to the corrections towards its target.
+    assert rest[-1].corrections_used > 0
+    assert result.goal_distance < 6e-3

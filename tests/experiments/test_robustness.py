@@ -1,0 +1,77 @@
+"""The robustness experiment (drake_prepush.experiments.robustness): its tasks, its table, one task run."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from drake_prepush.errors import InputError
+from drake_prepush.experiments import robustness
+from drake_prepush.systems import WorldPerturbation
+
+
+def test_tasks_share_a_perturbation_across_modes_and_are_seeded():
+    settings = robustness.settings_for(False, objects=["sim_square", "sim_l_shape"], pairs_per_object=2,
+                                       kinds=["friction", "all"])
+    tasks = robustness.tasks_for(settings, seed=3)
+    assert len(tasks) == 2 * 2 * 2 * 3
+    assert len({robustness.task_key(t) for t in tasks}) == len(tasks)
+    assert tasks == robustness.tasks_for(settings, seed=3)
+    assert tasks != robustness.tasks_for(settings, seed=4)
+    for start in range(0, len(tasks), 3):
+        group = tasks[start:start + 3]
+        assert [t["mode"] for t in group] == list(robustness.MODES)
+        assert all(t["perturbation"] == group[0]["perturbation"] and t["seed"] == group[0]["seed"] for t in group)
+        perturbation = WorldPerturbation(**{k: tuple(v) if k == "com" else v
+                                            for k, v in group[0]["perturbation"].items()})
+        assert perturbation.friction != 1.0 and (group[0]["kind"] == "all") == (perturbation.mass != 1.0)
+
+
+def test_the_quick_settings_are_small_and_bad_ones_name_the_field():
+    quick = robustness.settings_for(True)
+    assert len(robustness.tasks_for(quick, 0)) <= 6
+    with pytest.raises(InputError, match="kind 'wind'"):
+        robustness.settings_for(False, kinds=["wind"])
+    with pytest.raises(InputError, match="mode 'fast'"):
+        robustness.settings_for(False, modes=["fast"])
+
+
+def _row(mode, distance, failure=""):
+    return {"task": f"sim_square/friction/0/{mode}/{distance}", "object": "sim_square", "kind": "friction",
+            "mode": mode, "sim_goal_distance": distance, "failure": failure, "plan_error": "",
+            "replans": 2 if mode == "replan" else 0, "replans_accepted": 1 if mode == "replan" else 0,
+            "planning_time_s": 0.5 if mode == "replan" else 0.0}
+
+
+def test_the_table_counts_successes_and_failures_from_the_csv(tmp_path):
+    distances = {"open": [1e-3, 7e-3], "closed": [4e-4, 1e-3], "replan": [1e-4, 3e-4]}
+    rows = [_row(mode, d) for mode, ds in distances.items() for d in ds] + [_row("replan", 1e-5, "dropped")]
+    path = tmp_path / "robustness.csv"
+    with open(path, "w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    header, table = robustness.table_from_csv(path)
+    by_mode = {row[2]: dict(zip(header, row)) for row in table}
+    for mode, ds in distances.items():
+        cells = by_mode[robustness.MODE_LABELS[mode]]
+        n = len(ds) + (mode == "replan")
+        assert cells["runs"] == str(n)
+        # a diverged run fails both thresholds, whatever its last distance
+        assert cells["success @ 5e-4"] == f"{sum(d <= 5e-4 for d in ds)}/{n}"
+        assert cells["success @ 6e-3"] == f"{sum(d <= 6e-3 for d in ds)}/{n}"
+    assert by_mode["re-planning"]["re-plans (accepted)"] == "6 (3)"
+    assert np.isinf(robustness.final_distances([_row("open", 1e-5, "dropped")])[0])
+
+
+@pytest.mark.slow
+def test_one_task_runs_a_short_plan_on_a_perturbed_world():
+    task = {"object": "sim_square", "kind": "friction", "pair": 0, "mode": "replan", "seed": 1,
+            "start": [0.0, -0.02, 0.0], "goal": [0.008, -0.02, 0.0],
+            "perturbation": {"friction": 0.75, "finger": 1.0, "force": 1.0, "mass": 1.0, "com": [0.0, 0.0],
+                             "pad": 1.0}}
+    row = robustness.robustness_task(task)
+    assert row["perturbation"] == "friction=0.75" and row["planned_reached"]
+    assert row["failure"] == "" and row["sim_goal_distance"] <= 6e-3
+    assert row["replans"] >= row["replans_accepted"] >= 0 and row["sim_time_s"] > 0
+    assert set(robustness.COLUMNS) <= set(row)
