@@ -34,6 +34,7 @@ SECTIONS = [
     ("exact", "Exact program (branch-and-bound, SCIP) vs the relaxation (beyond [P])"),
     ("scaling", "NLP scaling in N and in the number of pushers (beyond [P])"),
     ("simulation", "Execution on the simulated Panda ([P] Sec. VI-B)"),
+    ("robustness", "Execution under model mismatch: open loop, corrections, re-planning (issue 15)"),
 ]
 
 

@@ -98,7 +98,10 @@ class Progress:
 
         push = re.fullmatch(r"push (\d+) \((.+)\)", phase)
         if push:
-            return f"push {int(push.group(1)) + 1}/{self.count} ({push.group(2)})"
+            number = int(push.group(1)) + 1
+            # After a re-plan (replan mode) the plan's segment count no longer counts the pushes.
+            of = "" if getattr(self.executor, "replans", None) else f"/{self.count}"
+            return f"push {number}{of} ({push.group(2)})"
         finish = re.fullmatch(r"finish \((.+)\) correction \d+", phase)
         if finish:
             return f"finish on {finish.group(1)}"
