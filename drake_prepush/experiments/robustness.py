@@ -88,12 +88,22 @@ def robustness_task(task: dict) -> dict:
 def final_distances(group) -> np.ndarray:
     """Final goal distances; a run without one (no plan, diverged, failed task) is inf (fails both)."""
     d = np.array([common.number(r.get("sim_goal_distance", "")) for r in group], float)
-    failed = np.array([bool(r.get("failure")) or bool(r.get("plan_error")) or bool(r.get("error")) for r in group])
+    failed = np.array([bool(r.get("failure") or r.get("plan_error") or r.get("error")) for r in group], bool)
     return np.where(np.isfinite(d) & ~failed, d, np.inf)
 
 
-def table_from_csv(csv_path) -> tuple[list, list]:
+def read_rows(csv_path) -> list[dict]:
+    """The CSV's rows; a task that raised (a row with only `task` and `error`) gets its object, kind,
+    pair and mode back from its key, so it counts as a failed run of its group."""
     rows = common.read_csv(csv_path)
+    for row in rows:
+        if not row.get("object"):
+            row.update(zip(("object", "kind", "pair", "mode"), row["task"].split("/")))
+    return rows
+
+
+def table_from_csv(csv_path) -> tuple[list, list]:
+    rows = read_rows(csv_path)
     header = ["object", "perturbation", "mode", "runs", "success @ 5e-4", "success @ 6e-3", "median final d",
               "re-plans (accepted)", "median planning s"]
     table = []
@@ -120,7 +130,7 @@ def _table_row(obj: str, kind: str, mode: str, group: list) -> list:
 
 def plot(csv_path):
     """Left: final goal distance per kind and mode (failures at 1); right: success at 5e-4 per kind and mode."""
-    rows = common.read_csv(csv_path)
+    rows = read_rows(csv_path)
     kinds = list(dict.fromkeys(r["kind"] for r in rows))
     figure, axes = common.new_figure(ncols=2, width_in=5.2)
     colours = {"open": "tab:red", "closed": "tab:blue", "replan": "tab:green"}
@@ -154,7 +164,8 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
     from drake_prepush.systems.perturbation import COM_MAX_M, RANGES
     from drake_prepush.systems.replan import Replanning
 
-    csv_path, header, table, rows = common.report_inputs(out_dir, NAME, table_from_csv)
+    csv_path, header, table, _ = common.report_inputs(out_dir, NAME, table_from_csv)
+    rows = read_rows(csv_path)
     summary = []
     for kind in dict.fromkeys(r["kind"] for r in rows):
         parts = []

@@ -112,7 +112,7 @@ def object_shapes(scenario: Scenario):
             size = hi - lo
             shapes.append((RigidTransform([centre[0], 0.0, centre[1]]), Box(size[0], thickness, size[1])))
         else:
-            mesh = InMemoryMesh(MemoryFile(_prism_obj(piece, thickness), ".obj", f"piece{index}.obj"))
+            mesh = InMemoryMesh(mesh_file=MemoryFile(_prism_obj(piece, thickness), ".obj", f"piece{index}.obj"))
             shapes.append((RigidTransform(), Convex(mesh)))
     return shapes
 

@@ -165,7 +165,8 @@ def replan(executor, goal, pending: list, trigger: str, extra_steps: int = 0) ->
     executor._record()                  # a log row at the re-plan (the simulated clock waits for it)
     segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps, settings)
     executor.replans.append(ReplanRecord(
-        sim_time_s=round(executor.context.get_time(), 6), trigger=trigger, measured=measured.tolist(), start=start.tolist(),
+        sim_time_s=round(executor.context.get_time(), 6), trigger=trigger, measured=measured.tolist(),
+        start=start.tolist(),
         before=[names[s.pusher] for s in pending if not still(s)],
         after=[names[s.pusher] for s in segments if not still(s)] if segments else [],
         steps=steps, planning_time_s=spent, planned_distance=distance, outcome=outcome))

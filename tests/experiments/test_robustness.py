@@ -46,9 +46,12 @@ def _row(mode, distance, failure=""):
 def test_the_table_counts_successes_and_failures_from_the_csv(tmp_path):
     distances = {"open": [1e-3, 7e-3], "closed": [4e-4, 1e-3], "replan": [1e-4, 3e-4]}
     rows = [_row(mode, d) for mode, ds in distances.items() for d in ds] + [_row("replan", 1e-5, "dropped")]
+    # a task that raised: only its key and the error (campaign.run_campaign)
+    rows.append({"task": "sim_square/friction/1/open", "error": "TypeError: boom"})
+    distances["open"].append(float("inf"))
     path = tmp_path / "robustness.csv"
     with open(path, "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(stream, fieldnames=[*rows[0], "error"], restval="")
         writer.writeheader()
         writer.writerows(rows)
     header, table = robustness.table_from_csv(path)

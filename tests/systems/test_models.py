@@ -7,7 +7,7 @@ from drake_prepush.scenario import load_scenario
 from drake_prepush.systems import models
 from drake_prepush.systems.station import in_plane_angle, pad_rotation, partner_friction
 
-SIM_SCENARIOS = ["sim_square", "sim_t_shape", "sim_l_shape"]
+SIM_SCENARIOS = ["sim_square", "sim_t_shape", "sim_l_shape", "sim_c_shape"]
 
 
 @pytest.mark.parametrize("name", SIM_SCENARIOS)
@@ -19,6 +19,17 @@ def test_object_inertia_has_scenario_mass_and_com(name):
     np.testing.assert_allclose([com[0], com[2]], scenario.object.center_of_mass, atol=1e-12)
     assert com[1] == 0.0
     assert inertia.IsPhysicallyValid()
+
+
+def test_a_piece_that_is_no_rectangle_becomes_a_convex_prism_in_the_station():
+    from pydrake.geometry import Convex
+
+    from drake_prepush.systems.station import build_station
+    scenario = load_scenario("sim_c_shape")
+    shapes = models.object_shapes(scenario)
+    assert any(isinstance(shape, Convex) for _, shape in shapes)
+    station = build_station(scenario)
+    assert station.plant.num_collision_geometries() >= len(shapes)
 
 
 def test_square_inertia_is_the_box_formula():
