@@ -35,6 +35,13 @@ COLUMNS = ("object", "kind", "pair", "mode", "perturbation", "start", "goal", "p
            "planning_time_s", "sim_time_s", "wall_time_s", "plan_error")
 
 
+def _word(text: str) -> int:
+    """A stable 32-bit word for a name: common.task_seed keeps only the first 4 bytes of a text key
+    ("sim_" for every simulated object), so names are passed to it as their CRC-32."""
+    import zlib
+    return zlib.crc32(text.encode())
+
+
 def task_key(task: dict) -> str:
     return f"{task['object']}/{task['kind']}/{task['pair']}/{task['mode']}"
 
@@ -208,18 +215,18 @@ def tasks_for(settings: dict, seed: int) -> list:
     from drake_prepush.scenario import load_scenario
     from drake_prepush.systems.perturbation import sample_perturbation
 
-    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
+    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, _word(obj)))
               for obj in settings["objects"]}
     tasks = []
     for index in range(settings["pairs"]):
         for obj in settings["objects"]:
             start, goal = chosen[obj][index]
             for kind in settings["kinds"]:
-                perturbation = sample_perturbation(kind, common.task_seed(seed, NAME, obj, index, kind))
+                perturbation = sample_perturbation(kind, common.task_seed(seed, NAME, _word(obj), index, _word(kind)))
                 for mode in settings["modes"]:
                     tasks.append({"object": obj, "kind": kind, "pair": index, "mode": mode,
                                   "start": start.tolist(), "goal": goal.tolist(),
-                                  "seed": common.task_seed(seed, NAME, obj, index),
+                                  "seed": common.task_seed(seed, NAME, _word(obj), index),
                                   "perturbation": {k: list(v) if k == "com" else v
                                                    for k, v in vars(perturbation).items()}})
     return tasks

@@ -25,6 +25,9 @@ def test_tasks_share_a_perturbation_across_modes_and_are_seeded():
         perturbation = WorldPerturbation(**{k: tuple(v) if k == "com" else v
                                             for k, v in group[0]["perturbation"].items()})
         assert perturbation.friction != 1.0 and (group[0]["kind"] == "all") == (perturbation.mass != 1.0)
+    # every object and kind draws its own perturbations
+    draws = {(t["object"], t["kind"]): t["perturbation"]["friction"] for t in tasks if t["pair"] == 0}
+    assert len(set(draws.values())) == len(draws)
 
 
 def test_the_quick_settings_are_small_and_bad_ones_name_the_field():
