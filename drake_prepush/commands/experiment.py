@@ -54,6 +54,7 @@ NAMES = (
     "exact",
     "scaling",
     "simulation",
+    "robustness",
 )
 BACKENDS = ("auto", "ray", "process", "serial")     # experiments.campaign.BACKENDS (not imported: --help stays fast)
 
