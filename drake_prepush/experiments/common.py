@@ -25,6 +25,7 @@ import json
 import math
 import os
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -75,8 +76,9 @@ def task_seed(seed: int, *keys) -> int:
 def _key_word(key) -> int:
     if isinstance(key, (int, np.integer)):
         return int(key) & 0xFFFFFFFF
-    # Stable across runs (unlike hash()): the bytes of the text.
-    return int.from_bytes(str(key).encode()[:8].ljust(8, b"\0"), "little") & 0xFFFFFFFF
+    # Stable across runs (unlike hash()), and of the whole text: the first bytes alone made every
+    # sim_* object draw the same seeds.
+    return zlib.crc32(str(key).encode())
 
 
 def holding_starts(scenario, rng, count: int, *, theta_limit_rad: float | None = None,

@@ -69,6 +69,8 @@ def test_holding_starts_are_seeded_and_hold_the_grasp(t_shape):
 def test_task_seeds_are_stable_and_distinct():
     assert common.task_seed(0, "budget", "square", 1) == common.task_seed(0, "budget", "square", 1)
     seeds = {common.task_seed(0, "budget", obj, i) for obj in common.OBJECTS for i in range(20)}
+    # Names that share their first bytes (every sim_* object) still get their own seeds.
+    assert len({common.task_seed(0, "simulation", obj, 0) for obj in common.SIM_OBJECTS}) == len(common.SIM_OBJECTS)
     assert len(seeds) == 60
 
 
