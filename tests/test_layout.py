@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parent.parent
 SCRIPT = REPO / "scripts" / "check_layout.py"
 # Breaches in files another change is splitting (path:function), allowed until then. Empty this set
 # when that lands: then the package must be clean.
-PENDING = {"drake_prepush/systems/station.py:build_station"}
+PENDING: set[str] = set()
 
 
 @pytest.fixture(scope="module")

@@ -24,14 +24,12 @@ planning time, outcome). The simulated clock stands still while the planner runs
 wall time, reported apart from the simulated time (ExecutionResult.planning_time_s).
 
 plan_nlp has no warm start from a given plan: a re-plan starts from its own initial guess; the
-remaining plan is the fallback. While plan_nlp has no `budget_s`, a plan that took longer than the
-budget is discarded after the fact (the call itself is not interrupted); when it has one, the budget is
-passed to it.
+remaining plan is the fallback. What is left of the budget is passed to plan_nlp (`budget_s`, checked
+between its solves), and a plan that still took longer than the budget is discarded.
 """
 
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import asdict, dataclass
 
@@ -100,11 +98,8 @@ def planning_start(model: Scenario, measured) -> np.ndarray:
 
 
 def _plan_kwargs(settings: Replanning, margin: float, left_s: float) -> dict:
-    from drake_prepush.nlp import Options, plan_nlp
-    kwargs = {"restarts": settings.restarts, "options": Options(force_margin=margin)}
-    if "budget_s" in inspect.signature(plan_nlp).parameters:
-        kwargs["budget_s"] = left_s
-    return kwargs
+    from drake_prepush.nlp import Options
+    return {"restarts": settings.restarts, "options": Options(force_margin=margin), "budget_s": left_s}
 
 
 def plan_remainder(model: Scenario, measured, goal, steps: int, settings: Replanning):

@@ -246,7 +246,11 @@ def _contact_properties(friction: float, modulus: float | None, resolution: floa
 
 def build_station(scenario: Scenario, config: StationConfig | None = None,
                   meshcat: Meshcat | None = None) -> Station:
-    """Builds the diagram for `scenario` (not yet initialised: see drake_prepush.systems.execute)."""
+    """Builds the diagram for `scenario` (not yet initialised: see drake_prepush.systems.execute).
+
+    Over 80 lines: the diagram is wired in one place, plant, arm, pads, controllers and ports in the order
+    they connect, so that each connection can be read next to the systems it joins.
+    """
     config = config or StationConfig()
     pads = pad_geometry_for(scenario, config)
     builder = DiagramBuilder()
