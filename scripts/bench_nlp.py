@@ -1,20 +1,6 @@
-"""Benchmark of the entropy-relaxed NLP planner (issue 3, item 5); the protocol is
-drake_prepush.experiments.nlp_speed.bench.
+"""Benchmark of the entropy-relaxed NLP planner on seeded starts of each bundled object.
 
-For each bundled object (square, t_shape, l_shape): seeded start states drawn
-uniformly from the pad region (geometry.sample_poses) among those where the
-grasp holds the object against gravity (elsewhere, e.g. the T's stem tip, no
-stable push exists and no plan can start), the scenario's default
-goal, the paper's weights and epsilon = 1e-4. Prints per object, N and
-variable set: median and worst solve time (wall clock, relaxed solve + polish,
-every restart included; the one-off program build is reported apart, and the
-median CPU time too, which a shared machine disturbs less), the fraction
-of plans reached (rounded rollout within epsilon and every check passing), the
-median rounded goal distance, the median over segments and instances of
-max_m p_n^m at the relaxed solution, the mean number of attempts (restarts
-through waypoints while not reached) and the fraction reached on the first
-attempt by the paper's rounding alone (argmax p, Eq. 10, then the polish),
-without the fallback roundings.
+The protocol, and what each printed column means, is drake_prepush.experiments.nlp_speed.bench (its module docstring).
 
 Examples:
   python scripts/bench_nlp.py                 # 20 starts, N = 3 (all variable sets), N = 10 and 30
