@@ -35,13 +35,6 @@ COLUMNS = ("object", "kind", "pair", "mode", "perturbation", "start", "goal", "p
            "planning_time_s", "sim_time_s", "wall_time_s", "plan_error")
 
 
-def _word(text: str) -> int:
-    """A stable 32-bit word for a name: common.task_seed keeps only the first 4 bytes of a text key
-    ("sim_" for every simulated object), so names are passed to it as their CRC-32."""
-    import zlib
-    return zlib.crc32(text.encode())
-
-
 def task_key(task: dict) -> str:
     return f"{task['object']}/{task['kind']}/{task['pair']}/{task['mode']}"
 
@@ -215,18 +208,18 @@ def tasks_for(settings: dict, seed: int) -> list:
     from drake_prepush.scenario import load_scenario
     from drake_prepush.systems.perturbation import sample_perturbation
 
-    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, _word(obj)))
+    chosen = {obj: pairs(load_scenario(obj), settings["pairs"], common.task_seed(seed, NAME, obj))
               for obj in settings["objects"]}
     tasks = []
     for index in range(settings["pairs"]):
         for obj in settings["objects"]:
             start, goal = chosen[obj][index]
             for kind in settings["kinds"]:
-                perturbation = sample_perturbation(kind, common.task_seed(seed, NAME, _word(obj), index, _word(kind)))
+                perturbation = sample_perturbation(kind, common.task_seed(seed, NAME, obj, index, kind))
                 for mode in settings["modes"]:
                     tasks.append({"object": obj, "kind": kind, "pair": index, "mode": mode,
                                   "start": start.tolist(), "goal": goal.tolist(),
-                                  "seed": common.task_seed(seed, NAME, _word(obj), index),
+                                  "seed": common.task_seed(seed, NAME, obj, index),
                                   "perturbation": {k: list(v) if k == "com" else v
                                                    for k, v in vars(perturbation).items()}})
     return tasks
@@ -235,14 +228,8 @@ def tasks_for(settings: dict, seed: int) -> list:
 def run_robustness(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, objects=None,
                    pairs_per_object: int | None = None, kinds=None, modes=None, backend: str = "auto",
                    address: str | None = None, resume: bool = False) -> common.ExperimentResult:
-    from drake_prepush.experiments.campaign import run_campaign
-
-    run = common.start_run(NAME, out_dir, quick, workers, seed)
+    run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
     settings = settings_for(quick, objects, pairs_per_object, kinds, modes)
-    tasks = tasks_for(settings, seed)
-    common.write_started(run.out_dir, NAME, quick=quick, workers=workers, seed=seed, settings=settings,
-                         code=run.code, tasks=len(tasks))
-    run_campaign(robustness_task, tasks, key=task_key, csv_path=run.out_dir / f"{NAME}.csv", columns=COLUMNS,
-                 backend=backend, workers=workers, address=address, resume=resume, label=NAME,
+    run.campaign(robustness_task, tasks_for(settings, seed), key=task_key, settings=settings, columns=COLUMNS,
                  preload=("drake_prepush.nlp.relax", "drake_prepush.systems.execute", "drake_prepush.plan"))
     return run.finish(report, settings)

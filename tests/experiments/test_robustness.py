@@ -81,3 +81,20 @@ def test_one_task_runs_a_short_plan_on_a_perturbed_world():
     assert row["failure"] == "" and row["sim_goal_distance"] <= 6e-3
     assert row["replans"] >= row["replans_accepted"] >= 0 and row["sim_time_s"] > 0
     assert set(robustness.COLUMNS) <= set(row)
+
+
+def test_run_robustness_writes_its_csv_table_and_figure_through_the_campaign(tmp_path, monkeypatch):
+    # The task itself (a simulation) is replaced by a stand-in: this checks the run's wiring (the campaign,
+    # its CSV, the report and the files), which the task test above does not reach.
+    def fake_task(task):
+        distance = {"open": 7e-4, "closed": 3e-4, "replan": 1e-4}[task["mode"]]
+        return {**_row(task["mode"], distance), "task": robustness.task_key(task), "pair": task["pair"]}
+
+    monkeypatch.setattr(robustness, "robustness_task", fake_task)
+    result = robustness.run_robustness(tmp_path, quick=True, workers=1, backend="serial")
+    names = {path.name for path in tmp_path.iterdir()}
+    assert {"robustness.csv", "robustness.md", "robustness.png", "robustness.json"} <= names
+    assert "robustness.started.json" not in names
+    table = (tmp_path / "robustness.md").read_text()
+    assert "re-planning" in table and "open loop" in table
+    assert result is not None
