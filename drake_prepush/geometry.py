@@ -133,7 +133,7 @@ def support_segment(vertices, direction) -> np.ndarray:
     """The two ends of the polygon's extreme boundary in `direction` (m, frame O).
 
     For a pusher with inward normal n this is called with direction -n. The ends
-    are ordered by decreasing t . p with t = (-n_z, n_x) (mechanics.md 2.9: for
+    are ordered by decreasing t . p with t = (-n_z, n_x) (docs/mechanics.md: for
     the floor, contact 1 is the left corner). A single extreme vertex gives a
     point contact: both ends coincide.
     """
@@ -460,7 +460,7 @@ class Region:
         Generic over float, AutoDiffXd and symbolic.Expression. For a convex region
         these are its exact half-planes. Otherwise the bounds lo(x) <= z <= hi(x)
         switch between slabs with sigmoids of slope `alpha` (1/m). The paper's
-        blend lets the pad leave the object near a junction (mechanics.md 3.4);
+        blend lets the pad leave the object near a junction (docs/mechanics.md);
         here each switch towards a tighter bound happens `sharpness / alpha`
         early and each switch towards a looser bound as late, with an offset of
         sigmoid(-sharpness), so the smoothed bound is never looser than the

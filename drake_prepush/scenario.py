@@ -116,7 +116,7 @@ class ObjectSpec:
 
 @dataclass(frozen=True)
 class GraspSpec:
-    """The pinch grasp: an ellipsoidal limit surface at the pad (mechanics.md 2.1)."""
+    """The pinch grasp: an ellipsoidal limit surface at the pad (docs/mechanics.md)."""
 
     friction_budget_N: float      # N, mu_s * F_N (total over both fingers)
     finger_friction: float        # mu_s, dimensionless
@@ -150,7 +150,7 @@ class Pusher:
 
     @cached_property
     def tangent(self) -> np.ndarray:
-        """t = (-n_z, n_x): the normal rotated by +90 degrees (mechanics.md 1.2)."""
+        """t = (-n_z, n_x): the normal rotated by +90 degrees (docs/mechanics.md)."""
         return np.array([-self.normal[1], self.normal[0]])
 
 
@@ -169,7 +169,7 @@ class ProblemSpec:
 
 @dataclass(frozen=True)
 class Weights:
-    """Cost weights of Eq. 14 (with the corrected signs of mechanics.md 3.4)."""
+    """Cost weights of Eq. 14 (with the corrected signs of docs/mechanics.md)."""
 
     lambda_s: float = 0.9
     lambda_theta: float = 0.1

@@ -1,4 +1,4 @@
-"""`prepush cones`: the reference numbers of mechanics.md 2.9 through the command line."""
+"""`prepush cones`: the reference numbers of docs/mechanics.md through the command line."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Polygon geometry, the pad region and the conservative sigmoid blend (mechanics.md 3.3-3.4, item 13)."""
+"""Polygon geometry, the pad region and the conservative sigmoid blend (docs/mechanics.md)."""
 
 from __future__ import annotations
 
@@ -106,7 +106,7 @@ def test_sigmoid_blend_is_close_to_exact_away_from_junctions(request, name):
 
 
 def test_paper_blend_is_not_conservative():
-    """mechanics.md 3.4: the paper's plain blend lets the pad leave the stem near the junction."""
+    """docs/mechanics.md: the paper's plain blend lets the pad leave the stem near the junction."""
     def paper_allowed_z(x, alpha=300.0, x_hat=-0.02, a=0.012, b=0.047):
         s = 1 / (1 + np.exp(-alpha * (x - x_hat)))
         return np.sqrt(s * a * a + (1 - s) * b * b)

@@ -1,4 +1,4 @@
-"""Motion-cone mechanics, checked by properties (mechanics.md section 7, items 1-12).
+"""Motion-cone mechanics, checked by properties (docs/mechanics.md).
 
 The membership oracle (`exact_membership`) is built from the force balance
 alone, independently of the per-edge closed form, so the two check each other.
@@ -19,7 +19,7 @@ from drake_prepush.scenario import load_scenario
 
 MIRROR = np.diag([-1.0, 1.0, -1.0])
 
-# mechanics.md 2.9 (square, [R]'s optimizer parameters, pad at the centre).
+# docs/mechanics.md (square, [R]'s optimizer parameters, pad at the centre).
 FLOOR_FORCES = [3.405, 25.651, 25.651, 3.405]
 FLOOR_TWISTS = [(0.05317, 0.05616, 166.17), (-0.40060, -0.37813, 139.10),
                 (0.40060, -0.37813, -139.10), (-0.05317, 0.05616, -166.17)]
@@ -201,7 +201,7 @@ def test_cone_does_not_depend_on_the_relative_angle(square):
     for theta in (-0.4, 0.0, 0.3, 1.2):
         c, s = np.cos(theta), np.sin(theta)
         adjoint = np.array([[c, -s, 0], [s, c, 0],
-                            [pad[0] * s - pad[1] * c, pad[0] * c + pad[1] * s, 1.0]])  # G(P), mechanics.md 2.2
+                            [pad[0] * s - pad[1] * c, pad[0] * c + pad[1] * s, 1.0]])  # G(P), docs/mechanics.md
         twists = []
         for wrench in edge_wrenches(square.pushers[0]):
             # Solve a* w_e + budget G w_hat + w_g = 0 on the limit surface for the positive root.

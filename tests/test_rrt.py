@@ -1,4 +1,4 @@
-"""RRT-MC (drake_prepush.rrt), checked against mechanics.md 5.1-5.2 and section 7 item 17.
+"""RRT-MC (drake_prepush.rrt), checked against docs/mechanics.md.
 
 Trees are grown with a node budget (max_nodes) and a generous wall-time budget, so
 every test sees the same tree on every machine.

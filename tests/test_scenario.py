@@ -24,7 +24,7 @@ def test_bundled_scenarios_are_listed_and_load():
 
 
 def test_numerical_study_shares_one_parameter_set():
-    """mechanics.md section 4: m = 0.5 kg, g = 9.81, mu_p = 0.8, mu_s F_N = 40 N, r = 0.01 m, e = 0.6."""
+    """docs/mechanics.md section 4: m = 0.5 kg, g = 9.81, mu_p = 0.8, mu_s F_N = 40 N, r = 0.01 m, e = 0.6."""
     for name in ("square", "t_shape", "l_shape"):
         s = load_scenario(name)
         assert (s.object.mass_kg, s.gravity_mps2, s.grasp.friction_budget_N) == (0.5, 9.81, 40.0)

@@ -9,7 +9,7 @@ Checks the rollout of the stored segments against the stored states, that
 every state keeps the pad on the object (exact polygon test) with the grasp
 holding, that every executed twist is a stable push of its pusher at its
 segment's start state (the motion cone and the exact membership check of
-mechanics.md 2.6), that every pusher name matches its index and every twist
+docs/mechanics.md), that every pusher name matches its index and every twist
 is within the scenario's speed limit, and that the stored goal distance and
 `reached` agree.
 

@@ -35,7 +35,7 @@ import numpy as np
 from drake_prepush import files as file_io   # `files` is a local name below
 from drake_prepush.errors import InputError, PrepushError
 
-OBJECTS = ("square", "t_shape", "l_shape")          # numerical study (mechanics.md 4.3)
+OBJECTS = ("square", "t_shape", "l_shape")          # numerical study (docs/mechanics.md)
 SIM_OBJECTS = ("sim_square", "sim_t_shape", "sim_l_shape")   # simulated execution ([P] Table II)
 OBJECT_LABELS = {"square": "square", "t_shape": "T", "l_shape": "L",
                  "sim_square": "square (Table II)", "sim_t_shape": "T (Table II)",

@@ -17,7 +17,7 @@ from drake_prepush.experiments.common import holding_starts
 from drake_prepush.plan import plan_cost, switch_count
 from drake_prepush.scenario import Scenario
 
-COMPARE_THETA_RAD = 0.2   # |theta| range of sampled starts and goals (the reference's, mechanics.md 4.2)
+COMPARE_THETA_RAD = 0.2   # |theta| range of sampled starts and goals (the reference's, docs/mechanics.md)
 SAMPLE_BATCH = 16         # poses drawn at a time: the first k instances are the same whatever the count
 
 

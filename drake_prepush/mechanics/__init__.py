@@ -1,6 +1,6 @@
 """Motion cones of a line-contact pusher under an ellipsoidal limit surface and gravity.
 
-Conventions (mechanics.md 1-2): the plane is (x, z) with z up, angles and
+Conventions (docs/mechanics.md): the plane is (x, z) with z up, angles and
 torques counter-clockwise, a x b = a_x b_z - a_z b_x. Wrenches are
 (f_x, f_z, tau); twists are *state rates* (x_dot, z_dot, theta_dot): the pad
 centre's velocity relative to the object in frame O (m/s) and the relative
@@ -10,7 +10,7 @@ One implementation serves every planner: the functions taking a pad position
 are written with numpy operations only, so `pad_xz` may hold floats,
 `AutoDiffXd` or `symbolic.Expression` (numpy object arrays dispatch sqrt).
 For a round pad with an isotropic limit surface the cone depends only on the
-pad position, never on theta (mechanics.md 2.2).
+pad position, never on theta (docs/mechanics.md).
 
 The package, by layer (each imports only the ones above it):
 

@@ -1,4 +1,4 @@
-"""The edge solve and the motion cone of one pusher at one pad position (mechanics.md 2.3-2.5).
+"""The edge solve and the motion cone of one pusher at one pad position (docs/mechanics.md).
 
 `solve_edges` is the closed-form force balance on the limit surface per friction-cone edge (generic
 scalars); `MotionCone` holds its four edge twists ([C]/[P]) and answers membership and projection
@@ -20,7 +20,7 @@ from drake_prepush.scenario import Pusher, Scenario
 
 @dataclass(frozen=True)
 class EdgeSolution:
-    """Per-edge solve of the force balance on the limit surface (mechanics.md 2.3-2.4).
+    """Per-edge solve of the force balance on the limit surface (docs/mechanics.md).
 
     pusher_force_N[k]: a* (N), the magnitude of edge wrench k.
     support_wrench[k]: u_hat (normalised, frame O, about the pad), on the limit surface.
@@ -92,7 +92,7 @@ class MotionCone:
     """The motion cone of one pusher at one pad position (floats).
 
     `edges` are the four edge twists of [C]/[P]. `contains` and `project` use the
-    EXACT cone (the force balance on the limit surface, mechanics.md 2.6), because
+    EXACT cone (the force balance on the limit surface, docs/mechanics.md), because
     under gravity the polyhedral cone{edges} can be far too large: for the floor at
     the reference parameters it is all of R^3. The polyhedral versions are kept for
     parity with the paper as `contains_polyhedral` and `project_polyhedral`.

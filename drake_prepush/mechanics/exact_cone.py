@@ -1,4 +1,4 @@
-"""The exact motion cone: stable-push membership, projection and the program residuals (mechanics.md 2.6).
+"""The exact motion cone: stable-push membership, projection and the program residuals (docs/mechanics.md).
 
 Under gravity the polyhedral cone{edge twists} of [C]/[P] is only an approximation, and a
 poor one for the floor: at the reference parameters its four edges positively span all of
@@ -59,7 +59,7 @@ def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
 
 def edge_force_fraction(scenario: Scenario, pusher: Pusher | int, pad_xz, twist) -> float:
     """How far inside the pusher's friction cone a stable push is: the largest f such that the pusher
-    wrench `twist` needs (mechanics.md 2.6) is sum_k lam_k w_k with every lam_k >= f sum_j lam_j (an LP
+    wrench `twist` needs (docs/mechanics.md) is sum_k lam_k w_k with every lam_k >= f sum_j lam_j (an LP
     over the representations). 0.25 at the cone's axis, 0 on its boundary (a contact force on the edge
     of its friction cone, or the centre of pressure at an end of the line contact); -inf when the twist
     is not in the exact cone; nan for a zero twist (no push, no pusher force to speak of).
@@ -87,7 +87,7 @@ def edge_force_fraction(scenario: Scenario, pusher: Pusher | int, pad_xz, twist)
 
 @dataclass(frozen=True)
 class Membership:
-    """Result of the exact stable-push check (mechanics.md 2.6)."""
+    """Result of the exact stable-push check (docs/mechanics.md)."""
 
     inside: bool               # xi is in the exact motion cone
     strictly_inside: bool      # every contact force strictly inside its friction cone
@@ -99,7 +99,7 @@ class Membership:
 
 def exact_membership(scenario: Scenario, pusher: Pusher | int, pad_xz, twist,
                      rel_tol: float = 1e-7, strict: bool = True) -> Membership:
-    """Is `twist` a stable push for this pusher at this pad position? (mechanics.md 2.6)
+    """Is `twist` a stable push for this pusher at this pad position? (docs/mechanics.md)
 
     Independent of the edge construction: the limit-surface point with normal
     xi is u_hat = A^-1 xi / sqrt(xi^T A^-1 xi); the pusher must supply

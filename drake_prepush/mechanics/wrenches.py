@@ -1,4 +1,4 @@
-"""Wrenches on the held object and the grasp's limit surface (mechanics.md 2.1-2.3).
+"""Wrenches on the held object and the grasp's limit surface (docs/mechanics.md).
 
 The pusher's friction-cone edge wrenches, gravity, the normalised support wrench the grasp must
 supply, the limit surface u^T A u = 1 and the grasp margin. Wrenches are (f_x, f_z, tau) in frame
@@ -27,7 +27,7 @@ def cross2(a, b):
 def edge_wrenches(pusher: Pusher) -> np.ndarray:
     """(4, 3) unit pusher wrenches on the object, about O: the edges of the generalized friction cone.
 
-    Order (mechanics.md 2.9): contact 1 with e = cos(b) n + sin(b) t, contact 1
+    Order (docs/mechanics.md): contact 1 with e = cos(b) n + sin(b) t, contact 1
     with -, contact 2 with +, contact 2 with -, where b = atan(mu_p).
     """
     beta = np.arctan(pusher.friction)
@@ -68,7 +68,7 @@ def gravity_load(scenario: Scenario, pad_xz):
 def grasp_margin(scenario: Scenario, pad_xz):
     """1 - q^T A q: positive iff the grasp holds the object against gravity at this pad position.
 
-    This is -gamma of mechanics.md 2.3; the grasp holds iff
+    This is -gamma of docs/mechanics.md; the grasp holds iff
     |s_x - c_x| < r e sqrt((mu_s F_N / (m g))^2 - 1) for vertical gravity.
     Generic over float, AutoDiffXd and Expression.
     """
@@ -90,7 +90,7 @@ def scaling(scenario: Scenario) -> np.ndarray:
     """(3,) multipliers (1, 1, r e) that turn a state rate into three velocities (m/s).
 
     In these coordinates the edge twists have unit norm, and distances between
-    twists weigh rotation and translation alike (mechanics.md 2.5).
+    twists weigh rotation and translation alike (docs/mechanics.md).
     """
     return np.array([1.0, 1.0, scenario.grasp.torsion_radius_m])
 

@@ -207,7 +207,7 @@ def add_speeds(d: Draft) -> None:
 
 
 def _add_exact_cone(d: Draft, n: int, pad) -> None:
-    """Eq. 6b with the exact cone at P_n for every pusher of segment n (mechanics.md 2.6)."""
+    """Eq. 6b with the exact cone at P_n for every pusher of segment n (docs/mechanics.md)."""
     scenario = d.scenario
     budget = scenario.grasp.friction_budget_N
     re = scenario.grasp.torsion_radius_m
@@ -271,7 +271,7 @@ def add_states_and_dynamics(d: Draft) -> None:
 
 
 def add_polyhedral_cone(d: Draft) -> None:
-    """cone="polyhedral": xi = sum_k lam_k E_k(P_n), one evaluator per segment (mechanics.md 2.5)."""
+    """cone="polyhedral": xi = sum_k lam_k E_k(P_n), one evaluator per segment (docs/mechanics.md)."""
     if d.options.cone != "polyhedral":
         return
     model = EdgeModel.build(d.scenario, d.pusher_ids[0]) if d.options.pushers is None else None
@@ -347,7 +347,7 @@ def _add_cover_region(d: Draft) -> None:
 
 def add_state_constraints(d: Draft) -> None:
     """At P_1..P_N (P_0 is the given start): the convex region's half-planes or the sigmoid blend
-    (Eq. 7, 11-12), the grasp holds (mechanics.md 2.3), the |theta| limit."""
+    (Eq. 7, 11-12), the grasp holds (docs/mechanics.md), the |theta| limit."""
     region, tol = d.scenario.pad_region, d.options.tolerances
     limit = d.scenario.problem.theta_limit_rad
     states = d.psi is None and (region.is_convex or d.options.region == "sigmoid")

@@ -57,7 +57,7 @@ class EdgeModel:
 def edge_twists_and_jacobian(model: EdgeModel, pad_xz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scaled edge twists (K, 4, 3), their Jacobian d/d(x, z) (K, 4, 3, 2) and the grasp margin.
 
-    The same closed form as mechanics.solve_edges (a_+ root, mechanics.md 2.3-2.4),
+    The same closed form as mechanics.solve_edges (a_+ root, docs/mechanics.md),
     vectorised over pushers and edges with its analytic derivative, because
     the solver calls it hundreds of times per solve. Scaled twists have unit norm.
     """

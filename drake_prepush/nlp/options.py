@@ -17,7 +17,7 @@ VARIABLE_SETS = ("xi-p", "xi-p-T", "xi-p-P", "xi-p-P-T")
 CONE_MODELS = ("exact", "polyhedral")
 REGION_MODELS = ("cover", "sigmoid", "binary")
 COVER_EXCLUDED = -1.0  # m, relief of a cover piece that does not hold the start (see Program.set_problem)
-HORIZON_BOUNDS_S = (0.08, 2.8)  # T range when optimised (mechanics.md 3.4, [R])
+HORIZON_BOUNDS_S = (0.08, 2.8)  # T range when optimised (docs/mechanics.md, [R])
 
 
 @dataclass(frozen=True)

@@ -51,25 +51,25 @@ Variables (per push segment n = 0..N-1 and pusher m = 0..M-1):
   variable pinned to the start by a bounding box, and the goal is a pinned
   variable too, so one built program serves every start/goal (`set_problem`).
 * ``T``: the total time (s): a variable in [0.08, 2.8] with "T" in the set
-  (mechanics.md 3.4), else fixed to the scenario's horizon.
+  (docs/mechanics.md), else fixed to the scenario's horizon.
 
-Time convention: **delta = T / N**, so N segments last exactly T (mechanics.md
+Time convention: **delta = T / N**, so N segments last exactly T (docs/mechanics.md
 3.2 explains why [P]'s T/(N-1) gives N T/(N-1)). Dynamics (Eq. 6d, relaxed
 as in Eq. 9): P_{n+1} = P_n + delta * sum_m p_n^m xi_n^m (xi unscaled).
 
 Constraints: the motion cone of every pusher at every segment, evaluated at
 the state the segment starts from (Eq. 6b). By default (``cone="exact"``) it
-is the exact force balance on the limit surface (mechanics.md 2.2, 2.6,
+is the exact force balance on the limit surface (docs/mechanics.md, 2.6,
 `mechanics.exact_cone_residuals`): the pusher force sum_k lam_k w_k (lam >= 0
 on the friction-cone edges) and gravity are balanced by a support wrench u on
 the limit surface, u^T A u = 1, and the scaled twist is speed * (u_f, u_tau / (r e)),
 the limit-surface normal. This is the generator form of the exact cone: the
 edge forces generate it, as the edge twists generate the polyhedral one.
 ``cone="polyhedral"`` is the paper's generator form over edge twists,
-xi = sum_k lam_k E_k(P_n) (mechanics.md 2.5), kept for parity; under gravity
+xi = sum_k lam_k E_k(P_n) (docs/mechanics.md), kept for parity; under gravity
 it is far too large (for the floor it spans all of R^3, see mechanics.MotionCone), so
 its plans fail the exact check. Further: the grasp holds at every state,
-grasp_margin(P_n) >= ``tolerances.grasp_margin_min`` (mechanics.md 2.3); |theta| <= the
+grasp_margin(P_n) >= ``tolerances.grasp_margin_min`` (docs/mechanics.md); |theta| <= the
 scenario's limit; the pad stays in the pad region (Eq. 7, 11-12), with a margin
 ``tolerances.containment_margin_m``:
 
@@ -94,7 +94,7 @@ scenario's limit; the pad stays in the pad region (Eq. 7, 11-12), with a margin
   against 100 % with the cover alone);
 * ``region="binary"``: Eq. 8, binary psi per segment with big-M (the MINLP).
 
-Cost (Eq. 14 with the corrected signs of mechanics.md 3.4), every term a handle
+Cost (Eq. 14 with the corrected signs of docs/mechanics.md), every term a handle
 in ``Program.terms``:
 
 * goal: lambda_s * s(||xz_N - xz_g||) + lambda_theta * s(|theta_N - theta_g|),

@@ -28,7 +28,7 @@ class SegmentCheck:
 
     pusher: int
     in_cone_at_start: bool          # MotionCone.contains at the segment's start state
-    exact_at_start: bool            # exact_membership (mechanics.md 2.6) at the start state
+    exact_at_start: bool            # exact_membership (docs/mechanics.md) at the start state
     strictly_inside_at_start: bool  # pusher contact forces strictly inside their friction cones
     exact_at_end: bool              # information only: membership at the end state
     in_polyhedral_cone: bool        # information only: in the paper's cone{edge twists} at the start
@@ -96,7 +96,7 @@ def check_against(plan: dict, scenario: Scenario, *, check_reached: bool = True)
     test) with |theta| within the limit and the grasp holding, and so does every straight segment
     between them; every pusher name matches its index and every twist is within the speed limit,
     in its pusher's motion cone at its segment's start state (MotionCone.contains) and passes the
-    exact membership check of mechanics.md 2.6; the stored goal distance and `reached` agree with
+    exact membership check of docs/mechanics.md; the stored goal distance and `reached` agree with
     the rollout. Membership at each segment's end state is a note.
     """
     report = CheckReport(epsilon=scenario.problem.epsilon)

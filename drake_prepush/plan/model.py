@@ -15,7 +15,7 @@ file (``"schema"`` is SCHEMA below, its one definition) holds:
   pushers, ``duration_s`` > 0. ``twist`` is a state rate
   (x_dot m/s, z_dot m/s, theta_dot rad/s): the pad centre's velocity relative
   to the object in frame O and the relative angular rate, counter-clockwise
-  (mechanics.md 1.5). ``end_state = start_state + duration_s * twist`` (Eq. 6d);
+  (docs/mechanics.md). ``end_state = start_state + duration_s * twist`` (Eq. 6d);
 * ``states``: the N+1 states of that rollout, ``states[0] == start``;
 * ``goal_distance``: d(states[N], goal) of the rollout (never a relaxed objective);
 * ``reached``: ``goal_distance <= epsilon`` **and** every check of
@@ -40,7 +40,7 @@ SCHEMA = "drake_prepush.plan/1"
 # Absolute tolerance (m, rad) for comparing stored states with a fresh rollout:
 # JSON round-trips floats exactly, so anything above rounding noise is tampering.
 ROLLOUT_TOL = 1e-9
-# Relative tolerance of the exact membership NNLS residual (mechanics.md 2.6), used by
+# Relative tolerance of the exact membership NNLS residual (docs/mechanics.md), used by
 # MotionCone.contains (exact since mechanics 6d3f358) and by exact_membership.
 EXACT_REL_TOL = 1e-7
 # The polyhedral cone{edge twists} test's tolerance (kept: drake_prepush.rrt imports it).
@@ -56,7 +56,7 @@ class PlanError(PrepushError):
 def require_grasp(scenario: Scenario, pose, what: str) -> None:
     """Raises PlanError unless the grasp holds the object against gravity at this pad pose.
 
-    Where it does not (|x - c_x| too large, mechanics.md 2.3) no stable push exists: the
+    Where it does not (|x - c_x| too large, docs/mechanics.md) no stable push exists: the
     object slips out of the grasp, so no planner can start or end there.
     """
     pose = np.asarray(pose, dtype=float)

@@ -1,6 +1,6 @@
 """RRT-MC: the sampling-based baseline (Chavan-Dafle et al.), on the shared motion cones.
 
-The algorithm is the reference implementation's (mechanics.md 5.1) with the fixes
+The algorithm is the reference implementation's (docs/mechanics.md) with the fixes
 of 5.2, so that it and the NLP are compared on exactly the same mechanics:
 
 * the tree starts at the requested start (the reference ignored it);
@@ -17,7 +17,7 @@ of 5.2, so that it and the NLP are compared on exactly the same mechanics:
   parent contains it, and otherwise projected onto every feasible pusher's cone
   in scaled coordinates (omega times r e); the closest pusher wins and *its*
   index is recorded (fix of E10). The cones are the *exact* ones of the force
-  balance (mechanics.md 2.6); see NodeCones
+  balance (docs/mechanics.md); see NodeCones
   for why not the polyhedral approximation;
 * a node must keep the pad on the object along the whole edge, keep |theta|
   within the limit, and keep the grasp holding the object (grasp_margin > 0);

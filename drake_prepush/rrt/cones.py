@@ -41,7 +41,7 @@ _COARSE_WEIGHTS = np.concatenate([_segment_weights(pair, _GRID) for pair in rang
 
 
 class NodeCones:
-    """The exact motion cones of every pusher at one node's pad position (mechanics.md 2.6).
+    """The exact motion cones of every pusher at one node's pad position (docs/mechanics.md).
 
     The polyhedral cone{edge twists} is no use here: under gravity the floor's four
     edges positively span all of R^3 on the square, so it would admit every twist.

@@ -1,4 +1,4 @@
-"""Growing the RRT-MC tree (mechanics.md 5.1-5.2) and the plan of its best path.
+"""Growing the RRT-MC tree (docs/mechanics.md) and the plan of its best path.
 
 States are (x m, z m, theta rad): the pad centre in the object frame and the relative angle;
 twists are state rates (m/s, m/s, rad/s). See the package docstring for the algorithm.
@@ -19,7 +19,7 @@ from drake_prepush.files import quote
 from drake_prepush.rrt.cones import NodeCones, choose_pusher
 from drake_prepush.scenario import Scenario
 
-# s. The reference integrates every edge over dt = 1 (mechanics.md 4.1). Cones are
+# s. The reference integrates every edge over dt = 1 (docs/mechanics.md). Cones are
 # scale invariant, so dt only sets the plan's speeds (about step m/s), not its geometry.
 EDGE_DURATION_S = 1.0
 # Random draws are made in blocks (one Generator call per block, not per iteration);
@@ -189,7 +189,7 @@ class _Candidate:
 
 class _Growth:
     """The tree while it grows: node arrays as lists, the nearest-neighbour index, the cones of
-    extended nodes and the rejection counters. `extend` runs mechanics.md 5.1's steps 2-5 for one
+    extended nodes and the rejection counters. `extend` runs docs/mechanics.md's steps 2-5 for one
     sample; `add` appends an accepted node."""
 
     def __init__(self, scenario: Scenario, start, goal, step: float):
@@ -217,7 +217,7 @@ class _Growth:
         length = float(np.linalg.norm(offset))
         if length == 0.0:
             return self._reject("rejected_zero_twist")
-        # Fixed step toward the sample, in the weighted metric (mechanics.md 5.1 step 3).
+        # Fixed step toward the sample, in the weighted metric (docs/mechanics.md step 3).
         q_step = q_near + (self.step / length) * offset / self.metric
         d_near = self.distances[near]
         if not self.scenario.weights.goal_distance(q_step, self.goal) < d_near:

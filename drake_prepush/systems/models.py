@@ -2,7 +2,7 @@
 
 Frames: the object body frame is the scenario's frame O (x horizontal, z up, y out of plane, origin
 where the scenario's vertices are measured), with the slab centred on y = 0. The task plane is the
-world x-z plane (mechanics.md 1.1); objects stay world-aligned (phi_O = 0) at every station.
+world x-z plane (docs/mechanics.md); objects stay world-aligned (phi_O = 0) at every station.
 
 Layout: each pusher gets its own *station*, a fixture slab at its own world y, so faces never get in
 each other's way. At a station's *hover* pose the object is `gap_m` clear of the slab; the executor

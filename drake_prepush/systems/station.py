@@ -27,13 +27,13 @@ threshold do not change it. 24 spheres creep less than the hydroelastic pads' de
 them (sim_eval side by side: 1.33-1.41x against 0.84-1.04x real time, both 15/15 at 5e-4).
 
 Pad size: for a uniform-pressure disc of radius a the largest torque is mu F (2/3) a per pad, while the
-planner's limit surface allows budget * e * r (mechanics.md 2.1). The simulated pad radius is therefore
+planner's limit surface allows budget * e * r (docs/mechanics.md). The simulated pad radius is therefore
 1.5 e r, so the simulated torsional limit matches the planner's. Only the product e r enters the
 mechanics; r alone only insets the pad region, which the executor checks against the plan.
 
 Friction: Drake combines two geometries' coefficients as 2 mu_a mu_b / (mu_a + mu_b). The object gets a
 large coefficient and every other geometry the value that makes the *pair* coefficient what the
-scenario says: mu_s for pad-object, mu_p * fixture_friction_margin for fixture-object (mechanics.md 6.2
+scenario says: mu_s for pad-object, mu_p * fixture_friction_margin for fixture-object (docs/mechanics.md
 asks for mu_sim >= mu_p so the pusher sticks; twists on a motion-cone edge are exactly at the limit).
 
 Robot contact: the only robot collision geometry is the pads, and pads are filtered against the slabs
@@ -75,7 +75,7 @@ _OBJECT_FRICTION = 10.0   # see the module docstring: pair coefficients are set 
 
 
 def pad_rotation(angle_rad: float) -> RotationMatrix:
-    """World orientation of S for a CCW in-plane angle (mechanics.md 1.1: MakeYRotation(-angle))."""
+    """World orientation of S for a CCW in-plane angle (docs/mechanics.md: MakeYRotation(-angle))."""
     return RotationMatrix.MakeYRotation(-angle_rad) @ R_WS_NOMINAL
 
 

@@ -1,4 +1,4 @@
-"""The relaxed program: time convention, objective signs (mechanics.md 7 items 14, 16), its blocks."""
+"""The relaxed program: time convention, objective signs (docs/mechanics.md), its blocks."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from drake_prepush.scenario import load_scenario
 
 
 def test_time_step_is_total_time_over_segments(square):
-    # delta = T / N (not [P]'s T / (N - 1)): N segments last exactly T (mechanics.md 3.2, 7 item 16).
+    # delta = T / N (not [P]'s T / (N - 1)): N segments last exactly T (docs/mechanics.md).
     program = nlp.build_program(square, options=nlp.Options(variables="xi-p-P", num_steps=4, horizon_s=2.0))
     assert program.delta * program.num_steps == pytest.approx(2.0)
     assert program.delta == pytest.approx(0.5)
@@ -69,7 +69,7 @@ def test_entropy_largest_at_uniform_zero_at_one_hot():
 
 
 def test_entropy_cost_decreases_as_p_concentrates(square, square_one_step):
-    # The corrected sign (mechanics.md 3.4): + lambda_e H(p), so the cost falls towards one-hot.
+    # The corrected sign (docs/mechanics.md): + lambda_e H(p), so the cost falls towards one-hot.
     program = square_one_step
     term = program.terms["entropy"]
     assert square.weights.lambda_e > 0
@@ -92,7 +92,7 @@ def test_kl_nonnegative_zero_iff_equal():
 
 
 def test_path_and_kl_enter_with_plus_signs(square, square_two_steps):
-    # mechanics.md 7 item 14: [R] subtracts both; here a longer path and a switch cost more.
+    # docs/mechanics.md: [R] subtracts both; here a longer path and a switch cost more.
     program = square_two_steps
     path, kl = program.terms["path"], program.terms["kl"]
     P = program.P

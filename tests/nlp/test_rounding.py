@@ -12,7 +12,7 @@ from drake_prepush.scenario import load_scenario
 
 
 def test_rounded_rollout_is_what_is_reported(square_plan, square):
-    # mechanics.md 7 item 15: the executed twist of each segment is a stable push of the argmax
+    # docs/mechanics.md: the executed twist of each segment is a stable push of the argmax
     # pusher at the *rounded* state, and the reported distance is the rounded rollout's.
     plan, info = square_plan
     assert plan["kept"] in ("rounded", "polished-eq10")   # the argmax sequence, not a fallback

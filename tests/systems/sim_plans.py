@@ -2,7 +2,7 @@
 
 A hand-made segment moves the pad towards its pusher (the twist -normal, plus an optional tangential
 part and rotation), which keeps the object pressed on the fixture; the twist is checked to be strictly
-inside the exact motion cone (mechanics.md 2.6) at the segment's start state, so the plan is one the
+inside the exact motion cone (docs/mechanics.md) at the segment's start state, so the plan is one the
 mechanics says is stable. The plan file is made by drake_prepush.plan.make_plan, like the planners'.
 """
 

@@ -68,7 +68,7 @@ def test_fixture_face_lies_on_support_line_at_the_gap(name):
 
 
 def test_angle_convention_is_ccw_as_minus_y_rotation():
-    # mechanics.md 1.1: a CCW angle theta in the x-z picture is MakeYRotation(-theta).
+    # docs/mechanics.md: a CCW angle theta in the x-z picture is MakeYRotation(-theta).
     rotation = pad_rotation(0.3)
     x_axis = rotation.matrix()[:, 0]      # S_x = hand x
     np.testing.assert_allclose(x_axis, [np.cos(0.3), 0, np.sin(0.3)], atol=1e-12)
@@ -84,7 +84,7 @@ def test_partner_friction_gives_the_pair_coefficient(pair):
 
 
 def test_corrections_stay_in_the_motion_cone(square):
-    """The executor's corrections lie in the pusher's motion cone: the exact one (mechanics.md 2.6),
+    """The executor's corrections lie in the pusher's motion cone: the exact one (docs/mechanics.md),
     or with cone="either" at least the paper's polyhedral cone{edges}."""
     from drake_prepush import mechanics
     from drake_prepush.systems.correction import in_cone
