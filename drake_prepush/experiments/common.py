@@ -42,10 +42,6 @@ OBJECT_LABELS = {"square": "square", "t_shape": "T", "l_shape": "L",
                  "sim_l_shape": "L (Table II)"}
 
 
-class ExperimentUnavailable(PrepushError):
-    """An experiment needs a piece of the project that is not in this checkout yet."""
-
-
 @dataclass
 class ExperimentResult:
     """What `run_NAME` returns: the files it wrote and the table it printed."""

@@ -45,18 +45,16 @@ import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
-from drake_prepush import geometry, mechanics, nlp
+from drake_prepush import nlp
+from drake_prepush.experiments import common
 from drake_prepush.nlp import solver as nlp_solver
 from drake_prepush.scenario import load_scenario
 
 
 def sample_starts(scenario, count: int, seed: int) -> np.ndarray:
-    """`count` seeded starts, uniform in the pad region, where the grasp holds the object (a pad
-    position where it slips under gravity admits no stable push: no plan can start there)."""
-    rng = np.random.default_rng(seed)
-    poses = geometry.sample_poses(scenario.pad_region, rng, 4 * count + 20, scenario.problem.theta_limit_rad)
-    holds = np.array([mechanics.grasp_margin(scenario, pose[:2]) > 0 for pose in poses])
-    return poses[holds][:count]
+    """`count` seeded holding starts (common.holding_starts, drawn 4 * count + 20 at a time as this
+    benchmark always has, so its starts stay those of earlier runs)."""
+    return common.holding_starts(scenario, seed, count, batch=4 * count + 20)
 
 
 def bench(name: str, steps: int, variables: str, starts: int, seed: int, solver: str,

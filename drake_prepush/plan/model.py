@@ -103,18 +103,3 @@ def rollout(start, twists, durations) -> np.ndarray:
     for twist, duration in zip(np.asarray(twists, dtype=float), np.asarray(durations, dtype=float)):
         states.append(states[-1] + duration * twist)
     return np.array(states)
-
-
-def summary_lines(plan: dict) -> list[str]:
-    """A short human-readable summary (status, time, distance, reached, pusher sequence)."""
-    names = [s.get("pusher_name") or str(s["pusher"]) for s in plan["segments"]]
-    status = f"status {plan['status']}"
-    if plan.get("polish_status"):
-        status += f" (polish {plan['polish_status']}; executed: {plan.get('kept', '?')})"
-    lines = [
-        f"method {plan['method']} ({plan['solver']}), {status}, solve time {plan['solve_time_s']:.3f} s",
-        f"rounded goal distance {plan['goal_distance']:.3e} (epsilon {plan['epsilon']:g}), "
-        f"reached: {'yes' if plan['reached'] else 'no'}",
-        f"pushers ({len(names)} segments): {' -> '.join(names) if names else '(none)'}",
-    ]
-    return lines
