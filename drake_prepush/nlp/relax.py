@@ -50,6 +50,7 @@ from drake_prepush.nlp.guess import initial_guess, sharpen_probabilities, warm_s
 from drake_prepush.nlp.options import VARIABLE_SETS, Options
 from drake_prepush.nlp.rounding import rounded_rollout
 from drake_prepush.nlp.solver import SolveError, SolverSettings, cached_program, run
+from drake_prepush.nlp.warm import coarse_steps, set_relaxed_guess, warm_source
 from drake_prepush.plan import make_plan, plan_cost, problem
 from drake_prepush.scenario import Scenario
 
@@ -70,7 +71,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
              polish: bool = True, restarts: int = 3, seed: int = 0, settings: SolverSettings | None = None,
              options: Options | None = None, neighbours: int = NEIGHBOURS,
              switch_polishes: int = SWITCH_POLISHES, constant_sequences: int = CONSTANT_SEQUENCES,
-             pipeline: str = "search", budget_s: float | None = None, progress=None) -> tuple[dict, dict]:
+             pipeline: str = "search", budget_s: float | None = None, progress=None, warm_start=None,
+             refine: bool = True) -> tuple[dict, dict]:
     """Plans with the entropy-relaxed NLP; returns (plan dict, info dict).
 
     start, goal: (3,) states (default: the scenario's problem). steps: N.
@@ -83,6 +85,10 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     (`restart_waypoints`, seeded by `seed`) as further roots, until a plan reaches the goal. Once one
     does, up to `switch_polishes` (default 0) sequences next to it with fewer switches are polished as
     well and the plan of lowest Eq. 6a cost (plan.plan_cost) is kept.
+    warm_start: a plan dict or its segments (pusher, twist, duration_s), e.g. a re-plan's remaining plan:
+    the relaxed solve starts from it (no blend) and its sequence is polished from it right after the
+    Eq. 10 rounding (`nlp.warm`). refine (search pipeline, no warm_start): N >= warm.REFINE_FROM is
+    planned coarse to fine, from the plan at `warm.coarse_steps(N)` when that plan reaches the goal.
     budget_s: wall-clock seconds (None: no limit); checked between solves, when it runs out the best
     plan found so far is returned, its status saying so. progress: None (silent) or a callable given
     a line of text about every 2 s past the first 2 s (stage, candidates tried, best d, elapsed).
@@ -109,10 +115,22 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     from drake_prepush.nlp.search import search_plan
 
     clock = Clock(budget_s, progress)
+    coarse = None
+    if warm_start is not None:
+        warm = warm_source(scenario, base, checked.start, warm_start, checked.steps)
+    elif pipeline == "search" and polish and refine and coarse_steps(checked.steps):
+        coarse = plan_nlp(scenario, checked.start, checked.goal, steps=coarse_steps(checked.steps),
+                          variables=variables, solver=solver, horizon_s=horizon_s, restarts=restarts, seed=seed,
+                          settings=settings, options=options, neighbours=neighbours,
+                          switch_polishes=switch_polishes, constant_sequences=constant_sequences,
+                          budget_s=budget_s, progress=progress, refine=False)
+        warm = _refined(scenario, base, checked, *coarse)
+    else:
+        warm = None
 
     def attempt(waypoint=None) -> _Attempt:
         return _Attempt(scenario, checked.start, checked.goal, checked.steps, variables, solver, base, settings,
-                        waypoint, clock=clock)
+                        waypoint, clock=clock, warm=warm if waypoint is None else None)
 
     if pipeline == "paper" or not polish:
         first = attempt()
@@ -123,9 +141,33 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
                                  neighbours=int(neighbours), switch_polishes=int(switch_polishes),
                                  constant_sequences=int(constant_sequences))
     info["pipeline"] = best["pipeline"] = pipeline if polish else "paper"
+    if coarse is not None:
+        _add_coarse(best, info, *coarse)
     if clock.exhausted() and not best["reached"]:
         best["status"] = info["status"] = f"budget exhausted: best found d = {best['goal_distance']:.3g}"
     return best, info
+
+
+def _refined(scenario, base, checked, plan: dict, info: dict) -> dict | None:
+    """The N-segment warm start from a coarse plan that reaches the goal (its polished edge forces and
+    speeds when it has them), else None."""
+    if not plan["reached"]:
+        return None
+    solution = info.get("solution")
+    lam = speed = None
+    if solution is not None and solution["speed"] is not None:
+        lam, speed = solution["lam"][:, 0], solution["speed"][:, 0]
+    return warm_source(scenario, base, checked.start, plan, checked.steps, lam, speed)
+
+
+def _add_coarse(best: dict, info: dict, plan: dict, coarse_info: dict) -> None:
+    """Charges the coarse plan's solves and times to the refined plan, and records it."""
+    for key in ("solve_time_s", "build_time_s", "solve_cpu_s", "solves"):
+        best[key] = info[key if key != "build_time_s" else "build_time_s_total"] = best[key] + plan[key]
+    info["total_time_s"] = best["solve_time_s"] + best["build_time_s"]
+    best["coarse"] = info["coarse"] = {"steps": plan["num_steps"], "kept": plan.get("kept"),
+                                       "reached": plan["reached"], "solves": plan["solves"],
+                                       "goal_distance": plan["goal_distance"]}
 
 
 def rank(plan):
@@ -146,6 +188,7 @@ def finish(best: dict, attempts: list, tried: int = 0) -> tuple[dict, dict]:
     info is the kept plan's attempt's (relaxed status and probabilities, ...) plus the totals."""
     owner = next((a for a in attempts if any(p is best for p in a.plans)), attempts[0])
     info = dict(owner.info)
+    info["solution"] = owner.solutions.get(id(best))
     spent = {key: sum(a.info.get(key, 0.0) for a in attempts)
              for key in ("build_time_s", "relaxed_solve_time_s", "polish_build_time_s", "polish_solve_time_s",
                          "relaxed_cpu_s", "polish_cpu_s")}
@@ -184,6 +227,8 @@ class _Attempt:
     statuses: list = field(default_factory=list)   # polish statuses, in order
     solves: int = 0
     scores: np.ndarray | None = None   # (N, M) p that ranks sequences: the blend's, else the relaxed
+    warm: dict | None = None           # nlp.warm.warm_source: the relaxed solve starts there (no blend)
+    solutions: dict = field(default_factory=dict)   # id(plan) -> the polished solution it came from
 
     def candidate(self, pushers, lam, speeds, horizon, label, extra_status) -> dict:
         """The plan of one pusher sequence: its rounded rollout, checked (plan.make_plan)."""
@@ -208,9 +253,14 @@ def solve_relaxed(a: _Attempt) -> dict:
     scenario, base, settings = a.scenario, a.base, a.settings
     program, build_time = cached_program(scenario, base)
     program.set_problem(a.start, a.goal)
-    initial_guess(program, a.start, a.goal, a.waypoint)
     solve_time = relaxed_cpu = 0.0
-    if "entropy" in program.terms:
+    if a.warm is not None:
+        # From a given plan (a re-plan's remainder, a coarser horizon's plan): no blend, which would
+        # only move it back towards the straight line between start and goal.
+        set_relaxed_guess(program, a.warm, a.start, a.goal)
+    else:
+        initial_guess(program, a.start, a.goal, a.waypoint)
+    if "entropy" in program.terms and a.warm is None:
         # Stage 1 without the entropy and KL terms: at uniform p the entropy term (lambda_e N log M)
         # outweighs the goal term by an order of magnitude, so a single solve makes p one-hot
         # first and settles on whatever pusher is nearest; the blend solved first shows which
@@ -294,6 +344,7 @@ def polish_sequence(a: _Attempt, label: str, source: dict | None, sequence) -> t
         plan = a.candidate(np.array(sequence), polished["lam"][:, 0], speeds, polished["T"],
                            f"polished-{label}", status)
         a.plans.append(plan)
+        a.solutions[id(plan)] = polished
         if best is None or rank(plan) < rank(best):
             best, best_solution = plan, polished
         if plan["reached"] or status != "kIterationLimit" or constant or a.clock.exhausted():

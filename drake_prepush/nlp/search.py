@@ -6,7 +6,8 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
 * nodes are pusher sequences, kept in a priority queue. The roots of a relaxed solve are its
   roundings (`rounding.root_candidates`: Eq. 10 first, always polished first, then the argmax of
   p * speed, single-pusher sequences and the blend's roundings), each warm-started from the solution
-  it rounds;
+  it rounds; with a warm start (`nlp.warm`: a given plan, or a coarser horizon's) its own sequence
+  next, from it;
 * a node's priority is the heuristic `rounding.sequence_score`, sum_n -log p_n^{m_n} of the blend's p
   (the relaxed p when there is no blend: it has been driven one-hot) plus lambda_kl / lambda_e nats
   per switch (`switch_nats`: a switch's weight in Eq. 14 relative to the entropy's, which is in nats),
@@ -21,7 +22,8 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
 * restarts (relaxed solves from a path through a waypoint, `guess.restart_waypoints`) are nodes too,
   at the priority of the first Eq. 10 rounding plus RESTART_NATS per restart: expanding one solves the
   relaxation again and queues its roots;
-* the search stops at the first plan that reaches the goal; with `switch_polishes` > 0 it goes on for up
+* the search stops at the first plan that reaches the goal (the relaxed solve's plain rounding, no
+  polish, counts: from a warm start, `nlp.warm`, it often reaches); with `switch_polishes` > 0 it goes on for up
   to that many polishes, in the same order, of the queued sequences and of those next to reached plans
   with fewer switches (warm-started from them), skipping every sequence whose switches alone cost at
   least the best reached plan's Eq. 6a cost (lambda_kl each; the other terms are >= 0: a bound, as in
@@ -146,6 +148,12 @@ class _Search:
         for label, source, sequence in root_candidates(a.relaxed, chosen, a.blend, a.base.cone, constant_sequences):
             self.queued[id(a)].add(sequence)
             self.push(-math.inf if label == "eq10" else self.score(a, sequence, source), label, a, sequence, source)
+        if a.warm is not None:
+            # The given plan's own sequence, from the given plan: next after the Eq. 10 rounding.
+            sequence = tuple(int(m) for m in a.warm["sequence"])
+            if sequence not in self.queued[id(a)]:
+                self.queued[id(a)].add(sequence)
+                self.push(-math.inf, "warm", a, sequence, a.warm)
         return a
 
     def expand(self, node: _Node, plan: dict, polished: dict) -> None:
@@ -178,7 +186,10 @@ def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, ne
     head = s.score(first, np.argmax(first.relaxed["p"], axis=1), first.relaxed)
     for k, waypoint in enumerate(waypoints):
         s.push(head + RESTART_NATS * (k + 1), "restart", None, waypoint=waypoint)
-    reached, switch_left = False, switch_polishes
+    # The relaxed solve's plain rounding may already reach the goal (from a warm start it often does).
+    reached, switch_left = bool(s.best["reached"]), switch_polishes
+    if reached and switch_polishes == 0:
+        s.frontier.clear()
     while s.frontier and not clock.exhausted():
         node = heapq.heappop(s.frontier)
         stage = "relaxed solve (restart)" if node.label == "restart" else f"polish {node.label}"
