@@ -13,7 +13,8 @@ otherwise, or when that plan misses, by route:
 4. legs planned with `plan_nlp`, each of N segments from the previous leg's actual end state to the
    next waypoint; a leg that misses is retried with more segments, then at another point of the
    overlap. An intermediate leg counts when its checked plan ends in the route's next piece (the
-   waypoint itself need not be hit); the last leg must reach the goal. Every leg at the same N reuses
+   waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
+   `leg_scenario`); the last leg must reach the goal. Every leg at the same N reuses
    the cached program (`nlp.solver.cached_program`: the key omits start and goal);
 5. the legs' pushers, twists and durations joined into one plan by `plan.make_plan`, rolled out from
    the start and checked as a whole: `reached` is that plan's own verdict, never a leg's.
@@ -23,6 +24,7 @@ The plan records the route in its `route` field: pieces, waypoints, one entry pe
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -40,6 +42,7 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
+LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
 
 
@@ -240,6 +243,7 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         goal if k + 1 == len(route.waypoints) else route.waypoints[k + 1], seed + k)
     counts = [n for n in (f * steps for f in STEP_FACTORS) if n <= MAX_STEPS and n != tried]
     leg = {"piece": route.pieces[k], "tries": [], "counts": False}
+    planner = scenario if last else leg_scenario(scenario, route.overlaps[k])
     best, best_score = None, None
     for aim in aims:
         for n in counts:
@@ -247,7 +251,7 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
             if remaining is not None and remaining <= 0:
                 break   # the route's budget is spent: keep the best try so far
             try:
-                plan, _ = plan_nlp(scenario, state, aim, steps=n, seed=seed, **_budget(remaining), **options)
+                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **options)
             except SolveError as error:   # no finite point to round: this try gives no plan
                 leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
                 continue
@@ -265,6 +269,16 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         return leg, None   # no leg plan passes its checks: it cannot be joined
     leg.update(goal=best["goal"], segments=best["num_steps"])
     return leg, best
+
+
+def leg_scenario(scenario: Scenario, overlap) -> Scenario:
+    """The scenario an intermediate leg is planned with: its epsilon loosened to LEG_SLACK of the overlap's
+    size (in goal-distance units, lambda_s per metre): the leg only has to end inside the overlap, and its
+    search stops at the first plan that comes that close instead of hunting the waypoint to 1e-4."""
+    slack = LEG_SLACK * _inradius(overlap) * scenario.weights.lambda_s
+    if slack <= scenario.problem.epsilon:
+        return scenario
+    return scenario.with_changes(problem=dataclasses.replace(scenario.problem, epsilon=slack))
 
 
 def _remaining(budget_s: float | None, began: float) -> float | None:

@@ -114,7 +114,9 @@ def clear_cache() -> None:
 
 
 def program_key(scenario: Scenario, options: Options) -> str:
-    """A cache key: everything but the start and goal, which Program.set_problem changes."""
+    """A cache key: everything but the start and goal, which Program.set_problem changes, and epsilon, which
+    only judges a plan (a route's intermediate legs plan with a looser one, `nlp.route`)."""
     data = scenario.to_dict()
-    data["problem"] = {key: value for key, value in data["problem"].items() if key not in ("start", "goal")}
+    data["problem"] = {key: value for key, value in data["problem"].items()
+                       if key not in ("start", "goal", "epsilon")}
     return json.dumps([data, dataclasses.asdict(options)], sort_keys=True, default=list)
