@@ -37,6 +37,6 @@ class Clock:
         if self.progress is None or elapsed < self.next_report:
             return
         self.next_report = elapsed + PROGRESS_EVERY_S
-        budget = "" if self.budget_s is None else f" of {self.budget_s:g} s"
+        budget = "" if self.budget_s is None else f" of {self.budget_s:.3g} s"
         self.progress(f"{self.label}: {stage}, {tried} {counted}, best {measure} = {best:.2e}, "
                       f"{elapsed:.1f} s{budget}")

@@ -154,8 +154,12 @@ def convex_decomposition(vertices) -> list[np.ndarray]:
     if is_convex(vertices):
         return [remove_collinear(vertices)]
     if is_vertically_convex(vertices):
-        return [slab.polygon() for slab in slab_decomposition(vertices)]
-    return polygons.convex_partition(polygons.simple_polygon(vertices).vertices)
+        pieces = [slab.polygon() for slab in slab_decomposition(vertices)]
+    else:
+        pieces = polygons.convex_partition(polygons.simple_polygon(vertices).vertices)
+    # Normalised as a scenario file's pieces are (no collinear vertices), so that a plan's copy of the
+    # scenario loads back without notes.
+    return [np.array(polygons.simple_polygon(p).vertices) for p in pieces]
 
 
 def _sqrt(value):
