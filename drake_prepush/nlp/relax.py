@@ -62,6 +62,7 @@ CONSTANT_MAJOR_ITERATIONS = 100  # SNOPT major-iteration limit of the SHORT_POLI
 SHORT_POLISHES = ("constant", "neighbour")   # labels polished that briefly: a single-pusher sequence, or
                                              # one warm-started from its parent's polish, either reaches
                                              # the goal in a few iterations or does not
+WARM_OPTIMALITY_TOL = 1e-2   # SNOPT optimality tolerance of a relaxed solve started from a given plan (nlp.warm)
 SWITCH_POLISHES = 0     # after a plan reaches the goal: polishes of sequences with fewer switches next to it
                         # (off by default: it would mask the KL term's own effect, `prepush experiment switching`)
 
@@ -88,7 +89,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     warm_start: a plan dict or its segments (pusher, twist, duration_s), e.g. a re-plan's remaining plan:
     the relaxed solve starts from it (no blend) and its sequence is polished from it right after the
     Eq. 10 rounding (`nlp.warm`). refine (search pipeline, no warm_start): N >= warm.REFINE_FROM is
-    planned coarse to fine, from the plan at `warm.coarse_steps(N)` when that plan reaches the goal.
+    planned coarse to fine, from the plan at `warm.coarse_steps(N)` (when it passes its checks).
     budget_s: wall-clock seconds (None: no limit); checked between solves, when it runs out the best
     plan found so far is returned, its status saying so. progress: None (silent) or a callable given
     a line of text about every 2 s past the first 2 s (stage, candidates tried, best d, elapsed).
@@ -149,10 +150,10 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
 
 
 def _refined(scenario, base, checked, plan: dict, info: dict) -> dict | None:
-    """The N-segment warm start from a coarse plan that reaches the goal (its polished edge forces and
-    speeds when it has them), else None."""
-    if not plan["reached"]:
-        return None
+    """The N-segment warm start from a coarse plan that passes its checks, reaching the goal or not (its
+    polished edge forces and speeds when it has them), else None."""
+    if not plan["segments"] or "check_failures" in plan:
+        return None     # a plan that misses still starts the finer program closer than a straight line
     solution = info.get("solution")
     lam = speed = None
     if solution is not None and solution["speed"] is not None:
@@ -279,6 +280,10 @@ def solve_relaxed(a: _Attempt) -> dict:
             program.prog.SetInitialGuessForAllVariables(x)
             a.blend = blend.solution(blend_result)
             sharpen_probabilities(program, a.blend)
+    if a.warm is not None:
+        # From a given plan the relaxation only moves switches (its value is within 1e-4 of the optimum
+        # long before a tolerance of 1e-3 is met at N = 30): a looser optimality tolerance.
+        settings = replace(settings, optimality_tol=max(settings.optimality_tol, WARM_OPTIMALITY_TOL))
     result, stage_time, stage_cpu = a.run(program, settings, "relaxed")
     a.status = status = result.get_solution_result().name
     a.info = {"variables": a.variables, "solver": a.solver, "num_steps": a.steps, "build_time_s": build_time,

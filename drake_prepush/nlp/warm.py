@@ -10,11 +10,13 @@ relaxed solve's Eq. 10 rounding, warm-started from it.
 
 Long horizons are planned coarse to fine (`coarse_steps`): with N >= REFINE_FROM segments, the plan
 is first made at the smallest divisor of N that is at least COARSE_MIN (or at COARSE_MIN when N is
-prime) and, when that plan reaches the goal, its polished solution subdivided is the N-segment
+prime) and, when that plan passes its checks, its polished solution subdivided is the N-segment
 program's warm start: a constant twist held over a segment is the same motion held over its ten
-tenths, so the subdivided plan is a point of the finer program that already reaches the goal, and the
-finer relaxation converges from it in a few iterations instead of stopping at its iteration limit
-from the paper's straight-line guess.
+tenths, so the subdivided plan is (up to the cone's change along the segment) a point of the finer
+program that already reaches the goal, or comes as close as the coarse plan did, and the finer
+relaxation converges from it instead of stopping at its iteration limit from the paper's
+straight-line guess. A relaxed solve from a warm start uses the looser optimality tolerance
+relax.WARM_OPTIMALITY_TOL: it only moves switches.
 """
 
 from __future__ import annotations
