@@ -114,7 +114,7 @@ def _horizons(result: ObjectResult, scenario, start, goal, long_steps, short_ste
 
 
 HEADER = ("object", "reached", "routed", "median CPU s", "worst CPU s", "median/main", "worst/main",
-          "N=30/N=3 CPU", "N=30 iter-limit", "N=30 / N=3 reached")
+          "N=30/N=3 CPU median (worst)", "N=30 iter-limit", "N=30 / N=3 reached")
 
 
 def table(results: list, main_cpu: list, long_steps: int = 30, short_steps: int = 3) -> list[str]:
@@ -125,8 +125,8 @@ def table(results: list, main_cpu: list, long_steps: int = 30, short_steps: int 
     rows = []
     for r in results:
         cpu = np.array(r.cpu_s)
-        ratio = (f"{np.median(np.array(r.long_cpu_s) / np.array(r.short_cpu_s)):.1f}x"
-                 if r.long_cpu_s else "n/a")
+        ratios = np.array(r.long_cpu_s) / np.array(r.short_cpu_s) if r.long_cpu_s else None
+        ratio = f"{np.median(ratios):.1f}x ({ratios.max():.1f}x)" if ratios is not None else "n/a"
         rows.append([r.name, f"{sum(r.reached)}/{len(r.reached)}", f"{sum(1 for n in r.legs if n)}",
                      f"{np.median(cpu):.2f}", f"{cpu.max():.2f}", f"{np.median(cpu) / reference:.1f}x",
                      f"{cpu.max() / reference:.1f}x", ratio, f"{r.long_iteration_limit}/{len(r.long_cpu_s)}",
