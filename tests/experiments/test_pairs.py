@@ -27,10 +27,11 @@ def test_pairs_are_seeded_anywhere_on_the_region_and_held():
 
 def test_table_states_ratios_to_the_main_job_measured_in_the_run():
     result = ObjectResult("u_shape", cpu_s=[0.2, 0.4, 1.0], reached=[True, True, False], legs=[0, 3, 3],
-                          long_cpu_s=[3.0], short_cpu_s=[0.5], long_iteration_limit=1, long_reached=[True],
-                          short_reached=[False])
+                          long_cpu_s=[3.0, 1.0], short_cpu_s=[0.5, 0.5], long_iteration_limit=1,
+                          long_reached=[True, True], short_reached=[False, True])
     lines = table([result], main_cpu=[0.1, 0.2, 0.3])
     row = lines[1].split()
     assert row[:5] == ["u_shape", "2/3", "2", "0.40", "1.00"]
-    assert row[5:8] == ["2.0x", "5.0x", "6.0x"] and row[8] == "1/1"
+    # N = 30 / N = 3: the median of 6x and 2x, and the worst
+    assert row[5:9] == ["2.0x", "5.0x", "4.0x", "(6.0x)"] and row[9] == "1/2"
     assert "median CPU 0.200 s over 3 interleaved runs" in lines[-1]
