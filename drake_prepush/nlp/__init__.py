@@ -13,7 +13,7 @@ from drake_prepush.nlp.guess import edge_force_scale, exact_cone_point, initial_
 from drake_prepush.nlp.options import (CONE_MODELS, COVER_EXCLUDED, HORIZON_BOUNDS_S, REGION_MODELS,
                                        VARIABLE_SETS, Options, Tolerances)
 from drake_prepush.nlp.program import Program, build_program
-from drake_prepush.nlp.relax import PIPELINES, plan_nlp
+from drake_prepush.nlp.relax import PIPELINES, plan_constant, plan_nlp
 from drake_prepush.nlp.route import Route, cover_graph, find_route, plan_auto, plan_route
 from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, rounded_rollout,
                                         sequence_score)
@@ -25,5 +25,5 @@ __all__ = ["CONE_MODELS", "COVER_EXCLUDED", "HORIZON_BOUNDS_S", "PIPELINES", "RE
            "VARIABLE_SETS", "Options", "Program", "Route", "SolveError", "SolverSettings", "Tolerances",
            "build_program", "cached_program", "cached_programs", "clear_cache", "cover_graph",
            "edge_force_scale", "exact_cone_point", "fewer_switch_sequences", "find_route", "initial_guess",
-           "one_segment_changes", "plan_auto", "plan_nlp", "plan_route", "program_key", "restart_waypoints",
+           "one_segment_changes", "plan_auto", "plan_constant", "plan_nlp", "plan_route", "program_key", "restart_waypoints",
            "rounded_rollout", "sequence_score", "solver"]

@@ -149,6 +149,30 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     return best, info
 
 
+def plan_constant(scenario: Scenario, start, goal, *, steps: int, pusher: int, variables: str = "xi-p-P-T",
+                  solver: str = "snopt", horizon_s: float | None = None, options: Options | None = None,
+                  settings: SolverSettings | None = None, major_iterations: int = CONSTANT_MAJOR_ITERATIONS
+                  ) -> dict | None:
+    """One short polish (at most `major_iterations`) of the single-pusher sequence (pusher,) * steps
+    from the paper's initial guess, no relaxed solve: its checked plan, or None without a finite point.
+    A route's intermediate leg tries it first (`nlp.route`): a leg only has to end inside an overlap."""
+    checked = problem(scenario, start, goal, steps)
+    base = replace(options or Options(), variables=variables, num_steps=checked.steps, pushers=None,
+                   horizon_s=horizon_s or (options or Options()).horizon_s)
+    settings = replace(settings or SolverSettings(), solver=solver)
+    settings = replace(settings, polish_major_iterations=min(settings.polish_major_iterations, major_iterations))
+    from drake_prepush.clock import Clock
+    a = _Attempt(scenario, checked.start, checked.goal, checked.steps, variables, solver, base, settings, None,
+                 clock=Clock(), status="not solved (single-pusher polish)")
+    a.relaxed = {"p": np.eye(len(scenario.pushers))[np.full(checked.steps, int(pusher))]}
+    a.info = {"polish_build_time_s": 0.0, "polish_solve_time_s": 0.0, "polish_cpu_s": 0.0}
+    plan, _ = polish_sequence(a, "constant", None, (int(pusher),) * checked.steps)
+    if plan is not None:
+        plan["solve_time_s"], plan["solve_cpu_s"] = a.info["polish_solve_time_s"], a.info["polish_cpu_s"]
+        plan["build_time_s"], plan["solves"], plan["attempts"] = a.info["polish_build_time_s"], a.solves, 0
+    return plan
+
+
 def _refined(scenario, base, checked, plan: dict, info: dict) -> dict | None:
     """The N-segment warm start from a coarse plan that passes its checks, reaching the goal or not (its
     polished edge forces and speeds when it has them), else None."""

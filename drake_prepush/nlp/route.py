@@ -10,8 +10,10 @@ otherwise, or when that plan misses, by route:
 2. the shortest route of pieces from one holding the start to one holding the goal, weighted by the
    distance through one point of each overlap (`find_route`, Dijkstra on scipy's csgraph);
 3. a waypoint in each overlap along it, theta interpolated by the distance travelled;
-4. legs planned with `plan_nlp`, each of N segments from the previous leg's actual end state to the
-   next waypoint; a leg that misses is retried with more segments, then at another point of the
+4. legs, each of N segments from the previous leg's actual end state to the next waypoint: first the
+   CONSTANT_TRIES single-pusher plans whose unsolved guesses come closest (`constant_order`,
+   `relax.plan_constant`: one short polish each, no relaxed solve; inside one convex piece one pusher
+   often does), then `plan_nlp`; a leg that misses is retried with more segments, then at another point of the
    overlap. An intermediate leg counts when its checked plan ends in the route's next piece (the
    waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
    `leg_scenario`); the last leg must reach the goal. Every leg at the same N reuses
@@ -35,13 +37,18 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
-from drake_prepush.nlp.relax import plan_nlp
+from drake_prepush.nlp.guess import exact_cone_point
+from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
+from drake_prepush.nlp.relax import plan_constant, plan_nlp
+from drake_prepush.nlp.rounding import rounded_rollout
 from drake_prepush.nlp.solver import SolveError
 from drake_prepush.plan import make_plan, problem
 from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
+CONSTANT_TRIES = 2         # single-pusher plans an intermediate leg tries before plan_nlp (`_constant_leg`),
+CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
 
@@ -244,6 +251,10 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
     counts = [n for n in (f * steps for f in STEP_FACTORS) if n <= MAX_STEPS and n != tried]
     leg = {"piece": route.pieces[k], "tries": [], "counts": False}
     planner = scenario if last else leg_scenario(scenario, route.overlaps[k])
+    # Single-pusher tries first, unless the direct plan (whose search polishes them too) already missed.
+    plan = None if tried is not None else _constant_leg(planner, route, k, state, aims[0], steps, options, leg)
+    if plan is not None:
+        return leg, plan
     best, best_score = None, None
     for aim in aims:
         for n in counts:
@@ -269,6 +280,53 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         return leg, None   # no leg plan passes its checks: it cannot be joined
     leg.update(goal=best["goal"], segments=best["num_steps"])
     return leg, best
+
+
+def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) -> list[int]:
+    """The pushers by how close a single-pusher plan comes to `aim` from the paper's initial guess, with no
+    solve: each segment of the straight path held by that pusher's exact-cone push best aligned with it
+    (guess.exact_cone_point), rolled out as executed (rounding.rounded_rollout)."""
+    base = options.get("options") or Options()
+    horizon = float(np.clip(options.get("horizon_s") or base.horizon_s or scenario.problem.horizon_s,
+                            *HORIZON_BOUNDS_S))
+    start, aim = np.asarray(start, float), np.asarray(aim, float)
+    states = start + np.linspace(0.0, 1.0, steps + 1)[:, None] * (aim - start)
+    delta, scale = horizon / steps, mechanics.scaling(scenario)
+    vmax = base.tolerances.speed_limit_mps or scenario.problem.speed_limit_mps
+    ends = []
+    for m in range(len(scenario.pushers)):
+        lam, speeds = np.zeros((steps, 4)), np.zeros(steps)
+        for n in range(steps):
+            target = np.clip((states[n + 1] - states[n]) / delta * scale, -vmax, vmax)
+            lam[n], xi = exact_cone_point(scenario, m, states[n, :2], target, vmax, base.force_margin)
+            speeds[n] = float(np.linalg.norm(xi))
+        _, rolled = rounded_rollout(scenario, start, [m] * steps, lam, speeds, np.full(steps, delta))
+        ends.append(scenario.weights.goal_distance(rolled[-1], aim))
+    return [int(m) for m in np.argsort(ends, kind="stable")]
+
+
+def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
+    """An intermediate leg's first tries: the CONSTANT_TRIES most promising single-pusher plans
+    (`constant_order`, `relax.plan_constant`: one short polish each, no relaxed solve); the first that
+    passes its checks and ends in the route's next piece, else None."""
+    if (options.get("options") or Options()).cone != "exact":
+        return None
+    keys = ("variables", "solver", "horizon_s", "options", "settings")
+    for m in constant_order(planner, state, aim, steps, options)[:CONSTANT_TRIES]:
+        try:
+            plan = plan_constant(planner, state, aim, steps=steps, pusher=m, major_iterations=CONSTANT_ITERATIONS,
+                                 **{key: options[key] for key in keys if options.get(key) is not None})
+        except SolveError:
+            continue
+        ok = plan is not None and (plan["reached"] if k == len(route.waypoints) else "check_failures" not in plan
+                                   and bool(planner.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]]))
+        leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": steps, "pusher": m,
+                             "reached": bool(plan and plan["reached"]), "counts": bool(ok),
+                             "goal_distance": None if plan is None else plan["goal_distance"]})
+        if ok:
+            leg.update(goal=np.asarray(aim).tolist(), segments=steps, counts=True)
+            return plan
+    return None
 
 
 def leg_scenario(scenario: Scenario, overlap) -> Scenario:

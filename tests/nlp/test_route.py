@@ -128,3 +128,25 @@ def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
     route = find_route(g, g.problem.start, g.problem.goal)
     assert route is not None and len(route.pieces) == 4
     assert all(mechanics.grasp_margin(g, w[:2]) > 0 for w in route.waypoints)
+
+
+def test_the_most_promising_single_pusher_plan_is_one_polish_without_a_relaxed_solve(square):
+    """A leg's first tries (route._constant_leg): pushers ranked by their unsolved guess, then one short polish."""
+    from drake_prepush.nlp import plan_constant
+
+    # The pad straight up the object: the object slides down in the grasp, pushed by the ceiling.
+    start, goal = np.array([0.0, -0.02, 0.0]), np.array([0.0, 0.02, 0.0])
+    order = route_module.constant_order(square, start, goal, 3, {})
+    assert sorted(order) == list(range(len(square.pushers)))
+    assert square.pushers[order[0]].name == "ceiling"
+    plan = plan_constant(square, start, goal, steps=3, pusher=order[0])
+    assert plan["reached"] and check_plan(plan).ok and plan["solves"] == 1
+    assert {s["pusher"] for s in plan["segments"]} == {order[0]} and plan["kept"] == "polished-constant"
+
+
+def test_route_legs_record_their_single_pusher_tries(shapes):
+    start, goal = FAR_PAIRS["u_shape"]
+    plan, _ = planners.plan("nlp", planners.problem(shapes["u_shape"], start, goal))
+    tries = [t for leg in plan["route"]["legs"] for t in leg.get("tries", [])]
+    assert plan["reached"] and any("pusher" in t for t in tries)
+    assert all(t["segments"] == 3 for t in tries if "pusher" in t)
