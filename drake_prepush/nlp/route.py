@@ -47,7 +47,7 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
-CONSTANT_TRIES = 2         # single-pusher plans an intermediate leg tries before plan_nlp (`_constant_leg`),
+CONSTANT_TRIES = 4         # single-pusher plans an intermediate leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
