@@ -155,7 +155,7 @@ def plan_constant(scenario: Scenario, start, goal, *, steps: int, pusher: int, v
                   ) -> dict | None:
     """One short polish (at most `major_iterations`) of the single-pusher sequence (pusher,) * steps
     from the paper's initial guess, no relaxed solve: its checked plan, or None without a finite point.
-    A route's intermediate leg tries it first (`nlp.route`): a leg only has to end inside an overlap."""
+    A route's legs try it first (`nlp.route`): inside one convex piece one pusher often does."""
     checked = problem(scenario, start, goal, steps)
     base = replace(options or Options(), variables=variables, num_steps=checked.steps, pushers=None,
                    horizon_s=horizon_s or (options or Options()).horizon_s)

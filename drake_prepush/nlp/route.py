@@ -47,7 +47,7 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
-CONSTANT_TRIES = 4         # single-pusher plans an intermediate leg tries before plan_nlp (`_constant_leg`),
+CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
@@ -306,9 +306,9 @@ def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) ->
 
 
 def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
-    """An intermediate leg's first tries: the CONSTANT_TRIES most promising single-pusher plans
-    (`constant_order`, `relax.plan_constant`: one short polish each, no relaxed solve); the first that
-    passes its checks and ends in the route's next piece, else None."""
+    """A leg's first tries: the CONSTANT_TRIES most promising single-pusher plans (`constant_order`,
+    `relax.plan_constant`: one short polish each, no relaxed solve); the first that counts (the last leg:
+    reaches the goal; another: passes its checks and ends in the route's next piece), else None."""
     if (options.get("options") or Options()).cone != "exact":
         return None
     keys = ("variables", "solver", "horizon_s", "options", "settings")
