@@ -52,14 +52,10 @@ from drake_prepush.minlp.solution import solution_getter
 from drake_prepush.errors import InputError
 from drake_prepush.nlp import Options, Program, build_program
 from drake_prepush.plan import make_plan, plan_cost, problem
+from drake_prepush.plan.model import THETA_CLIP_RAD, THETA_MARGIN_RAD, theta_bound, within_theta_limit  # noqa: F401 (re-exported)
 from drake_prepush.scenario import Scenario
 
 EXACT_SOLVERS = ("bnb", "scip")
-# rad. The exact program bounds |theta| by the limit less THETA_MARGIN_RAD (a margin above the node
-# solves' feasibility tolerance), and a rebuilt twist that still overshoots the limit by at most
-# THETA_CLIP_RAD is scaled back onto it (`within_theta_limit`): the written plan meets the bound.
-THETA_MARGIN_RAD = 1e-6
-THETA_CLIP_RAD = 1e-5
 
 
 def exact_options(scenario: Scenario, steps: int, variables: str = "xi-p-P-T",
@@ -90,8 +86,7 @@ def add_state_bounds(program: Program) -> None:
     if not program.options.transcription:
         return
     x0, z0, x1, z1 = program.scenario.pad_region.bounds
-    full = program.scenario.problem.theta_limit_rad
-    limit = full - min(THETA_MARGIN_RAD, 1e-3 * full)     # a tiny limit keeps most of its range
+    limit = theta_bound(program.scenario)
     states = np.asarray(program.P[1:])
     lower = np.tile([x0, z0, -limit], len(states))
     upper = np.tile([x1, z1, limit], len(states))
@@ -130,17 +125,6 @@ def plan_from(program: Program, arrays: dict, start, goal, *, solver: str, statu
                      extra={**extra, "horizon_s": float(arrays["T"]), "variables": program.options.variables})
     plan["cost"] = plan_cost(plan)
     return plan
-
-
-def within_theta_limit(scenario: Scenario, state, twist, duration: float) -> np.ndarray:
-    """`twist`, scaled down where it would carry |theta| past the limit by at most THETA_CLIP_RAD (what the
-    solver's tolerance leaves), so that the plan meets the bound exactly as `prepush check` tests it.
-    A scaled stable push is one (the cone is a cone); a larger overshoot is left for the check to report."""
-    limit = scenario.problem.theta_limit_rad
-    end = state[2] + duration * twist[2]
-    if not limit < abs(end) <= limit + THETA_CLIP_RAD:
-        return twist
-    return twist * max(0.0, (math.copysign(limit, end) - state[2]) / (duration * twist[2]))
 
 
 def _no_plan(scenario: Scenario, start, goal, *, solver: str, status: str, time_s: float, extra: dict) -> dict:

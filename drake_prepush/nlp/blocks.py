@@ -17,6 +17,7 @@ from pydrake.solvers import MathematicalProgram
 from drake_prepush import mechanics
 from drake_prepush.nlp.evaluators import ConeResidual, CoverResidual, EdgeModel, state_inputs
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
+from drake_prepush.plan.model import theta_bound
 from drake_prepush.scenario import Scenario
 
 
@@ -349,7 +350,7 @@ def add_state_constraints(d: Draft) -> None:
     """At P_1..P_N (P_0 is the given start): the convex region's half-planes or the sigmoid blend
     (Eq. 7, 11-12), the grasp holds (docs/mechanics.md), the |theta| limit."""
     region, tol = d.scenario.pad_region, d.options.tolerances
-    limit = d.scenario.problem.theta_limit_rad
+    limit = theta_bound(d.scenario)   # the limit less a margin above the solver's tolerance
     states = d.psi is None and (region.is_convex or d.options.region == "sigmoid")
     for n in range(1, d.N + 1):
         x, z, theta = d.P[n]

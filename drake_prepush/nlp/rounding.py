@@ -13,6 +13,7 @@ import numpy as np
 
 from drake_prepush import mechanics
 from drake_prepush.plan import peak_speeds, switch_count
+from drake_prepush.plan.model import within_theta_limit
 from drake_prepush.scenario import Scenario
 
 
@@ -25,7 +26,8 @@ def rounded_rollout(scenario: Scenario, start, pushers, lam, speeds, durations,
     state P_n, with the solver's scaled speed (mechanics.exact_cone_twists). It is a
     stable push there by construction, not to the solver's tolerance.
     Polyhedral: twist n = sum_k lam_nk E_k(P_n). Every twist is clipped to the scenario's speed
-    limit (`plan.peak_speeds`). Returns (twists (N, 3), states (N+1, 3)).
+    limit (`plan.peak_speeds`), and one that overshoots the |theta| limit by at most the solver's
+    tolerance is scaled onto it (`plan.model.within_theta_limit`). Returns (twists (N, 3), states (N+1, 3)).
     """
     state = np.asarray(start, dtype=float).copy()
     twists, states = [], [state.copy()]
@@ -44,6 +46,7 @@ def rounded_rollout(scenario: Scenario, start, pushers, lam, speeds, durations,
         peak = float(peak_speeds(scenario, twist)[0])
         if peak > limit:
             twist = twist * (limit / peak)
+        twist = within_theta_limit(scenario, state, twist, durations[n])
         twists.append(twist)
         state = state + durations[n] * twist
         states.append(state.copy())

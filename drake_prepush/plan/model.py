@@ -97,6 +97,31 @@ def plan_cost(plan: dict) -> float:
     return float(distance + weights["lambda_p"] * path + weights["lambda_kl"] * switch_count(pushers))
 
 
+# rad. The planners' programs bound |theta| by the limit less theta_margin (a margin above their solves'
+# feasibility tolerance), and a rebuilt twist that still overshoots the limit by at most THETA_CLIP_RAD is
+# scaled back onto it (`within_theta_limit`): a written plan meets the bound exactly as the check tests it.
+THETA_MARGIN_RAD = 1e-6
+THETA_CLIP_RAD = 1e-5
+
+
+def theta_bound(scenario: Scenario) -> float:
+    """The |theta| bound the planners' programs impose: the limit less THETA_MARGIN_RAD (or less a
+    thousandth of it, when the limit is tiny)."""
+    full = scenario.problem.theta_limit_rad
+    return full - min(THETA_MARGIN_RAD, 1e-3 * full)
+
+
+def within_theta_limit(scenario: Scenario, state, twist, duration: float) -> np.ndarray:
+    """`twist`, scaled down where it would carry |theta| past the limit by at most THETA_CLIP_RAD (what a
+    solver's tolerance leaves), so that the plan meets the bound exactly as `prepush check` tests it.
+    A scaled stable push is one (the cone is a cone); a larger overshoot is left for the check to report."""
+    limit = scenario.problem.theta_limit_rad
+    end = state[2] + duration * twist[2]
+    if not limit < abs(end) <= limit + THETA_CLIP_RAD:
+        return twist
+    return twist * max(0.0, (math.copysign(limit, end) - state[2]) / (duration * twist[2]))
+
+
 def rollout(start, twists, durations) -> np.ndarray:
     """(N+1, 3) states of P_{n+1} = P_n + duration_n * twist_n (Eq. 6d with one pusher per segment)."""
     states = [np.asarray(start, dtype=float)]

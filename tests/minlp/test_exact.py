@@ -11,6 +11,7 @@ from pydrake.symbolic import Variable
 
 from drake_prepush.experiments.compare import COMPARE_THETA_RAD, sample_instances
 from drake_prepush.minlp import exact
+from drake_prepush.plan import model as plan_model
 from drake_prepush.minlp.branch_and_bound import BnbOptions, enumerate_binaries
 from drake_prepush.cli import main
 from drake_prepush.plan import check_plan, load_plan, plan_cost
@@ -222,11 +223,11 @@ def test_a_plan_seeds_a_feasible_point_of_the_exact_program(square, square_exact
     assert cost == pytest.approx(plan["cost"], abs=1e-4)
 
 
-@pytest.mark.parametrize("margin", [exact.THETA_MARGIN_RAD, 0.0])
+@pytest.mark.parametrize("margin", [plan_model.THETA_MARGIN_RAD, 0.0])
 def test_a_minlp_plan_to_a_goal_at_the_theta_limit_meets_the_limit_as_check_tests_it(square, margin, monkeypatch):
     # Without the margin the node solve ends 1.1e-6 rad past the limit here (and the rebuilt rollout
     # with it): the clip at the solver boundary puts it back; with the margin the bound never binds.
-    monkeypatch.setattr(exact, "THETA_MARGIN_RAD", margin)
+    monkeypatch.setattr(plan_model, "THETA_MARGIN_RAD", margin)
     limit = square.problem.theta_limit_rad
     plan = exact.plan_minlp(square, (0.0, 0.0, 0.0), (-0.02, 0.0, limit), budget_s=20)
     thetas = np.abs(np.array(plan["states"])[:, 2])

@@ -99,3 +99,16 @@ def test_rounded_twists_are_clipped_to_the_scenario_speed_limit(square):
     direction = mechanics.exact_cone_twists(square, 0, np.array([0.01, 0.0]), lam[0] / lam[0].sum())[0]
     np.testing.assert_allclose(twists[0] / np.linalg.norm(twists[0]), direction / np.linalg.norm(direction),
                                rtol=1e-12)
+
+
+def test_an_nlp_plan_to_a_goal_at_the_theta_limit_meets_it_as_check_tests_it(square):
+    """The program bounds |theta| a margin inside the limit and the rounded rollout scales a solver-sized
+    overshoot back onto it (plan.model.within_theta_limit): the plan is judged by the limit itself."""
+    from drake_prepush import nlp
+    from drake_prepush.plan import check_plan
+
+    limit = square.problem.theta_limit_rad
+    for goal in ([-0.02, 0.0, limit], [0.02, 0.01, -limit]):
+        plan, _ = nlp.plan_nlp(square, [0.0, 0.0, 0.0], goal)
+        thetas = np.abs(np.array(plan["states"])[:, 2])
+        assert thetas.max() <= limit and plan["reached"] and check_plan(plan).ok
