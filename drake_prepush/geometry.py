@@ -158,8 +158,14 @@ def convex_decomposition(vertices) -> list[np.ndarray]:
     else:
         pieces = polygons.convex_partition(polygons.simple_polygon(vertices).vertices)
     # Normalised as a scenario file's pieces are (no collinear vertices), so that a plan's copy of the
-    # scenario loads back without notes.
-    return [np.array(polygons.simple_polygon(p).vertices) for p in pieces]
+    # scenario loads back as it was; a piece without area (a slab of zero width: two vertices) is left out.
+    normalised = []
+    for piece in pieces:
+        try:
+            normalised.append(np.array(polygons.simple_polygon(piece).vertices))
+        except polygons.PolygonError:
+            continue
+    return normalised
 
 
 def _sqrt(value):

@@ -315,6 +315,52 @@ def _cover(data: bytes, count: int) -> tuple:
             pieces.append(piece)
             wider.append(shapely.buffer(piece, tol, join_style="mitre"))
             shapely.prepare(wider[-1])
+    pieces += _bridges(pieces, inside, tol)
     arrays = [ccw_vertices(p) for p in pieces]
     arrays.sort(key=lambda p: (round(p[:, 0].min() / tol), round(p[:, 0].max() / tol), p[:, 1].min()))
     return tuple(arrays)
+
+
+def _bridges(pieces: list, inside, tol: float) -> list:
+    """Convex pieces that join groups of pieces which only touch: for two pieces in different groups of
+    overlapping pieces that share a stretch of boundary, a rectangle across the middle 80 % of it, as
+    wide as the polygon allows (bisection), overlapping both. A path can then cross from one to the
+    other inside one piece, and the route graph (nlp.route) joins them. Covers whose pieces already
+    overlap into one group get none."""
+    group = list(range(len(pieces)))
+
+    def find(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    pairs = [(i, j) for i in range(len(pieces)) for j in range(i + 1, len(pieces))]
+    for i, j in pairs:
+        if pieces[i].intersection(pieces[j]).area > tol * tol:
+            group[find(i)] = find(j)
+    bridges = []
+    for i, j in pairs:
+        if find(i) == find(j):
+            continue
+        shared = [g for g in shapely.get_parts(pieces[i].intersection(pieces[j])) if g.geom_type == "LineString"]
+        if not shared:
+            continue
+        ends = np.asarray(max(shared, key=lambda g: g.length).coords)
+        a, b = ends[0], ends[-1]
+        length = float(np.linalg.norm(b - a))
+        if length <= 100 * tol:
+            continue
+        along, middle = (b - a) / length, 0.5 * (a + b)
+        across = np.array([-along[1], along[0]])
+        low, high = 0.0, length
+        for _ in range(40):
+            half = 0.5 * (low + high)
+            box = Polygon([middle + s * 0.4 * length * along + t * half * across
+                           for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+            low, high = (half, high) if shapely.covers(inside, box) else (low, half)
+        if low > 100 * tol:
+            bridges.append(Polygon([middle + s * 0.4 * length * along + t * low * across
+                                    for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
+            group[find(i)] = find(j)
+    return bridges

@@ -34,8 +34,14 @@ class Slab:
         return self.hi[0] + (self.hi[1] - self.hi[0]) * (x - self.x0) / (self.x1 - self.x0)
 
     def polygon(self) -> np.ndarray:
-        return remove_collinear(np.array([
-            [self.x0, self.lo[0]], [self.x1, self.lo[1]], [self.x1, self.hi[1]], [self.x0, self.hi[0]]]))
+        """The slab's CCW corners; a side where lo meets hi (the slab ends in a tip) is one corner, not two."""
+        corners = [[self.x0, self.lo[0]], [self.x1, self.lo[1]], [self.x1, self.hi[1]], [self.x0, self.hi[0]]]
+        tol = polygons.RELATIVE_TOL * max(self.x1 - self.x0, self.hi[0] - self.lo[0], self.hi[1] - self.lo[1])
+        if self.hi[1] - self.lo[1] <= tol:
+            del corners[2]
+        if self.hi[0] - self.lo[0] <= tol:
+            del corners[-1]
+        return remove_collinear(np.array(corners))
 
 
 def _cross_section(vertices, x) -> list[float]:

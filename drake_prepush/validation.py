@@ -119,21 +119,28 @@ def check_pieces_cover(source: str, vertices, pieces, raw_pieces=None) -> None:
     area = shape.area
     tol = PIECES_REL_TOL * area
     raw = raw_pieces if raw_pieces is not None else [np.asarray(p).tolist() for p in pieces]
+    # Set operations between polygons that share a vertex to within rounding can fail in GEOS (a piece
+    # that ends in the object's tip measured wholly outside it): each side is grown or shrunk by a
+    # length of 1e-9 of the object's size first, which changes no area by more than the tolerance.
+    x0, z0, x1, z1 = shape.bounds
+    eps = 1e-9 * max(x1 - x0, z1 - z0)
+    grown = shape.buffer(eps, join_style="mitre")
     for index, polygon in enumerate(polygons):
-        outside = polygon.difference(shape).area
+        outside = polygon.difference(grown).area
         if outside > tol:
             raise ScenarioError(
                 f"{source}: field 'object.pieces[{index}]' = {quote(raw[index])}: expected a piece inside the "
                 f"object polygon ({outside:.3g} m^2, {100 * outside / area:.3g}% of the object's area, lies outside)")
     for i in range(len(polygons)):
         for j in range(i + 1, len(polygons)):
-            overlap = polygons[i].intersection(polygons[j]).area
+            overlap = polygons[i].buffer(-eps, join_style="mitre").intersection(
+                polygons[j].buffer(-eps, join_style="mitre")).area
             if overlap > tol:
                 raise ScenarioError(
                     f"{source}: field 'object.pieces' = {quote(raw)}: expected pieces with disjoint interiors "
                     f"(pieces[{i}] and pieces[{j}] overlap by {overlap:.3g} m^2, "
                     f"{100 * overlap / area:.3g}% of the object's area)")
-    missing = shape.difference(shapely.union_all(polygons)).area
+    missing = shape.difference(shapely.union_all(polygons).buffer(eps, join_style="mitre")).area
     if missing > tol:
         raise ScenarioError(
             f"{source}: field 'object.pieces' = {quote(raw)}: expected pieces that cover the object "

@@ -490,3 +490,40 @@ def test_a_regular_200_gon_keeps_every_corner_at_any_size(radius):
     assert region.contains(np.zeros((1, 2)))[0] and not region.contains(np.array([[0.95 * radius, 0.0]]))[0]
     straight = np.array([[0.0, 0.0], [radius, 0.0], [2 * radius, 1e-13 * radius], [radius, radius]])
     assert len(polygons.remove_collinear(straight)) == 3
+
+
+@pytest.mark.parametrize("vertices", [
+    # x-monotone but not convex, with a single vertex at each end of x (slabs that end in a tip)
+    [[0.0604, 0.0031], [0.0302, 0.0285], [-0.0064, 0.0679], [-0.0333, 0.0284], [-0.0626, -0.0035],
+     [-0.0292, -0.0258], [-0.0004, -0.0646], [0.024, -0.0288]],
+    [[0.05, 0.0], [0.01, 0.01], [0.0, 0.05], [-0.01, 0.01], [-0.05, 0.0], [-0.01, -0.01], [0.0, -0.05], [0.01, -0.01]],
+])
+def test_the_pieces_of_a_polygon_with_tips_cover_it_and_reload(vertices, square):
+    import shapely
+
+    from drake_prepush.scenario import scenario_from_dict
+    from tests.conftest import vary
+
+    pieces = geometry.convex_decomposition(vertices)
+    assert all(len(p) >= 3 for p in pieces)
+    assert sum(shapely.Polygon(p).area for p in pieces) == pytest.approx(shapely.Polygon(vertices).area, rel=1e-9)
+    scenario = vary(square, **{"object.vertices": vertices, "problem.start": [0.0, 0.0, 0.0],
+                               "problem.goal": [0.005, 0.0, 0.0]})
+    again = scenario_from_dict(scenario.to_dict(), "<copy>")
+    assert [p.tolist() for p in again.object.pieces] == [p.tolist() for p in scenario.object.pieces]
+
+
+def test_pieces_that_only_touch_are_joined_by_a_bridge_inside_the_polygon():
+    """polygons._bridges: a cover whose pieces only share an edge gets a convex piece across it (else no
+    path could cross from one to the other inside one piece); pieces that overlap get none."""
+    from shapely.geometry import Polygon
+
+    shape = Polygon([[0, 0], [0.1, 0], [0.1, 0.04], [0.04, 0.04], [0.04, 0.1], [0, 0.1]])   # an L
+    bottom, left = Polygon([[0, 0], [0.1, 0], [0.1, 0.04], [0, 0.04]]), Polygon([[0, 0.04], [0.04, 0.04], [0.04, 0.1], [0, 0.1]])
+    tol = 1e-9 * 0.1
+    inside = shape.buffer(tol, join_style="mitre")
+    (bridge,) = polygons._bridges([bottom, left], inside, tol)
+    assert inside.covers(bridge) and bridge.convex_hull.area == pytest.approx(bridge.area)
+    assert bridge.intersection(bottom).area > 1e-6 and bridge.intersection(left).area > 1e-6
+    taller = Polygon([[0, 0], [0.04, 0], [0.04, 0.1], [0, 0.1]])                              # overlaps bottom
+    assert polygons._bridges([bottom, taller], inside, tol) == []
