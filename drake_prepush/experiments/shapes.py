@@ -1,0 +1,132 @@
+"""Held-out shapes (issue 17): the default planner on seeded random polygons that no bundled file holds.
+
+`random_shapes(seed)` draws, per family, one polygon of about the bundled objects' size (0.1 m across):
+a star (4 to 6 points, inner radius 0.55-0.7 of the outer), a lobed blob (40 vertices, three lobes of
++-25 % of the radius and 10 % noise), a regular 200-gon (a circle), and an orthogonal comb (an E
+with 2 or 3 teeth of random depth, given clockwise). Each gets the U's grasp, pushers, weights and
+problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
+`pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
+(`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
+pieces away) within `budget_s` wall seconds each, then re-verifies every plan independently
+(`plan.check_plan`, from the plan's own copy of the scenario, as `prepush check` does) and records its
+CPU seconds. The protocol of scripts/bench_shapes.py.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+import shapely
+import shapely.ops
+
+from drake_prepush import planners
+from drake_prepush.errors import PrepushError
+from drake_prepush.experiments.common import holding_starts, task_seed
+from drake_prepush.plan import check_plan
+from drake_prepush.scenario import load_scenario, scenario_from_dict
+
+FAMILIES = ("star", "blob", "circle", "comb")
+
+
+def _star(rng) -> np.ndarray:
+    k = int(rng.integers(4, 7))
+    angles = np.linspace(0, 2 * np.pi, 2 * k, endpoint=False) + rng.uniform(-0.1, 0.1, 2 * k)
+    radii = np.where(np.arange(2 * k) % 2 == 0, 0.065, 0.065 * rng.uniform(0.55, 0.7)) * rng.uniform(0.95, 1.05, 2 * k)
+    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+
+
+def _blob(rng) -> np.ndarray:
+    angles = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    radii = 0.05 * (1 + 0.25 * np.sin(3 * angles + rng.uniform(0, 2 * np.pi)) + 0.1 * rng.uniform(-1, 1, 40))
+    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+
+
+def _circle(rng) -> np.ndarray:
+    angles = np.linspace(0, 2 * np.pi, 200, endpoint=False) + rng.uniform(0, 2 * np.pi)
+    return 0.05 * np.c_[np.cos(angles), np.sin(angles)]
+
+
+def _comb(rng) -> np.ndarray:
+    """A spine on the left and teeth to the right, clockwise (the loader reverses it)."""
+    teeth = int(rng.integers(2, 4))
+    notch = 0.006
+    tooth = (0.1 - (teeth - 1) * notch) / teeth
+    spine = rng.uniform(0.03, 0.05)
+    ccw, z = [[-0.05, -0.05], [0.05, -0.05]], -0.05
+    for t in range(teeth - 1):
+        z += tooth
+        ccw += [[0.05, z], [-0.05 + spine, z], [-0.05 + spine, z + notch], [0.05, z + notch]]
+        z += notch
+    ccw += [[0.05, 0.05], [-0.05, 0.05]]
+    return np.array(ccw)[::-1]
+
+
+def random_shapes(seed: int) -> dict:
+    """{name: (V, 2) vertices}: one seeded polygon per family."""
+    rng = np.random.default_rng(task_seed(seed, "shapes"))
+    makers = {"star": _star, "blob": _blob, "circle": _circle, "comb": _comb}
+    return {f"{family}-{seed}": makers[family](rng) for family in FAMILIES}
+
+
+def shape_scenario(name: str, vertices):
+    """The U's scenario with these vertices (pieces and centre of mass recomputed), validated."""
+    data = load_scenario("u_shape").to_dict()
+    data["name"], data["description"] = name, "held-out shape (drake_prepush.experiments.shapes)"
+    data["object"]["vertices"] = np.asarray(vertices, float).tolist()
+    for key in ("pieces", "center_of_mass"):
+        data["object"].pop(key, None)
+    data["pushers"] = [{key: p[key] for key in ("name", "normal", "friction")} for p in data["pushers"]]
+    # The problem's own start and goal (unused by run_shapes, which draws pairs): the point of the polygon
+    # inset by 1.5 pad radii nearest its centroid, which a file must give and the loader checks.
+    shape = shapely.Polygon(np.asarray(vertices, float))
+    inset = shape.buffer(-1.5 * data["grasp"]["pad_radius_m"])
+    inner = inset if not inset.is_empty else shape
+    point = shapely.ops.nearest_points(inner, shape.centroid)[0]
+    data["problem"]["start"] = data["problem"]["goal"] = [point.x, point.y, 0.0]
+    return scenario_from_dict(copy.deepcopy(data), name)
+
+
+def run_shapes(seeds, pairs: int, budget_s: float, progress=print) -> list[dict]:
+    """One row per (shape, pair): reached, the independent check's verdict, CPU s, segments, legs."""
+    rows = []
+    for seed in seeds:
+        for name, vertices in random_shapes(seed).items():
+            try:
+                scenario = shape_scenario(name, vertices)
+            except PrepushError as error:
+                rows.append({"shape": name, "pair": -1, "error": str(error).splitlines()[0]})
+                progress(f"{name}: does not load: {rows[-1]['error']}")
+                continue
+            poses = holding_starts(scenario, task_seed(seed, "shape pairs", name), 2 * pairs)
+            for k in range(pairs):
+                began = time.process_time()
+                plan, _ = planners.plan("nlp", planners.problem(scenario, poses[2 * k], poses[2 * k + 1]),
+                                        budget_s=budget_s)
+                cpu = time.process_time() - began
+                verdict = check_plan(plan)
+                rows.append({"shape": name, "pair": k, "reached": bool(plan["reached"]), "check_ok": verdict.ok,
+                             "cpu_s": cpu, "segments": plan["num_steps"],
+                             "legs": len(plan.get("route", {}).get("legs", [])), "d": plan["goal_distance"]})
+                progress(f"{name} pair {k + 1}/{pairs}: {'reached' if plan['reached'] else 'MISSED'} "
+                         f"d = {plan['goal_distance']:.1e}, check {'passes' if verdict.ok else 'FAILS'}, "
+                         f"{plan['num_steps']} segments, CPU {cpu:.2f} s")
+    return rows
+
+
+def summary(rows: list[dict]) -> list[str]:
+    """Per family: pairs reached, checks passed, median and worst CPU."""
+    lines = [f"{'family':7} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"]
+    for family in FAMILIES:
+        mine = [r for r in rows if r["shape"].startswith(family + "-")]
+        planned = [r for r in mine if r["pair"] >= 0]
+        shapes = {r["shape"] for r in mine}
+        loaded = len({r["shape"] for r in planned})
+        if not planned:
+            lines.append(f"{family:7} {loaded:>3}/{len(shapes):<2}")
+            continue
+        cpu = np.array([r["cpu_s"] for r in planned])
+        lines.append(f"{family:7} {loaded:>3}/{len(shapes):<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
+                     f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}")
+    return lines

@@ -1,0 +1,32 @@
+"""Benchmark of the default planner on held-out shapes: seeded random stars, blobs, circles and combs that no
+bundled file holds, pairs drawn over each pad region; the protocol is drake_prepush.experiments.shapes.
+
+Examples:
+  python scripts/bench_shapes.py                      # seeds 0 1, 3 pairs per shape, 60 s budget per plan
+  python scripts/bench_shapes.py --seeds 5 6 7 --pairs 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from drake_prepush.experiments.shapes import run_shapes, summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1])
+    parser.add_argument("--pairs", type=int, default=3, help="start/goal pairs per shape (default 3)")
+    parser.add_argument("--budget", type=float, default=60.0, help="wall seconds per plan (default 60)")
+    args = parser.parse_args()
+    began = time.perf_counter()
+    rows = run_shapes(args.seeds, args.pairs, args.budget, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    for line in summary(rows):
+        print(line)
+    print(f"(seeds {args.seeds}, {args.pairs} pairs per shape, budget {args.budget:g} s; wall {time.perf_counter() - began:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+"""experiments.shapes: the held-out shapes of scripts/bench_shapes.py load, are seeded, and the summary counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from drake_prepush.experiments.shapes import FAMILIES, random_shapes, shape_scenario, summary
+
+
+def test_every_family_draws_a_simple_polygon_that_loads_and_seeds_repeat():
+    for seed in (0, 1):
+        shapes = random_shapes(seed)
+        assert [name.split("-")[0] for name in shapes] == list(FAMILIES)
+        for name, vertices in shapes.items():
+            assert shapely.Polygon(vertices).is_valid
+            scenario = shape_scenario(name, vertices)
+            assert scenario.pad_region.shape.area > 0
+        again = random_shapes(seed)
+        assert all(np.array_equal(shapes[n], again[n]) for n in shapes)
+    assert not np.array_equal(random_shapes(0)["star-0"], random_shapes(1)["star-1"])
+
+
+def test_summary_counts_reached_and_checked_pairs_per_family():
+    rows = [{"shape": "star-0", "pair": 0, "reached": True, "check_ok": True, "cpu_s": 1.0},
+            {"shape": "star-0", "pair": 1, "reached": False, "check_ok": True, "cpu_s": 3.0},
+            {"shape": "comb-0", "pair": -1, "error": "does not load"}]
+    lines = summary(rows)
+    star = next(line for line in lines if line.startswith("star"))
+    assert star.split()[:4] == ["star", "1/1", "1/2", "2/2"] and star.split()[-2:] == ["2.00", "3.00"]
+    assert next(line for line in lines if line.startswith("comb")).split()[:2] == ["comb", "0/1"]
