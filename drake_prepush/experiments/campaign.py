@@ -292,9 +292,15 @@ def _run_ray(function, tasks, *, workers, address, preload) -> Iterator:
                 yield position, ok, value
         finished = True
     finally:
-        if not finished:
+        # Interrupted: a runtime this call started goes down with its workers (ray.shutdown); on a cluster
+        # it joined, the pending tasks are cancelled. Not force-cancelled: Ray 2.x can abort the driver
+        # when a task finishes while it is force-cancelled ("Tried to complete task that was not pending").
+        if not finished and not started:
             for ref in pending:
-                ray.cancel(ref, force=True)
+                try:
+                    ray.cancel(ref)
+                except Exception:  # noqa: BLE001 - a task that finished meanwhile
+                    pass
         if started:
             ray.shutdown()
 
