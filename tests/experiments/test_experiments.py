@@ -22,12 +22,12 @@ from drake_prepush.plan import switch_count
 REPO = Path(__file__).resolve().parents[2]
 
 
-def run_quick(name, out_dir, workers=1, **kwargs):
+def run_quick(name, out_dir, workers=1, seed=0, **kwargs):
     """run_NAME in quick mode, in this process by default (no worker start-up; the backends are
     test_campaign's)."""
     import importlib
     module = importlib.import_module(f"drake_prepush.experiments.{name}")
-    return getattr(module, f"run_{name}")(out_dir, quick=True, workers=workers, seed=0, **kwargs)
+    return getattr(module, f"run_{name}")(out_dir, quick=True, workers=workers, seed=seed, **kwargs)
 
 
 def md_table(result):
@@ -267,8 +267,10 @@ def test_make_experiments_md(out_dir, tmp_path):
 def test_simulation_quick(out_dir):
     from drake_prepush.experiments import simulation
     # One pair with small rotations; RRT-MC stops after its first extension (a one-segment plan): the
-    # cost is the simulated pushes (about 1 s of CPU per simulated second), not the planning.
-    result = run_quick("simulation", out_dir, rrt_budget_s=0.001, theta_limit_rad=0.02)
+    # cost is the simulated pushes (about 1 s of CPU per simulated second), not the planning. Seed 352:
+    # the pair is 1.0 cm apart, one floor push (seed 0's is 5.7 cm apart and takes three times the
+    # simulated time).
+    result = run_quick("simulation", out_dir, seed=352, rrt_budget_s=0.001, theta_limit_rad=0.02)
     assert_files(result)
     header, rows = assert_table_is_csv(result, simulation)
     data = common.read_csv(result.files["csv"])
