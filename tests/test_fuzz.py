@@ -12,6 +12,7 @@ sentinels that fail the case, so a validation gap shows up as a failure instead 
 
 from __future__ import annotations
 
+import functools
 import signal
 from contextlib import contextmanager
 
@@ -48,10 +49,28 @@ def time_limit(seconds: float):
         signal.signal(signal.SIGALRM, previous)
 
 
+@functools.cache
+def _parser_of(command):
+    """cli.build_parser's parser for a command line whose subcommand is `command` (None: no known one),
+    built once: it depends on nothing else, and parsing leaves it as it was."""
+    return BUILD_PARSER([] if command is None else [command])
+
+
+BUILD_PARSER = cli.build_parser
+COMMAND_NAMES = {name for name, _, _ in cli.COMMANDS}
+
+
 @pytest.fixture
 def no_work(monkeypatch):
-    """Planners, compare, experiments and the simulator station replaced by sentinels."""
+    """Planners, compare, experiments and the simulator station replaced by sentinels; cli.main's parser
+    built once per subcommand (building it costs more than most cases)."""
     from drake_prepush import planners
+
+    def parser(argv=None):
+        chosen = cli._selected(argv)
+        return _parser_of(chosen if chosen in COMMAND_NAMES else None)
+
+    monkeypatch.setattr(cli, "build_parser", parser)
     from drake_prepush.commands import experiment
     from drake_prepush.experiments import compare
 
