@@ -23,16 +23,19 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def screenshot(url: str, out, profile, budget_ms: int = 8000):
+def screenshot(url: str, out, profile, budget_ms: int = 8000, dom: bool = False):
+    """The page's screenshot (RGB array) after `budget_ms` of virtual time; with `dom`, (screenshot,
+    the page's DOM then) from the same Chromium run."""
     if CHROMIUM is None:
         pytest.skip("chromium is not installed (apt-get install chromium)")
     command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                "--disable-background-networking", "--disable-component-update", "--disable-sync",
                f"--user-data-dir={profile}", "--window-size=800,600", "--hide-scrollbars",
-               f"--virtual-time-budget={budget_ms}", f"--screenshot={out}", url]
-    subprocess.run(command, check=True, capture_output=True, timeout=120)
+               f"--virtual-time-budget={budget_ms}", f"--screenshot={out}", *(["--dump-dom"] if dom else []), url]
+    done = subprocess.run(command, check=True, capture_output=True, timeout=120, text=True)
     import matplotlib.image
-    return matplotlib.image.imread(str(out))[..., :3]
+    image = matplotlib.image.imread(str(out))[..., :3]
+    return (image, done.stdout) if dom else image
 
 
 def dump_dom(url: str, profile, budget_ms: int = 8000) -> str:
@@ -99,11 +102,11 @@ def two_pusher_plan(tmp_path_factory, square):
 def test_recorded_plan_view_loads_and_holds_the_path(tmp_path, two_pusher_plan):
     html = tmp_path / "view.html"
     assert main(["view", str(two_pusher_plan), "--record", str(html)]) == 0
-    dom = dump_dom(html.as_uri(), tmp_path / "profile")
+    image, dom = screenshot(html.as_uri(), tmp_path / "view.png", tmp_path / "profile", dom=True)
     for name in PATH_NAMES:
         assert name in dom, f"{name} is not in the loaded page's scene tree"
     assert "Animations" in dom
-    assert_object_drawn(screenshot(html.as_uri(), tmp_path / "view.png", tmp_path / "profile"))
+    assert_object_drawn(image)
 
 
 def free_port() -> int:
