@@ -6,7 +6,6 @@ so the untouched files pass `check`; every case changes them.
 
 from __future__ import annotations
 
-import copy
 import json
 import random
 from functools import lru_cache
@@ -120,7 +119,7 @@ def file_cases(rng: random.Random, command: str) -> list[Case]:
                            command=command))
     many = base_plan()
     segment = many["segments"][0]
-    many["segments"] = [copy.deepcopy(segment) for _ in range(10000)]
+    many["segments"] = [segment] * 10000            # one dict 10000 times: the same JSON as 10000 copies
     many["states"] = [many["start"]] * 10001
     cases.append(plan_case("huge", 1, lambda: plan_bytes(many), command=command))
     bomb = bomb_text(9, 9, rng)     # JSON has no aliases: the YAML bomb is a syntax error there
