@@ -25,14 +25,16 @@ the tasks without a row. A task that fails is recorded in the CSV's error column
 left out of the table; --resume runs it again.
 
 The options after --seed override an experiment's settings where it has them (--objects: every
-experiment; --methods, --pads, --pairs, --rrt-budget, --force-margin, --mode,
---theta-limit, --min-separation: simulation); naming one the experiment does not take is an error (with all, each takes those it has).
+experiment; --pairs: simulation and robustness; --methods, --pads, --rrt-budget, --force-margin, --mode,
+--theta-limit, --min-separation: simulation; --kinds, --modes: robustness); naming one the experiment
+does not take is an error (with all, each takes those it has).
 
 Examples:
   prepush experiment budget --quick --out /tmp/exp
   prepush experiment simulation --methods nlp --pads spheres,hydroelastic --workers 1
   prepush experiment all --out /tmp/experiments_full --workers 2
   prepush experiment budget --out /tmp/exp --address 10.0.0.5:6379 --resume
+  prepush experiment robustness --kinds friction --pairs 5 --out /tmp/rob --workers 2
 
 Exit codes: 0 done; 2 bad input, or an experiment of `all` failed (the others still run);
 130 interrupted (rerun with --resume to keep the finished tasks).
@@ -87,18 +89,23 @@ def add_arguments(parser) -> None:
     parser.add_argument("--methods", type=_names, help="simulation: nlp and/or rrt, comma-separated")
     parser.add_argument("--pads", type=_names,
                         help="simulation: pad contact models, spheres and/or hydroelastic (each plan runs on each)")
-    parser.add_argument("--pairs", type=int, help="simulation: start/goal pairs per object")
+    parser.add_argument("--pairs", type=int, help="simulation, robustness: start/goal pairs per object")
     parser.add_argument("--rrt-budget", type=float, help="simulation: RRT-MC budget per plan, s")
     parser.add_argument("--force-margin", type=float, help="simulation: NLP force margin, in [0, 0.25)")
     parser.add_argument("--mode", choices=("closed", "open"), help="simulation: executor mode")
     parser.add_argument("--theta-limit", type=float, help="simulation: |theta| bound of the samples, rad")
     parser.add_argument("--min-separation", type=float, help="simulation: start-goal pad distance, m")
+    parser.add_argument("--kinds", type=_names,
+                        help="robustness: perturbation kinds, comma-separated (friction, finger, force, mass, com, "
+                             "pad, all)")
+    parser.add_argument("--modes", type=_names, help="robustness: execution modes open, closed, replan, comma-separated")
 
 
 # --option -> the keyword of run_NAME it sets
 SETTINGS = {"objects": "objects", "methods": "methods", "pads": "pads", "pairs": "pairs_per_object",
             "rrt_budget": "rrt_budget_s", "force_margin": "force_margin", "mode": "mode",
-            "theta_limit": "theta_limit_rad", "min_separation": "min_separation_m"}
+            "theta_limit": "theta_limit_rad", "min_separation": "min_separation_m", "kinds": "kinds",
+            "modes": "modes"}
 
 
 def _names(text: str) -> list[str]:

@@ -198,6 +198,9 @@ def settings_for(quick: bool, objects=None, pairs_per_object=None, kinds=None, m
     for mode in modes:
         if mode not in MODES:
             raise InputError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if pairs_per_object is not None and (isinstance(pairs_per_object, bool) or int(pairs_per_object) != pairs_per_object
+                                         or pairs_per_object < 1):
+        raise InputError(f"pairs {pairs_per_object!r}: expected an integer >= 1 (start/goal pairs per object)")
     return {"objects": list(objects or (["sim_square"] if quick else OBJECTS)),
             "pairs": int(pairs_per_object or (1 if quick else 5)), "kinds": kinds, "modes": modes}
 

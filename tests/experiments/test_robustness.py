@@ -37,6 +37,25 @@ def test_the_quick_settings_are_small_and_bad_ones_name_the_field():
         robustness.settings_for(False, kinds=["wind"])
     with pytest.raises(InputError, match="mode 'fast'"):
         robustness.settings_for(False, modes=["fast"])
+    with pytest.raises(InputError, match="pairs 0: expected an integer >= 1"):
+        robustness.settings_for(False, pairs_per_object=0)
+
+
+def test_the_command_line_sets_kinds_modes_and_pairs_of_robustness_only():
+    import argparse
+
+    from drake_prepush.commands import experiment
+    from drake_prepush.experiments.simulation import run_simulation
+
+    parser = argparse.ArgumentParser()
+    experiment.add_arguments(parser)
+    args = parser.parse_args(["robustness", "--kinds", "friction", "--modes", "closed,replan", "--pairs", "5"])
+    chosen = experiment.overrides(args, "robustness", robustness.run_robustness)
+    assert chosen == {"kinds": ["friction"], "modes": ["closed", "replan"], "pairs_per_object": 5}
+    settings = robustness.settings_for(False, **chosen)
+    assert settings["kinds"] == ["friction"] and settings["pairs"] == 5 and len(settings["objects"]) == 4
+    with pytest.raises(InputError, match="--kinds: experiment simulation has no such setting"):
+        experiment.overrides(args, "simulation", run_simulation)
 
 
 def _row(mode, distance, failure=""):
