@@ -180,8 +180,11 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
              "at once. The planner and the executor's corrections and re-plans use the nominal scenario.",
              f"Re-planning: plan_nlp from the measured pose (restarts 0, force margin {budget.force_margin:g}, then "
              f"half, then 0), after each push and when the pose leaves a {budget.tube_m * 1e3:g} mm tube around "
-             f"the push; kept only when it reaches the goal within {budget.budget_s:g} s, else the remaining plan "
-             f"with corrections; at most {budget.max_replans} per run.",
+             f"the push; a plan that reaches the goal within {budget.budget_s:g} s replaces the remaining plan only "
+             "when the planner's model predicts it does better from the measured pose (reaching the goal, then "
+             f"the pushes' force margin up to {budget.force_margin:g}, then fewer switches; "
+             "systems.replan.judge), else the remaining plan goes on with corrections; at most "
+             f"{budget.max_replans} per run.",
              f"Planning time: wall time on the shared machine, {workers} simulation(s) at a time."]
     return header, table, summary, notes, plot(csv_path)
 

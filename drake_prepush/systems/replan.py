@@ -15,13 +15,22 @@ A re-plan (`plan_remainder`) is `drake_prepush.nlp.plan_nlp` on the planner's (n
 the measured pose (`planning_start`: its nearest pose in the pad region when a slip has taken the
 pad a little off it) to the goal with as many steps as segments remain, restarts 0 and the robustness
 margin `force_margin` on the pushers' edge forces (then half of it, then none, while the plan misses
-the goal), within `budget_s`. Its plan replaces the remainder
-when it reaches the goal (within epsilon, by the planner's model) inside the budget; otherwise the
-executor keeps the remaining plan and today's corrections (closed mode), and after a failed tube
-re-plan it corrects the stopped push towards its end state. Every re-plan is recorded
-(ExecutionResult.replans: simulated time, trigger, measured pose, the sequence before and after,
-planning time, outcome). The simulated clock stands still while the planner runs: planning time is
-wall time, reported apart from the simulated time (ExecutionResult.planning_time_s).
+the goal), within `budget_s`. A plan that reaches the goal (within epsilon, by the planner's model)
+inside the budget is then judged against keeping the remaining plan (`judge`): both are predicted
+the same way, by the planner's model, as the executor would run them from the measured pose
+(`predict`: each push commanded straight to its segment's end state, the last to the goal, moving
+the pad by its in-cone part), and the new plan replaces the remainder only when its prediction is
+better (`Prediction.key`: reaching the goal, then the smallest edge force fraction of its pushes up
+to `force_margin`, then fewer pusher switches, then the distance); a tie keeps the remainder.
+(Accepting every plan that reaches the goal replaced remainders whose re-aimed pushes were well inside
+their cones by plans whose last push, aimed at the goal rather than at the plan's own end, leaves its
+cone, or that move the last push to another pusher: a transfer, where the held object creeps.)
+Otherwise the executor keeps the remaining plan and today's corrections (closed mode), and after a
+tube re-plan that is not accepted it corrects the stopped push towards its end state. Every re-plan
+is recorded (ExecutionResult.replans: simulated time, trigger, measured pose, the sequence before and
+after, planning time, outcome, both predictions). The simulated clock stands still while the planner
+runs: planning time is wall time, reported apart from the simulated time
+(ExecutionResult.planning_time_s).
 
 plan_nlp has no warm start from a given plan: a re-plan starts from its own initial guess; the
 remaining plan is the fallback. What is left of the budget is passed to plan_nlp (`budget_s`, checked
@@ -39,6 +48,7 @@ from drake_prepush.errors import PrepushError
 from drake_prepush.scenario import Scenario
 
 TRIGGERS = ("segment end", "tube", "finish")
+MARGIN_STEP = 0.025                     # force margins are compared in steps of this (a tenth of the axis' 0.25)
 
 
 @dataclass(frozen=True)
@@ -63,6 +73,8 @@ class ReplanRecord:
     planning_time_s: float              # wall time of plan_nlp
     planned_distance: float             # the new plan's goal distance (nan when none)
     outcome: str                        # "accepted", or why the remaining plan was kept
+    predicted_kept: dict | None = None  # Prediction of keeping the remaining plan (when a new plan was judged)
+    predicted_new: dict | None = None   # Prediction of the new plan
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -135,6 +147,52 @@ def plan_remainder(model: Scenario, measured, goal, steps: int, settings: Replan
     return executable_plan(best, "<re-plan>").segments, spent, distance, "accepted"
 
 
+@dataclass(frozen=True)
+class Prediction:
+    """What the planner's model predicts of executing `segments` from the measured pose as the executor
+    does (`predict`): each push commanded straight from where the previous one ended to its segment's
+    end state (the last one to the goal), moving the pad by its in-cone part (correction.in_cone)."""
+    distance: float                     # goal distance after the last push
+    margin: float                       # smallest edge force fraction of the commanded pushes
+                                        # (mechanics.edge_force_fraction: 0.25 on the cone's axis, 0 on
+                                        # its boundary, -inf outside); inf when there is no push
+    switches: int                       # pusher changes, from the pusher the object is on
+
+    def key(self, epsilon: float, enough_margin: float) -> tuple:
+        """Smaller is better: reaching the goal (within epsilon) first, then the force margin up to
+        `enough_margin` (a push that far inside its cone survives the friction mismatch it is planned
+        for), then fewer switches (each a transfer, where the held object creeps), then the distance."""
+        margin = round(min(self.margin, enough_margin) / MARGIN_STEP) if self.margin > -np.inf else -np.inf
+        return (self.distance > epsilon, -margin, self.switches, self.distance)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def predict(model: Scenario, measured, goal, segments, on_pusher: int | None, goal_last: bool = True,
+            cone: str = "either") -> Prediction:
+    """The Prediction of executing `segments` (still ones skipped) from `measured`, the object on
+    `on_pusher`'s face (None: on none); the last push aims at `goal` when `goal_last` (closed mode's
+    last_target "goal"), else at its end state."""
+    from drake_prepush.mechanics import edge_force_fraction
+    from drake_prepush.systems.correction import in_cone
+
+    state, margin, switches, at = np.asarray(measured, float), np.inf, 0, on_pusher
+    active = [s for s in segments if not still(s)]
+    for number, segment in enumerate(active, 1):
+        target = np.asarray(goal, float) if goal_last and number == len(active) else segment.end_state
+        delta = target - state
+        if not np.any(delta):
+            continue
+        fraction = edge_force_fraction(model, segment.pusher, state[:2], delta)
+        margin = min(margin, fraction)
+        state = target if fraction >= 0 else state + in_cone(model, segment.pusher, state, delta, cone)
+        switches += at is not None and segment.pusher != at
+        at = segment.pusher
+    return Prediction(distance=float(model.weights.goal_distance(state, goal)), margin=float(margin),
+                      switches=int(switches))
+
+
 def still(segment) -> bool:
     """True when the segment plans no motion of the pad (its twist is zero)."""
     return not np.any(np.asarray(segment.twist, float) * segment.duration_s)
@@ -145,10 +203,25 @@ def active_count(segments) -> int:
     return sum(not still(s) for s in segments)
 
 
-def replan(executor, goal, pending: list, trigger: str, extra_steps: int = 0) -> tuple[list, bool]:
+def judge(executor, measured, goal, kept: list, new, on_pusher: int) -> tuple[bool, Prediction, Prediction]:
+    """(accept the new segments, prediction of keeping `kept`, of the new ones): the new plan replaces
+    the remainder only when the planner's model predicts it does better (Prediction.key), both judged
+    from the measured pose as the executor would run them; a tie keeps the remainder."""
+    model, config = executor.model, executor.config
+    goal_last = config.last_target == "goal"
+    keep = predict(model, measured, goal, kept, on_pusher, goal_last, config.corrections.cone)
+    fresh = predict(model, measured, goal, new, on_pusher, goal_last, config.corrections.cone)
+    keys = [p.key(model.problem.epsilon, config.replanning.force_margin) for p in (fresh, keep)]
+    return keys[0] < keys[1], keep, fresh
+
+
+def replan(executor, goal, pending: list, trigger: str, on_pusher: int, stopped=None,
+           extra_steps: int = 0) -> tuple[list, bool]:
     """(segments to execute next, accepted): re-plans the remainder from the executor's measured pose;
-    the new plan's segments, or `pending` unchanged. Recorded in executor.replans. `extra_steps`:
-    segments planned beyond `pending` (the stopped push, or the finish)."""
+    the new plan's segments when `judge` prefers them to keeping `pending` (after the `stopped` push,
+    to be corrected towards its target), else `pending` unchanged. Recorded in executor.replans.
+    `extra_steps`: segments planned beyond `pending` (the stopped push, or the finish); `on_pusher`:
+    the pusher whose face the object is on."""
     settings = executor.config.replanning
     steps = active_count(pending) + extra_steps
     if len(executor.replans) >= settings.max_replans or steps < 1:
@@ -159,12 +232,19 @@ def replan(executor, goal, pending: list, trigger: str, extra_steps: int = 0) ->
     executor.phase = f"replan {len(executor.replans) + 1} ({trigger})"
     executor._record()                  # a log row at the re-plan (the simulated clock waits for it)
     segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps, settings)
+    kept = predicted = None
+    if segments is not None:
+        accepted, kept, predicted = judge(executor, measured, goal, ([stopped] if stopped else []) + pending,
+                                          segments, on_pusher)
+        if not accepted:
+            segments, outcome = None, "kept: the remaining plan is predicted as good or better"
     executor.replans.append(ReplanRecord(
         sim_time_s=round(executor.context.get_time(), 6), trigger=trigger, measured=measured.tolist(),
         start=start.tolist(),
         before=[names[s.pusher] for s in pending if not still(s)],
         after=[names[s.pusher] for s in segments if not still(s)] if segments else [],
-        steps=steps, planning_time_s=spent, planned_distance=distance, outcome=outcome))
+        steps=steps, planning_time_s=spent, planned_distance=distance, outcome=outcome,
+        predicted_kept=kept.to_dict() if kept else None, predicted_new=predicted.to_dict() if predicted else None))
     return (list(segments), True) if segments is not None else (pending, False)
 
 
@@ -172,8 +252,9 @@ def after_push(executor, goal, segment, report, pending: list) -> list:
     """Replan mode, after a push (report: its SegmentReport): the segments to execute next.
     A stopped push re-plans at once, else is corrected towards its target (closed mode's fallback);
     a finished one re-plans the remainder, or after the last segment the finish (module docstring)."""
+    on = segment.pusher
     if report.stopped:
-        pending, accepted = replan(executor, goal, pending, "tube", extra_steps=1)
+        pending, accepted = replan(executor, goal, pending, "tube", on, stopped=segment, extra_steps=1)
         if not accepted:
             X_WO = executor.object_pose()
             y_offset = (X_WO.inverse() @ executor.pad_pose()).translation()[1]
@@ -184,9 +265,9 @@ def after_push(executor, goal, segment, report, pending: list) -> list:
             report.deviation = executor.weights.goal_distance(achieved, segment.end_state)
         return pending
     if active_count(pending) > 0:
-        return replan(executor, goal, pending, "segment end")[0]
+        return replan(executor, goal, pending, "segment end", on)[0]
     if needs_finish(executor, goal):
-        return replan(executor, goal, pending, "finish", executor.config.replanning.finish_steps)[0]
+        return replan(executor, goal, pending, "finish", on, extra_steps=executor.config.replanning.finish_steps)[0]
     return pending
 
 

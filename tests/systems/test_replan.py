@@ -126,18 +126,62 @@ def test_replan_mode_on_a_slippery_world_records_its_replans(square):
 
 @pytest.mark.slow
 def test_a_push_that_leaves_the_tube_stops_and_the_remainder_is_replanned(square):
-    """A tube far narrower than the arm's tracking error: the push stops at once, and is re-planned
-    (up to max_replans) or, past it, corrected towards its target as in closed mode."""
+    """A tube far narrower than the arm's tracking error: the push stops at once and is re-planned; a
+    one-push re-plan to the same target is predicted no better than finishing the stopped push, so
+    that is kept and corrected towards its target as in closed mode."""
     from dataclasses import replace
 
     plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02)]))
     config = ExecutionConfig(mode="replan", replanning=replace(Replanning(), tube_m=2e-5, max_replans=1))
     result = Executor(build_station(square), config).run(plan)
     assert result.failure is None
-    assert result.replans[0].trigger == "tube" and len(result.replans) == 1
-    first, *rest = result.segments
-    assert first.stopped and first.corrections_used == 0         # stopped, then re-planned at once
-    assert result.replans[0].outcome == "accepted" and rest and rest[-1].stopped
-    # Past max_replans a stopped push falls back to the corrections towards its target.
-    assert rest[-1].corrections_used > 0
+    assert [r.trigger for r in result.replans] == ["tube"]
+    record, (first,) = result.replans[0], result.segments
+    assert first.stopped and first.corrections_used > 0          # stopped, then corrected towards its target
+    assert record.outcome.startswith("kept") and not record.after
+    kept, new = (replan.Prediction(**p) for p in (record.predicted_kept, record.predicted_new))
+    epsilon, margin = square.problem.epsilon, config.replanning.force_margin
+    assert not new.key(epsilon, margin) < kept.key(epsilon, margin)
     assert result.goal_distance < 6e-3
+
+def _segment(scenario, pusher, start, end, duration_s=0.5):
+    from drake_prepush.plan.file import PlanSegment
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    return PlanSegment(pusher=scenario.pusher_index(pusher), twist=(end - start) / duration_s, duration_s=duration_s,
+                       start_state=start, end_state=end)
+
+
+def test_a_replan_replaces_the_remainder_only_when_predicted_to_do_better():
+    """No simulation: the rule on hand-made segments by the planner's model (floor pushes the pad
+    down, -z, the ceiling up). The remainder's first push is commanded from the measured pose to its
+    end state, so a measured pose past that state makes it a pull the floor cannot give."""
+    from types import SimpleNamespace
+
+    scenario = load_scenario("sim_square")
+    executor = SimpleNamespace(model=scenario, config=ExecutionConfig(mode="replan"))
+    goal, floor = np.array([0.01, 0.0, 0.0]), scenario.pusher_index("floor")
+    remainder = [_segment(scenario, "floor", goal + [0, 0.006, 0], goal)]
+    # Short of the goal along the floor's push: the remainder reaches it with no switch.
+    short = goal + [0, 0.003, 0]
+    kept = replan.predict(scenario, short, goal, remainder, floor)
+    assert kept.distance == pytest.approx(0.0, abs=1e-12) and kept.switches == 0 and kept.margin > 0.1
+    # A new plan that also reaches it but goes up on the ceiling first: two switches, kept out.
+    detour = [_segment(scenario, "ceiling", short, short + [0, 0.001, 0]),
+              _segment(scenario, "floor", short + [0, 0.001, 0], goal)]
+    accepted, _, new = replan.judge(executor, short, goal, remainder, detour, floor)
+    assert not accepted and new.switches == 2 and new.distance == pytest.approx(0.0, abs=1e-12)
+    # The same push cut in two: a tie, which keeps the remainder.
+    middle = goal + [0, 0.0015, 0]
+    halves = [_segment(scenario, "floor", short, middle), _segment(scenario, "floor", middle, goal)]
+    assert not replan.judge(executor, short, goal, remainder, halves, floor)[0]
+    # Past the goal: the floor cannot pull the pad back up, the ceiling can.
+    past = goal - [0, 0.004, 0]
+    accepted, kept, new = replan.judge(executor, past, goal, remainder, [_segment(scenario, "ceiling", past, goal)],
+                                       floor)
+    assert kept.margin == -np.inf and kept.distance > scenario.problem.epsilon
+    assert accepted and new.distance == pytest.approx(0.0, abs=1e-12) and new.switches == 1
+    # Judged by the goal distance only when neither reaches: the smaller miss wins.
+    assert replan.Prediction(1e-3, 0.2, 0).key(5e-4, 0.1) < replan.Prediction(2e-3, 0.2, 0).key(5e-4, 0.1)
+    # Force margins count up to the re-plans' own margin, in steps of MARGIN_STEP.
+    assert replan.Prediction(0.0, 0.2, 1).key(5e-4, 0.1) > replan.Prediction(0.0, 0.11, 0).key(5e-4, 0.1)
+    assert replan.Prediction(0.0, 0.05, 0).key(5e-4, 0.1) > replan.Prediction(0.0, 0.1, 1).key(5e-4, 0.1)
