@@ -32,9 +32,12 @@ after, planning time, outcome, both predictions). The simulated clock stands sti
 runs: planning time is wall time, reported apart from the simulated time
 (ExecutionResult.planning_time_s).
 
-plan_nlp has no warm start from a given plan: a re-plan starts from its own initial guess; the
-remaining plan is the fallback. What is left of the budget is passed to plan_nlp (`budget_s`, checked
-between its solves), and a plan that still took longer than the budget is discarded.
+A re-plan is warm-started from the remaining plan (plan_nlp's warm_start, `Replanning.warm_start`):
+its segments as the executor would run them from the planning start (`reaimed`: each twist re-aimed at
+its segment's end state, the last at the goal), resampled by plan_nlp onto the re-plan's segments, so
+its relaxed solve starts there and that sequence is polished first; the finish, with no remaining
+plan, starts from plan_nlp's own guess. What is left of the budget is passed to plan_nlp (`budget_s`,
+checked between its solves), and a plan that still took longer than the budget is discarded.
 """
 
 from __future__ import annotations
@@ -59,6 +62,7 @@ class Replanning:
     finish_steps: int = 2               # segments planned after the last one when the goal is missed
     force_margin: float = 0.1           # Options.force_margin of the re-plans (experiments.simulation's)
     restarts: int = 0
+    warm_start: bool = True             # plan_nlp warm-started from the remaining plan (re-aimed, `reaimed`)
 
 
 @dataclass
@@ -109,15 +113,32 @@ def planning_start(model: Scenario, measured) -> np.ndarray:
     return state
 
 
-def _plan_kwargs(settings: Replanning, margin: float, left_s: float) -> dict:
+def _plan_kwargs(settings: Replanning, margin: float, left_s: float, warm) -> dict:
     from drake_prepush.nlp import Options
-    return {"restarts": settings.restarts, "options": Options(force_margin=margin), "budget_s": left_s}
+    return {"restarts": settings.restarts, "options": Options(force_margin=margin), "budget_s": left_s,
+            "warm_start": warm if settings.warm_start else None}
 
 
-def plan_remainder(model: Scenario, measured, goal, steps: int, settings: Replanning):
-    """(new segments or None, planning time s, planned distance, outcome): a re-plan from `measured`.
-    As experiments.simulation.plan_pair: with `force_margin`, then half of it, then none, while the
-    plan does not reach the goal and the budget lasts; the best plan is judged."""
+def reaimed(measured, goal, segments, goal_last: bool = True) -> list | None:
+    """The remaining `segments` (still ones left out) as the executor runs them from `measured`, as
+    segment dicts (pusher, twist, duration_s) for plan_nlp's warm_start: each push's twist re-aimed from
+    where the previous one ended to its end state (the last one to `goal` when `goal_last`), over its
+    planned duration. None when no segment moves the pad."""
+    active = [s for s in segments if not still(s)]
+    state, warm = np.asarray(measured, float), []
+    for number, segment in enumerate(active, 1):
+        target = np.asarray(goal, float) if goal_last and number == len(active) else segment.end_state
+        warm.append({"pusher": int(segment.pusher), "twist": ((target - state) / segment.duration_s).tolist(),
+                     "duration_s": float(segment.duration_s)})
+        state = target
+    return warm or None
+
+
+def plan_remainder(model: Scenario, measured, goal, steps: int, settings: Replanning, warm=None):
+    """(new segments or None, planning time s, planned distance, outcome): a re-plan from `measured`,
+    warm-started from `warm` (segment dicts, `reaimed`; None: plan_nlp's own initial guess) when
+    settings.warm_start. As experiments.simulation.plan_pair: with `force_margin`, then half of it,
+    then none, while the plan does not reach the goal and the budget lasts; the best plan is judged."""
     from drake_prepush.nlp import plan_nlp
     from drake_prepush.plan import executable_plan
 
@@ -128,7 +149,7 @@ def plan_remainder(model: Scenario, measured, goal, steps: int, settings: Replan
             break
         try:
             plan, _ = plan_nlp(model, np.asarray(measured, float), np.asarray(goal, float), steps=int(steps),
-                               **_plan_kwargs(settings, margin, left))
+                               **_plan_kwargs(settings, margin, left, warm))
         except PrepushError as error:
             failure = f"planner failed: {str(error).splitlines()[0]}"
             continue
@@ -231,11 +252,12 @@ def replan(executor, goal, pending: list, trigger: str, on_pusher: int, stopped=
     names = [p.name for p in executor.model.pushers]
     executor.phase = f"replan {len(executor.replans) + 1} ({trigger})"
     executor._record()                  # a log row at the re-plan (the simulated clock waits for it)
-    segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps, settings)
+    remainder = ([stopped] if stopped else []) + pending
+    warm = reaimed(start, goal, remainder, executor.config.last_target == "goal")
+    segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps, settings, warm)
     kept = predicted = None
     if segments is not None:
-        accepted, kept, predicted = judge(executor, measured, goal, ([stopped] if stopped else []) + pending,
-                                          segments, on_pusher)
+        accepted, kept, predicted = judge(executor, measured, goal, remainder, segments, on_pusher)
         if not accepted:
             segments, outcome = None, "kept: the remaining plan is predicted as good or better"
     executor.replans.append(ReplanRecord(

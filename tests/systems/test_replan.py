@@ -107,6 +107,26 @@ def test_a_remainder_is_replanned_to_the_goal_or_refused_over_budget():
     assert refused[0] is None and refused[3].startswith("over budget")
 
 
+def test_a_replan_is_warm_started_from_the_remainder_as_the_executor_runs_it():
+    scenario = load_scenario("sim_square")
+    plan = executable_plan(handmade_plan(scenario, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02),
+                                                                      ("left_wall", 0.004, 0.5, 0.2, 0.0)]))
+    measured = plan.segments[0].start_state + [0.0005, -0.0008, 0.003]
+    warm = replan.reaimed(measured, plan.goal, plan.segments)
+    # Re-aimed: the first push from the measured pose to its end state, the last one to the goal.
+    assert [w["pusher"] for w in warm] == [s.pusher for s in plan.segments]
+    ends = measured + np.cumsum([np.array(w["twist"]) * w["duration_s"] for w in warm], axis=0)
+    assert np.allclose(ends, [plan.segments[0].end_state, plan.goal])
+    assert replan.reaimed(measured, plan.goal, []) is None
+    # Warm-started, the re-plan keeps the remainder's sequence; from plan_nlp's own guess it takes another
+    # here (right_wall first), so the warm start is what keeps it.
+    segments, _, distance, outcome = replan.plan_remainder(scenario, measured, plan.goal, 2, Replanning(), warm)
+    assert outcome == "accepted" and [s.pusher for s in segments] == [s.pusher for s in plan.segments]
+    from dataclasses import replace
+    cold = replan.plan_remainder(scenario, measured, plan.goal, 2, replace(Replanning(), warm_start=False), warm)
+    assert cold[3] == "accepted" and [s.pusher for s in cold[0]] != [s.pusher for s in plan.segments]
+
+
 @pytest.mark.slow
 def test_replan_mode_on_a_slippery_world_records_its_replans(square):
     """A two-segment plan on the floor, executed where the pushers' friction is 30 % lower."""
