@@ -98,7 +98,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--kinds", type=_names,
                         help="robustness: perturbation kinds, comma-separated (friction, finger, force, mass, com, "
                              "pad, all)")
-    parser.add_argument("--modes", type=_names, help="robustness: execution modes open, closed, replan, comma-separated")
+    parser.add_argument("--modes", type=_names,
+                        help="robustness: execution modes open, closed, replan, comma-separated")
 
 
 # --option -> the keyword of run_NAME it sets

@@ -128,20 +128,33 @@ def test_a_replan_is_warm_started_from_the_remainder_as_the_executor_runs_it():
 
 
 @pytest.mark.slow
-def test_replan_mode_on_a_slippery_world_records_its_replans(square):
-    """A two-segment plan on the floor, executed where the pushers' friction is 30 % lower."""
-    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0],
-                                         [("floor", 0.006, 0.5, 0.3, 0.02), ("floor", 0.006, 0.5, -0.3, 0.0)]))
+def test_replan_mode_on_a_slippery_world_replaces_a_remainder_that_cannot_reach(square):
+    """Two floor pushes executed where the pushers' friction is 30 % lower, towards a goal 2 mm above
+    where the first ends: the second floor push cannot reach it (the floor only pushes the pad down),
+    a one-push re-plan on the ceiling can, so it replaces the remainder. (No finish on another pusher:
+    the re-plan is what is tested, and the finish's transfer would double the run's cost.)"""
+    from drake_prepush.plan import make_plan
+    from drake_prepush.systems.correction import Corrections
+
+    hand = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02), ("floor", 0.004, 0.5, -0.3, 0.0)])
+    goal = np.array(hand["segments"][0]["end_state"]) + [0.0, 0.002, 0.0]
+    plan = executable_plan(make_plan(square, hand["start"], goal, method="handmade", solver="none", status="handmade",
+                                     solve_time_s=0.0, pushers=[s["pusher"] for s in hand["segments"]],
+                                     twists=[s["twist"] for s in hand["segments"]],
+                                     durations=[s["duration_s"] for s in hand["segments"]]))
     world = WorldPerturbation(friction=0.7).perturbed(square)
-    executor = Executor(build_station(world), ExecutionConfig(mode="replan"), model=square)
-    result = executor.run(plan)
+    config = ExecutionConfig(mode="replan", corrections=Corrections(finish_elsewhere=False))
+    result = Executor(build_station(world), config, model=square).run(plan)
     assert result.failure is None and result.success["6e-03"]
-    assert result.replans and result.replans[0].trigger in ("segment end", "tube")
-    assert all(r.outcome for r in result.replans)
+    record = result.replans[0]
+    assert record.trigger == "segment end" and record.outcome == "accepted"
+    assert record.before == ["floor"] and record.after == ["ceiling"]
+    assert record.predicted_kept["distance"] > square.problem.epsilon >= record.predicted_new["distance"]
+    assert [s.pusher for s in result.segments] == ["floor", "ceiling"]
     assert result.planning_time_s == pytest.approx(sum(r.planning_time_s for r in result.replans))
     # The run log has a row at each re-plan, labelled with it.
     assert sum(str(row[1]).startswith("replan") for row in result.log) == len(result.replans)
-    assert result.to_dict()["replans"][0]["measured"] == pytest.approx(result.replans[0].measured)
+    assert result.to_dict()["replans"][0]["measured"] == pytest.approx(record.measured)
 
 
 @pytest.mark.slow
