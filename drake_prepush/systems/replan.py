@@ -19,12 +19,14 @@ the goal), within `budget_s`. A plan that reaches the goal (within epsilon, by t
 inside the budget is then judged against keeping the remaining plan (`judge`): both are predicted
 the same way, by the planner's model, as the executor would run them from the measured pose
 (`predict`: each push commanded straight to its segment's end state, the last to the goal, moving
-the pad by its in-cone part), and the new plan replaces the remainder only when its prediction is
-better (`Prediction.key`: reaching the goal, then the smallest edge force fraction of its pushes up
-to `force_margin`, then fewer pusher switches, then the distance); a tie keeps the remainder.
-(Accepting every plan that reaches the goal replaced remainders whose re-aimed pushes were well inside
-their cones by plans whose last push, aimed at the goal rather than at the plan's own end, leaves its
-cone, or that move the last push to another pusher: a transfer, where the held object creeps.)
+the pad by its in-cone part), and the new plan replaces the remainder unless the remainder's
+prediction is better (`Prediction.key`: reaching the goal, then the smallest edge force fraction of
+its pushes up to `force_margin`, then fewer pusher switches, then the distance when missing). So a
+plan whose last push, aimed at the goal rather than at its own end, leaves its cone, or that adds a
+switch (a transfer, where the held object creeps), does not replace a remainder without those
+faults. A tie takes the new plan: on 20 friction runs (4 objects x 5 pairs) keeping the remainder on
+ties left re-planning where the corrections end (9 of 40 re-plans accepted), and accepting them
+ended nearer the goal in 11 of the 12 runs where the two rules differed (by 1e-6 to 2.4e-4).
 Otherwise the executor keeps the remaining plan and today's corrections (closed mode), and after a
 tube re-plan that is not accepted it corrects the stopped push towards its end state. Every re-plan
 is recorded (ExecutionResult.replans: simulated time, trigger, measured pose, the sequence before and
@@ -182,9 +184,11 @@ class Prediction:
     def key(self, epsilon: float, enough_margin: float) -> tuple:
         """Smaller is better: reaching the goal (within epsilon) first, then the force margin up to
         `enough_margin` (a push that far inside its cone survives the friction mismatch it is planned
-        for), then fewer switches (each a transfer, where the held object creeps), then the distance."""
+        for), then fewer switches (each a transfer, where the held object creeps), then, when the goal
+        is missed, the distance (within epsilon the last push's corrections decide, not the prediction)."""
         margin = round(min(self.margin, enough_margin) / MARGIN_STEP) if self.margin > -np.inf else -np.inf
-        return (self.distance > epsilon, -margin, self.switches, self.distance)
+        missed = self.distance > epsilon
+        return (missed, -margin, self.switches, self.distance if missed else 0.0)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -226,14 +230,16 @@ def active_count(segments) -> int:
 
 def judge(executor, measured, goal, kept: list, new, on_pusher: int) -> tuple[bool, Prediction, Prediction]:
     """(accept the new segments, prediction of keeping `kept`, of the new ones): the new plan replaces
-    the remainder only when the planner's model predicts it does better (Prediction.key), both judged
-    from the measured pose as the executor would run them; a tie keeps the remainder."""
+    the remainder unless the planner's model predicts the remainder does better (Prediction.key), both
+    judged from the measured pose as the executor would run them. A tie takes the new plan, planned
+    from where the object is (keeping the remainder on ties made re-planning no better than the
+    corrections: module docstring)."""
     model, config = executor.model, executor.config
     goal_last = config.last_target == "goal"
     keep = predict(model, measured, goal, kept, on_pusher, goal_last, config.corrections.cone)
     fresh = predict(model, measured, goal, new, on_pusher, goal_last, config.corrections.cone)
     keys = [p.key(model.problem.epsilon, config.replanning.force_margin) for p in (fresh, keep)]
-    return keys[0] < keys[1], keep, fresh
+    return keys[0] <= keys[1], keep, fresh
 
 
 def replan(executor, goal, pending: list, trigger: str, on_pusher: int, stopped=None,

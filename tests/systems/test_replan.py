@@ -159,9 +159,9 @@ def test_replan_mode_on_a_slippery_world_replaces_a_remainder_that_cannot_reach(
 
 @pytest.mark.slow
 def test_a_push_that_leaves_the_tube_stops_and_the_remainder_is_replanned(square):
-    """A tube far narrower than the arm's tracking error: the push stops at once and is re-planned; a
-    one-push re-plan to the same target is predicted no better than finishing the stopped push, so
-    that is kept and corrected towards its target as in closed mode."""
+    """A tube far narrower than the arm's tracking error: the push stops at once and is re-planned (a
+    one-push plan to the same target ties with finishing the stopped push, so it is taken), up to
+    max_replans; past it, a stopped push is corrected towards its target as in closed mode."""
     from dataclasses import replace
 
     plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02)]))
@@ -169,12 +169,14 @@ def test_a_push_that_leaves_the_tube_stops_and_the_remainder_is_replanned(square
     result = Executor(build_station(square), config).run(plan)
     assert result.failure is None
     assert [r.trigger for r in result.replans] == ["tube"]
-    record, (first,) = result.replans[0], result.segments
-    assert first.stopped and first.corrections_used > 0          # stopped, then corrected towards its target
-    assert record.outcome.startswith("kept") and not record.after
+    record, (first, *rest) = result.replans[0], result.segments
+    assert first.stopped and first.corrections_used == 0         # stopped, then re-planned at once
+    assert record.outcome == "accepted" and record.after == ["floor"]
     kept, new = (replan.Prediction(**p) for p in (record.predicted_kept, record.predicted_new))
     epsilon, margin = square.problem.epsilon, config.replanning.force_margin
-    assert not new.key(epsilon, margin) < kept.key(epsilon, margin)
+    assert new.key(epsilon, margin) <= kept.key(epsilon, margin)
+    # Past max_replans a stopped push falls back to the corrections towards its target.
+    assert rest and rest[-1].stopped and rest[-1].corrections_used > 0
     assert result.goal_distance < 6e-3
 
 def _segment(scenario, pusher, start, end, duration_s=0.5):
@@ -203,18 +205,19 @@ def test_a_replan_replaces_the_remainder_only_when_predicted_to_do_better():
               _segment(scenario, "floor", short + [0, 0.001, 0], goal)]
     accepted, _, new = replan.judge(executor, short, goal, remainder, detour, floor)
     assert not accepted and new.switches == 2 and new.distance == pytest.approx(0.0, abs=1e-12)
-    # The same push cut in two: a tie, which keeps the remainder.
+    # The same push cut in two: a tie, which takes the new plan (planned from where the object is).
     middle = goal + [0, 0.0015, 0]
     halves = [_segment(scenario, "floor", short, middle), _segment(scenario, "floor", middle, goal)]
-    assert not replan.judge(executor, short, goal, remainder, halves, floor)[0]
+    assert replan.judge(executor, short, goal, remainder, halves, floor)[0]
     # Past the goal: the floor cannot pull the pad back up, the ceiling can.
     past = goal - [0, 0.004, 0]
     accepted, kept, new = replan.judge(executor, past, goal, remainder, [_segment(scenario, "ceiling", past, goal)],
                                        floor)
     assert kept.margin == -np.inf and kept.distance > scenario.problem.epsilon
     assert accepted and new.distance == pytest.approx(0.0, abs=1e-12) and new.switches == 1
-    # Judged by the goal distance only when neither reaches: the smaller miss wins.
+    # Judged by the goal distance only when it misses: the smaller miss wins; within epsilon, a tie.
     assert replan.Prediction(1e-3, 0.2, 0).key(5e-4, 0.1) < replan.Prediction(2e-3, 0.2, 0).key(5e-4, 0.1)
+    assert replan.Prediction(1e-4, 0.2, 0).key(5e-4, 0.1) == replan.Prediction(0.0, 0.2, 0).key(5e-4, 0.1)
     # Force margins count up to the re-plans' own margin, in steps of MARGIN_STEP.
     assert replan.Prediction(0.0, 0.2, 1).key(5e-4, 0.1) > replan.Prediction(0.0, 0.11, 0).key(5e-4, 0.1)
     assert replan.Prediction(0.0, 0.05, 0).key(5e-4, 0.1) > replan.Prediction(0.0, 0.1, 1).key(5e-4, 0.1)
