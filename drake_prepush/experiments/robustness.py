@@ -32,7 +32,7 @@ LABELS = {**common.OBJECT_LABELS, "sim_c_shape": "C (non-convex)"}
 MODE_LABELS = {"open": "open loop", "closed": "corrections", "replan": "re-planning"}
 COLUMNS = ("object", "kind", "pair", "mode", "perturbation", "start", "goal", "planned_reached",
            "planned_distance", "segments", "sim_goal_distance", "failure", "replans", "replans_accepted",
-           "planning_time_s", "sim_time_s", "wall_time_s", "plan_error")
+           "replans_warm", "planning_time_s", "sim_time_s", "wall_time_s", "plan_error")
 
 
 def task_key(task: dict) -> str:
@@ -66,7 +66,7 @@ def robustness_task(task: dict) -> dict:
     perturbation = WorldPerturbation(**{k: tuple(v) if k == "com" else v for k, v in task["perturbation"].items()})
     row = {key: task[key] for key in ("object", "kind", "pair", "mode", "start", "goal")}
     row.update(perturbation=perturbation.label(), planned_reached=False, planned_distance="", segments="",
-               sim_goal_distance="", failure="", replans=0, replans_accepted=0, planning_time_s=0.0,
+               sim_goal_distance="", failure="", replans=0, replans_accepted=0, replans_warm=0, planning_time_s=0.0,
                sim_time_s="", wall_time_s="", plan_error="")
     try:
         plan = _plan(task, model)
@@ -80,6 +80,7 @@ def robustness_task(task: dict) -> dict:
     result = _execute(plan, perturbation.perturbed(model), model, task["mode"])
     row.update(sim_goal_distance=result.goal_distance, failure=result.failure or "", replans=len(result.replans),
                replans_accepted=sum(r.outcome == "accepted" for r in result.replans),
+               replans_warm=sum(r.outcome == "accepted" and r.warm_start for r in result.replans),
                planning_time_s=result.planning_time_s, sim_time_s=result.sim_time_s,
                wall_time_s=result.wall_time_s)
     return row
@@ -173,18 +174,24 @@ def report(out_dir, settings: dict, workers: int = 2) -> tuple:
             d = final_distances([r for r in rows if r["kind"] == kind and r["mode"] == mode])
             if d.size:
                 parts.append(f"{MODE_LABELS[mode]} {int((d <= THRESHOLDS[0]).sum())}/{d.size}")
-        summary.append(f"{kind}, all objects, success at 5e-4: " + ", ".join(parts) + ".")
+        replanned = [r for r in rows if r["kind"] == kind and r["mode"] == "replan"]
+        counts = [int(np.nansum(common.numbers(replanned, key))) for key in ("replans", "replans_accepted",
+                                                                          "replans_warm")]
+        summary.append(f"{kind}, all objects, success at 5e-4: " + ", ".join(parts) + "."
+                       + (f" Re-plans: {counts[0]}, {counts[1]} accepted ({counts[2]} of them warm-started)."
+                          if replanned else ""))
     budget = Replanning()
     ranges = ", ".join(f"{name} x[{1 - w:g}, {1 + w:g}]" for name, w in RANGES.items())
     notes = [f"Perturbations (seeded, uniform): {ranges}, com offset up to {COM_MAX_M * 1e3:g} mm; 'all': every one "
              "at once. The planner and the executor's corrections and re-plans use the nominal scenario.",
              f"Re-planning: plan_nlp from the measured pose (restarts 0, force margin {budget.force_margin:g}, then "
              f"half, then 0), after each push and when the pose leaves a {budget.tube_m * 1e3:g} mm tube around "
-             f"the push; a plan that reaches the goal within {budget.budget_s:g} s replaces the remaining plan only "
-             "when the planner's model predicts it does better from the measured pose (reaching the goal, then "
-             f"the pushes' force margin up to {budget.force_margin:g}, then fewer switches; "
-             "systems.replan.judge), else the remaining plan goes on with corrections; at most "
-             f"{budget.max_replans} per run.",
+             f"the push; a plan that reaches the goal within {budget.budget_s:g} s replaces the remaining plan "
+             "unless the planner's model predicts the remaining plan does better from the measured pose "
+             f"(reaching the goal, then the pushes' force margin up to {budget.force_margin:g}, then fewer "
+             "switches: systems.replan.judge); planned from plan_nlp's own guess, then, when that plan is not "
+             "accepted, warm-started from the remaining plan; else the remaining plan goes on with corrections; "
+             f"at most {budget.max_replans} per run.",
              f"Planning time: wall time on the shared machine, {workers} simulation(s) at a time."]
     return header, table, summary, notes, plot(csv_path)
 

@@ -34,12 +34,17 @@ after, planning time, outcome, both predictions). The simulated clock stands sti
 runs: planning time is wall time, reported apart from the simulated time
 (ExecutionResult.planning_time_s).
 
-A re-plan is warm-started from the remaining plan (plan_nlp's warm_start, `Replanning.warm_start`):
-its segments as the executor would run them from the planning start (`reaimed`: each twist re-aimed at
-its segment's end state, the last at the goal), resampled by plan_nlp onto the re-plan's segments, so
-its relaxed solve starts there and that sequence is polished first; the finish, with no remaining
-plan, starts from plan_nlp's own guess. What is left of the budget is passed to plan_nlp (`budget_s`,
-checked between its solves), and a plan that still took longer than the budget is discarded.
+Each re-plan is first planned from plan_nlp's own initial guess; when that plan misses the goal, runs
+over the budget or is kept out by `judge`, it is planned again warm-started from the remaining plan
+(plan_nlp's warm_start, `Replanning.warm_start`; the finish has no remainder): the remainder as the
+executor would run it from the planning start (`reaimed`: each twist re-aimed at its segment's end
+state, the last at the goal), resampled by plan_nlp onto the re-plan's segments, its sequence
+polished first. Warm-started first, a re-plan mostly gave the remainder back: on 12 friction runs
+(4 objects x 3 pairs) every re-plan was accepted, 7 runs ended within 2 % of the corrections' final
+distance (median 2.35e-4, corrections 2.29e-4), while from plan_nlp's own guess the same runs ended
+at a median of 1.85e-4 (0.38 s median planning per run, 0.21 s warm-started). What is left of the
+budget is passed to plan_nlp (`budget_s`, checked between its solves), and a plan that still took
+longer than the budget is discarded.
 """
 
 from __future__ import annotations
@@ -64,7 +69,8 @@ class Replanning:
     finish_steps: int = 2               # segments planned after the last one when the goal is missed
     force_margin: float = 0.1           # Options.force_margin of the re-plans (experiments.simulation's)
     restarts: int = 0
-    warm_start: bool = True             # plan_nlp warm-started from the remaining plan (re-aimed, `reaimed`)
+    warm_start: bool = True             # when the re-plan from plan_nlp's own guess is not accepted, plan again
+                                        # warm-started from the remaining plan (`reaimed`, `_best_plan`)
 
 
 @dataclass
@@ -80,7 +86,8 @@ class ReplanRecord:
     planned_distance: float             # the new plan's goal distance (nan when none)
     outcome: str                        # "accepted", or why the remaining plan was kept
     predicted_kept: dict | None = None  # Prediction of keeping the remaining plan (when a new plan was judged)
-    predicted_new: dict | None = None   # Prediction of the new plan
+    predicted_new: dict | None = None   # Prediction of the (last judged) new plan
+    warm_start: bool = False            # the accepted plan is the one warm-started from the remainder
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -242,13 +249,47 @@ def judge(executor, measured, goal, kept: list, new, on_pusher: int) -> tuple[bo
     return keys[0] <= keys[1], keep, fresh
 
 
+def _best_plan(executor, start, measured, goal, steps: int, remainder: list, on_pusher: int) -> dict:
+    """The re-plan from plan_nlp's own initial guess and, when that one misses the goal, runs over the
+    budget or is kept out by `judge`, the re-plan warm-started from the remainder (`reaimed`), within
+    what is left of the budget: the first that `judge` accepts. A dict of ReplanRecord's fields."""
+    from dataclasses import replace
+
+    settings = executor.config.replanning
+    warm = reaimed(start, goal, remainder, executor.config.last_target == "goal")
+    sources = [None] + ([warm] if settings.warm_start and warm else [])
+    found = {"segments": None, "planning_time_s": 0.0, "planned_distance": float("nan"), "warm_start": False,
+             "predicted_kept": None, "predicted_new": None}
+    outcomes = []
+    for source in sources:
+        left = settings.budget_s - found["planning_time_s"]
+        if left <= 0:
+            break
+        segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps,
+                                                            replace(settings, budget_s=left), source)
+        found["planning_time_s"] += spent
+        if not np.isnan(distance):
+            found["planned_distance"] = distance
+        if segments is not None:
+            accepted, kept, predicted = judge(executor, measured, goal, remainder, segments, on_pusher)
+            found.update(predicted_kept=kept.to_dict(), predicted_new=predicted.to_dict())
+            if accepted:
+                found.update(segments=segments, warm_start=source is not None)
+                outcomes = ["accepted"]
+                break
+            outcome = "kept: the remaining plan is predicted to do better"
+        outcomes.append(outcome if source is None else f"warm-started: {outcome}")
+    found["outcome"] = "; ".join(outcomes)
+    return found
+
+
 def replan(executor, goal, pending: list, trigger: str, on_pusher: int, stopped=None,
            extra_steps: int = 0) -> tuple[list, bool]:
-    """(segments to execute next, accepted): re-plans the remainder from the executor's measured pose;
-    the new plan's segments when `judge` prefers them to keeping `pending` (after the `stopped` push,
-    to be corrected towards its target), else `pending` unchanged. Recorded in executor.replans.
-    `extra_steps`: segments planned beyond `pending` (the stopped push, or the finish); `on_pusher`:
-    the pusher whose face the object is on."""
+    """(segments to execute next, accepted): re-plans the remainder from the executor's measured pose
+    (`_best_plan`); the new plan's segments when `judge` prefers them to keeping `pending` (after the
+    `stopped` push, to be corrected towards its target), else `pending` unchanged. Recorded in
+    executor.replans. `extra_steps`: segments planned beyond `pending` (the stopped push, or the
+    finish); `on_pusher`: the pusher whose face the object is on."""
     settings = executor.config.replanning
     steps = active_count(pending) + extra_steps
     if len(executor.replans) >= settings.max_replans or steps < 1:
@@ -258,21 +299,12 @@ def replan(executor, goal, pending: list, trigger: str, on_pusher: int, stopped=
     names = [p.name for p in executor.model.pushers]
     executor.phase = f"replan {len(executor.replans) + 1} ({trigger})"
     executor._record()                  # a log row at the re-plan (the simulated clock waits for it)
-    remainder = ([stopped] if stopped else []) + pending
-    warm = reaimed(start, goal, remainder, executor.config.last_target == "goal")
-    segments, spent, distance, outcome = plan_remainder(executor.model, start, goal, steps, settings, warm)
-    kept = predicted = None
-    if segments is not None:
-        accepted, kept, predicted = judge(executor, measured, goal, remainder, segments, on_pusher)
-        if not accepted:
-            segments, outcome = None, "kept: the remaining plan is predicted as good or better"
+    found = _best_plan(executor, start, measured, goal, steps, ([stopped] if stopped else []) + pending, on_pusher)
+    segments = found.pop("segments")
     executor.replans.append(ReplanRecord(
         sim_time_s=round(executor.context.get_time(), 6), trigger=trigger, measured=measured.tolist(),
-        start=start.tolist(),
-        before=[names[s.pusher] for s in pending if not still(s)],
-        after=[names[s.pusher] for s in segments if not still(s)] if segments else [],
-        steps=steps, planning_time_s=spent, planned_distance=distance, outcome=outcome,
-        predicted_kept=kept.to_dict() if kept else None, predicted_new=predicted.to_dict() if predicted else None))
+        start=start.tolist(), before=[names[s.pusher] for s in pending if not still(s)],
+        after=[names[s.pusher] for s in segments if not still(s)] if segments else [], steps=steps, **found))
     return (list(segments), True) if segments is not None else (pending, False)
 
 

@@ -221,3 +221,37 @@ def test_a_replan_replaces_the_remainder_only_when_predicted_to_do_better():
     # Force margins count up to the re-plans' own margin, in steps of MARGIN_STEP.
     assert replan.Prediction(0.0, 0.2, 1).key(5e-4, 0.1) > replan.Prediction(0.0, 0.11, 0).key(5e-4, 0.1)
     assert replan.Prediction(0.0, 0.05, 0).key(5e-4, 0.1) > replan.Prediction(0.0, 0.1, 1).key(5e-4, 0.1)
+
+
+def test_a_replan_falls_back_to_the_warm_start_when_its_own_guess_fails(monkeypatch):
+    """The order of _best_plan's two plans, with plan_remainder replaced by a stand-in: plan_nlp's own
+    guess first; warm-started from the remainder when that one is not accepted, within the budget left."""
+    from types import SimpleNamespace
+
+    scenario = load_scenario("sim_square")
+    executor = SimpleNamespace(model=scenario, config=ExecutionConfig(mode="replan"))
+    goal, floor = np.array([0.01, 0.0, 0.0]), scenario.pusher_index("floor")
+    short = goal + [0, 0.003, 0]
+    remainder = [_segment(scenario, "floor", goal + [0, 0.006, 0], goal)]
+    calls = []
+
+    def stand_in(model, start, goal_, steps, settings, warm):
+        calls.append((warm, settings.budget_s))
+        if warm is None:
+            return None, 0.5, 2e-3, "does not reach the goal (planned d = 2.0e-03)"
+        return [_segment(scenario, "floor", start, goal_)], 0.25, 1e-5, "accepted"
+
+    monkeypatch.setattr(replan, "plan_remainder", stand_in)
+    found = replan._best_plan(executor, short, short, goal, 1, remainder, floor)
+    assert [warm is None for warm, _ in calls] == [True, False]
+    assert calls[1][0] == replan.reaimed(short, goal, remainder)
+    assert calls[1][1] == pytest.approx(Replanning().budget_s - 0.5)       # what the first left
+    assert found["warm_start"] and found["outcome"] == "accepted" and found["segments"]
+    assert found["planning_time_s"] == pytest.approx(0.75) and found["planned_distance"] == 1e-5
+    # Accepted at once, plan_nlp's own guess is the only plan.
+    calls.clear()
+    monkeypatch.setattr(replan, "plan_remainder", lambda *a: (calls.append(a[-1]) or
+                                                            ([_segment(scenario, "floor", short, goal)], 0.1, 0.0,
+                                                             "accepted")))
+    found = replan._best_plan(executor, short, short, goal, 1, remainder, floor)
+    assert calls == [None] and not found["warm_start"] and found["outcome"] == "accepted"
