@@ -241,8 +241,8 @@ def tasks_for(settings: dict, seed: int) -> list:
 def run_robustness(out_dir, quick: bool = False, workers: int = 2, seed: int = 0, *, objects=None,
                    pairs_per_object: int | None = None, kinds=None, modes=None, backend: str = "auto",
                    address: str | None = None, resume: bool = False) -> common.ExperimentResult:
+    settings = settings_for(quick, objects, pairs_per_object, kinds, modes)     # bad settings: no folder made
     run = common.start_run(NAME, out_dir, quick, workers, seed, backend, address, resume)
-    settings = settings_for(quick, objects, pairs_per_object, kinds, modes)
     run.campaign(robustness_task, tasks_for(settings, seed), key=task_key, settings=settings, columns=COLUMNS,
                  preload=("drake_prepush.nlp.relax", "drake_prepush.systems.execute", "drake_prepush.plan"))
     return run.finish(report, settings)
