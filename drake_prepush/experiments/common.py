@@ -230,9 +230,12 @@ def parse_markdown_table(text: str) -> tuple[list, list]:
     return table[0], table[2:]
 
 
+COMMAND_OPTIONS = ""   # the experiment's own options (" --kinds friction --pairs 10"), set by `prepush experiment`
+
+
 def command_line(name: str, quick: bool, out_dir: Path, workers: int, seed: int, backend: str = "auto",
                  address: str | None = None, resume: bool = False) -> str:
-    return (f"prepush experiment {name}" + (" --quick" if quick else "") + f" --out {out_dir}"
+    return (f"prepush experiment {name}" + (" --quick" if quick else "") + COMMAND_OPTIONS + f" --out {out_dir}"
             + f" --workers {workers}" + (f" --seed {seed}" if seed else "")
             + (f" --backend {backend}" if backend != "auto" else "") + (f" --address {address}" if address else "")
             + (" --resume" if resume else ""))

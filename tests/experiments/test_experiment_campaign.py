@@ -183,3 +183,13 @@ def test_failed_tasks_are_reported_left_out_and_run_again_on_resume(monkeypatch,
     # The three finished tasks were kept as they were.
     kept = [r for r in rows_again if (r["mu"], r["lambda_kl"]) != ("1.0", "0.0")]
     assert kept == [{k: v for k, v in r.items() if k != "error"} for r in rows if r["error"] == ""]
+
+
+def test_an_experiments_own_options_are_named_in_its_command_line(monkeypatch):
+    from drake_prepush.commands.experiment import option_text
+
+    text = option_text({"kinds": ["friction", "all"], "pairs_per_object": 10})
+    assert text == " --kinds friction,all --pairs 10"
+    monkeypatch.setattr(common, "COMMAND_OPTIONS", text)
+    assert common.command_line("robustness", False, Path("rob"), 2, 0, resume=True) == (
+        "prepush experiment robustness --kinds friction,all --pairs 10 --out rob --workers 2 --resume")

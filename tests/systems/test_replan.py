@@ -107,37 +107,151 @@ def test_a_remainder_is_replanned_to_the_goal_or_refused_over_budget():
     assert refused[0] is None and refused[3].startswith("over budget")
 
 
+def test_a_replan_is_warm_started_from_the_remainder_as_the_executor_runs_it():
+    scenario = load_scenario("sim_square")
+    plan = executable_plan(handmade_plan(scenario, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02),
+                                                                      ("left_wall", 0.004, 0.5, 0.2, 0.0)]))
+    measured = plan.segments[0].start_state + [0.0005, -0.0008, 0.003]
+    warm = replan.reaimed(measured, plan.goal, plan.segments)
+    # Re-aimed: the first push from the measured pose to its end state, the last one to the goal.
+    assert [w["pusher"] for w in warm] == [s.pusher for s in plan.segments]
+    ends = measured + np.cumsum([np.array(w["twist"]) * w["duration_s"] for w in warm], axis=0)
+    assert np.allclose(ends, [plan.segments[0].end_state, plan.goal])
+    assert replan.reaimed(measured, plan.goal, []) is None
+    # Warm-started, the re-plan keeps the remainder's sequence; from plan_nlp's own guess it takes another
+    # here (right_wall first), so the warm start is what keeps it.
+    segments, _, distance, outcome = replan.plan_remainder(scenario, measured, plan.goal, 2, Replanning(), warm)
+    assert outcome == "accepted" and [s.pusher for s in segments] == [s.pusher for s in plan.segments]
+    from dataclasses import replace
+    cold = replan.plan_remainder(scenario, measured, plan.goal, 2, replace(Replanning(), warm_start=False), warm)
+    assert cold[3] == "accepted" and [s.pusher for s in cold[0]] != [s.pusher for s in plan.segments]
+
+
 @pytest.mark.slow
-def test_replan_mode_on_a_slippery_world_records_its_replans(square):
-    """A two-segment plan on the floor, executed where the pushers' friction is 30 % lower."""
-    plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0],
-                                         [("floor", 0.006, 0.5, 0.3, 0.02), ("floor", 0.006, 0.5, -0.3, 0.0)]))
+def test_replan_mode_on_a_slippery_world_replaces_a_remainder_that_cannot_reach(square):
+    """Two floor pushes executed where the pushers' friction is 30 % lower, towards a goal 2 mm above
+    where the first ends: the second floor push cannot reach it (the floor only pushes the pad down),
+    a one-push re-plan on the ceiling can, so it replaces the remainder. (No finish on another pusher:
+    the re-plan is what is tested, and the finish's transfer would double the run's cost.)"""
+    from drake_prepush.plan import make_plan
+    from drake_prepush.systems.correction import Corrections
+
+    hand = handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02), ("floor", 0.004, 0.5, -0.3, 0.0)])
+    goal = np.array(hand["segments"][0]["end_state"]) + [0.0, 0.002, 0.0]
+    plan = executable_plan(make_plan(square, hand["start"], goal, method="handmade", solver="none", status="handmade",
+                                     solve_time_s=0.0, pushers=[s["pusher"] for s in hand["segments"]],
+                                     twists=[s["twist"] for s in hand["segments"]],
+                                     durations=[s["duration_s"] for s in hand["segments"]]))
     world = WorldPerturbation(friction=0.7).perturbed(square)
-    executor = Executor(build_station(world), ExecutionConfig(mode="replan"), model=square)
-    result = executor.run(plan)
+    config = ExecutionConfig(mode="replan", corrections=Corrections(finish_elsewhere=False))
+    result = Executor(build_station(world), config, model=square).run(plan)
     assert result.failure is None and result.success["6e-03"]
-    assert result.replans and result.replans[0].trigger in ("segment end", "tube")
-    assert all(r.outcome for r in result.replans)
+    record = result.replans[0]
+    assert record.trigger == "segment end" and record.outcome == "accepted"
+    assert record.before == ["floor"] and record.after == ["ceiling"]
+    assert record.predicted_kept["distance"] > square.problem.epsilon >= record.predicted_new["distance"]
+    assert [s.pusher for s in result.segments] == ["floor", "ceiling"]
     assert result.planning_time_s == pytest.approx(sum(r.planning_time_s for r in result.replans))
     # The run log has a row at each re-plan, labelled with it.
     assert sum(str(row[1]).startswith("replan") for row in result.log) == len(result.replans)
-    assert result.to_dict()["replans"][0]["measured"] == pytest.approx(result.replans[0].measured)
+    assert result.to_dict()["replans"][0]["measured"] == pytest.approx(record.measured)
 
 
 @pytest.mark.slow
 def test_a_push_that_leaves_the_tube_stops_and_the_remainder_is_replanned(square):
-    """A tube far narrower than the arm's tracking error: the push stops at once, and is re-planned
-    (up to max_replans) or, past it, corrected towards its target as in closed mode."""
+    """A tube far narrower than the arm's tracking error: the push stops at once and is re-planned (a
+    one-push plan to the same target ties with finishing the stopped push, so it is taken), up to
+    max_replans; past it, a stopped push is corrected towards its target as in closed mode."""
     from dataclasses import replace
 
     plan = executable_plan(handmade_plan(square, [0.01, 0.0, 0.0], [("floor", 0.006, 0.5, 0.3, 0.02)]))
     config = ExecutionConfig(mode="replan", replanning=replace(Replanning(), tube_m=2e-5, max_replans=1))
     result = Executor(build_station(square), config).run(plan)
     assert result.failure is None
-    assert result.replans[0].trigger == "tube" and len(result.replans) == 1
-    first, *rest = result.segments
+    assert [r.trigger for r in result.replans] == ["tube"]
+    record, (first, *rest) = result.replans[0], result.segments
     assert first.stopped and first.corrections_used == 0         # stopped, then re-planned at once
-    assert result.replans[0].outcome == "accepted" and rest and rest[-1].stopped
+    assert record.outcome == "accepted" and record.after == ["floor"]
+    kept, new = (replan.Prediction(**p) for p in (record.predicted_kept, record.predicted_new))
+    epsilon, margin = square.problem.epsilon, config.replanning.force_margin
+    assert new.key(epsilon, margin) <= kept.key(epsilon, margin)
     # Past max_replans a stopped push falls back to the corrections towards its target.
-    assert rest[-1].corrections_used > 0
+    assert rest and rest[-1].stopped and rest[-1].corrections_used > 0
     assert result.goal_distance < 6e-3
+
+def _segment(scenario, pusher, start, end, duration_s=0.5):
+    from drake_prepush.plan.file import PlanSegment
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    return PlanSegment(pusher=scenario.pusher_index(pusher), twist=(end - start) / duration_s, duration_s=duration_s,
+                       start_state=start, end_state=end)
+
+
+def test_a_replan_replaces_the_remainder_only_when_predicted_to_do_better():
+    """No simulation: the rule on hand-made segments by the planner's model (floor pushes the pad
+    down, -z, the ceiling up). The remainder's first push is commanded from the measured pose to its
+    end state, so a measured pose past that state makes it a pull the floor cannot give."""
+    from types import SimpleNamespace
+
+    scenario = load_scenario("sim_square")
+    executor = SimpleNamespace(model=scenario, config=ExecutionConfig(mode="replan"))
+    goal, floor = np.array([0.01, 0.0, 0.0]), scenario.pusher_index("floor")
+    remainder = [_segment(scenario, "floor", goal + [0, 0.006, 0], goal)]
+    # Short of the goal along the floor's push: the remainder reaches it with no switch.
+    short = goal + [0, 0.003, 0]
+    kept = replan.predict(scenario, short, goal, remainder, floor)
+    assert kept.distance == pytest.approx(0.0, abs=1e-12) and kept.switches == 0 and kept.margin > 0.1
+    # A new plan that also reaches it but goes up on the ceiling first: two switches, kept out.
+    detour = [_segment(scenario, "ceiling", short, short + [0, 0.001, 0]),
+              _segment(scenario, "floor", short + [0, 0.001, 0], goal)]
+    accepted, _, new = replan.judge(executor, short, goal, remainder, detour, floor)
+    assert not accepted and new.switches == 2 and new.distance == pytest.approx(0.0, abs=1e-12)
+    # The same push cut in two: a tie, which takes the new plan (planned from where the object is).
+    middle = goal + [0, 0.0015, 0]
+    halves = [_segment(scenario, "floor", short, middle), _segment(scenario, "floor", middle, goal)]
+    assert replan.judge(executor, short, goal, remainder, halves, floor)[0]
+    # Past the goal: the floor cannot pull the pad back up, the ceiling can.
+    past = goal - [0, 0.004, 0]
+    accepted, kept, new = replan.judge(executor, past, goal, remainder, [_segment(scenario, "ceiling", past, goal)],
+                                       floor)
+    assert kept.margin == -np.inf and kept.distance > scenario.problem.epsilon
+    assert accepted and new.distance == pytest.approx(0.0, abs=1e-12) and new.switches == 1
+    # Judged by the goal distance only when it misses: the smaller miss wins; within epsilon, a tie.
+    assert replan.Prediction(1e-3, 0.2, 0).key(5e-4, 0.1) < replan.Prediction(2e-3, 0.2, 0).key(5e-4, 0.1)
+    assert replan.Prediction(1e-4, 0.2, 0).key(5e-4, 0.1) == replan.Prediction(0.0, 0.2, 0).key(5e-4, 0.1)
+    # Force margins count up to the re-plans' own margin, in steps of MARGIN_STEP.
+    assert replan.Prediction(0.0, 0.2, 1).key(5e-4, 0.1) > replan.Prediction(0.0, 0.11, 0).key(5e-4, 0.1)
+    assert replan.Prediction(0.0, 0.05, 0).key(5e-4, 0.1) > replan.Prediction(0.0, 0.1, 1).key(5e-4, 0.1)
+
+
+def test_a_replan_falls_back_to_the_warm_start_when_its_own_guess_fails(monkeypatch):
+    """The order of _best_plan's two plans, with plan_remainder replaced by a stand-in: plan_nlp's own
+    guess first; warm-started from the remainder when that one is not accepted, within the budget left."""
+    from types import SimpleNamespace
+
+    scenario = load_scenario("sim_square")
+    executor = SimpleNamespace(model=scenario, config=ExecutionConfig(mode="replan"))
+    goal, floor = np.array([0.01, 0.0, 0.0]), scenario.pusher_index("floor")
+    short = goal + [0, 0.003, 0]
+    remainder = [_segment(scenario, "floor", goal + [0, 0.006, 0], goal)]
+    calls = []
+
+    def stand_in(model, start, goal_, steps, settings, warm):
+        calls.append((warm, settings.budget_s))
+        if warm is None:
+            return None, 0.5, 2e-3, "does not reach the goal (planned d = 2.0e-03)"
+        return [_segment(scenario, "floor", start, goal_)], 0.25, 1e-5, "accepted"
+
+    monkeypatch.setattr(replan, "plan_remainder", stand_in)
+    found = replan._best_plan(executor, short, short, goal, 1, remainder, floor)
+    assert [warm is None for warm, _ in calls] == [True, False]
+    assert calls[1][0] == replan.reaimed(short, goal, remainder)
+    assert calls[1][1] == pytest.approx(Replanning().budget_s - 0.5)       # what the first left
+    assert found["warm_start"] and found["outcome"] == "accepted" and found["segments"]
+    assert found["planning_time_s"] == pytest.approx(0.75) and found["planned_distance"] == 1e-5
+    # Accepted at once, plan_nlp's own guess is the only plan.
+    calls.clear()
+    monkeypatch.setattr(replan, "plan_remainder", lambda *a: (calls.append(a[-1]) or
+                                                            ([_segment(scenario, "floor", short, goal)], 0.1, 0.0,
+                                                             "accepted")))
+    found = replan._best_plan(executor, short, short, goal, 1, remainder, floor)
+    assert calls == [None] and not found["warm_start"] and found["outcome"] == "accepted"
