@@ -115,17 +115,22 @@ def exact_cone_point(scenario: Scenario, pusher: int, pad_xz, target_scaled,
     return lam, speed * (ray.twist * scale)
 
 
+def set_trajectory_guess(program: Program, solution: dict, start, goal) -> None:
+    """Every variable 0, then the start, the goal, T and the states P_1..P_N of a solution-shaped dict."""
+    prog = program.prog
+    prog.SetInitialGuessForAllVariables(np.zeros(prog.num_vars()))
+    set_guess(prog, program.start, start)
+    set_guess(prog, program.goal, goal)
+    if not isinstance(program.T, float):
+        prog.SetInitialGuess(program.T, solution["T"])
+    if program.options.transcription:
+        set_guess(prog, program.P[1:], solution["P"][1:])
+
+
 def warm_start_polish(polish: Program, relaxed: dict, chosen, start, goal) -> None:
     """Initial guess of the polish from the relaxed solution's chosen pushers."""
     prog, N = polish.prog, polish.num_steps
-    prog.SetInitialGuessForAllVariables(np.zeros(prog.num_vars()))
-    set_guess(prog, polish.start, start)
-    set_guess(prog, polish.goal, goal)
-    if not isinstance(polish.T, float):
-        prog.SetInitialGuess(polish.T, relaxed["T"])
-    states = relaxed["P"]
-    if polish.options.transcription:
-        set_guess(prog, polish.P[1:], states[1:])
+    set_trajectory_guess(polish, relaxed, start, goal)
     for n in range(N):
         m = int(chosen[n])
         twist = relaxed["xi"][n, m]

@@ -26,7 +26,7 @@ import numpy as np
 from drake_prepush import mechanics
 from drake_prepush.errors import InputError
 from drake_prepush.files import quote
-from drake_prepush.nlp.guess import exact_cone_point, set_guess
+from drake_prepush.nlp.guess import exact_cone_point, set_guess, set_trajectory_guess
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S
 from drake_prepush.plan import rollout
 
@@ -96,6 +96,8 @@ def warm_source(scenario, options, start, warm, steps: int, lam=None, speed=None
     for n in range(steps):
         chosen = int(pushers[index[n]])
         for m in range(M):
+            if m == chosen and lam is not None:
+                continue                      # its own edge forces are given
             ray_lam, xi_scaled = exact_cone_point(scenario, m, states[n, :2], twists[n] * scale, vmax,
                                                   options.force_margin)
             source["lam"][n, m], source["xi"][n, m] = ray_lam, xi_scaled / scale
@@ -114,13 +116,7 @@ def set_relaxed_guess(program, source: dict, start, goal) -> None:
     p one-hot moved inside [floor, 1 - (K - 1) floor], each speed divided by its p so every segment's
     step p * speed is the source's (capped at the speed limit)."""
     prog, N = program.prog, program.num_steps
-    prog.SetInitialGuessForAllVariables(np.zeros(prog.num_vars()))
-    set_guess(prog, program.start, start)
-    set_guess(prog, program.goal, goal)
-    if not isinstance(program.T, float):
-        prog.SetInitialGuess(program.T, source["T"])
-    if program.options.transcription:
-        set_guess(prog, program.P[1:], source["P"][1:])
+    set_trajectory_guess(program, source, start, goal)
     K = program.pusher_ids.shape[1]
     floor = program.options.tolerances.probability_floor
     vmax = program.options.tolerances.speed_limit_mps
