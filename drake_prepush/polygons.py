@@ -353,14 +353,16 @@ def _bridges(pieces: list, inside, tol: float) -> list:
             continue
         along, middle = (b - a) / length, 0.5 * (a + b)
         across = np.array([-along[1], along[0]])
+
+        def box(half: float) -> Polygon:   # the middle 80 % of the shared edge, +-half across it
+            return Polygon([middle + s * 0.4 * length * along + t * half * across
+                            for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+
         low, high = 0.0, length
         for _ in range(40):
             half = 0.5 * (low + high)
-            box = Polygon([middle + s * 0.4 * length * along + t * half * across
-                           for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-            low, high = (half, high) if shapely.covers(inside, box) else (low, half)
+            low, high = (half, high) if shapely.covers(inside, box(half)) else (low, half)
         if low > 100 * tol:
-            bridges.append(Polygon([middle + s * 0.4 * length * along + t * low * across
-                                    for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
+            bridges.append(box(low))
             group[find(i)] = find(j)
     return bridges

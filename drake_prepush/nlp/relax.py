@@ -187,8 +187,9 @@ def _refined(scenario, base, checked, plan: dict, info: dict) -> dict | None:
 
 def _add_coarse(best: dict, info: dict, plan: dict, coarse_info: dict) -> None:
     """Charges the coarse plan's solves and times to the refined plan, and records it."""
-    for key in ("solve_time_s", "build_time_s", "solve_cpu_s", "solves"):
-        best[key] = info[key if key != "build_time_s" else "build_time_s_total"] = best[key] + plan[key]
+    for key, info_key in (("solve_time_s", "solve_time_s"), ("build_time_s", "build_time_s_total"),
+                          ("solve_cpu_s", "solve_cpu_s"), ("solves", "solves")):
+        best[key] = info[info_key] = best[key] + plan[key]
     info["total_time_s"] = best["solve_time_s"] + best["build_time_s"]
     best["coarse"] = info["coarse"] = {"steps": plan["num_steps"], "kept": plan.get("kept"),
                                        "reached": plan["reached"], "solves": plan["solves"],

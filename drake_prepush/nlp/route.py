@@ -266,8 +266,7 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
             except SolveError as error:   # no finite point to round: this try gives no plan
                 leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
                 continue
-            ok = plan["reached"] if last else ("check_failures" not in plan and bool(
-                scenario.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]]))
+            ok = leg_counts(scenario, route, k, plan)
             leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "reached": bool(plan["reached"]),
                                  "goal_distance": plan["goal_distance"], "counts": bool(ok)})
             score = (bool(ok), "check_failures" not in plan, -plan["goal_distance"])
@@ -280,6 +279,15 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         return leg, None   # no leg plan passes its checks: it cannot be joined
     leg.update(goal=best["goal"], segments=best["num_steps"])
     return leg, best
+
+
+def leg_counts(scenario: Scenario, route: Route, k: int, plan: dict) -> bool:
+    """Whether leg k's plan counts: the last leg's reaches the goal; another's passes its checks and ends
+    in the route's next piece."""
+    if k == len(route.waypoints):
+        return bool(plan["reached"])
+    return "check_failures" not in plan and bool(
+        scenario.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]])
 
 
 def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) -> list[int]:
@@ -307,8 +315,8 @@ def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) ->
 
 def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
     """A leg's first tries: the CONSTANT_TRIES most promising single-pusher plans (`constant_order`,
-    `relax.plan_constant`: one short polish each, no relaxed solve); the first that counts (the last leg:
-    reaches the goal; another: passes its checks and ends in the route's next piece), else None."""
+    `relax.plan_constant`: one short polish each, no relaxed solve); the first that counts (`leg_counts`),
+    else None."""
     if (options.get("options") or Options()).cone != "exact":
         return None
     keys = ("variables", "solver", "horizon_s", "options", "settings")
@@ -318,8 +326,7 @@ def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: in
                                  **{key: options[key] for key in keys if options.get(key) is not None})
         except SolveError:
             continue
-        ok = plan is not None and (plan["reached"] if k == len(route.waypoints) else "check_failures" not in plan
-                                   and bool(planner.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]]))
+        ok = plan is not None and leg_counts(planner, route, k, plan)
         leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": steps, "pusher": m,
                              "reached": bool(plan and plan["reached"]), "counts": bool(ok),
                              "goal_distance": None if plan is None else plan["goal_distance"]})
