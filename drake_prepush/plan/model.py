@@ -117,8 +117,8 @@ def within_theta_limit(scenario: Scenario, state, twist, duration: float) -> np.
     A scaled stable push is one (the cone is a cone); a larger overshoot is left for the check to report."""
     limit = scenario.problem.theta_limit_rad
     end = state[2] + duration * twist[2]
-    if not limit < abs(end) <= limit + THETA_CLIP_RAD:
-        return twist
+    if not limit < abs(end) <= limit + THETA_CLIP_RAD or duration * twist[2] == 0.0:
+        return twist  # inside the limit, past the clip, or a step that does not turn (nothing to scale)
     return twist * max(0.0, (math.copysign(limit, end) - state[2]) / (duration * twist[2]))
 
 

@@ -112,3 +112,15 @@ def test_an_nlp_plan_to_a_goal_at_the_theta_limit_meets_it_as_check_tests_it(squ
         plan, _ = nlp.plan_nlp(square, [0.0, 0.0, 0.0], goal)
         thetas = np.abs(np.array(plan["states"])[:, 2])
         assert thetas.max() <= limit and plan["reached"] and check_plan(plan).ok
+
+
+def test_a_step_that_does_not_turn_is_left_alone_at_the_theta_limit(square):
+    """A state already a solver's tolerance past the limit and a step with no rotation (or no duration):
+    there is nothing to scale, so the twist comes back unchanged and finite (it once came back as inf)."""
+    from drake_prepush.plan.model import within_theta_limit
+
+    limit = square.problem.theta_limit_rad
+    state = np.array([0.0, 0.0, limit + 1e-7])
+    for twist, duration in ((np.array([0.01, 0.0, 0.0]), 0.5), (np.array([0.01, 0.0, 0.2]), 0.0)):
+        with np.errstate(all="raise"):
+            assert np.array_equal(within_theta_limit(square, state, twist, duration), twist)
