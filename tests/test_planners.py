@@ -81,3 +81,19 @@ def test_an_object_too_heavy_for_the_grasp_has_no_valid_start(square):
     heavy = vary(square, **{"object.mass_kg": 5.0})
     with pytest.raises(PrepushError, match="start = .*the grasp cannot hold"):
         planners.problem(heavy, steps=1)
+
+
+def test_the_library_defaults_are_the_commands():
+    """Called from Python without the command's options, a planner takes the defaults `prepush plan` gives."""
+    import inspect
+
+    from drake_prepush.rrt import plan_rrt
+
+    signature = inspect.signature(plan_rrt).parameters
+    checked = [option.dest for option in plan_command.METHOD_OPTIONS if "rrt" in option.methods]
+    assert set(checked) == {"budget", "step", "goal_bias", "max_nodes"}
+    for option in plan_command.METHOD_OPTIONS:
+        if option.dest in checked:
+            name = "budget_s" if option.dest == "budget" else option.dest
+            assert signature[name].default == option.default_for("rrt"), name
+    assert signature["seed"].default == 0

@@ -330,8 +330,8 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
     return growth.tree(history, iterations, elapsed, reached, stop_reason)
 
 
-def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float, step: float, goal_bias: float,
-             seed: int, max_nodes: int | None = None) -> tuple[dict, dict]:
+def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float = 10.0, step: float = 0.005, goal_bias: float = 0.1,
+             seed: int = 0, max_nodes: int | None = None) -> tuple[dict, dict]:
     """RRT-MC plan (method "rrt") from `start` toward `goal`: (plan, {"tree": the grown RrtTree}).
 
     The plan is the path to the node nearest the goal.
