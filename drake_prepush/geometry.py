@@ -194,16 +194,31 @@ def _power_of_two(n: int) -> int:
     return 1 << max(0, int(n - 1).bit_length())
 
 
-def _tree_levels(value: np.ndarray, grad: np.ndarray, smoothing: float, sign: float):
-    """Balanced pairwise smooth min (sign -1) or max (+1) over the last axis of value (..., K),
-    K a power of two, with gradients grad (..., K, D); the same pairing as `_tree`."""
+def _tree_levels(value: np.ndarray, smoothing: float, sign: float):
+    """Balanced pairwise smooth min (sign -1) or max (+1) over the last axis of value (..., K), K a power
+    of two, the same pairing as `_tree`: (root value (...), the per-level switches t = (a - b) / r that
+    `_tree_adjoint` needs)."""
+    switches, s2 = [], smoothing * smoothing
+    shift = 0.5 * smoothing if sign > 0 else 0.0
     while value.shape[-1] > 1:
         a, b = value[..., 0::2], value[..., 1::2]
-        r = np.sqrt((a - b) ** 2 + smoothing * smoothing)
-        t = ((a - b) / r)[..., None]
-        grad = 0.5 * (1 + sign * t) * grad[..., 0::2, :] + 0.5 * (1 - sign * t) * grad[..., 1::2, :]
-        value = 0.5 * (a + b + sign * r) - (0.5 * smoothing if sign > 0 else 0.0)
-    return value[..., 0], grad[..., 0, :]
+        d = a - b
+        r = np.sqrt(d * d + s2)
+        switches.append(d / r)
+        value = 0.5 * (a + b + sign * r) - shift
+    return value[..., 0], switches
+
+
+def _tree_adjoint(adjoint: np.ndarray, switches: list, sign: float) -> np.ndarray:
+    """Reverse mode through `_tree_levels`: d root / d leaves (..., K) from d root (..., 1)."""
+    for t in reversed(switches):
+        half = 0.5 * adjoint
+        tilt = half * t if sign > 0 else -(half * t)
+        children = np.empty(t.shape[:-1] + (2 * t.shape[-1],))
+        children[..., 0::2] = half + tilt      # d parent / d a = (1 + sign t) / 2
+        children[..., 1::2] = half - tilt      # d parent / d b = (1 - sign t) / 2
+        adjoint = children
+    return adjoint
 
 
 def _tree(values: list, combine):
@@ -400,7 +415,7 @@ class Region:
         ends: (E, 2) or (B, E, 2); relief: None, (L,) or (B, L). Returns (value,
         d value / d ends, d value / d relief) shaped (B,), (B, E, 2), (B, L) (no
         leading B for unbatched input). The same balanced tree as cover_value, one
-        vectorised step per level, carried forward with gradients in numpy: the
+        vectorised step per level, its gradient in reverse mode (`_tree_adjoint`): the
         optimiser calls it at every function evaluation, and a symbolic expression
         of the nested tree repeats each leaf 2^depth times.
         """
@@ -408,46 +423,37 @@ class Region:
         single = ends.ndim == 2
         ends = ends[None] if single else ends
         B, E, _ = ends.shape
-        tables = self._cover_tables(E)
-        normals, offsets, mask = tables                       # (L, K, E, 2), (L, K), (L, K)
+        flat, offsets = self._cover_tables(E)                 # (L K, 2E), (L, K)
         L, K = offsets.shape
-        D = 2 * E + L                                         # gradient layout: ends (row-major), relief
-        value = offsets[None] - np.einsum("lked,bed->blk", normals, ends)       # (B, L, K)
-        value = np.where(mask[None], value, COVER_PAD)
-        grad = np.zeros((1, L, K, D))
-        grad[0, :, :, :2 * E] = -normals.reshape(L, K, 2 * E)
-        grad = np.broadcast_to(grad, (B, L, K, D))
-        value, grad = _tree_levels(value, grad, smoothing, -1.0)              # (B, L), (B, L, D)
+        value = offsets[None] - (ends.reshape(B, 2 * E) @ flat.T).reshape(B, L, K)
+        value, min_switches = _tree_levels(value, smoothing, -1.0)            # (B, L)
         if relief is not None:
-            value = value + np.broadcast_to(np.asarray(relief, dtype=float), (B, len(self.cover)))
-            grad = grad.copy()
-            grad[:, np.arange(len(self.cover)), 2 * E + np.arange(len(self.cover))] += 1.0
-        pieces = _power_of_two(len(self.cover))
-        if pieces > len(self.cover):
-            pad = pieces - len(self.cover)
-            value = np.concatenate([value, np.full((B, pad), -COVER_PAD)], axis=1)
-            grad = np.concatenate([grad, np.zeros((B, pad, D))], axis=1)
-        value, grad = _tree_levels(value, grad, smoothing, 1.0)                # (B,), (B, D)
-        d_ends, d_relief = grad[:, :2 * E].reshape(B, E, 2), grad[:, 2 * E:2 * E + len(self.cover)]
+            value = value + np.broadcast_to(np.asarray(relief, dtype=float), (B, L))
+        pieces = _power_of_two(L)
+        if pieces > L:
+            value = np.concatenate([value, np.full((B, pieces - L), -COVER_PAD)], axis=1)
+        value, max_switches = _tree_levels(value, smoothing, 1.0)             # (B,)
+        d_relief = _tree_adjoint(np.ones((B, 1)), max_switches, 1.0)[:, :L]   # d value / d piece value
+        d_leaves = _tree_adjoint(d_relief[..., None], min_switches, -1.0)     # (B, L, K)
+        d_ends = -(d_leaves.reshape(B, L * K) @ flat).reshape(B, E, 2)
         if single:
             return float(value[0]), d_ends[0], d_relief[0]
         return value, d_ends, d_relief
 
     def _cover_tables(self, E: int):
-        """Leaf tables of the cover tree for E ends: normals (L, K, E, 2) (zero but at the leaf's end),
-        offsets (L, K) and a mask of real (not padded) leaves, in cover_value's leaf order."""
+        """Leaf tables of the cover tree for E ends, in cover_value's leaf order: normals (L K, 2E) (each
+        leaf's row zero but at its end's two columns) and offsets (L, K) (COVER_PAD at padded leaves)."""
         cache = self.__dict__.setdefault("_cover_table_cache", {})
         if E not in cache:
             L = len(self.cover)
             K = _power_of_two(max(E * len(b) for _, b in self.cover))
-            normals, offsets, mask = np.zeros((L, K, E, 2)), np.zeros((L, K)), np.zeros((L, K), bool)
+            normals, offsets = np.zeros((L, K, E, 2)), np.full((L, K), COVER_PAD)
             for l, (A, b) in enumerate(self.cover):
                 I = len(b)
                 for e in range(E):
                     normals[l, e * I:(e + 1) * I, e] = A
                     offsets[l, e * I:(e + 1) * I] = b
-                    mask[l, e * I:(e + 1) * I] = True
-            cache[E] = (normals, offsets, mask)
+            cache[E] = (normals.reshape(L * K, 2 * E), offsets)
         return cache[E]
 
     def cover_membership(self, point, tol: float = 1e-9) -> np.ndarray:
