@@ -58,6 +58,7 @@ PIPELINES = ("search", "paper")
 BLEND_ITERATIONS = 30   # major iterations of the stage-1 blend (a warm start only)
 NEIGHBOURS = 12         # search: polishes of sequences changed from a polished one, per relaxed solve
 CONSTANT_SEQUENCES = 4  # search: single-pusher sequences among the first relaxed solve's candidates
+POLISH_RESUMES = 1      # a polish stopped by the iteration limit short of the goal is resumed this many times
 CONSTANT_MAJOR_ITERATIONS = 100  # SNOPT major-iteration limit of the SHORT_POLISHES (no resume)
 SHORT_POLISHES = ("constant", "neighbour")   # labels polished that briefly: a single-pusher sequence, or
                                              # one warm-started from its parent's polish, either reaches
@@ -361,7 +362,7 @@ def polish_sequence(a: _Attempt, label: str, source: dict | None, sequence) -> t
             polish_settings.major_iterations, CONSTANT_MAJOR_ITERATIONS))
     info["polish_build_time_s"] += polish_build
     best, best_solution, statuses = None, None, []
-    for resume in range(2):
+    for resume in range(1 + POLISH_RESUMES):
         result, polish_time, polish_cpu = a.run(polisher, polish_settings, "polish")
         status = result.get_solution_result().name
         statuses.append(status)

@@ -47,6 +47,7 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
+BACKTRACKS = 2             # times a route plans an earlier leg again, to its next aim, when a later leg fails
 CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
@@ -215,18 +216,39 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
     if route is None:   # no route: the best one can do is the direct plan
         return plan_nlp(scenario, start, goal, steps=steps, seed=seed, **_budget(budget_s), **options)
     state, legs, plans = np.asarray(start, dtype=float), [], []
-    for k in range(len(route.pieces)):
+    planned, first_aim, backtracks = {}, {}, []   # leg k -> (its start state, len(legs), len(plans))
+    fallback = None                                 # the best joined route left behind by a backtrack
+    k = 0
+    while k < len(route.pieces):
         if k < len(route.waypoints) and scenario.pad_region.cover_membership(state)[route.pieces[k + 1]]:
             legs.append({"piece": route.pieces[k], "skipped": "already in the next piece", "joined": False})
+            k += 1
             continue   # the start lies in the overlap: no leg needed
         last = k == len(route.waypoints)
         remaining = _remaining(budget_s, began)
         if remaining is not None and remaining <= 0:
             legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent", "joined": False})
             break
+        planned[k] = (state, len(legs), len(plans))
         leg, leg_plan = _plan_leg(scenario, route, k, state, goal, steps, seed, options,
-                                  tried if last and not plans else None, began, budget_s)
+                                  tried if last and not plans else None, began, budget_s, first_aim.get(k, 0))
         leg["joined"] = leg_plan is not None
+        back = None if leg_plan is not None and leg["counts"] else _backtrack(legs, planned, k, len(backtracks))
+        if back is not None:
+            # Leg k cannot go on from where leg `back` ended: plan leg `back` again to its next aim, keeping
+            # the route as it stands in case the budget runs out first.
+            joined = _join(scenario, start, goal, route, legs + [leg], plans + ([leg_plan] if leg_plan else []),
+                           options.get("solver", "snopt"), time.perf_counter() - began, list(backtracks))
+            if fallback is None or _rank(joined[0]) < _rank(fallback[0]):
+                fallback = joined
+            state, kept_legs, kept_plans = planned[back]
+            backtracks.append({"failed_leg": k, "replanned_leg": back, "aim": legs[kept_legs]["aim"] + 1})
+            first_aim = {j: a for j, a in first_aim.items() if j < back}
+            first_aim[back] = legs[kept_legs]["aim"] + 1
+            planned = {j: entry for j, entry in planned.items() if j < back}
+            del legs[kept_legs:], plans[kept_plans:]
+            k = back
+            continue
         legs.append(leg)
         if leg_plan is None:
             break
@@ -234,29 +256,51 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
         state = np.asarray(leg_plan["states"][-1], dtype=float)
         if not leg["counts"]:
             break
-    return _join(scenario, start, goal, route, legs, plans, options.get("solver", "snopt"),
-                 time.perf_counter() - began)
+        k += 1
+    joined = _join(scenario, start, goal, route, legs, plans, options.get("solver", "snopt"),
+                   time.perf_counter() - began, backtracks)
+    if fallback is not None and _rank(fallback[0]) < _rank(joined[0]):
+        joined = fallback   # an earlier state of the route came closer: kept, with every backtrack made
+        joined[0]["route"]["backtracks"] = backtracks   # the same record as the info's
+    return joined
 
 
-def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, began, budget_s):
-    """One leg, from `state` through piece route.pieces[k]: ({"tries": [...], "counts": bool, ...}, plan).
+def _backtrack(legs: list, planned: dict, k: int, done: int) -> int | None:
+    """The leg to plan again when leg k fails: the last planned leg before k if it has an aim left to try
+    (and fewer than BACKTRACKS have been made on this route), else None."""
+    if done >= BACKTRACKS:
+        return None
+    earlier = [j for j in planned if j < k]
+    if not earlier:
+        return None
+    j = max(earlier)
+    leg = legs[planned[j][1]]
+    return j if leg.get("aim", 0) + 1 < leg.get("aims", 1) else None
+
+
+def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, began, budget_s, first_aim=0):
+    """One leg, from `state` through piece route.pieces[k]: ({"tries": [...], "counts": bool, "aim": index
+    of the aim it ended with, "aims": how many there are, ...}, plan).
 
     The last leg aims at the goal and counts only if it reaches it; an intermediate leg aims at a point of
-    overlap k and counts if its checked plan ends in piece route.pieces[k + 1]. Tries: each aim at the
-    STEP_FACTORS multiples of N, the route's waypoint first, then other points of the overlap."""
+    overlap k and counts if its checked plan ends in piece route.pieces[k + 1]. Tries: each aim from
+    `first_aim` on at the STEP_FACTORS multiples of N, the route's waypoint first, then other points of the
+    overlap (`waypoint_choices`)."""
     last = k == len(route.waypoints)
     aims = [np.asarray(goal, dtype=float)] if last else waypoint_choices(
         scenario, route.overlaps[k], route.waypoints[k], state,
         goal if k + 1 == len(route.waypoints) else route.waypoints[k + 1], seed + k)
     counts = [n for n in (f * steps for f in STEP_FACTORS) if n <= MAX_STEPS and n != tried]
-    leg = {"piece": route.pieces[k], "tries": [], "counts": False}
+    leg = {"piece": route.pieces[k], "tries": [], "counts": False, "aim": first_aim, "aims": len(aims)}
     planner = scenario if last else leg_scenario(scenario, route.overlaps[k])
     # Single-pusher tries first, unless the direct plan (whose search polishes them too) already missed.
-    plan = None if tried is not None else _constant_leg(planner, route, k, state, aims[0], steps, options, leg)
+    plan = None if tried is not None else _constant_leg(planner, route, k, state, aims[first_aim], steps,
+                                                       options, leg)
     if plan is not None:
         return leg, plan
     best, best_score = None, None
-    for aim in aims:
+    for index in range(first_aim, len(aims)):
+        aim = aims[index]
         for n in counts:
             remaining = _remaining(budget_s, began)
             if remaining is not None and remaining <= 0:
@@ -271,7 +315,7 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
                                  "goal_distance": plan["goal_distance"], "counts": bool(ok)})
             score = (bool(ok), "check_failures" not in plan, -plan["goal_distance"])
             if best is None or score > best_score:
-                best, best_score, leg["counts"] = plan, score, bool(ok)
+                best, best_score, leg["counts"], leg["aim"] = plan, score, bool(ok), index
             if ok:
                 leg.update(goal=np.asarray(aim).tolist(), segments=n)
                 return leg, plan
@@ -360,13 +404,13 @@ def _rank(plan: dict) -> tuple:
     return (not plan["reached"], "check_failures" in plan, plan["goal_distance"])
 
 
-def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s) -> tuple[dict, dict]:
+def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s, backtracks=()) -> tuple[dict, dict]:
     """One plan from the legs' pushes (make_plan: rolled out from the start and checked as a whole)."""
     pushers = [s["pusher"] for p in plans for s in p["segments"]]
     twists = [s["twist"] for p in plans for s in p["segments"]]
     durations = [s["duration_s"] for p in plans for s in p["segments"]]
     record = {"pieces": list(route.pieces), "waypoints": route.waypoints.tolist(), "length_m": route.length_m,
-              "legs": legs}
+              "legs": legs, "backtracks": list(backtracks)}
     if not plans:   # not one leg could be planned: no pushes
         plan = make_plan(scenario, start, goal, method="nlp", solver=solver, status="no leg",
                          solve_time_s=0.0, pushers=[], twists=np.zeros((0, 3)), durations=[],

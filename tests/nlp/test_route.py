@@ -150,3 +150,45 @@ def test_route_legs_record_their_single_pusher_tries(shapes):
     tries = [t for leg in plan["route"]["legs"] for t in leg.get("tries", [])]
     assert plan["reached"] and any("pusher" in t for t in tries)
     assert all(t["segments"] == 3 for t in tries if "pusher" in t)
+
+
+def test_a_leg_that_cannot_go_on_sends_the_route_back_to_the_previous_legs_next_aim(monkeypatch, shapes):
+    """The U, arm to arm: its last leg is made to fail whenever the leg before it ended at its first aim.
+    The route plans that leg again to its next aim (recorded in `backtracks`), and the last leg, from the
+    new end, reaches the goal: the joined plan is checked as a whole."""
+    start, goal = FAR_PAIRS["u_shape"]
+    real, calls = route_module._plan_leg, []
+
+    def plan_leg(scenario, route, k, state, goal, *args):
+        leg, plan = real(scenario, route, k, state, goal, *args)
+        calls.append((k, leg["aim"]))
+        if k == len(route.waypoints) and calls[-2] == (k - 1, 0):
+            return {**leg, "counts": False}, None   # as if no plan from there passed its checks
+        return leg, plan
+
+    monkeypatch.setattr(route_module, "_plan_leg", plan_leg)
+    plan, info = plan_route(shapes["u_shape"], np.array(start), np.array(goal), steps=3)
+    assert plan["route"]["backtracks"] == [{"failed_leg": 2, "replanned_leg": 1, "aim": 1}]
+    assert calls[:4] == [(0, 0), (1, 0), (2, 0), (1, 1)] and calls[-1][0] == 2
+    assert plan["reached"] and info["reached"] and check_plan(plan).ok
+    assert [leg["aim"] for leg in plan["route"]["legs"]][:2] == [0, 1]
+
+
+def test_a_dead_end_with_no_aim_left_keeps_the_best_route_it_had(monkeypatch, shapes):
+    """Every last leg fails: the route backtracks at most BACKTRACKS times, then returns an unreached plan
+    that says why (its last leg did not count), never a half-joined one."""
+    start, goal = FAR_PAIRS["u_shape"]
+    real, calls = route_module._plan_leg, []
+
+    def plan_leg(scenario, route, k, state, goal, *args):
+        leg, plan = real(scenario, route, k, state, goal, *args)
+        calls.append(k)
+        if k == len(route.waypoints):
+            return {**leg, "counts": False}, None
+        return leg, plan
+
+    monkeypatch.setattr(route_module, "_plan_leg", plan_leg)
+    plan, _ = plan_route(shapes["u_shape"], np.array(start), np.array(goal), steps=3)
+    assert len(plan["route"]["backtracks"]) == route_module.BACKTRACKS == 2
+    assert calls == [0, 1, 2, 1, 2, 1, 2]
+    assert not plan["reached"] and check_plan(plan).ok
