@@ -16,7 +16,9 @@ otherwise, or when that plan misses, by route:
    often does), then `plan_nlp`; a leg that misses is retried with more segments, then at another point of the
    overlap. An intermediate leg counts when its checked plan ends in the route's next piece (the
    waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
-   `leg_scenario`); the last leg must reach the goal. Every leg at the same N reuses
+   `leg_scenario`); the last leg must reach the goal. A leg that cannot go on from where the previous
+   one ended sends the route back: the previous leg is planned again to its next aim (at most
+   BACKTRACKS times per route, the best route so far kept). Every leg at the same N reuses
    the cached program (`nlp.solver.cached_program`: the key omits start and goal);
 5. the legs' pushers, twists and durations joined into one plan by `plan.make_plan`, rolled out from
    the start and checked as a whole: `reached` is that plan's own verdict, never a leg's.
