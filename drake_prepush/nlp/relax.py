@@ -164,7 +164,7 @@ def plan_constant(scenario: Scenario, start, goal, *, steps: int, pusher: int, v
     settings = replace(settings, polish_major_iterations=min(settings.polish_major_iterations, major_iterations))
     from drake_prepush.clock import Clock
     a = _Attempt(scenario, checked.start, checked.goal, checked.steps, variables, solver, base, settings, None,
-                 clock=Clock(), status="not solved (single-pusher polish)")
+                 clock=Clock(), status="no relaxed solve (single-pusher polish)")
     a.relaxed = {"p": np.eye(len(scenario.pushers))[np.full(checked.steps, int(pusher))]}
     a.info = {"polish_build_time_s": 0.0, "polish_solve_time_s": 0.0, "polish_cpu_s": 0.0}
     plan, _ = polish_sequence(a, "constant", None, (int(pusher),) * checked.steps)

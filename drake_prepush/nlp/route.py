@@ -52,6 +52,8 @@ WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
 BACKTRACKS = 2             # times a route plans an earlier leg again, to its next aim, when a later leg fails
 CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
+DIRECT_CONSTANT_TRIES = 2  # single-pusher plans a direct plan tries first, if their guesses come closer
+DIRECT_CONSTANT_RATIO = 1.0  # to the goal than this times the start's distance (`_constant_direct`)
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
 
@@ -193,6 +195,9 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
     began = time.perf_counter()
     direct = None
     if shares_piece(scenario, checked.start, checked.goal):
+        quick = _constant_direct(scenario, checked, options)
+        if quick is not None:
+            return quick
         direct = plan_nlp(scenario, checked.start, checked.goal, steps=checked.steps, **_budget(budget_s),
                           **options)
         if direct[0]["reached"]:
@@ -336,10 +341,10 @@ def leg_counts(scenario: Scenario, route: Route, k: int, plan: dict) -> bool:
         scenario.pad_region.cover_membership(plan["states"][-1])[route.pieces[k + 1]])
 
 
-def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) -> list[int]:
-    """The pushers by how close a single-pusher plan comes to `aim` from the paper's initial guess, with no
-    solve: each segment of the straight path held by that pusher's exact-cone push best aligned with it
-    (guess.exact_cone_point), rolled out as executed (rounding.rounded_rollout)."""
+def constant_ends(scenario: Scenario, start, aim, steps: int, options: dict) -> np.ndarray:
+    """(M,) how close a single-pusher plan of each pusher comes to `aim` (goal distance) from the paper's
+    initial guess, with no solve: each segment of the straight path held by that pusher's exact-cone push
+    best aligned with it (guess.exact_cone_point), rolled out as executed (rounding.rounded_rollout)."""
     base = options.get("options") or Options()
     horizon = float(np.clip(options.get("horizon_s") or base.horizon_s or scenario.problem.horizon_s,
                             *HORIZON_BOUNDS_S))
@@ -356,14 +361,50 @@ def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) ->
             speeds[n] = float(np.linalg.norm(xi))
         _, rolled = rounded_rollout(scenario, start, [m] * steps, lam, speeds, np.full(steps, delta))
         ends.append(scenario.weights.goal_distance(rolled[-1], aim))
-    return [int(m) for m in np.argsort(ends, kind="stable")]
+    return np.array(ends)
+
+
+def constant_order(scenario: Scenario, start, aim, steps: int, options: dict) -> list[int]:
+    """The pushers, the one whose single-pusher guess comes closest to `aim` first (`constant_ends`)."""
+    return [int(m) for m in np.argsort(constant_ends(scenario, start, aim, steps, options), kind="stable")]
+
+
+def _constants_allowed(options: dict) -> bool:
+    """Whether single-pusher tries may come first: with the exact cone (they are polished on it), the search
+    pipeline with its polish, and single-pusher sequences not turned off (`constant_sequences` 0)."""
+    return ((options.get("options") or Options()).cone == "exact" and options.get("pipeline", "search") == "search"
+            and options.get("polish", True) and options.get("constant_sequences") != 0)
+
+
+def _constant_direct(scenario: Scenario, checked, options: dict) -> tuple[dict, dict] | None:
+    """A direct plan's first tries: the single-pusher plans (at most DIRECT_CONSTANT_TRIES, most promising
+    first) whose unsolved guess ends closer to the goal than the start is (`constant_ends`), one short polish
+    each (`relax.plan_constant`); the first that reaches as (plan, info), else None. Without a promising
+    guess nothing is tried: the relaxed search decides (`plan_nlp`)."""
+    if not _constants_allowed(options):
+        return None
+    ends = constant_ends(scenario, checked.start, checked.goal, checked.steps, options)
+    here = scenario.weights.goal_distance(checked.start, checked.goal)
+    keys = ("variables", "solver", "horizon_s", "options", "settings")
+    for m in np.argsort(ends, kind="stable")[:DIRECT_CONSTANT_TRIES]:
+        if not ends[m] < DIRECT_CONSTANT_RATIO * here:
+            break
+        try:
+            plan = plan_constant(scenario, checked.start, checked.goal, steps=checked.steps, pusher=int(m),
+                                 major_iterations=CONSTANT_ITERATIONS,
+                                 **{key: options[key] for key in keys if options.get(key) is not None})
+        except SolveError:
+            continue
+        if plan is not None and plan["reached"]:
+            return plan, {key: plan[key] for key in ("kept", "reached", "goal_distance", "solves", "solve_time_s")}
+    return None
 
 
 def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
     """A leg's first tries: the CONSTANT_TRIES most promising single-pusher plans (`constant_order`,
     `relax.plan_constant`: one short polish each, no relaxed solve); the first that counts (`leg_counts`),
     else None."""
-    if (options.get("options") or Options()).cone != "exact":
+    if not _constants_allowed(options):
         return None
     keys = ("variables", "solver", "horizon_s", "options", "settings")
     for m in constant_order(planner, state, aim, steps, options)[:CONSTANT_TRIES]:

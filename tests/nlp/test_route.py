@@ -192,3 +192,32 @@ def test_a_dead_end_with_no_aim_left_keeps_the_best_route_it_had(monkeypatch, sh
     assert len(plan["route"]["backtracks"]) == route_module.BACKTRACKS == 2
     assert calls == [0, 1, 2, 1, 2, 1, 2]
     assert not plan["reached"] and check_plan(plan).ok
+
+
+def test_a_direct_plan_whose_single_pusher_guess_comes_closer_is_one_short_polish(monkeypatch):
+    """A pair in one piece of the T whose best single-pusher guess (no solve) ends nearer the goal than the
+    start: the default planner polishes that single-pusher sequence first and keeps it when it reaches: no
+    relaxed solve. The README's default square problem has no such guess: its relaxed search runs as before.
+    The paper's pipeline never takes the shortcut."""
+    from drake_prepush.experiments.pairs import draw_pairs
+    from drake_prepush.nlp import search
+
+    t_shape = load_scenario("t_shape")
+    start, goal = draw_pairs(t_shape, 10, 11)[0]
+    assert route_module.shares_piece(t_shape, start, goal)
+    ends = route_module.constant_ends(t_shape, start, goal, 3, {})
+    assert ends.min() < t_shape.weights.goal_distance(start, goal)
+    monkeypatch.setattr(search, "solve_relaxed", lambda a: pytest.fail("a relaxed solve"))
+    plan, info = planners.plan("nlp", planners.problem(t_shape, start, goal))
+    assert plan["reached"] and check_plan(plan).ok and plan["kept"] == info["kept"] == "polished-constant"
+    assert len({segment["pusher"] for segment in plan["segments"]}) == 1 and plan["solves"] == 1
+    assert plan["segments"][0]["pusher"] == int(np.argmin(ends))
+
+    square = load_scenario("square")
+    calls = []
+    monkeypatch.setattr(route_module, "plan_constant", lambda *a, **k: calls.append(k) or None)
+    ends = route_module.constant_ends(square, square.problem.start, square.problem.goal, 3, {})
+    assert ends.min() >= square.weights.goal_distance(np.array(square.problem.start), np.array(square.problem.goal))
+    assert route_module._constant_direct(square, planners.problem(square), {}) is None and calls == []
+    assert route_module._constant_direct(t_shape, planners.problem(t_shape, start, goal), {"pipeline": "paper"}) is None
+    assert calls == []
