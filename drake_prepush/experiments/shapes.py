@@ -9,7 +9,9 @@ problem settings (`scenario_from_dict`: it is validated as a file would be). `ru
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
 pieces away) within `budget_s` wall seconds each, then re-verifies every plan independently
 (`plan.check_plan`, from the plan's own copy of the scenario, as `prepush check` does) and records its
-CPU seconds. The protocol of scripts/bench_shapes.py.
+CPU seconds. A missed pair can be handed to `witness` (RRT-MC and a long horizon): a miss that another
+planner reaches is the default planner's failure, one that none reaches may be unreachable. The protocol
+of scripts/bench_shapes.py.
 """
 
 from __future__ import annotations
@@ -88,8 +90,25 @@ def shape_scenario(name: str, vertices):
     return scenario_from_dict(copy.deepcopy(data), name)
 
 
-def run_shapes(seeds, pairs: int, budget_s: float, progress=print) -> list[dict]:
-    """One row per (shape, pair): reached, the independent check's verdict, CPU s, segments, legs."""
+WITNESS_STEPS = 30   # the long horizon a missed pair is also planned at (`witness`)
+
+
+def witness(scenario, start, goal, budget_s: float) -> dict:
+    """Whether another planner reaches a pair the default planner missed: RRT-MC (`planners.plan("rrt")`,
+    seed 0) and the NLP forced to WITNESS_STEPS segments, each within `budget_s` wall seconds. Returns
+    {"reached": either did, "d": the closer one's goal distance, "by": which}. No witness is no proof that
+    the pair is unreachable; a witness is proof that it is reachable."""
+    found = {}
+    for method, steps in (("rrt", None), ("nlp", WITNESS_STEPS)):
+        plan, _ = planners.plan(method, planners.problem(scenario, start, goal, steps), budget_s=budget_s)
+        found[f"{method} N={plan['num_steps']}" if steps else method] = plan
+    by, best = min(found.items(), key=lambda item: (not item[1]["reached"], item[1]["goal_distance"]))
+    return {"reached": bool(best["reached"]), "d": float(best["goal_distance"]), "by": by}
+
+
+def run_shapes(seeds, pairs: int, budget_s: float, progress=print, witness_s: float = 0.0) -> list[dict]:
+    """One row per (shape, pair): reached, the independent check's verdict, CPU s, segments, legs; with
+    `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon, witness_s wall seconds each)."""
     rows = []
     for seed in seeds:
         for name, vertices in random_shapes(seed).items():
@@ -112,12 +131,18 @@ def run_shapes(seeds, pairs: int, budget_s: float, progress=print) -> list[dict]
                 progress(f"{name} pair {k + 1}/{pairs}: {'reached' if plan['reached'] else 'MISSED'} "
                          f"d = {plan['goal_distance']:.1e}, check {'passes' if verdict.ok else 'FAILS'}, "
                          f"{plan['num_steps']} segments, CPU {cpu:.2f} s")
+                if not plan["reached"] and witness_s > 0:
+                    rows[-1]["witness"] = found = witness(scenario, poses[2 * k], poses[2 * k + 1], witness_s)
+                    progress(f"  witness: {'reached by ' + found['by'] if found['reached'] else 'none reached'}"
+                             f" (closest d = {found['d']:.1e}, {found['by']})")
     return rows
 
 
 def summary(rows: list[dict]) -> list[str]:
     """Per family: pairs reached, checks passed, median and worst CPU."""
-    lines = [f"{'family':7} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"]
+    witnessed = any("witness" in r for r in rows)
+    lines = [f"{'family':7} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
+             + (f" {'missed, another planner reached':>32}" if witnessed else "")]
     for family in FAMILIES:
         mine = [r for r in rows if r["shape"].startswith(family + "-")]
         planned = [r for r in mine if r["pair"] >= 0]
@@ -127,6 +152,9 @@ def summary(rows: list[dict]) -> list[str]:
             lines.append(f"{family:7} {loaded:>3}/{len(shapes):<2}")
             continue
         cpu = np.array([r["cpu_s"] for r in planned])
+        missed = [r for r in planned if not r["reached"]]
+        others = f" {sum(r['witness']['reached'] for r in missed if 'witness' in r):>28}/{len(missed):<3}" if witnessed else ""
         lines.append(f"{family:7} {loaded:>3}/{len(shapes):<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
-                     f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}")
+                     f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}"
+                     + others)
     return lines

@@ -29,3 +29,25 @@ def test_summary_counts_reached_and_checked_pairs_per_family():
     star = next(line for line in lines if line.startswith("star"))
     assert star.split()[:4] == ["star", "1/1", "1/2", "2/2"] and star.split()[-2:] == ["2.00", "3.00"]
     assert next(line for line in lines if line.startswith("comb")).split()[:2] == ["comb", "0/1"]
+
+
+def test_a_missed_pair_is_witnessed_by_the_closer_of_rrt_and_a_long_horizon(monkeypatch, square):
+    from drake_prepush import planners
+    from drake_prepush.experiments import shapes
+
+    calls = []
+
+    def plan(method, problem, budget_s):
+        calls.append((method, problem.steps if problem.steps_given else None, budget_s))
+        reached = method == "nlp"
+        return {"reached": reached, "goal_distance": 1e-6 if reached else 1e-2, "num_steps": problem.steps}, {}
+
+    monkeypatch.setattr(planners, "plan", plan)
+    found = shapes.witness(square, [0.0, 0.0, 0.0], [0.01, 0.0, 0.0], 5.0)
+    assert found == {"reached": True, "d": 1e-6, "by": "nlp N=30"}
+    assert calls == [("rrt", None, 5.0), ("nlp", shapes.WITNESS_STEPS, 5.0)]
+    rows = [{"shape": "star-0", "pair": 0, "reached": False, "check_ok": True, "cpu_s": 1.0, "witness": found},
+            {"shape": "star-0", "pair": 1, "reached": False, "check_ok": True, "cpu_s": 2.0,
+             "witness": {"reached": False, "d": 1e-2, "by": "rrt"}}]
+    star = next(line for line in summary(rows) if line.startswith("star"))
+    assert star.split()[-1] == "1/2" and "another planner reached" in summary(rows)[0]
