@@ -25,6 +25,24 @@ def set_guess(prog, variables, values) -> None:
     prog.SetInitialGuess(np.asarray(variables).reshape(-1), np.asarray(values, dtype=float).reshape(-1))
 
 
+def straight_states(start, goal, steps: int, waypoint=None) -> np.ndarray:
+    """(N+1, 3) the paper's guess of the states: evenly along the straight line from start to goal, or
+    start -> waypoint over the first half and waypoint -> goal over the second."""
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    fractions = np.linspace(0.0, 1.0, steps + 1)[:, None]
+    if waypoint is None:
+        return start + fractions * (goal - start)
+    waypoint = np.asarray(waypoint, float)
+    return np.where(fractions <= 0.5, start + 2 * fractions * (waypoint - start),
+                    waypoint + (2 * fractions - 1) * (goal - waypoint))
+
+
+def finite_difference_twists(states, delta: float, scale, speed_limit: float) -> np.ndarray:
+    """(N, 3) scaled twists that carry `states` from one to the next in `delta` seconds each, every
+    component clipped to the speed limit."""
+    return np.clip((states[1:] - states[:-1]) / delta * scale, -speed_limit, speed_limit)
+
+
 def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
     """The paper's initialisation (Sec. V): linear interpolation, finite-difference twists, uniform p.
 
@@ -39,19 +57,13 @@ def initial_guess(program: Program, start, goal, waypoint=None) -> np.ndarray:
         horizon = min(max(horizon, HORIZON_BOUNDS_S[0]), HORIZON_BOUNDS_S[1])
         prog.SetInitialGuess(program.T, horizon)
     delta = horizon / N
-    fractions = np.linspace(0.0, 1.0, N + 1)[:, None]
-    if waypoint is None:
-        states = start + fractions * (goal - start)
-    else:
-        waypoint = np.asarray(waypoint, float)
-        states = np.where(fractions <= 0.5, start + 2 * fractions * (waypoint - start),
-                          waypoint + (2 * fractions - 1) * (goal - waypoint))
+    states = straight_states(start, goal, N, waypoint)
     set_guess(prog, program.start, start)
     set_guess(prog, program.goal, goal)
     if program.options.transcription:
         set_guess(prog, program.P[1:], states[1:])
     vmax = program.options.tolerances.speed_limit_mps
-    twist_scaled = np.clip((states[1:] - states[:-1]) / delta * program.scale, -vmax, vmax)
+    twist_scaled = finite_difference_twists(states, delta, program.scale, vmax)
     K = program.pusher_ids.shape[1]
     speeds = np.zeros((N, K))
     for n in range(N):

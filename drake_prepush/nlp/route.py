@@ -39,7 +39,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
-from drake_prepush.nlp.guess import exact_cone_point
+from drake_prepush.nlp.guess import exact_cone_point, finite_difference_twists, straight_states
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
 from drake_prepush.nlp.relax import plan_constant, plan_nlp
 from drake_prepush.nlp.rounding import rounded_rollout
@@ -349,15 +349,14 @@ def constant_ends(scenario: Scenario, start, aim, steps: int, options: dict) -> 
     horizon = float(np.clip(options.get("horizon_s") or base.horizon_s or scenario.problem.horizon_s,
                             *HORIZON_BOUNDS_S))
     start, aim = np.asarray(start, float), np.asarray(aim, float)
-    states = start + np.linspace(0.0, 1.0, steps + 1)[:, None] * (aim - start)
-    delta, scale = horizon / steps, mechanics.scaling(scenario)
+    states, delta = straight_states(start, aim, steps), horizon / steps
     vmax = base.tolerances.speed_limit_mps or scenario.problem.speed_limit_mps
+    targets = finite_difference_twists(states, delta, mechanics.scaling(scenario), vmax)
     ends = []
     for m in range(len(scenario.pushers)):
         lam, speeds = np.zeros((steps, 4)), np.zeros(steps)
         for n in range(steps):
-            target = np.clip((states[n + 1] - states[n]) / delta * scale, -vmax, vmax)
-            lam[n], xi = exact_cone_point(scenario, m, states[n, :2], target, vmax, base.force_margin)
+            lam[n], xi = exact_cone_point(scenario, m, states[n, :2], targets[n], vmax, base.force_margin)
             speeds[n] = float(np.linalg.norm(xi))
         _, rolled = rounded_rollout(scenario, start, [m] * steps, lam, speeds, np.full(steps, delta))
         ends.append(scenario.weights.goal_distance(rolled[-1], aim))
