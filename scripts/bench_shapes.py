@@ -2,7 +2,7 @@
 bundled file holds, pairs drawn over each pad region; the protocol is drake_prepush.experiments.shapes.
 
 Examples:
-  python scripts/bench_shapes.py                      # seeds 0 1, 3 pairs per shape, 60 s budget per plan
+  python scripts/bench_shapes.py                      # seeds 0 1, 3 pairs per shape, 60 CPU s budget per plan
   python scripts/bench_shapes.py --seeds 5 6 7 --pairs 5
   python scripts/bench_shapes.py --witness 60           # a missed pair: does RRT-MC or N = 30 reach it?
 """
@@ -20,9 +20,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1])
     parser.add_argument("--pairs", type=int, default=3, help="start/goal pairs per shape (default 3)")
-    parser.add_argument("--budget", type=float, default=60.0, help="wall seconds per plan (default 60)")
+    parser.add_argument("--budget", type=float, default=60.0, help="CPU seconds per plan (default 60)")
     parser.add_argument("--witness", type=float, default=0.0, metavar="SECONDS",
-                        help="plan each missed pair again with RRT-MC and at N = 30, SECONDS wall each (default 0: no)")
+                        help="plan each missed pair again with RRT-MC and at N = 30, SECONDS of CPU each (default 0: no)")
     args = parser.parse_args()
     began = time.perf_counter()
     rows = run_shapes(args.seeds, args.pairs, args.budget, progress=lambda line: print(line, file=sys.stderr, flush=True),
@@ -30,7 +30,7 @@ def main() -> None:
     for line in summary(rows):
         print(line)
     witness = f", witness {args.witness:g} s" if args.witness else ""
-    print(f"(seeds {args.seeds}, {args.pairs} pairs per shape, budget {args.budget:g} s{witness}; "
+    print(f"(seeds {args.seeds}, {args.pairs} pairs per shape, budget {args.budget:g} CPU s{witness}; "
           f"wall {time.perf_counter() - began:.0f} s)")
 
 

@@ -7,7 +7,7 @@ with 2 or 3 teeth of random depth, given clockwise). Each gets the U's grasp, pu
 problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
 `pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
-pieces away) within `budget_s` wall seconds each, then re-verifies every plan independently
+pieces away) within `budget_s` CPU seconds each, then re-verifies every plan independently
 (`plan.check_plan`, from the plan's own copy of the scenario, as `prepush check` does) and records its
 CPU seconds. A missed pair can be handed to `witness` (RRT-MC and a long horizon): a miss that another
 planner reaches is the default planner's failure, one that none reaches may be unreachable. The protocol
@@ -24,6 +24,7 @@ import shapely
 import shapely.ops
 
 from drake_prepush import planners
+from drake_prepush.clock import cpu_budgets
 from drake_prepush.errors import PrepushError
 from drake_prepush.experiments.common import holding_starts, task_seed
 from drake_prepush.plan import check_plan
@@ -95,7 +96,7 @@ WITNESS_STEPS = 30   # the long horizon a missed pair is also planned at (`witne
 
 def witness(scenario, start, goal, budget_s: float) -> dict:
     """Whether another planner reaches a pair the default planner missed: RRT-MC (`planners.plan("rrt")`,
-    seed 0) and the NLP forced to WITNESS_STEPS segments, each within `budget_s` wall seconds. Returns
+    seed 0) and the NLP forced to WITNESS_STEPS segments, each within `budget_s` seconds. Returns
     {"reached": either did, "d": the closer one's goal distance, "by": which}. No witness is no proof that
     the pair is unreachable; a witness is proof that it is reachable."""
     found = {}
@@ -108,7 +109,13 @@ def witness(scenario, start, goal, budget_s: float) -> dict:
 
 def run_shapes(seeds, pairs: int, budget_s: float, progress=print, witness_s: float = 0.0) -> list[dict]:
     """One row per (shape, pair): reached, the independent check's verdict, CPU s, segments, legs; with
-    `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon, witness_s wall seconds each)."""
+    `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon, witness_s seconds each). Every
+    budget counts CPU seconds (`clock.cpu_budgets`): on a loaded machine a plan gets as much work done."""
+    with cpu_budgets():
+        return _run_shapes(seeds, pairs, budget_s, progress, witness_s)
+
+
+def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float) -> list[dict]:
     rows = []
     for seed in seeds:
         for name, vertices in random_shapes(seed).items():

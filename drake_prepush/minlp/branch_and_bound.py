@@ -32,14 +32,13 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram, MathematicalProgramResult, SolutionResult, SolverOptions
 from pydrake.symbolic import Variable
 
-from drake_prepush.clock import Clock
+from drake_prepush.clock import Clock, now
 from drake_prepush.minlp.relaxed import RelaxedProgram, make_solver
 from drake_prepush.minlp.solution import solution_getter
 
@@ -144,10 +143,10 @@ class _Search:
         self.best_cost = math.inf
         self.best_x: np.ndarray | None = None
         self.history: list = []
-        self.start = time.perf_counter()
+        self.start = now()
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.start
+        return now() - self.start
 
     def solve(self, lower, upper, warm) -> MathematicalProgramResult | None:
         """Solves the node program; None when the solver raised (e.g. NaN in an evaluator)."""

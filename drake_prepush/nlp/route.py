@@ -29,7 +29,6 @@ The plan records the route in its `route` field: pieces, waypoints, one entry pe
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +38,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
+from drake_prepush.clock import now
 from drake_prepush.nlp.guess import exact_cone_point, finite_difference_twists, straight_states
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
 from drake_prepush.nlp.relax import plan_constant, plan_nlp
@@ -192,7 +192,7 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
     checked = problem(scenario, start, goal, steps)
     if steps is not None:
         return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **_budget(budget_s), **options)
-    began = time.perf_counter()
+    began = now()
     direct = None
     if shares_piece(scenario, checked.start, checked.goal):
         quick = _constant_direct(scenario, checked, options)
@@ -218,7 +218,7 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
     tried: a segment count already tried from the start to the goal directly (skipped for a one-leg route).
     budget_s: wall-clock seconds; once spent, no further leg or retry starts and the legs so far are joined
     (the plan then does not reach the goal and says so)."""
-    began = time.perf_counter()
+    began = now()
     route = find_route(scenario, start, goal)
     if route is None:   # no route: the best one can do is the direct plan
         return plan_nlp(scenario, start, goal, steps=steps, seed=seed, **_budget(budget_s), **options)
@@ -245,7 +245,7 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
             # Leg k cannot go on from where leg `back` ended: plan leg `back` again to its next aim, keeping
             # the route as it stands in case the budget runs out first.
             joined = _join(scenario, start, goal, route, legs + [leg], plans + ([leg_plan] if leg_plan else []),
-                           options.get("solver", "snopt"), time.perf_counter() - began, list(backtracks))
+                           options.get("solver", "snopt"), now() - began, list(backtracks))
             if fallback is None or _rank(joined[0]) < _rank(fallback[0]):
                 fallback = joined
             state, kept_legs, kept_plans = planned[back]
@@ -265,7 +265,7 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
             break
         k += 1
     joined = _join(scenario, start, goal, route, legs, plans, options.get("solver", "snopt"),
-                   time.perf_counter() - began, backtracks)
+                   now() - began, backtracks)
     if fallback is not None and _rank(fallback[0]) < _rank(joined[0]):
         joined = fallback   # an earlier state of the route came closer: kept, with every backtrack made
         joined[0]["route"]["backtracks"] = backtracks   # the same record as the info's
@@ -433,8 +433,8 @@ def leg_scenario(scenario: Scenario, overlap) -> Scenario:
 
 
 def _remaining(budget_s: float | None, began: float) -> float | None:
-    """Seconds left of a wall-clock budget started at `began` (perf_counter), None without a budget."""
-    return None if budget_s is None else max(0.0, budget_s - (time.perf_counter() - began))
+    """Seconds left of a budget started at `began` (clock.now), None without a budget."""
+    return None if budget_s is None else max(0.0, budget_s - (now() - began))
 
 
 def _budget(seconds: float | None) -> dict:

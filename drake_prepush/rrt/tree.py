@@ -7,13 +7,13 @@ twists are state rates (m/s, m/s, rad/s). See the package docstring for the algo
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from drake_prepush import mechanics, plan
+from drake_prepush.clock import now
 from drake_prepush.errors import InputError
 from drake_prepush.files import quote
 from drake_prepush.rrt.cones import NodeCones, choose_pusher
@@ -295,7 +295,7 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
                          "lambda_s > 0 (its metric is in metres of pad travel)")
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
-    clock_start = time.perf_counter()
+    clock_start = now()
     limit, bounds = scenario.problem.theta_limit_rad, scenario.pad_region.bounds
     sampler = _Sampler(np.random.default_rng(int(seed)), goal, goal_bias,
                        np.array([bounds[0], bounds[1], -limit]), np.array([bounds[2], bounds[3], limit]))
@@ -310,7 +310,7 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
         if max_nodes is not None and len(growth.states) >= max_nodes:
             stop_reason = "max_nodes"
             break
-        if time.perf_counter() - clock_start >= budget_s:
+        if now() - clock_start >= budget_s:
             stop_reason = "budget"
             break
         iterations += 1
@@ -322,10 +322,10 @@ def grow_tree(scenario: Scenario, start, goal, *, budget_s: float, step: float, 
         growth.add(node)
         if node.goal_distance < best:
             best = node.goal_distance
-            history.append((time.perf_counter() - clock_start, best, len(growth.states), iterations))
+            history.append((now() - clock_start, best, len(growth.states), iterations))
             if best <= epsilon:
                 reached, stop_reason = True, "reached"
-    elapsed = time.perf_counter() - clock_start
+    elapsed = now() - clock_start
     history.append((elapsed, best, len(growth.states), iterations))
     return growth.tree(history, iterations, elapsed, reached, stop_reason)
 

@@ -64,6 +64,24 @@ def test_clock_budget_and_reports():
     assert len(lines) == 1 and "stage, 1 candidates tried, best d = 5.00e-01" in lines[0]
 
 
+def test_cpu_budgets_count_this_process_cpu_seconds_not_the_wall_clock():
+    """Inside `cpu_budgets` a budget runs out on CPU seconds: a sleep spends wall time only. Outside, the
+    wall clock again."""
+    import time
+
+    with clocks.cpu_budgets():
+        clock = clocks.Clock(0.05, None)
+        time.sleep(0.15)
+        assert not clock.exhausted() and clocks.now() == pytest.approx(time.process_time(), abs=0.01)
+        spent = time.process_time() + 0.06
+        while time.process_time() < spent:
+            pass
+        assert clock.exhausted()
+    clock = clocks.Clock(0.05, None)
+    time.sleep(0.06)
+    assert clock.exhausted()
+
+
 def test_child_source_takes_the_parent_and_the_changed_segment_from_the_relaxation():
     rng = np.random.default_rng(0)
     N, M = 3, 4
