@@ -18,7 +18,10 @@ import pytest
 from drake_prepush.experiments import common
 
 TIMING = {"task", "solve_time_s"}      # the columns that differ between two runs of the same tasks
-COMMAND = ["experiment", "switching", "--quick", "--backend", "ray", "--workers", "2"]
+# Two of the quick run's three objects: 8 tasks, enough for an interrupt part-way (2 workers), a third
+# fewer plans than all three.
+OBJECTS = ["square", "t_shape"]
+COMMAND = ["experiment", "switching", "--quick", "--objects", ",".join(OBJECTS), "--backend", "ray", "--workers", "2"]
 
 
 def prepush(*args, **popen) -> subprocess.Popen:
@@ -61,7 +64,7 @@ def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(
     from drake_prepush.experiments.switching import run_switching
 
     # Uninterrupted, in this process: the table every backend must give.
-    run_switching(tmp_path / "whole", quick=True, workers=1, backend="serial")
+    run_switching(tmp_path / "whole", quick=True, workers=1, backend="serial", objects=OBJECTS)
     whole = data_rows(tmp_path / "whole" / "switching.csv")
 
     code, err, kept = interrupt_after_first_rows(tmp_path / "parts")
