@@ -247,20 +247,32 @@ def test_scaling_quick(out_dir):
 
 
 def test_make_experiments_md(out_dir, tmp_path):
-    """EXPERIMENTS.md is regenerated from the CSVs: each of its tables is the module's table of that CSV."""
+    """EXPERIMENTS.md is regenerated from the CSVs: a finished run's table is the module's table of its
+    CSV, an experiment without a run is listed as not run.
+
+    The runs folder holds test_switching_quick's run alone: the script's section of a finished run is
+    one function for every experiment (its module's report, then the figure), and each experiment's
+    report already ran when its quick run above finished; redrawing all of them here took 4 s."""
     from drake_prepush.experiments import switching
     import runpy
+    import shutil
 
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for suffix in ("csv", "json", "md", "png"):
+        shutil.copy(out_dir / f"switching.{suffix}", runs)
     target = tmp_path / "EXPERIMENTS.md"
     script = runpy.run_path(str(REPO / "scripts" / "make_experiments_md.py"))   # in this process: no start-up
-    assert script["main"](["--runs", str(out_dir), "--out", str(target), "--figures", str(tmp_path / "figs")]) == 0
+    assert script["main"](["--runs", str(runs), "--out", str(target), "--figures", str(tmp_path / "figs")]) == 0
     text = target.read_text()
-    section = text.split("## Switch reduction")[1]
+    section = text.split("## Switch reduction")[1].split("\n## ")[0]
     header, rows = common.parse_markdown_table(section)
     expected_header, expected_rows = switching.table_from_csv(out_dir / "switching.csv")
     assert (header, rows) == (expected_header, expected_rows)
     assert (tmp_path / "figs" / "switching.png").is_file() and (tmp_path / "figs" / "switching.csv").is_file()
     assert "prepush experiment switching --quick" in section
+    # Every other experiment has its section, saying it was not run.
+    assert text.count(f"Not run in {runs}.") == len(script["SECTIONS"]) - 1
 
 
 @pytest.mark.slow
