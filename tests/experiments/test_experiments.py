@@ -278,11 +278,11 @@ def test_make_experiments_md(out_dir, tmp_path):
 @pytest.mark.slow
 def test_simulation_quick(out_dir):
     from drake_prepush.experiments import simulation
-    # One pair with small rotations; RRT-MC stops after its first extension (a one-segment plan): the
-    # cost is the simulated pushes (about 1 s of CPU per simulated second), not the planning. Seed 352:
-    # the pair is 1.0 cm apart, one floor push (seed 0's is 5.7 cm apart and takes three times the
-    # simulated time).
-    result = run_quick("simulation", out_dir, seed=352, rrt_budget_s=0.001, theta_limit_rad=0.02)
+    # One pair with small rotations; RRT-MC stops after its first extension (a short plan): the cost is
+    # the simulated pushes (about 1 s of CPU per simulated second), not the planning. Seed 347: the
+    # pair is 1.0 cm apart, the NLP's three pushes are all on the right wall (no transfer) and RRT-MC's
+    # plan is one push, 7 s simulated in all (seed 352's plans, three floor pushes and two, took 11 s).
+    result = run_quick("simulation", out_dir, seed=347, rrt_budget_s=0.001, theta_limit_rad=0.02)
     assert_files(result)
     header, rows = assert_table_is_csv(result, simulation)
     data = common.read_csv(result.files["csv"])
