@@ -43,7 +43,9 @@ def base_plan(reached: bool = True) -> dict:
 
 
 def plan_bytes(plan: dict, raw: str | None = None) -> bytes:
-    text = json.dumps(plan, indent=1)
+    """The plan as a JSON file, on one line: json.dumps without indent runs its C encoder, which is ten
+    times quicker than the indenting one on these plans (a fifth of the fuzz cases' time went there)."""
+    text = json.dumps(plan)
     if raw is not None:
         text = text.replace(f'"{RAW}"', raw)
     return text.encode("utf-8")
