@@ -69,22 +69,28 @@ def test_branch_and_bound_matches_enumeration_of_every_pusher_sequence(square_ex
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.parametrize("seed", [7, 10])
 def test_branch_and_bound_branches_when_switching_is_free(square, seed):
     """lambda_kl = 0: the constant-sequence seeds are not enough, the tree has to branch.
 
-    Without a switching cost several sequences come within 1% of each other, and which
-    one a local leaf solve lands on can change with the process's history (variable
-    ids). Over seeds 0-11 branch-and-bound found the enumeration's sequence on 9 and a
-    cheaper local optimum on the other 3 (its leaves are also warm-started from node
-    solutions), never a costlier one; that is what is asserted.
+    On the square with two of its pushers (floor and left wall: 4 sequences at N = 2, against 16 with
+    all four, a third of the solves). Without a switching cost, sequences come close to each other and
+    which one a local leaf solve lands on can change with the process's history (variable ids). Over
+    seeds 0-13 the enumeration's best sequence switched on 5 (0, 4, 7, 8, 10); on each the tree
+    branched (5 to 7 nodes) and found that sequence, or on 0 and 4 its mirror image 0.4 % and 0.02 %
+    cheaper (its leaves are also warm-started from node solutions), never a costlier one; that is what
+    is asserted, on the two quickest.
     """
-    free = square.with_changes(weights=replace(square.weights, lambda_kl=0.0))
+    from drake_prepush.experiments.scaling import scenario_with_pushers
+
+    free = scenario_with_pushers(square.with_changes(weights=replace(square.weights, lambda_kl=0.0)), 2)
+    assert [p.name for p in free.pushers] == ["floor", "left_wall"]
     start, goal = sample_instances(free, 1, seed)[0]
     program = exact.build_exact(free, start, goal, 2)
     tree = exact.solve_exact(program, "bnb")
     every = enumerate_binaries(program.prog, BnbOptions(solver_options=exact.solver_settings(),
                                                         leaf_starts="program"))
+    assert every.nodes == 4
     assert tree.result.nodes > 1
     chosen = sequence_of(program, tree.result.GetSolution)
     assert chosen[0] != chosen[1]            # a switch pays off when it is free
