@@ -91,12 +91,16 @@ def no_work(monkeypatch):
 
 
 def _params(cases):
+    """The cases as parameters. The second seed family's cases of a category the first family has are
+    marked slow: the fast tier runs every category (test_the_suite_has_400_cases_and_every_category)
+    in about half the time."""
+    first = {case.category for case in cases if not case.id.startswith(SECOND)}
     params = []
     for case in cases:
         marks = []
         if case.xfail:
             marks.append(pytest.mark.xfail(strict=True, reason=case.xfail))
-        if case.slow:
+        if case.slow or (case.id.startswith(SECOND) and case.category in first):
             marks.append(pytest.mark.slow)
         params.append(pytest.param(case, id=case.id, marks=marks))
     return params
@@ -119,6 +123,9 @@ def test_the_suite_has_400_cases_and_every_category():
                      "wrong-type", "bad-polygon", "output-path", "bad-argument", "plan-tampered", "long-value",
                      "random-value", "plan-mutated-reject", "plan-mutated-pass"):
         assert required in categories, required
+    # The fast tier (-m "not slow") has cases of every category too.
+    fast = {param.values[0].category for param in _params(CASES) if not any(m.name == "slow" for m in param.marks)}
+    assert fast == categories, sorted(categories - fast)
 
 
 def run_main(argv) -> tuple[int, str]:
