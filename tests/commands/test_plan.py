@@ -12,6 +12,7 @@ from drake_prepush.plan import check_plan, load_plan
 START = "0.015,-0.012,0.05"
 
 
+@pytest.mark.slow
 def test_plan_reaches_writes_files_and_checks(tmp_path, capsys):
     out, png = tmp_path / "plan.json", tmp_path / "plan.png"
     code = main(["plan", "--scenario", "square", "--start", START, "--out", str(out), "--plot", str(png)])

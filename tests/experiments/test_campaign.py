@@ -106,6 +106,7 @@ def test_serial_campaign_interrupted_then_resumed_gives_the_same_table(tmp_path,
     assert calls(tmp_path) == {i: 2 if i == 5 else 1 for i in range(COUNT)}
 
 
+@pytest.mark.slow
 def test_process_campaign_interrupted_then_resumed_reruns_only_unfinished_tasks(tmp_path, reference):
     (tmp_path / "stop-5").touch()
     with pytest.raises(KeyboardInterrupt):

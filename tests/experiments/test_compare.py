@@ -19,6 +19,7 @@ def rows():
     return compare.compare(scenario, instances=2, seed=5, steps=2, scip_solver=False)
 
 
+@pytest.mark.slow
 def test_rows_hold_every_method_and_a_consistent_verdict(rows):
     assert [row["instance"] for row in rows] == [0, 1]
     for row in rows:
@@ -33,6 +34,7 @@ def test_rows_hold_every_method_and_a_consistent_verdict(rows):
         assert "scip_status" not in row
 
 
+@pytest.mark.slow
 def test_summary_counts_the_rows(rows):
     summary = compare.summarise(rows)
     assert summary["instances"] == 2

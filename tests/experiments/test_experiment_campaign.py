@@ -155,6 +155,7 @@ def test_ctrl_c_exits_130_with_the_resume_hint(monkeypatch, tmp_path, capsys):
     assert seen["backend"] == "serial" and seen["resume"] is True and seen["address"] is None
 
 
+@pytest.mark.slow
 def test_failed_tasks_are_reported_left_out_and_run_again_on_resume(monkeypatch, tmp_path):
     """switching --quick on the square in this process, one task failing: its row has the error, the
     table is of the others, the summary says so; --resume runs only that task."""

@@ -181,6 +181,7 @@ def test_budget_quick(out_dir):
                     assert all(d == pytest.approx(start_d) for b, d in series if b < fastest)
 
 
+@pytest.mark.slow
 def test_variables_quick(out_dir):
     from drake_prepush.experiments import variables
     result = run_quick("variables", out_dir, steps=2)
@@ -217,6 +218,7 @@ def test_switching_quick(out_dir):
             assert int(r["switches"]) == switch_count([int(v) for v in r["pushers"].split()])
 
 
+@pytest.mark.slow
 def test_exact_quick(out_dir):
     from drake_prepush.experiments import exact
     result = run_quick("exact", out_dir, scip_time_s=1.0, bnb_time_s=2.0, steps=2)
@@ -231,6 +233,7 @@ def test_exact_quick(out_dir):
             assert (r["within_tol"] == "1") == within
 
 
+@pytest.mark.slow
 def test_scaling_quick(out_dir):
     from drake_prepush.experiments import scaling
     result = run_quick("scaling", out_dir, steps=(2, 4))

@@ -155,6 +155,7 @@ def test_start_where_the_grasp_slips_is_bad_input(tmp_path):
     assert main(["plan", "--scenario", str(path), "--method", "minlp", "--steps", "1"]) == 2
 
 
+@pytest.mark.slow
 def test_minlp_command_writes_a_plan_that_prepush_check_accepts(tmp_path, capsys):
     out = tmp_path / "minlp.json"
     code = main(["plan", "--scenario", "square", "--method", "minlp", "--steps", "2",
@@ -188,6 +189,7 @@ def test_sampled_instances_are_seeded_and_held(square):
             assert abs(pose[2]) <= COMPARE_THETA_RAD
 
 
+@pytest.mark.slow
 def test_non_convex_object_uses_region_binaries():
     scenario = load_scenario("t_shape")
     program = exact.build_exact(scenario, scenario.problem.start, scenario.problem.goal, 3)

@@ -126,6 +126,7 @@ def test_translation_counts_and_bounds():
     assert translation.objective_constant == pytest.approx(1.5)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not SnoptSolver().available(), reason="the warm start comes from branch-and-bound (SNOPT)")
 def test_exact_program_translates_and_scip_keeps_the_warm_start(square_exact_n2):
     """The exact MINLP of the square (N = 2) goes to SCIP as is: every variable is boxed, every
