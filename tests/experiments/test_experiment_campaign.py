@@ -16,12 +16,13 @@ from pathlib import Path
 import pytest
 
 from drake_prepush.experiments import common
+from tests.experiments.conftest import SWITCHING_OBJECTS
 
 TIMING = {"task", "solve_time_s"}      # the columns that differ between two runs of the same tasks
-# Two of the quick run's three objects: 8 tasks, enough for an interrupt part-way (2 workers), a third
-# fewer plans than all three.
-OBJECTS = ["square", "t_shape"]
-COMMAND = ["experiment", "switching", "--quick", "--objects", ",".join(OBJECTS), "--backend", "ray", "--workers", "2"]
+# The switching_quick fixture's run (two of the quick run's three objects, 8 tasks: enough for an
+# interrupt part-way with 2 workers), on Ray.
+COMMAND = ["experiment", "switching", "--quick", "--objects", ",".join(SWITCHING_OBJECTS), "--backend", "ray",
+           "--workers", "2"]
 
 
 def prepush(*args, **popen) -> subprocess.Popen:
@@ -59,13 +60,12 @@ def without_timing(rows: list[dict]) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(tmp_path):
+def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(tmp_path, switching_quick):
     pytest.importorskip("ray", reason="Ray is not installed (CI installs it: pip install '.[cluster]')")
-    from drake_prepush.experiments.switching import run_switching
 
-    # Uninterrupted, in this process: the table every backend must give.
-    run_switching(tmp_path / "whole", quick=True, workers=1, backend="serial", objects=OBJECTS)
-    whole = data_rows(tmp_path / "whole" / "switching.csv")
+    # Uninterrupted, in this process (serial: the shared run): the table every backend must give.
+    whole_dir = switching_quick.files["csv"].parent
+    whole = data_rows(whole_dir / "switching.csv")
 
     code, err, kept = interrupt_after_first_rows(tmp_path / "parts")
     assert code == 130, err
@@ -88,7 +88,7 @@ def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(
     # The rows kept from the interrupted run were not run again (their measured times are unchanged).
     times = {row["task"]: row["solve_time_s"] for row in resumed}
     assert all(times[row["task"]] == row["solve_time_s"] for row in kept)
-    assert table_and_summary(tmp_path / "parts") == table_and_summary(tmp_path / "whole")
+    assert table_and_summary(tmp_path / "parts") == table_and_summary(whole_dir)
     assert not (tmp_path / "parts" / "switching.started.json").exists()
     meta = json.loads((tmp_path / "parts" / "switching.json").read_text())
     assert meta["backend"] == "ray" and meta["resume"] is True and "--backend ray --resume" in meta["command"]

@@ -197,9 +197,9 @@ def test_variables_quick(out_dir):
         assert row[header.index("reached")] == f"{sum(r['reached'] == '1' for r in group)}/{len(group)}"
 
 
-def test_switching_quick(out_dir):
+def test_switching_quick(switching_quick):
     from drake_prepush.experiments import switching
-    result = run_quick("switching", out_dir, objects=["square", "t_shape"], steps=(2,))
+    result = switching_quick
     assert_files(result)
     header, rows = assert_table_is_csv(result, switching)
     data = common.read_csv(result.files["csv"])
@@ -249,28 +249,28 @@ def test_scaling_quick(out_dir):
     assert {int(r["M"]) for r in data if r["sweep"] == "pushers"} == set(scaling.QUICK_PUSHERS)
 
 
-def test_make_experiments_md(out_dir, tmp_path):
+def test_make_experiments_md(switching_quick, tmp_path):
     """EXPERIMENTS.md is regenerated from the CSVs: a finished run's table is the module's table of its
     CSV, an experiment without a run is listed as not run.
 
-    The runs folder holds test_switching_quick's run alone: the script's section of a finished run is
-    one function for every experiment (its module's report, then the figure), and each experiment's
-    report already ran when its quick run above finished; redrawing all of them here took 4 s."""
+    The runs folder holds the switching run alone (test_switching_quick's): the script's section of a
+    finished run is one function for every experiment (its module's report, then the figure), and each
+    experiment's report already ran when its quick run finished; redrawing all of them here took 4 s."""
     from drake_prepush.experiments import switching
     import runpy
     import shutil
 
-    runs = tmp_path / "runs"
+    runs, made = tmp_path / "runs", switching_quick.files["csv"].parent
     runs.mkdir()
     for suffix in ("csv", "json", "md", "png"):
-        shutil.copy(out_dir / f"switching.{suffix}", runs)
+        shutil.copy(made / f"switching.{suffix}", runs)
     target = tmp_path / "EXPERIMENTS.md"
     script = runpy.run_path(str(REPO / "scripts" / "make_experiments_md.py"))   # in this process: no start-up
     assert script["main"](["--runs", str(runs), "--out", str(target), "--figures", str(tmp_path / "figs")]) == 0
     text = target.read_text()
     section = text.split("## Switch reduction")[1].split("\n## ")[0]
     header, rows = common.parse_markdown_table(section)
-    expected_header, expected_rows = switching.table_from_csv(out_dir / "switching.csv")
+    expected_header, expected_rows = switching.table_from_csv(made / "switching.csv")
     assert (header, rows) == (expected_header, expected_rows)
     assert (tmp_path / "figs" / "switching.png").is_file() and (tmp_path / "figs" / "switching.csv").is_file()
     assert "prepush experiment switching --quick" in section
