@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 import yaml
 
+from drake_prepush.cli import main
 from drake_prepush.errors import ScenarioError
 from drake_prepush.scenario import bundled_scenarios, load_scenario, scenario_from_dict
 
@@ -124,19 +122,22 @@ def test_not_yaml(tmp_path):
     (["cones", "--pad", "0.2,0"], "--pad '0.2,0'"),
     (["cones", "--pad", "zero"], "expected 2 comma-separated finite numbers"),
 ])
-def test_cli_errors_are_one_line_without_traceback(args, expected):
-    result = subprocess.run([sys.executable, "-m", "drake_prepush.cli", *args], capture_output=True, text=True)
-    assert result.returncode == 2
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.strip().splitlines()
+def test_cli_errors_are_one_line_without_traceback(args, expected, capfd):
+    # In this process (an exception escaping main would fail the test itself); capfd holds what the
+    # C++ side writes to fd 2 as well. The process boundary (`python -m drake_prepush.cli`, its exit
+    # code) is tested by test_cli_simulate and test_experiment_campaign.
+    assert main(args) == 2
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0]
 
 
-def test_cli_bad_scenario_file(tmp_path):
+def test_cli_bad_scenario_file(tmp_path, capfd):
     data = base_data()
     data["object"]["mass_kg"] = -1
     path = write(tmp_path, data)
-    result = subprocess.run([sys.executable, "-m", "drake_prepush.cli", "cones", "--scenario", str(path)],
-                            capture_output=True, text=True)
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    assert "object.mass_kg" in result.stderr and "-1" in result.stderr
+    assert main(["cones", "--scenario", str(path)]) == 2
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert "object.mass_kg" in err and "-1" in err
