@@ -42,9 +42,23 @@ def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(short_sim_
     assert html.stat().st_size > 100_000
 
 
+@pytest.fixture
+def still_plan(tmp_path):
+    """A plan with no push (start = goal) on sim_square: its run is the settle alone (0.3 s simulated,
+    against 2.7 s for the short plan), all the serving after it needs."""
+    from drake_prepush.plan import make_plan
+    from drake_prepush.scenario import load_scenario
+
+    path = tmp_path / "still.json"
+    path.write_text(json.dumps(make_plan(load_scenario("sim_square"), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                         method="handmade", solver="none", status="handmade", solve_time_s=0.0,
+                                         pushers=[], twists=[], durations=[])))
+    return path
+
+
 @pytest.mark.slow
-def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, short_sim_plan):
-    run = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "simulate", str(short_sim_plan), "--meshcat",
+def test_simulate_meshcat_keeps_serving_until_interrupted(tmp_path, still_plan):
+    run = subprocess.Popen([sys.executable, "-m", "drake_prepush.cli", "simulate", str(still_plan), "--meshcat",
                             "--log", str(tmp_path / "log.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True)
     try:
