@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import runpy
 import signal
 import subprocess
@@ -61,7 +60,7 @@ def without_timing(rows: list[dict]) -> list[dict]:
 
 @pytest.mark.slow
 def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(tmp_path, switching_quick):
-    pytest.importorskip("ray", reason="Ray is not installed (CI installs it: pip install '.[cluster]')")
+    ray = pytest.importorskip("ray", reason="Ray is not installed (CI installs it: pip install '.[cluster]')")
 
     # Uninterrupted, in this process (serial: the shared run): the table every backend must give.
     whole_dir = switching_quick.files["csv"].parent
@@ -80,9 +79,12 @@ def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(
     section = (tmp_path / "E.md").read_text().split("## Switch reduction")[1].split("\n## ")[0]
     assert "**PARTIAL**" in section and f": {len(kept)} of {len(whole)} tasks done" in section
 
-    process = prepush(*COMMAND, "--out", str(tmp_path / "parts"), "--resume", env=dict(os.environ))
-    out, err = process.communicate(timeout=600)
-    assert process.returncode == 0, err
+    # Resumed in this process (the Ctrl-C above needed a process of its own; this needs none): the
+    # command starts a Ray runtime of its own and shuts it down.
+    from drake_prepush.cli import main
+
+    assert main([*COMMAND, "--out", str(tmp_path / "parts"), "--resume"]) == 0
+    assert not ray.is_initialized()
     resumed = data_rows(tmp_path / "parts" / "switching.csv")
     assert without_timing(resumed) == without_timing(whole)
     # The rows kept from the interrupted run were not run again (their measured times are unchanged).
