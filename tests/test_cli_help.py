@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 import subprocess
 import sys
@@ -15,11 +16,17 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def modules_after(argv: list[str]) -> set[str]:
-    """The modules a fresh interpreter has imported after `prepush ARGV` (which exits through --help)."""
+    """The modules a fresh interpreter has imported after `prepush ARGV` (which exits through --help);
+    one interpreter per command line in the session."""
+    return set(_modules_after(tuple(argv)))
+
+
+@functools.cache
+def _modules_after(argv: tuple) -> frozenset:
     code = ("import sys\nfrom drake_prepush.cli import main\ntry:\n    main(%r)\nexcept SystemExit:\n    pass\n"
-            "print('\\n'.join(sorted(sys.modules)), file=sys.stderr)" % (argv,))
+            "print('\\n'.join(sorted(sys.modules)), file=sys.stderr)" % (list(argv),))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
-    return set(done.stderr.split())
+    return frozenset(done.stderr.split())
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["plan", "--help"], ["simulate", "--help"], ["view", "--help"]])
