@@ -197,6 +197,7 @@ def test_variables_quick(out_dir):
         assert row[header.index("reached")] == f"{sum(r['reached'] == '1' for r in group)}/{len(group)}"
 
 
+@pytest.mark.slow
 def test_switching_quick(switching_quick):
     from drake_prepush.experiments import switching
     result = switching_quick
@@ -249,6 +250,7 @@ def test_scaling_quick(out_dir):
     assert {int(r["M"]) for r in data if r["sweep"] == "pushers"} == set(scaling.QUICK_PUSHERS)
 
 
+@pytest.mark.slow
 def test_make_experiments_md(switching_quick, tmp_path):
     """EXPERIMENTS.md is regenerated from the CSVs: a finished run's table is the module's table of its
     CSV, an experiment without a run is listed as not run.
