@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import runpy
 import signal
 import subprocess
@@ -16,9 +15,13 @@ from pathlib import Path
 import pytest
 
 from drake_prepush.experiments import common
+from tests.experiments.conftest import SWITCHING_OBJECTS
 
 TIMING = {"task", "solve_time_s"}      # the columns that differ between two runs of the same tasks
-COMMAND = ["experiment", "switching", "--quick", "--backend", "ray", "--workers", "2"]
+# The switching_quick fixture's run (two of the quick run's three objects, 8 tasks: enough for an
+# interrupt part-way with 2 workers), on Ray.
+COMMAND = ["experiment", "switching", "--quick", "--objects", ",".join(SWITCHING_OBJECTS), "--backend", "ray",
+           "--workers", "2"]
 
 
 def prepush(*args, **popen) -> subprocess.Popen:
@@ -56,13 +59,12 @@ def without_timing(rows: list[dict]) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(tmp_path):
-    pytest.importorskip("ray", reason="Ray is not installed (CI installs it: pip install '.[cluster]')")
-    from drake_prepush.experiments.switching import run_switching
+def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(tmp_path, switching_quick):
+    ray = pytest.importorskip("ray", reason="Ray is not installed (CI installs it: pip install '.[cluster]')")
 
-    # Uninterrupted, in this process: the table every backend must give.
-    run_switching(tmp_path / "whole", quick=True, workers=1, backend="serial")
-    whole = data_rows(tmp_path / "whole" / "switching.csv")
+    # Uninterrupted, in this process (serial: the shared run): the table every backend must give.
+    whole_dir = switching_quick.files["csv"].parent
+    whole = data_rows(whole_dir / "switching.csv")
 
     code, err, kept = interrupt_after_first_rows(tmp_path / "parts")
     assert code == 130, err
@@ -77,15 +79,18 @@ def test_switching_on_ray_interrupted_and_resumed_gives_the_uninterrupted_table(
     section = (tmp_path / "E.md").read_text().split("## Switch reduction")[1].split("\n## ")[0]
     assert "**PARTIAL**" in section and f": {len(kept)} of {len(whole)} tasks done" in section
 
-    process = prepush(*COMMAND, "--out", str(tmp_path / "parts"), "--resume", env=dict(os.environ))
-    out, err = process.communicate(timeout=600)
-    assert process.returncode == 0, err
+    # Resumed in this process (the Ctrl-C above needed a process of its own; this needs none): the
+    # command starts a Ray runtime of its own and shuts it down.
+    from drake_prepush.cli import main
+
+    assert main([*COMMAND, "--out", str(tmp_path / "parts"), "--resume"]) == 0
+    assert not ray.is_initialized()
     resumed = data_rows(tmp_path / "parts" / "switching.csv")
     assert without_timing(resumed) == without_timing(whole)
     # The rows kept from the interrupted run were not run again (their measured times are unchanged).
     times = {row["task"]: row["solve_time_s"] for row in resumed}
     assert all(times[row["task"]] == row["solve_time_s"] for row in kept)
-    assert table_and_summary(tmp_path / "parts") == table_and_summary(tmp_path / "whole")
+    assert table_and_summary(tmp_path / "parts") == table_and_summary(whole_dir)
     assert not (tmp_path / "parts" / "switching.started.json").exists()
     meta = json.loads((tmp_path / "parts" / "switching.json").read_text())
     assert meta["backend"] == "ray" and meta["resume"] is True and "--backend ray --resume" in meta["command"]
@@ -152,6 +157,7 @@ def test_ctrl_c_exits_130_with_the_resume_hint(monkeypatch, tmp_path, capsys):
     assert seen["backend"] == "serial" and seen["resume"] is True and seen["address"] is None
 
 
+@pytest.mark.slow
 def test_failed_tasks_are_reported_left_out_and_run_again_on_resume(monkeypatch, tmp_path):
     """switching --quick on the square in this process, one task failing: its row has the error, the
     table is of the others, the summary says so; --resume runs only that task."""

@@ -181,6 +181,7 @@ def test_budget_quick(out_dir):
                     assert all(d == pytest.approx(start_d) for b, d in series if b < fastest)
 
 
+@pytest.mark.slow
 def test_variables_quick(out_dir):
     from drake_prepush.experiments import variables
     result = run_quick("variables", out_dir, steps=2)
@@ -196,9 +197,10 @@ def test_variables_quick(out_dir):
         assert row[header.index("reached")] == f"{sum(r['reached'] == '1' for r in group)}/{len(group)}"
 
 
-def test_switching_quick(out_dir):
+@pytest.mark.slow
+def test_switching_quick(switching_quick):
     from drake_prepush.experiments import switching
-    result = run_quick("switching", out_dir, objects=["square", "t_shape"], steps=(2,))
+    result = switching_quick
     assert_files(result)
     header, rows = assert_table_is_csv(result, switching)
     data = common.read_csv(result.files["csv"])
@@ -217,6 +219,7 @@ def test_switching_quick(out_dir):
             assert int(r["switches"]) == switch_count([int(v) for v in r["pushers"].split()])
 
 
+@pytest.mark.slow
 def test_exact_quick(out_dir):
     from drake_prepush.experiments import exact
     result = run_quick("exact", out_dir, scip_time_s=1.0, bnb_time_s=2.0, steps=2)
@@ -231,6 +234,7 @@ def test_exact_quick(out_dir):
             assert (r["within_tol"] == "1") == within
 
 
+@pytest.mark.slow
 def test_scaling_quick(out_dir):
     from drake_prepush.experiments import scaling
     result = run_quick("scaling", out_dir, steps=(2, 4))
@@ -246,31 +250,44 @@ def test_scaling_quick(out_dir):
     assert {int(r["M"]) for r in data if r["sweep"] == "pushers"} == set(scaling.QUICK_PUSHERS)
 
 
-def test_make_experiments_md(out_dir, tmp_path):
-    """EXPERIMENTS.md is regenerated from the CSVs: each of its tables is the module's table of that CSV."""
+@pytest.mark.slow
+def test_make_experiments_md(switching_quick, tmp_path):
+    """EXPERIMENTS.md is regenerated from the CSVs: a finished run's table is the module's table of its
+    CSV, an experiment without a run is listed as not run.
+
+    The runs folder holds the switching run alone (test_switching_quick's): the script's section of a
+    finished run is one function for every experiment (its module's report, then the figure), and each
+    experiment's report already ran when its quick run finished; redrawing all of them here took 4 s."""
     from drake_prepush.experiments import switching
     import runpy
+    import shutil
 
+    runs, made = tmp_path / "runs", switching_quick.files["csv"].parent
+    runs.mkdir()
+    for suffix in ("csv", "json", "md", "png"):
+        shutil.copy(made / f"switching.{suffix}", runs)
     target = tmp_path / "EXPERIMENTS.md"
     script = runpy.run_path(str(REPO / "scripts" / "make_experiments_md.py"))   # in this process: no start-up
-    assert script["main"](["--runs", str(out_dir), "--out", str(target), "--figures", str(tmp_path / "figs")]) == 0
+    assert script["main"](["--runs", str(runs), "--out", str(target), "--figures", str(tmp_path / "figs")]) == 0
     text = target.read_text()
-    section = text.split("## Switch reduction")[1]
+    section = text.split("## Switch reduction")[1].split("\n## ")[0]
     header, rows = common.parse_markdown_table(section)
-    expected_header, expected_rows = switching.table_from_csv(out_dir / "switching.csv")
+    expected_header, expected_rows = switching.table_from_csv(made / "switching.csv")
     assert (header, rows) == (expected_header, expected_rows)
     assert (tmp_path / "figs" / "switching.png").is_file() and (tmp_path / "figs" / "switching.csv").is_file()
     assert "prepush experiment switching --quick" in section
+    # Every other experiment has its section, saying it was not run.
+    assert text.count(f"Not run in {runs}.") == len(script["SECTIONS"]) - 1
 
 
 @pytest.mark.slow
 def test_simulation_quick(out_dir):
     from drake_prepush.experiments import simulation
-    # One pair with small rotations; RRT-MC stops after its first extension (a one-segment plan): the
-    # cost is the simulated pushes (about 1 s of CPU per simulated second), not the planning. Seed 352:
-    # the pair is 1.0 cm apart, one floor push (seed 0's is 5.7 cm apart and takes three times the
-    # simulated time).
-    result = run_quick("simulation", out_dir, seed=352, rrt_budget_s=0.001, theta_limit_rad=0.02)
+    # One pair with small rotations; RRT-MC stops after its first extension (a short plan): the cost is
+    # the simulated pushes (about 1 s of CPU per simulated second), not the planning. Seed 347: the
+    # pair is 1.0 cm apart, the NLP's three pushes are all on the right wall (no transfer) and RRT-MC's
+    # plan is one push, 7 s simulated in all (seed 352's plans, three floor pushes and two, took 11 s).
+    result = run_quick("simulation", out_dir, seed=347, rrt_budget_s=0.001, theta_limit_rad=0.02)
     assert_files(result)
     header, rows = assert_table_is_csv(result, simulation)
     data = common.read_csv(result.files["csv"])
