@@ -23,6 +23,19 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+def run_chromium(command: list, profile, attempts: int = 3, timeout_s: float = 45.0) -> subprocess.CompletedProcess:
+    """One headless Chromium run; a run that hangs (headless Chromium's virtual-time budget now and then
+    never ends: it took the 120 s timeout on this machine once, the same page loading in 3 s just before
+    and after) is retried with a fresh profile, up to `attempts` runs."""
+    for attempt in range(attempts):
+        run = [arg.replace("{profile}", f"{profile}-{attempt}") for arg in command]
+        try:
+            return subprocess.run(run, check=True, capture_output=True, timeout=timeout_s, text=True)
+        except subprocess.TimeoutExpired:
+            if attempt + 1 == attempts:
+                raise
+
+
 def screenshot(url: str, out, profile, budget_ms: int = 8000, dom: bool = False):
     """The page's screenshot (RGB array) after `budget_ms` of virtual time; with `dom`, (screenshot,
     the page's DOM then) from the same Chromium run."""
@@ -30,9 +43,9 @@ def screenshot(url: str, out, profile, budget_ms: int = 8000, dom: bool = False)
         pytest.skip("chromium is not installed (apt-get install chromium)")
     command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-               f"--user-data-dir={profile}", "--window-size=800,600", "--hide-scrollbars",
+               "--user-data-dir={profile}", "--window-size=800,600", "--hide-scrollbars",
                f"--virtual-time-budget={budget_ms}", f"--screenshot={out}", *(["--dump-dom"] if dom else []), url]
-    done = subprocess.run(command, check=True, capture_output=True, timeout=120, text=True)
+    done = run_chromium(command, profile)
     import matplotlib.image
     image = matplotlib.image.imread(str(out))[..., :3]
     return (image, done.stdout) if dom else image
@@ -44,8 +57,8 @@ def dump_dom(url: str, profile, budget_ms: int = 8000) -> str:
         pytest.skip("chromium is not installed (apt-get install chromium)")
     command = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-               f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}", "--dump-dom", url]
-    return subprocess.run(command, check=True, capture_output=True, timeout=120, text=True).stdout
+               "--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}", "--dump-dom", url]
+    return run_chromium(command, profile).stdout
 
 
 def assert_scene_drawn(image):
