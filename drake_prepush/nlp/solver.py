@@ -39,7 +39,7 @@ class SolverSettings:
     major_iterations: int = 40       # SNOPT major iterations (IPOPT: 10 x this as max_iter), relaxed solve
     minor_iterations: int = 5000     # SNOPT total minor iterations
     polish_optimality_tol: float = 1e-4
-    polish_major_iterations: int = 200
+    polish_major_iterations: int = 80   # a polish stopped here short of the goal resumes (relax.POLISH_RESUMES)
 
     def for_polish(self) -> "SolverSettings":
         return replace(self, optimality_tol=self.polish_optimality_tol,
