@@ -53,7 +53,7 @@ BACKTRACKS = 2             # times a route plans an earlier leg again, to its ne
 CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
 DIRECT_CONSTANT_TRIES = 2  # single-pusher plans a direct plan tries first, if their guesses come closer
-DIRECT_CONSTANT_RATIO = 1.0  # to the goal than this times the start's distance (`_constant_direct`)
+DIRECT_CONSTANT_RATIO = 1.0  # to the goal than this times the start's distance (`_constant_plans`)
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
 
@@ -375,43 +375,43 @@ def _constants_allowed(options: dict) -> bool:
             and options.get("polish", True) and options.get("constant_sequences") != 0)
 
 
-def _constant_direct(scenario: Scenario, checked, options: dict) -> tuple[dict, dict] | None:
-    """A direct plan's first tries: the single-pusher plans (at most DIRECT_CONSTANT_TRIES, most promising
-    first) whose unsolved guess ends closer to the goal than the start is (`constant_ends`), one short polish
-    each (`relax.plan_constant`); the first that reaches as (plan, info), else None. Without a promising
-    guess nothing is tried: the relaxed search decides (`plan_nlp`)."""
+def _constant_plans(scenario: Scenario, start, aim, steps: int, options: dict, exact: bool):
+    """(pusher, plan or None) of the single-pusher plans worth one short polish each (`relax.plan_constant`,
+    no relaxed solve), the one whose unsolved guess ends nearest `aim` first (`constant_ends`). A direct plan
+    (`exact`) tries at most DIRECT_CONSTANT_TRIES, and only those whose guesses end nearer the aim than the
+    start is; a route's leg tries CONSTANT_TRIES (the same rule on the last leg was measured: its slowest
+    pairs faster, its median slower)."""
     if not _constants_allowed(options):
-        return None
-    ends = constant_ends(scenario, checked.start, checked.goal, checked.steps, options)
-    here = scenario.weights.goal_distance(checked.start, checked.goal)
+        return
+    ends = constant_ends(scenario, start, aim, steps, options)
+    if exact:
+        limit, bound = DIRECT_CONSTANT_TRIES, DIRECT_CONSTANT_RATIO * scenario.weights.goal_distance(start, aim)
+    else:
+        limit, bound = CONSTANT_TRIES, np.inf
     keys = ("variables", "solver", "horizon_s", "options", "settings")
-    for m in np.argsort(ends, kind="stable")[:DIRECT_CONSTANT_TRIES]:
-        if not ends[m] < DIRECT_CONSTANT_RATIO * here:
+    for m in np.argsort(ends, kind="stable")[:limit]:
+        if not ends[m] < bound:
             break
         try:
-            plan = plan_constant(scenario, checked.start, checked.goal, steps=checked.steps, pusher=int(m),
-                                 major_iterations=CONSTANT_ITERATIONS,
-                                 **{key: options[key] for key in keys if options.get(key) is not None})
+            yield int(m), plan_constant(scenario, start, aim, steps=steps, pusher=int(m),
+                                        major_iterations=CONSTANT_ITERATIONS,
+                                        **{key: options[key] for key in keys if options.get(key) is not None})
         except SolveError:
             continue
+
+
+def _constant_direct(scenario: Scenario, checked, options: dict) -> tuple[dict, dict] | None:
+    """A direct plan's first tries (`_constant_plans`): the first single-pusher plan that reaches, as
+    (plan, info), else None; without a promising guess nothing is tried and the relaxed search decides."""
+    for _, plan in _constant_plans(scenario, checked.start, checked.goal, checked.steps, options, exact=True):
         if plan is not None and plan["reached"]:
             return plan, {key: plan[key] for key in ("kept", "reached", "goal_distance", "solves", "solve_time_s")}
     return None
 
 
 def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
-    """A leg's first tries: the CONSTANT_TRIES most promising single-pusher plans (`constant_order`,
-    `relax.plan_constant`: one short polish each, no relaxed solve); the first that counts (`leg_counts`),
-    else None."""
-    if not _constants_allowed(options):
-        return None
-    keys = ("variables", "solver", "horizon_s", "options", "settings")
-    for m in constant_order(planner, state, aim, steps, options)[:CONSTANT_TRIES]:
-        try:
-            plan = plan_constant(planner, state, aim, steps=steps, pusher=m, major_iterations=CONSTANT_ITERATIONS,
-                                 **{key: options[key] for key in keys if options.get(key) is not None})
-        except SolveError:
-            continue
+    """A leg's first tries (`_constant_plans`): the first that counts (`leg_counts`), else None."""
+    for m, plan in _constant_plans(planner, state, aim, steps, options, exact=False):
         ok = plan is not None and leg_counts(planner, route, k, plan)
         leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": steps, "pusher": m,
                              "reached": bool(plan and plan["reached"]), "counts": bool(ok),
