@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import sys
 
@@ -102,11 +103,47 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+class _ClosablePipe:
+    """stdout that survives its reader going away (`prepush plan ... | head`): the first BrokenPipeError
+    points file descriptor 1 at /dev/null and every later write is dropped, so the command still writes
+    its files and exits with its own code instead of a traceback half-way."""
+
+    def __init__(self, stream):
+        self._stream, self._gone = stream, False
+
+    def _lost(self) -> None:
+        self._gone = True
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+        except (OSError, ValueError):
+            pass
+
+    def write(self, text: str) -> int:
+        if not self._gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._lost()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._lost()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
     # A file name that is not UTF-8 (argv decodes it with surrogates) must not fail a print.
     for stream in (sys.stdout, sys.stderr):
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
+    if not isinstance(sys.stdout, _ClosablePipe) and hasattr(sys.stdout, "fileno"):
+        sys.stdout = _ClosablePipe(sys.stdout)
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args, extra = parser.parse_known_args(argv)

@@ -148,3 +148,32 @@ def test_paper_pipeline_from_the_command_line(tmp_path, capsys):
     plan = load_plan(out)
     assert plan["pipeline"] == "paper" and plan["kept"] in ("rounded", "polished-eq10")
     assert code == (0 if plan["reached"] else 1)
+
+
+def test_a_reader_that_goes_away_leaves_the_plan_and_plot_written(tmp_path, monkeypatch):
+    """`prepush plan ... | head -2`: once the pipe is closed every further line is dropped; the command still
+    writes the plan and the plot and exits with its own code (it once stopped half-way with a traceback)."""
+    import sys
+
+    class ClosedAfterTwoLines:
+        def __init__(self):
+            self.lines = []
+
+        def write(self, text):
+            if len(self.lines) >= 2:
+                raise BrokenPipeError(32, "Broken pipe")
+            self.lines.append(text)
+            return len(text)
+
+        def flush(self):
+            pass
+
+        def fileno(self):
+            raise OSError("not a real file")
+
+    reader = ClosedAfterTwoLines()
+    monkeypatch.setattr(sys, "stdout", reader)
+    out, plot = tmp_path / "p.json", tmp_path / "p.png"
+    code = main(["plan", "--scenario", "square", "--out", str(out), "--plot", str(plot)])
+    assert code == 0 and check_plan(load_plan(out)).ok and plot.stat().st_size > 0
+    assert len(reader.lines) == 2
