@@ -78,7 +78,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tolerance", type=float,
                         help="optimality tolerance of the relaxed NLP solve (default: 1e-3; the polish uses 1e-4)")
     parser.add_argument("--iterations", type=int,
-                        help="major iteration limit of the relaxed NLP solve (default: 40, the stage-1 blend 30; the polish 200)")
+                        help="major iteration limit of the relaxed NLP solve (default: 40, the stage-1 blend 30; "
+                        "the polish 80, and 80 more once if it stopped short of the goal)")
     parser.add_argument("--force-margin", type=float, metavar="F",
                         help="nlp: every friction-cone edge force of the executed pusher carries at least "
                         "this fraction of their sum, in [0, 0.25): pushes strictly inside the motion cone, "
