@@ -187,8 +187,9 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
               budget_s: float | None = None, **options) -> tuple[dict, dict]:
     """The nlp planner's default: `plan_nlp` at `steps` when given (forced), else at the scenario's N when
     the start and goal share a cover piece, and by route (`plan_route`) when they do not or that plan
-    misses. options: plan_nlp's. budget_s: wall-clock seconds for the whole call: checked between legs and
-    tries, and what is left of it given to each plan_nlp call (its own `budget_s`)."""
+    misses. options: plan_nlp's. budget_s: seconds for the whole call (wall clock, or CPU inside
+    `clock.cpu_budgets`): checked between legs and tries, and what is left of it given to each plan_nlp call
+    (its own `budget_s`)."""
     checked = problem(scenario, start, goal, steps)
     if steps is not None:
         return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **_budget(budget_s), **options)
@@ -216,8 +217,8 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
 
     steps: each leg's first N (retried at STEP_FACTORS times it, up to scenario.MAX_STEPS segments).
     tried: a segment count already tried from the start to the goal directly (skipped for a one-leg route).
-    budget_s: wall-clock seconds; once spent, no further leg or retry starts and the legs so far are joined
-    (the plan then does not reach the goal and says so)."""
+    budget_s: seconds on `clock.now`; once spent, no further leg or retry starts and the legs so far are
+    joined (the plan then does not reach the goal and says so)."""
     began = now()
     route = find_route(scenario, start, goal)
     if route is None:   # no route: the best one can do is the direct plan
@@ -249,9 +250,9 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
             if fallback is None or _rank(joined[0]) < _rank(fallback[0]):
                 fallback = joined
             state, kept_legs, kept_plans = planned[back]
-            backtracks.append({"failed_leg": k, "replanned_leg": back, "aim": legs[kept_legs]["aim"] + 1})
-            first_aim = {j: a for j, a in first_aim.items() if j < back}
-            first_aim[back] = legs[kept_legs]["aim"] + 1
+            aim = legs[kept_legs]["aim"] + 1
+            backtracks.append({"failed_leg": k, "replanned_leg": back, "aim": aim})
+            first_aim = {**{j: a for j, a in first_aim.items() if j < back}, back: aim}
             planned = {j: entry for j, entry in planned.items() if j < back}
             del legs[kept_legs:], plans[kept_plans:]
             k = back

@@ -25,8 +25,8 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 def run_chromium(command: list, profile, attempts: int = 3, timeout_s: float = 45.0) -> subprocess.CompletedProcess:
     """One headless Chromium run; a run that hangs (headless Chromium's virtual-time budget now and then
-    never ends: it took the 120 s timeout on this machine once, the same page loading in 3 s just before
-    and after) is retried with a fresh profile, up to `attempts` runs."""
+    never ends: a screenshot took the 120 s timeout on this machine once, and the same tests passed in
+    seconds in the runs before and after) is retried with a fresh profile, up to `attempts` runs."""
     for attempt in range(attempts):
         run = [arg.replace("{profile}", f"{profile}-{attempt}") for arg in command]
         try:
