@@ -14,7 +14,7 @@ otherwise, or when that plan misses, by route:
    CONSTANT_TRIES single-pusher plans whose unsolved guesses come closest (`constant_order`,
    `relax.plan_constant`: one short polish each, no relaxed solve; inside one convex piece one pusher
    often does), then `plan_nlp`; a leg that misses is retried with more segments, then at another point of the
-   overlap. An intermediate leg counts when its checked plan ends in the route's next piece (the
+   overlap; a last leg that cannot backtrack (below) goes on to LONG_FACTORS times N while a budget lasts. An intermediate leg counts when its checked plan ends in the route's next piece (the
    waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
    `leg_scenario`); the last leg must reach the goal. A leg that cannot go on from where the previous
    one ended sends the route back: the previous leg is planned again to its next aim (at most
@@ -48,6 +48,7 @@ from drake_prepush.plan import make_plan, problem
 from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
+LONG_FACTORS = (4, 6, 10)  # then these, on a last leg that cannot backtrack, while a budget lasts (`_plan_leg`)
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
 BACKTRACKS = 2             # times a route plans an earlier leg again, to its next aim, when a later leg fails
 CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
@@ -238,8 +239,10 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
             legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent", "joined": False})
             break
         planned[k] = (state, len(legs), len(plans))
+        # Long horizons only for a last leg that could not send the route back instead.
+        long = last and budget_s is not None and _backtrack(legs, planned, k, len(backtracks)) is None
         leg, leg_plan = _plan_leg(scenario, route, k, state, goal, steps, seed, options,
-                                  tried if last and not plans else None, began, budget_s, first_aim.get(k, 0))
+                                  tried if last and not plans else None, began, budget_s, first_aim.get(k, 0), long)
         leg["joined"] = leg_plan is not None
         back = None if leg_plan is not None and leg["counts"] else _backtrack(legs, planned, k, len(backtracks))
         if back is not None:
@@ -286,19 +289,22 @@ def _backtrack(legs: list, planned: dict, k: int, done: int) -> int | None:
     return j if leg.get("aim", 0) + 1 < leg.get("aims", 1) else None
 
 
-def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, began, budget_s, first_aim=0):
+def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, began, budget_s, first_aim=0,
+              long=False):
     """One leg, from `state` through piece route.pieces[k]: ({"tries": [...], "counts": bool, "aim": index
     of the aim it ended with, "aims": how many there are, ...}, plan).
 
     The last leg aims at the goal and counts only if it reaches it; an intermediate leg aims at a point of
     overlap k and counts if its checked plan ends in piece route.pieces[k + 1]. Tries: each aim from
     `first_aim` on at the STEP_FACTORS multiples of N, the route's waypoint first, then other points of the
-    overlap (`waypoint_choices`)."""
+    overlap (`waypoint_choices`); with `long` (a last leg with a budget and no backtrack left) then the
+    LONG_FACTORS multiples, each from the leg's best plan so far."""
     last = k == len(route.waypoints)
     aims = [np.asarray(goal, dtype=float)] if last else waypoint_choices(
         scenario, route.overlaps[k], route.waypoints[k], state,
         goal if k + 1 == len(route.waypoints) else route.waypoints[k + 1], seed + k)
-    counts = [n for n in (f * steps for f in STEP_FACTORS) if n <= MAX_STEPS and n != tried]
+    factors = STEP_FACTORS + (LONG_FACTORS if long else ())
+    counts = [n for n in (f * steps for f in factors) if n <= MAX_STEPS and n != tried]
     leg = {"piece": route.pieces[k], "tries": [], "counts": False, "aim": first_aim, "aims": len(aims)}
     planner = scenario if last else leg_scenario(scenario, route.overlaps[k])
     # Single-pusher tries first, unless the direct plan (whose search polishes them too) already missed.
@@ -313,8 +319,10 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
             remaining = _remaining(budget_s, began)
             if remaining is not None and remaining <= 0:
                 break   # the route's budget is spent: keep the best try so far
+            # A long horizon starts from the leg's best plan so far, its pushes resampled (`nlp.warm`).
+            warm = {"warm_start": best} if n > STEP_FACTORS[-1] * steps and best is not None else {}
             try:
-                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **options)
+                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **warm, **options)
             except SolveError as error:   # no finite point to round: this try gives no plan
                 leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
                 continue

@@ -117,6 +117,29 @@ def test_a_direct_plan_that_misses_is_retried_with_more_segments(square):
     assert [t["segments"] for t in leg["tries"]] == [2] and leg["joined"] and plan["route"]["pieces"] == [0]
 
 
+def test_a_last_leg_that_misses_goes_on_to_long_horizons_while_a_budget_lasts(monkeypatch, square):
+    """A pair that no plan reaches: after N, 2N and 3N (STEP_FACTORS) a last leg that cannot backtrack tries
+    LONG_FACTORS times N, each warm-started from the leg's best plan so far, but only with a budget: without
+    one the planner stops at 3N, as before."""
+    template, _ = route_module.plan_nlp(square, steps=3)
+    calls = []
+
+    def fake(scenario, start, goal, *, steps, **options):
+        warm = options.get("warm_start")
+        calls.append((steps, None if warm is None else warm["goal_distance"]))
+        return dict(template, reached=False, goal_distance=1.0 / steps, num_steps=steps), {}
+
+    monkeypatch.setattr(route_module, "plan_nlp", fake)
+    monkeypatch.setattr(route_module, "plan_constant", lambda *args, **kwargs: None)
+    plan, _ = planners.plan("nlp", planners.problem(square), budget_s=60.0)
+    assert route_module.STEP_FACTORS == (1, 2, 3) and route_module.LONG_FACTORS == (4, 6, 10)
+    assert calls == [(3, None), (6, None), (9, None), (12, 1 / 9), (18, 1 / 12), (30, 1 / 18)]
+    assert plan["route"]["legs"][0]["segments"] == 30    # the closest try is the one joined
+    calls.clear()
+    planners.plan("nlp", planners.problem(square))
+    assert calls == [(3, None), (6, None), (9, None)]
+
+
 def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
     """A G-shaped plate: its last corner lies where the grasp holds only in a sliver (x < 0.0445 m)."""
     from tests.conftest import vary
