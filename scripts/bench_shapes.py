@@ -1,10 +1,12 @@
-"""Benchmark of the default planner on held-out shapes: seeded random stars, blobs, circles and combs that no
-bundled file holds, pairs drawn over each pad region; the protocol is drake_prepush.experiments.shapes.
+"""Benchmark of the default planner on held-out shapes: seeded random stars, blobs, circles, combs, triangles,
+convex and star-shaped polygons and tilted bars that no bundled file holds, pairs drawn over each pad region;
+the protocol is drake_prepush.experiments.shapes.
 
 Examples:
   python scripts/bench_shapes.py                      # seeds 0 1, 3 pairs per shape, 60 CPU s budget per plan
   python scripts/bench_shapes.py --seeds 5 6 7 --pairs 5
   python scripts/bench_shapes.py --witness 60           # a missed pair: does RRT-MC or N = 30 reach it?
+  python scripts/bench_shapes.py --families bar circle  # only these families
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import argparse
 import sys
 import time
 
-from drake_prepush.experiments.shapes import run_shapes, summary
+from drake_prepush.experiments.shapes import FAMILIES, run_shapes, summary
 
 
 def main() -> None:
@@ -23,10 +25,12 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=60.0, help="CPU seconds per plan (default 60)")
     parser.add_argument("--witness", type=float, default=0.0, metavar="SECONDS",
                         help="plan each missed pair again with RRT-MC and at N = 30, SECONDS of CPU each (default 0: no)")
+    parser.add_argument("--families", nargs="*", default=list(FAMILIES), choices=FAMILIES, metavar="FAMILY",
+                        help=f"shape families (default: all of {' '.join(FAMILIES)})")
     args = parser.parse_args()
     began = time.perf_counter()
     rows = run_shapes(args.seeds, args.pairs, args.budget, progress=lambda line: print(line, file=sys.stderr, flush=True),
-                      witness_s=args.witness)
+                      witness_s=args.witness, families=args.families)
     for line in summary(rows):
         print(line)
     witness = f", witness {args.witness:g} s" if args.witness else ""

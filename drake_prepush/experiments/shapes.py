@@ -2,8 +2,10 @@
 
 `random_shapes(seed)` draws, per family, one polygon of about the bundled objects' size (0.1 m across):
 a star (4 to 6 points, inner radius 0.55-0.7 of the outer), a lobed blob (40 vertices, three lobes of
-+-25 % of the radius and 10 % noise), a regular 200-gon (a circle), and an orthogonal comb (an E
-with 2 or 3 teeth of random depth, given clockwise). Each gets the U's grasp, pushers, weights and
++-25 % of the radius and 10 % noise), a regular 200-gon (a circle), an orthogonal comb (an E
+with 2 or 3 teeth of random depth, given clockwise), a triangle, a convex polygon (5 to 8 vertices), a
+random star-shaped polygon (8 to 13 vertices) and a bar tilted by up to 0.3 rad (so that every pusher
+touches a corner: point contacts, like the circle's and the triangle's). Each gets the U's grasp, pushers, weights and
 problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
 `pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
@@ -25,12 +27,13 @@ import shapely.ops
 
 from drake_prepush import planners
 from drake_prepush.clock import cpu_budgets
-from drake_prepush.errors import PrepushError
+from drake_prepush.errors import InputError, PrepushError
+from drake_prepush.files import quote
 from drake_prepush.experiments.common import holding_starts, task_seed
 from drake_prepush.plan import check_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 
-FAMILIES = ("star", "blob", "circle", "comb")
+FAMILIES = ("star", "blob", "circle", "comb", "triangle", "convex", "polygon", "bar")
 
 
 def _star(rng) -> np.ndarray:
@@ -66,11 +69,49 @@ def _comb(rng) -> np.ndarray:
     return np.array(ccw)[::-1]
 
 
-def random_shapes(seed: int) -> dict:
-    """{name: (V, 2) vertices}: one seeded polygon per family."""
+def _triangle(rng) -> np.ndarray:
+    """A triangle with every angle at least about 40 degrees: each corner touches a pusher at a point."""
+    angles = np.arange(3) * 2 * np.pi / 3 + rng.uniform(-0.35, 0.35, 3) + rng.uniform(0, 2 * np.pi)
+    return 0.06 * np.c_[np.cos(angles), np.sin(angles)]
+
+
+def _convex(rng) -> np.ndarray:
+    """5 to 8 vertices on a circle of radius 0.055 m, at random angles at least 0.4 rad apart."""
+    k = int(rng.integers(5, 9))
+    gaps = 0.4 + rng.dirichlet(np.ones(k)) * (2 * np.pi - 0.4 * k)
+    angles = np.cumsum(gaps) + rng.uniform(0, 2 * np.pi)
+    return 0.055 * np.c_[np.cos(angles), np.sin(angles)]
+
+
+def _polygon(rng) -> np.ndarray:
+    """A random star-shaped simple polygon: 8 to 13 vertices at sorted random angles, radii 45-100 % of 0.06 m."""
+    k = int(rng.integers(8, 14))
+    angles = np.sort(rng.uniform(0, 2 * np.pi, k))
+    radii = 0.06 * rng.uniform(0.45, 1.0, k)
+    return np.c_[radii * np.cos(angles), radii * np.sin(angles)]
+
+
+def _bar(rng) -> np.ndarray:
+    """A 0.11 m bar, 25-40 mm wide, tilted by up to 0.3 rad: every pusher touches one of its corners."""
+    width, tilt = rng.uniform(0.025, 0.04), rng.uniform(-0.3, 0.3)
+    corners = np.array([[-0.055, -width / 2], [0.055, -width / 2], [0.055, width / 2], [-0.055, width / 2]])
+    c, s = np.cos(tilt), np.sin(tilt)
+    return corners @ np.array([[c, s], [-s, c]])
+
+
+MAKERS = {"star": _star, "blob": _blob, "circle": _circle, "comb": _comb, "triangle": _triangle,
+          "convex": _convex, "polygon": _polygon, "bar": _bar}
+
+
+def random_shapes(seed: int, families=FAMILIES) -> dict:
+    """{name: (V, 2) vertices}: one seeded polygon per family of `families`. Every family is drawn, in the
+    order of FAMILIES, from one generator, so a shape does not depend on which families are asked for."""
+    unknown = [f for f in families if f not in MAKERS]
+    if unknown:
+        raise InputError(f"families = {quote(list(families))}: expected names among {', '.join(FAMILIES)}")
     rng = np.random.default_rng(task_seed(seed, "shapes"))
-    makers = {"star": _star, "blob": _blob, "circle": _circle, "comb": _comb}
-    return {f"{family}-{seed}": makers[family](rng) for family in FAMILIES}
+    shapes = {f"{family}-{seed}": MAKERS[family](rng) for family in FAMILIES}
+    return {f"{family}-{seed}": shapes[f"{family}-{seed}"] for family in families}
 
 
 def shape_scenario(name: str, vertices):
@@ -107,18 +148,19 @@ def witness(scenario, start, goal, budget_s: float) -> dict:
     return {"reached": bool(best["reached"]), "d": float(best["goal_distance"]), "by": by}
 
 
-def run_shapes(seeds, pairs: int, budget_s: float, progress=print, witness_s: float = 0.0) -> list[dict]:
-    """One row per (shape, pair): reached, the independent check's verdict, CPU s, segments, legs; with
-    `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon, witness_s seconds each). Every
+def run_shapes(seeds, pairs: int, budget_s: float, progress=print, witness_s: float = 0.0,
+               families=FAMILIES) -> list[dict]:
+    """One row per (shape, pair) of the `families` asked for: reached, the independent check's verdict, CPU s,
+    segments, legs; with `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon, witness_s seconds each). Every
     budget counts CPU seconds (`clock.cpu_budgets`): on a loaded machine a plan gets as much work done."""
     with cpu_budgets():
-        return _run_shapes(seeds, pairs, budget_s, progress, witness_s)
+        return _run_shapes(seeds, pairs, budget_s, progress, witness_s, families)
 
 
-def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float) -> list[dict]:
+def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, families) -> list[dict]:
     rows = []
     for seed in seeds:
-        for name, vertices in random_shapes(seed).items():
+        for name, vertices in random_shapes(seed, families).items():
             try:
                 scenario = shape_scenario(name, vertices)
             except PrepushError as error:
@@ -150,7 +192,7 @@ def summary(rows: list[dict]) -> list[str]:
     witnessed = any("witness" in r for r in rows)
     lines = [f"{'family':7} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
              + (f" {'missed, another planner reached':>32}" if witnessed else "")]
-    for family in FAMILIES:
+    for family in (f for f in FAMILIES if any(r["shape"].startswith(f + "-") for r in rows)):
         mine = [r for r in rows if r["shape"].startswith(family + "-")]
         planned = [r for r in mine if r["pair"] >= 0]
         shapes = {r["shape"] for r in mine}

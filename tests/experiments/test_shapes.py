@@ -21,6 +21,22 @@ def test_every_family_draws_a_simple_polygon_that_loads_and_seeds_repeat():
     assert not np.array_equal(random_shapes(0)["star-0"], random_shapes(1)["star-1"])
 
 
+def test_a_family_drawn_alone_is_the_same_shape_and_an_unknown_family_is_refused():
+    import pytest
+
+    from drake_prepush.errors import InputError
+
+    alone = random_shapes(3, ["bar", "triangle"])
+    assert list(alone) == ["bar-3", "triangle-3"]
+    assert all(np.array_equal(alone[name], random_shapes(3)[name]) for name in alone)
+    bar = shapely.Polygon(alone["bar-3"])
+    assert bar.minimum_rotated_rectangle.area == pytest.approx(bar.area)   # a rectangle...
+    edge = np.diff(alone["bar-3"][:2], axis=0)[0]
+    assert 0 < abs(np.arctan2(edge[1], edge[0])) <= 0.3                     # ...tilted: corner contacts
+    with pytest.raises(InputError, match="families = \\['bars'\\]: expected names among star, blob"):
+        random_shapes(0, ["bars"])
+
+
 def test_summary_counts_reached_and_checked_pairs_per_family():
     rows = [{"shape": "star-0", "pair": 0, "reached": True, "check_ok": True, "cpu_s": 1.0},
             {"shape": "star-0", "pair": 1, "reached": False, "check_ok": True, "cpu_s": 3.0},
