@@ -13,7 +13,7 @@ otherwise, or when that plan misses, by route:
 4. legs, each of N segments from the previous leg's actual end state to the next waypoint: first the
    CONSTANT_TRIES single-pusher plans whose unsolved guesses come closest (`constant_order`,
    `relax.plan_constant`: one short polish each, no relaxed solve; inside one convex piece one pusher
-   often does), then `plan_nlp`; a leg that misses is retried with more segments, then at another point of the
+   often does), then `plan_nlp` (at that aim and N without its own single-pusher roots, just polished); a leg that misses is retried with more segments, then at another point of the
    overlap; a last leg that cannot backtrack (below) goes on to LONG_FACTORS times N while a budget lasts. An intermediate leg counts when its checked plan ends in the route's next piece (the
    waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
    `leg_scenario`); the last leg must reach the goal. A leg that cannot go on from where the previous
@@ -312,6 +312,9 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
                                                        options, leg)
     if plan is not None:
         return leg, plan
+    # The single-pusher sequences just polished from the paper's guess all missed: at that aim and N the
+    # search starts from the relaxation's other roundings instead of polishing them again.
+    polished = {first_aim} if any("pusher" in t for t in leg["tries"]) else set()
     best, best_score = None, None
     for index in range(first_aim, len(aims)):
         aim = aims[index]
@@ -321,8 +324,10 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
                 break   # the route's budget is spent: keep the best try so far
             # A long horizon starts from the leg's best plan so far, its pushes resampled (`nlp.warm`).
             warm = {"warm_start": best} if n > STEP_FACTORS[-1] * steps and best is not None else {}
+            if n == steps and index in polished:
+                warm["constant_sequences"] = 0
             try:
-                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **warm, **options)
+                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **{**options, **warm})
             except SolveError as error:   # no finite point to round: this try gives no plan
                 leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
                 continue

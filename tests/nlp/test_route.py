@@ -140,6 +140,27 @@ def test_a_last_leg_that_misses_goes_on_to_long_horizons_while_a_budget_lasts(mo
     assert calls == [(3, None), (6, None), (9, None)]
 
 
+def test_a_leg_whose_single_pusher_tries_missed_searches_without_them_at_that_n(monkeypatch, square):
+    """The leg's single-pusher plans were just polished and missed: its plan_nlp at the same aim and N is
+    told to leave single-pusher roots out (constant_sequences 0); at 2N and 3N it is not (none were tried)."""
+    template, _ = route_module.plan_nlp(square, steps=3)
+    tried, calls = [], []
+
+    def constant(scenario, start, goal, *, steps, pusher, **options):
+        tried.append(pusher)
+        return dict(template, reached=False, goal_distance=0.5)
+
+    def fake(scenario, start, goal, *, steps, **options):
+        calls.append((steps, options.get("constant_sequences")))
+        return dict(template, reached=False, goal_distance=1.0 / steps, num_steps=steps), {}
+
+    monkeypatch.setattr(route_module, "plan_constant", constant)
+    monkeypatch.setattr(route_module, "plan_nlp", fake)
+    plan_route(square, square.problem.start, square.problem.goal, steps=3)
+    assert len(tried) == route_module.CONSTANT_TRIES
+    assert calls == [(3, 0), (6, None), (9, None)]
+
+
 def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
     """A G-shaped plate: its last corner lies where the grasp holds only in a sliver (x < 0.0445 m)."""
     from tests.conftest import vary
