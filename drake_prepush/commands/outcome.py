@@ -63,7 +63,35 @@ def route_line(plan: dict) -> str | None:
             f"waypoint(s); {len(joined)} leg(s) of {sizes} segments ({tries} leg plan(s); --steps N forces one plan)")
 
 
+def miss_line(plan: dict) -> str | None:
+    """For a plan that misses the goal: what was tried and what may help, or None when it reaches."""
+    if plan["reached"] or not plan["segments"]:
+        return None
+    parts = []
+    route = plan.get("route") or {}
+    tried = {t["segments"] for leg in route.get("legs", []) for t in leg.get("tries", []) if "segments" in t}
+    if tried:
+        parts.append(f"legs were planned with {', '.join(str(n) for n in sorted(tried))} segments")
+    spent = str(plan.get("status", "")).startswith("budget exhausted") or any(
+        "budget" in str(leg.get("skipped", "")) for leg in route.get("legs", []))
+    if spent:
+        parts.append("the time budget ran out (a larger --budget may reach it)")
+    pushers = (plan.get("scenario") or {}).get("pushers", [])
+    point = [clip(p.get("name", "?"), NAME_CHARS) for p in pushers
+             if len(p.get("contacts", [])) == 2 and p["contacts"][0] == p["contacts"][1]]
+    if point and len(point) == len(pushers):
+        parts.append("every pusher touches this object at a single point (flat motion cones), so some goals "
+                     "cannot be reached at all")
+    elif point:
+        parts.append(f"{', '.join(point)} touch{'es' if len(point) == 1 else ''} this object at a single point")
+    if plan.get("method") == "nlp":
+        parts.append("--method rrt is an independent planner to try")
+    return "not reached: " + "; ".join(parts) if parts else None
+
+
 def plan_lines(plan: dict) -> list[str]:
-    """The verdict, the pusher sequence, the route (if any) and the solver detail of a freshly made plan."""
-    route = route_line(plan)
-    return [goal_line(plan), pushers_line(plan)] + ([route] if route else []) + [solver_line(plan)]
+    """The verdict, the pusher sequence, the route (if any), the solver detail of a freshly made plan and,
+    when it misses the goal, what was tried (`miss_line`)."""
+    route, miss = route_line(plan), miss_line(plan)
+    return ([goal_line(plan), pushers_line(plan)] + ([route] if route else []) + [solver_line(plan)]
+            + ([miss] if miss else []))

@@ -1,0 +1,34 @@
+"""commands.outcome: a plan that misses says what was tried and what may help; one that reaches does not."""
+
+from __future__ import annotations
+
+from drake_prepush.commands.outcome import miss_line, plan_lines
+
+POINT = {"name": "floor", "contacts": [[0.01, -0.02], [0.01, -0.02]]}
+LINE = {"name": "left_wall", "contacts": [[-0.05, 0.05], [-0.05, -0.05]]}
+
+
+def missed(**extra) -> dict:
+    plan = {"reached": False, "segments": [{"pusher": 0, "pusher_name": "floor"}], "goal_distance": 3e-3,
+            "epsilon": 1e-4, "method": "nlp", "solver": "snopt", "status": "kSolutionFound", "solve_time_s": 1.0,
+            "scenario": {"pushers": [POINT, LINE]}}
+    return {**plan, **extra}
+
+
+def test_a_miss_names_the_horizons_tried_the_spent_budget_and_the_point_contacts():
+    plan = missed(status="budget exhausted: best found d = 0.003", route={"legs": [
+        {"tries": [{"segments": 6}, {"segments": 9}, {"segments": 12}, {"pusher": 1, "segments": 3}]}],
+        "pieces": [0], "waypoints": []})
+    line = miss_line(plan)
+    assert line.startswith("not reached: legs were planned with 3, 6, 9, 12 segments; the time budget ran out")
+    assert "floor touches this object at a single point" in line and "--method rrt" in line
+    assert plan_lines(plan)[-1] == line
+
+
+def test_every_pusher_at_a_point_is_said_so_and_a_reached_plan_gets_no_line():
+    plan = missed(scenario={"pushers": [POINT, {**POINT, "name": "ceiling"}]})
+    assert "every pusher touches this object at a single point" in miss_line(plan)
+    assert "budget" not in miss_line(plan) and "legs" not in miss_line(plan)
+    assert miss_line({**plan, "reached": True}) is None
+    assert all(not line.startswith("not reached") for line in plan_lines({**plan, "reached": True}))
+    assert miss_line({**plan, "method": "rrt", "scenario": {"pushers": [LINE]}}) is None
