@@ -13,8 +13,10 @@ otherwise, or when that plan misses, by route:
 4. legs, each of N segments from the previous leg's actual end state to the next waypoint: first the
    CONSTANT_TRIES single-pusher plans whose unsolved guesses come closest (`constant_order`,
    `relax.plan_constant`: one short polish each, no relaxed solve; inside one convex piece one pusher
-   often does), then `plan_nlp` (at that aim and N without its own single-pusher roots, just polished); a leg that misses is retried with more segments, then at another point of the
-   overlap; a last leg that cannot backtrack (below) goes on to LONG_FACTORS times N while a budget lasts. An intermediate leg counts when its checked plan ends in the route's next piece (the
+   often does), then `plan_nlp` (at that aim and N without single-pusher roots: they were just polished);
+   a leg that misses is retried with more segments, then at another point of the overlap, and a last leg
+   that cannot backtrack (below) goes on to LONG_FACTORS times N while a budget lasts, each try from its
+   best plan so far. An intermediate leg counts when its checked plan ends in the route's next piece (the
    waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
    `leg_scenario`); the last leg must reach the goal. A leg that cannot go on from where the previous
    one ended sends the route back: the previous leg is planned again to its next aim (at most
@@ -314,7 +316,7 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         return leg, plan
     # The single-pusher sequences just polished from the paper's guess all missed: at that aim and N the
     # search starts from the relaxation's other roundings instead of polishing them again.
-    polished = {first_aim} if any("pusher" in t for t in leg["tries"]) else set()
+    constants_missed = any("pusher" in t for t in leg["tries"])
     best, best_score = None, None
     for index in range(first_aim, len(aims)):
         aim = aims[index]
@@ -322,12 +324,13 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
             remaining = _remaining(budget_s, began)
             if remaining is not None and remaining <= 0:
                 break   # the route's budget is spent: keep the best try so far
-            # A long horizon starts from the leg's best plan so far, its pushes resampled (`nlp.warm`).
-            warm = {"warm_start": best} if n > STEP_FACTORS[-1] * steps and best is not None else {}
-            if n == steps and index in polished:
-                warm["constant_sequences"] = 0
+            extra = {}
+            if n > STEP_FACTORS[-1] * steps and best is not None:
+                extra["warm_start"] = best   # a long horizon starts from the leg's best plan (`nlp.warm`)
+            if n == steps and index == first_aim and constants_missed:
+                extra["constant_sequences"] = 0
             try:
-                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **{**options, **warm})
+                plan, _ = plan_nlp(planner, state, aim, steps=n, seed=seed, **_budget(remaining), **{**options, **extra})
             except SolveError as error:   # no finite point to round: this try gives no plan
                 leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": n, "error": str(error)})
                 continue
