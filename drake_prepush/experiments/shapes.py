@@ -190,7 +190,7 @@ def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, 
 def summary(rows: list[dict]) -> list[str]:
     """Per family: pairs reached, checks passed, median and worst CPU."""
     witnessed = any("witness" in r for r in rows)
-    lines = [f"{'family':7} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
+    lines = [f"{'family':8} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
              + (f" {'missed, another planner reached':>32}" if witnessed else "")]
     for family in (f for f in FAMILIES if any(r["shape"].startswith(f + "-") for r in rows)):
         mine = [r for r in rows if r["shape"].startswith(family + "-")]
@@ -198,12 +198,12 @@ def summary(rows: list[dict]) -> list[str]:
         shapes = {r["shape"] for r in mine}
         loaded = len({r["shape"] for r in planned})
         if not planned:
-            lines.append(f"{family:7} {loaded:>3}/{len(shapes):<2}")
+            lines.append(f"{family:8} {loaded:>3}/{len(shapes):<2}")
             continue
         cpu = np.array([r["cpu_s"] for r in planned])
         missed = [r for r in planned if not r["reached"]]
         others = f" {sum(r['witness']['reached'] for r in missed if 'witness' in r):>28}/{len(missed):<3}" if witnessed else ""
-        lines.append(f"{family:7} {loaded:>3}/{len(shapes):<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
+        lines.append(f"{family:8} {loaded:>3}/{len(shapes):<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
                      f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}"
                      + others)
     return lines
