@@ -289,10 +289,26 @@ def add_region(d: Draft) -> None:
     """Segments of a non-convex pad region: binary pieces (Eq. 8) or the smooth cover (default)."""
     if d.scenario.pad_region.is_convex:
         return
-    if d.options.region == "binary":
+    if d.options.region_piece is not None:
+        _add_piece_region(d)
+    elif d.options.region == "binary":
         _add_binary_region(d)
     else:
         _add_cover_region(d)
+
+
+def _add_piece_region(d: Draft) -> None:
+    """Every state P_1..P_N in cover piece `options.region_piece`, by its half-planes with the containment
+    margin: the piece is convex, so with P_0 in it too every segment stays in it (and in the region)."""
+    cover = d.scenario.pad_region.cover
+    piece = d.options.region_piece
+    if piece >= len(cover):
+        raise ValueError(f"region_piece = {piece}: expected the index of one of the {len(cover)} cover pieces")
+    A, b = cover[piece]
+    margin_m = d.options.tolerances.containment_margin_m
+    for n in range(1, d.N + 1):
+        for i in range(len(b)):
+            d.prog.AddConstraint(_as_expression(A[i, 0] * d.P[n][0] + A[i, 1] * d.P[n][1]), -np.inf, b[i] - margin_m)
 
 
 def _add_binary_region(d: Draft) -> None:

@@ -60,6 +60,9 @@ class Options:
                                          # piece of the smooth convex cover), "sigmoid" (also the states by
                                          # Eq. 11-12, the conservative sigmoid blend) or "binary" (Eq. 8, psi
                                          # binaries, big-M)
+    region_piece: int | None = None      # non-convex object: every state in this one piece of the cover, by its
+                                         # linear half-planes, instead of `region` (a route leg's single-pusher
+                                         # tries: the piece is convex, so its states' segments stay in it)
     force_margin: float = 0.0            # exact cone: each edge force lam_k >= force_margin * sum_j lam_j
                                          # (fraction in [0, 0.25); 0: the paper's cone, its edges included)
     edge_pairs: bool = True              # exact cone, continuous p, xi as expressions: each pusher's force as
@@ -84,6 +87,9 @@ class Options:
             raise ValueError(f"cone = {quote(self.cone)}: expected one of {', '.join(CONE_MODELS)}")
         if self.region not in REGION_MODELS:
             raise ValueError(f"region = {quote(self.region)}: expected one of {', '.join(REGION_MODELS)}")
+        piece = self.region_piece
+        if piece is not None and (isinstance(piece, bool) or not isinstance(piece, (int, np.integer)) or piece < 0):
+            raise ValueError(f"region_piece = {quote(piece)}: expected None or a cover piece index >= 0")
         if not isinstance(self.tolerances, Tolerances):
             raise ValueError(f"tolerances = {quote(self.tolerances)}: expected a Tolerances")
         if self.cone == "polyhedral" and not self.twist_variables:

@@ -12,8 +12,8 @@ otherwise, or when that plan misses, by route:
 3. a waypoint in each overlap along it, theta interpolated by the distance travelled;
 4. legs, each of N segments from the previous leg's actual end state to the next waypoint: first the
    CONSTANT_TRIES single-pusher plans whose unsolved guesses come closest (`constant_order`,
-   `relax.plan_constant`: one short polish each, no relaxed solve; inside one convex piece one pusher
-   often does), then `plan_nlp` (at that aim and N without single-pusher roots: they were just polished);
+   `relax.plan_constant`: one short polish each, no relaxed solve, every state held in the leg's piece by
+   its half-planes; inside one convex piece one pusher often does), then `plan_nlp` (at that aim and N without single-pusher roots: they were just polished);
    a leg that misses is retried with more segments, then at another point of the overlap, and a last leg
    that cannot backtrack (below) goes on to LONG_FACTORS times N while a budget lasts, each try from its
    best plan so far. An intermediate leg counts when its checked plan ends in the route's next piece (the
@@ -392,9 +392,12 @@ def _constants_allowed(options: dict) -> bool:
             and options.get("polish", True) and options.get("constant_sequences") != 0)
 
 
-def _constant_plans(scenario: Scenario, start, aim, steps: int, options: dict, exact: bool):
+def _constant_plans(scenario: Scenario, start, aim, steps: int, options: dict, exact: bool, piece=None):
     """(pusher, plan or None) of the single-pusher plans worth one short polish each (`relax.plan_constant`,
-    no relaxed solve), the one whose unsolved guess ends nearest `aim` first (`constant_ends`). A direct plan
+    no relaxed solve), the one whose unsolved guess ends nearest `aim` first (`constant_ends`). With `piece`
+    (a leg's cover piece, non-convex objects), each state is kept in that piece by its half-planes
+    (`Options.region_piece`: linear constraints instead of the smooth cover's evaluator, which was 40 % of
+    the CPU of a zig-zag route's single-pusher polishes under cProfile). A direct plan
     (`exact`) tries at most DIRECT_CONSTANT_TRIES, and only those whose guesses end nearer the aim than the
     start is; a route's leg tries CONSTANT_TRIES (the same rule on the last leg was measured: its slowest
     pairs faster, its median slower)."""
@@ -406,13 +409,15 @@ def _constant_plans(scenario: Scenario, start, aim, steps: int, options: dict, e
     else:
         limit, bound = CONSTANT_TRIES, np.inf
     keys = ("variables", "solver", "horizon_s", "options", "settings")
+    given = {key: options[key] for key in keys if options.get(key) is not None}
+    if piece is not None and not scenario.pad_region.is_convex:
+        given["options"] = dataclasses.replace(given.get("options") or Options(), region_piece=int(piece))
     for m in np.argsort(ends, kind="stable")[:limit]:
         if not ends[m] < bound:
             break
         try:
             yield int(m), plan_constant(scenario, start, aim, steps=steps, pusher=int(m),
-                                        major_iterations=CONSTANT_ITERATIONS,
-                                        **{key: options[key] for key in keys if options.get(key) is not None})
+                                        major_iterations=CONSTANT_ITERATIONS, **given)
         except SolveError:
             continue
 
@@ -428,7 +433,7 @@ def _constant_direct(scenario: Scenario, checked, options: dict) -> tuple[dict, 
 
 def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
     """A leg's first tries (`_constant_plans`): the first that counts (`leg_counts`), else None."""
-    for m, plan in _constant_plans(planner, state, aim, steps, options, exact=False):
+    for m, plan in _constant_plans(planner, state, aim, steps, options, exact=False, piece=route.pieces[k]):
         ok = plan is not None and leg_counts(planner, route, k, plan)
         leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": steps, "pusher": m,
                              "reached": bool(plan and plan["reached"]), "counts": bool(ok),
