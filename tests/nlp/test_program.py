@@ -147,6 +147,29 @@ def test_cover_relief_follows_the_start(t_shape):
     assert nlp.build_program(load_scenario("square"), options=nlp.Options(num_steps=2)).relief_box is None
 
 
+def test_a_region_piece_holds_every_state_in_that_cover_piece(t_shape):
+    """Options.region_piece (a route leg's single-pusher tries): every state stays in the one cover piece,
+    inside its half-planes by the containment margin, even towards a goal in the other piece, where the
+    same polish without it leaves the piece."""
+    from drake_prepush.nlp import plan_constant
+
+    A, b = t_shape.pad_region.cover[0]                   # the T's bar
+    start, goal = [-0.035, 0.02, 0.0], [0.03, 0.0, 0.0]   # in the bar only, in the stem only
+    left = 0
+    for m in range(len(t_shape.pushers)):
+        held = plan_constant(t_shape, start, goal, steps=3, pusher=m, options=nlp.Options(region_piece=0))
+        assert held is not None and not held["reached"]
+        assert np.max(np.array(held["states"])[:, :2] @ A.T - b) <= -0.9 * nlp.Tolerances().containment_margin_m
+        free = plan_constant(t_shape, start, goal, steps=3, pusher=m)
+        left += np.max(np.array(free["states"])[:, :2] @ A.T - b) > 0
+    assert left >= 1
+    with pytest.raises(ValueError, match="region_piece = 2: expected the index of one of the 2 cover pieces"):
+        nlp.build_program(t_shape, options=nlp.Options(num_steps=2, region_piece=2))
+    for bad in (-1, True, 1.5):
+        with pytest.raises(ValueError, match=f"region_piece = {bad!r}: expected None or a cover piece index"):
+            nlp.Options(region_piece=bad)
+
+
 def test_set_problem_updates_start_and_goal_without_rebuilding(square, square_two_steps):
     program = square_two_steps
     program.set_problem([0.01, 0.0, 0.1], [-0.01, 0.02, 0.0])

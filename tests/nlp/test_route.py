@@ -161,6 +161,32 @@ def test_a_leg_whose_single_pusher_tries_missed_searches_without_them_at_that_n(
     assert calls == [(3, 0), (6, None), (9, None)]
 
 
+def test_a_legs_single_pusher_tries_hold_the_pad_in_the_legs_piece(monkeypatch, shapes):
+    """A route leg's single-pusher polishes are planned with Options.region_piece = the leg's cover piece
+    (linear half-planes instead of the smooth cover); a direct plan's keep the whole cover."""
+    from drake_prepush.nlp.solver import SolveError
+
+    seen = []
+
+    def constant(scenario, start, goal, *, steps, pusher, options=None, **kwargs):
+        seen.append(None if options is None else options.region_piece)
+        return None
+
+    def fails(*args, **kwargs):
+        raise SolveError("no finite point (this test)")
+
+    monkeypatch.setattr(route_module, "plan_constant", constant)
+    monkeypatch.setattr(route_module, "plan_nlp", fails)
+    u = shapes["u_shape"]
+    start, goal = (np.array(pose) for pose in FAR_PAIRS["u_shape"])
+    route = find_route(u, start, goal)
+    plan, _ = plan_route(u, start, goal, steps=3)
+    assert not plan["reached"] and seen == [route.pieces[0]] * route_module.CONSTANT_TRIES
+    seen.clear()
+    list(route_module._constant_plans(u, start, start + [0.0, 0.0, 0.1], 3, {}, exact=True))
+    assert seen and set(seen) == {None}
+
+
 def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
     """A G-shaped plate: its last corner lies where the grasp holds only in a sliver (x < 0.0445 m)."""
     from tests.conftest import vary
