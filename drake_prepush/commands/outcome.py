@@ -68,12 +68,12 @@ def miss_line(plan: dict) -> str | None:
     if plan["reached"] or not plan["segments"]:
         return None
     parts = []
-    route = plan.get("route") or {}
+    route = plan.get("route") or plan.get("route_tried") or {}
     tried = {t["segments"] for leg in route.get("legs", []) for t in leg.get("tries", []) if "segments" in t}
     if tried:
         parts.append(f"legs were planned with {', '.join(str(n) for n in sorted(tried))} segments")
     spent = str(plan.get("status", "")).startswith("budget exhausted") or any(
-        "budget" in str(leg.get("skipped", "")) for leg in route.get("legs", []))
+        "budget" in str(leg.get("skipped", "")) + str(leg.get("stopped", "")) for leg in route.get("legs", []))
     if spent:
         parts.append("the time budget ran out (a larger --budget may reach it)")
     pushers = (plan.get("scenario") or {}).get("pushers", [])

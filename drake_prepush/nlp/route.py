@@ -190,9 +190,9 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
               budget_s: float | None = None, **options) -> tuple[dict, dict]:
     """The nlp planner's default: `plan_nlp` at `steps` when given (forced), else at the scenario's N when
     the start and goal share a cover piece, and by route (`plan_route`) when they do not or that plan
-    misses. options: plan_nlp's. budget_s: seconds for the whole call (wall clock, or CPU inside
-    `clock.cpu_budgets`): checked between legs and tries, and what is left of it given to each plan_nlp call
-    (its own `budget_s`)."""
+    misses (a direct plan that still comes closer is kept, the route's record as `route_tried`). options:
+    plan_nlp's. budget_s: seconds for the whole call (wall clock, or CPU inside `clock.cpu_budgets`):
+    checked between legs and tries, and what is left of it given to each plan_nlp call (its `budget_s`)."""
     checked = problem(scenario, start, goal, steps)
     if steps is not None:
         return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **_budget(budget_s), **options)
@@ -210,6 +210,7 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
     routed = plan_route(scenario, checked.start, checked.goal, steps=checked.steps, budget_s=remaining,
                         tried=None if direct is None else checked.steps, **options)
     if direct is not None and _rank(direct[0]) < _rank(routed[0]):
+        direct[0]["route_tried"] = routed[0].get("route")   # what the route tried, though it came out worse
         return direct
     return routed
 
@@ -323,7 +324,8 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         for n in counts:
             remaining = _remaining(budget_s, began)
             if remaining is not None and remaining <= 0:
-                break   # the route's budget is spent: keep the best try so far
+                leg["stopped"] = "the route's time budget was spent"
+                break   # keep the best try so far
             extra = {}
             if n > STEP_FACTORS[-1] * steps and best is not None:
                 extra["warm_start"] = best   # a long horizon starts from the leg's best plan (`nlp.warm`)
@@ -394,13 +396,11 @@ def _constants_allowed(options: dict) -> bool:
 
 def _constant_plans(scenario: Scenario, start, aim, steps: int, options: dict, exact: bool, piece=None):
     """(pusher, plan or None) of the single-pusher plans worth one short polish each (`relax.plan_constant`,
-    no relaxed solve), the one whose unsolved guess ends nearest `aim` first (`constant_ends`). With `piece`
-    (a leg's cover piece, non-convex objects), each state is kept in that piece by its half-planes
-    (`Options.region_piece`: linear constraints instead of the smooth cover's evaluator, which was 40 % of
-    the CPU of a zig-zag route's single-pusher polishes under cProfile). A direct plan
-    (`exact`) tries at most DIRECT_CONSTANT_TRIES, and only those whose guesses end nearer the aim than the
-    start is; a route's leg tries CONSTANT_TRIES (the same rule on the last leg was measured: its slowest
-    pairs faster, its median slower)."""
+    no relaxed solve), the one whose unsolved guess ends nearest `aim` first (`constant_ends`). A leg's
+    `piece` holds each state by its half-planes (`Options.region_piece`; the smooth cover's evaluator was 40 %
+    of a zig-zag route's CPU). A direct plan (`exact`) tries at most DIRECT_CONSTANT_TRIES, and only those
+    whose guesses end nearer the aim than the start is; a leg tries CONSTANT_TRIES (the direct rule on the
+    last leg was measured: its slowest pairs faster, its median slower)."""
     if not _constants_allowed(options):
         return
     ends = constant_ends(scenario, start, aim, steps, options)

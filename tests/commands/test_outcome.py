@@ -25,6 +25,13 @@ def test_a_miss_names_the_horizons_tried_the_spent_budget_and_the_point_contacts
     assert plan_lines(plan)[-1] == line
 
 
+def test_a_direct_plan_reports_the_route_it_tried_and_where_its_budget_ran_out():
+    tried = {"legs": [{"tries": [{"segments": 6}, {"segments": 9}], "stopped": "the route's time budget was spent"}],
+             "pieces": [0], "waypoints": []}
+    line = miss_line(missed(route_tried=tried))
+    assert line.startswith("not reached: legs were planned with 6, 9 segments; the time budget ran out")
+
+
 def test_every_pusher_at_a_point_is_said_so_and_a_reached_plan_gets_no_line():
     plan = missed(scenario={"pushers": [POINT, {**POINT, "name": "ceiling"}]})
     assert "every pusher touches this object at a single point" in miss_line(plan)

@@ -187,6 +187,25 @@ def test_a_legs_single_pusher_tries_hold_the_pad_in_the_legs_piece(monkeypatch, 
     assert seen and set(seen) == {None}
 
 
+def test_a_direct_plan_kept_over_a_worse_route_records_what_the_route_tried(monkeypatch, square):
+    """The direct plan misses, the route after it comes out farther: the direct plan is returned, with the
+    route's record (its legs' tries) as `route_tried`, so that a miss can say which horizons were tried."""
+    from drake_prepush.commands.outcome import miss_line
+
+    one, _ = route_module.plan_nlp(square, steps=1)      # one segment cannot reach the default goal
+    assert not one["reached"]
+
+    def fake(scenario, start, goal, *, steps, **options):
+        return dict(one, goal_distance=2e-4 if steps == 3 else 0.5, num_steps=steps), {}
+
+    monkeypatch.setattr(route_module, "plan_nlp", fake)
+    monkeypatch.setattr(route_module, "plan_constant", lambda *args, **kwargs: None)
+    plan, _ = planners.plan("nlp", planners.problem(square))
+    assert plan["goal_distance"] == 2e-4 and "route" not in plan   # the joined route rolls out farther
+    assert [t["segments"] for t in plan["route_tried"]["legs"][0]["tries"]] == [6, 9]
+    assert miss_line(plan).startswith("not reached: legs were planned with 6, 9 segments")
+
+
 def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
     """A G-shaped plate: its last corner lies where the grasp holds only in a sliver (x < 0.0445 m)."""
     from tests.conftest import vary
