@@ -5,8 +5,8 @@ a star (4 to 6 points, inner radius 0.55-0.7 of the outer), a lobed blob (40 ver
 +-25 % of the radius and 10 % noise), a regular 200-gon (a circle), an orthogonal comb (an E with 2 or
 3 teeth of random depth, given clockwise), a triangle, a convex polygon (5 to 8 vertices), a random
 star-shaped polygon (8 to 13 vertices) and a bar tilted by up to 0.3 rad (every pusher touches one of
-its corners: point contacts, as on the circle and the triangle). Each gets the U's grasp, pushers, weights and
-problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
+its corners: point contacts, as on the circle and the triangle). Each gets the U's grasp, pushers,
+weights and problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
 `pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
 pieces away) within `budget_s` CPU seconds each, then re-verifies every plan independently
@@ -152,7 +152,8 @@ def run_shapes(seeds, pairs: int, budget_s: float, progress=print, witness_s: fl
                families=FAMILIES) -> list[dict]:
     """One row per (shape, pair) of the `families` asked for: reached, the independent check's verdict,
     CPU s, segments, legs; with `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon,
-    witness_s seconds each). Every budget counts CPU seconds (`clock.cpu_budgets`): on a loaded machine a plan gets as much work done."""
+    witness_s seconds each). Every budget counts CPU seconds (`clock.cpu_budgets`): on a loaded machine a
+    plan gets as much work done."""
     with cpu_budgets():
         return _run_shapes(seeds, pairs, budget_s, progress, witness_s, families)
 

@@ -12,16 +12,16 @@ otherwise, or when that plan misses, by route:
 3. a waypoint in each overlap along it, theta interpolated by the distance travelled;
 4. legs, each of N segments from the previous leg's actual end state to the next waypoint: first the
    CONSTANT_TRIES single-pusher plans whose unsolved guesses come closest (`constant_order`,
-   `relax.plan_constant`: one short polish each, no relaxed solve, every state held in the leg's piece by
-   its half-planes; inside one convex piece one pusher often does), then `plan_nlp` (at that aim and N without single-pusher roots: they were just polished);
-   a leg that misses is retried with more segments, then at another point of the overlap, and a last leg
-   that cannot backtrack (below) goes on to LONG_FACTORS times N while a budget lasts, each try from its
-   best plan so far. An intermediate leg counts when its checked plan ends in the route's next piece (the
-   waypoint itself need not be hit: it is planned with an epsilon of a quarter of the overlap's size,
-   `leg_scenario`); the last leg must reach the goal. A leg that cannot go on from where the previous
-   one ended sends the route back: the previous leg is planned again to its next aim (at most
-   BACKTRACKS times per route, the best route so far kept). Every leg at the same N reuses
-   the cached program (`nlp.solver.cached_program`: the key omits start and goal);
+   `relax.plan_constant`: one short polish each, no relaxed solve, every state held in the leg's piece by its
+   half-planes; inside one convex piece one pusher often does), then `plan_nlp` (at that aim and N without
+   single-pusher roots: they were just polished); a leg that misses is retried with more segments, then at
+   another point of the overlap, and a last leg that cannot backtrack (below) goes on to LONG_FACTORS times N
+   while a budget lasts, each try from its best plan so far. An intermediate leg counts when its checked plan
+   ends in the route's next piece (the waypoint itself need not be hit: it is planned with an epsilon of a
+   quarter of the overlap's size, `leg_scenario`); the last leg must reach the goal. A leg that cannot go on
+   from where the previous one ended sends the route back: the previous leg is planned again to its next aim
+   (at most BACKTRACKS times per route, the best route so far kept). Every leg at the same N reuses the cached
+   program (`nlp.solver.cached_program`: the key omits start and goal);
 5. the legs' pushers, twists and durations joined into one plan by `plan.make_plan`, rolled out from
    the start and checked as a whole: `reached` is that plan's own verdict, never a leg's.
 
@@ -58,6 +58,7 @@ CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
 DIRECT_CONSTANT_TRIES = 2  # single-pusher plans a direct plan tries first, if their guesses come closer
 DIRECT_CONSTANT_RATIO = 1.0  # to the goal than this times the start's distance (`_constant_plans`)
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
+BUDGET_SPENT = "the route's time budget was spent"   # a leg's "skipped" or "stopped" record
 GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
 
 
@@ -239,10 +240,9 @@ def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float |
         last = k == len(route.waypoints)
         remaining = _remaining(budget_s, began)
         if remaining is not None and remaining <= 0:
-            legs.append({"piece": route.pieces[k], "skipped": "the route's time budget was spent", "joined": False})
+            legs.append({"piece": route.pieces[k], "skipped": BUDGET_SPENT, "joined": False})
             break
         planned[k] = (state, len(legs), len(plans))
-        # Long horizons only for a last leg that could not send the route back instead.
         long = last and budget_s is not None and _backtrack(legs, planned, k, len(backtracks)) is None
         leg, leg_plan = _plan_leg(scenario, route, k, state, goal, steps, seed, options,
                                   tried if last and not plans else None, began, budget_s, first_aim.get(k, 0), long)
@@ -324,7 +324,7 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         for n in counts:
             remaining = _remaining(budget_s, began)
             if remaining is not None and remaining <= 0:
-                leg["stopped"] = "the route's time budget was spent"
+                leg["stopped"] = BUDGET_SPENT
                 break   # keep the best try so far
             extra = {}
             if n > STEP_FACTORS[-1] * steps and best is not None:
