@@ -6,6 +6,7 @@ alone, independently of the per-edge closed form, so the two check each other.
 
 from __future__ import annotations
 
+import dataclasses
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -412,14 +413,22 @@ def _weight_floor_by_lp(edges, wrench):
     return float(-result.fun) if result.status == 0 else -np.inf
 
 
+def _contact_variants(pusher):
+    """The pusher as given (a line contact), touching at one end only (a point contact: each edge
+    twice) and frictionless (each contact's two edges equal)."""
+    point = dataclasses.replace(pusher, contacts=np.array([pusher.contacts[0], pusher.contacts[0]]))
+    return [pusher, point, dataclasses.replace(pusher, friction=0.0),
+            dataclasses.replace(point, friction=0.0)]
+
+
 @pytest.mark.parametrize("name", ["square", "t_shape", "l_shape"])
 def test_largest_weight_floor_closed_form_equals_the_lp(name):
     # Wrenches from edge weights of both signs: inside the cone (a floor > 0), on its boundary and
-    # outside (-inf), for every pusher.
+    # outside (-inf), for every pusher, as a line contact, a point contact and without friction.
     scenario = load_scenario(name)
     rng = np.random.default_rng(7)
     seen_inside = seen_outside = 0
-    for pusher in scenario.pushers:
+    for pusher in (variant for p in scenario.pushers for variant in _contact_variants(p)):
         edges = edge_wrenches(pusher)
         for _ in range(60):
             weights = rng.uniform(-0.5, 1.5, 4)
@@ -434,4 +443,4 @@ def test_largest_weight_floor_closed_form_equals_the_lp(name):
             else:
                 assert got == pytest.approx(expected, rel=1e-9, abs=1e-9)
                 seen_inside += expected > 1e-9
-    assert seen_inside > 20 and seen_outside > 20
+    assert seen_inside > 80 and seen_outside > 80

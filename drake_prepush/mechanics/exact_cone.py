@@ -26,13 +26,21 @@ def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
     """max t such that wrench = edges^T lambda with lambda >= 0 and lambda >= t (t capped at
     |wrench|_1 + 1); -inf when no lambda >= 0 exists.
 
-    Four edges of rank 3 (a line contact): the representations are lambda_0 + s n, n spanning the
-    null space of edges^T, and t(s) = min_k (lambda_0 + s n)_k is concave and piecewise linear in s,
-    so its maximum is at the crossing of two of the lines (closed form, about 100 times faster than
-    the LP). Otherwise the LP. Tested against the LP."""
-    count = len(edges)
+    Closed forms, each about 100 times faster than the LP and tested against it:
+    * repeated edges (a point contact: both ends of the line at one point, so each edge twice) are
+      merged, an edge of multiplicity m carrying the group's weight, at least m t: when the distinct
+      edges are independent the representation is unique and t = min_j Lambda_j / m_j;
+    * four distinct edges of rank 3 (a line contact): the representations are lambda_0 + s n, n
+      spanning the null space of edges^T, and t(s) = min_k (lambda_0 + s n)_k is concave and
+      piecewise linear in s, so its maximum is at the crossing of two of the lines.
+    Otherwise the LP."""
     cap = float(np.abs(wrench).sum() + 1.0)
-    if count == 4:
+    distinct, multiplicity = _merged_edges(edges)
+    if len(distinct) < len(edges):
+        floor = _unique_representation_floor(distinct, multiplicity, wrench)
+        if floor is not None:
+            return min(floor, cap)
+    elif len(edges) == 4:
         _, singular, vt = np.linalg.svd(edges.T)
         if singular[-1] > 1e-9 * singular[0]:
             particular = np.linalg.lstsq(edges.T, wrench, rcond=None)[0]
@@ -48,12 +56,51 @@ def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
                 values = np.min(particular[None, :] + crossings[:, None] * slope[None, :], axis=1)
                 best = float(np.max(values))
             return min(best, cap) if best >= 0 else -np.inf
+    return _weight_floor_lp(edges, wrench, cap)
+
+
+def _merged_edges(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of `edges` (equal to 1e-12, relative) and how many times each occurs."""
+    scale = max(float(np.abs(edges).max()), 1e-300)
+    distinct, multiplicity = [], []
+    for row in edges:
+        for j, kept in enumerate(distinct):
+            if np.all(np.abs(row - kept) <= 1e-12 * scale):
+                multiplicity[j] += 1
+                break
+        else:
+            distinct.append(row)
+            multiplicity.append(1)
+    return np.array(distinct), np.array(multiplicity, dtype=float)
+
+
+def _unique_representation_floor(distinct: np.ndarray, multiplicity: np.ndarray, wrench: np.ndarray):
+    """The weight floor over merged edges when they are independent (None when they are not): the
+    group weights Lambda solving distinct^T Lambda = wrench are unique; -inf when the wrench is not
+    in their span (relative residual above 1e-9) or needs a negative weight."""
+    _, singular, _ = np.linalg.svd(distinct.T)
+    if singular[-1] <= 1e-9 * singular[0]:
+        return None
+    weights = np.linalg.lstsq(distinct.T, wrench, rcond=None)[0]
+    size = max(float(np.linalg.norm(wrench)), 1e-300)
+    if np.linalg.norm(distinct.T @ weights - wrench) > 1e-9 * size:
+        return -np.inf
+    # Weights below zero by rounding only (a wrench on the cone's boundary) count as zero.
+    floor = float(np.min(weights / multiplicity))
+    if floor < -1e-12 * size:
+        return -np.inf
+    return max(floor, 0.0)
+
+
+def _weight_floor_lp(edges: np.ndarray, wrench: np.ndarray, cap: float) -> float:
+    """_largest_weight_floor as an LP over (lambda, t)."""
+    count = len(edges)
     cost = np.zeros(count + 1)
     cost[-1] = -1.0  # maximise t
     equality = np.hstack([edges.T, np.zeros((3, 1))])
     floor_rows = np.hstack([-np.eye(count), np.ones((count, 1))])  # t - lambda_k <= 0
     result = linprog(cost, A_ub=floor_rows, b_ub=np.zeros(count), A_eq=equality, b_eq=wrench,
-                     bounds=[(0, None)] * count + [(None, np.abs(wrench).sum() + 1.0)], method="highs")
+                     bounds=[(0, None)] * count + [(None, cap)], method="highs")
     return float(-result.fun) if result.status == 0 else -np.inf
 
 
