@@ -13,7 +13,9 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
   per switch (`switch_nats`: a switch's weight in Eq. 14 relative to the entropy's, which is in nats),
   plus log(d / epsilon) (nats too, at least 0) of the goal distance d of its warm start's own rounded
   rollout (`warm_distance`, no solve): a sequence whose starting point already comes close is tried
-  first, and a child of a plan that came closer starts closer;
+  first, and a child of a plan that came closer starts closer. That rollout is made when the node
+  first comes to the front, queued until then at the heuristic alone (a lower bound: the same order,
+  `_Search.pop`), and not at all for a neighbour that could no longer be polished;
 * polishing a node evaluates it: its rounded rollout's exact goal distance and checks (and its Eq. 6a
   cost, plan.plan_cost, with switch polishes). A node that misses the goal is expanded: every
   sequence one segment away (`rounding.one_segment_changes`) is queued, warm-started from the
@@ -73,6 +75,7 @@ class _Node:
     sequence: tuple = field(compare=False, default=())
     source: dict | None = field(compare=False, default=None)   # warm start (N, M arrays)
     waypoint: np.ndarray | None = field(compare=False, default=None)
+    scored: bool = field(compare=False, default=True)          # False: priority is the lower bound only
 
 
 def child_source(relaxed: dict, parent: dict, parent_sequence, changed: int, pusher: int) -> dict:
@@ -123,16 +126,50 @@ class _Search:
         self.tried = 0
         self.rank = rank_by_cost if switch_polishes else rank
 
-    def push(self, priority: float, label: str, attempt, sequence=(), source=None, waypoint=None) -> None:
+    def push(self, priority: float, label: str, attempt, sequence=(), source=None, waypoint=None,
+             scored: bool = True) -> None:
         heapq.heappush(self.frontier, _Node(priority, next(self.counter), label, attempt, tuple(sequence),
-                                            source, waypoint))
+                                            source, waypoint, scored))
+
+    def queue(self, label: str, attempt, sequence, source) -> None:
+        """Queues a sequence at its `score`, lazily: at the score's first term (`sequence_score`), a lower
+        bound, and the look-ahead added when the node first comes to the front (`pop`)."""
+        self.push(sequence_score(sequence, attempt.scores, switch_nats(attempt.scenario.weights)), label,
+                  attempt, sequence, source, scored=False)
+
+    def pop(self, reached: bool) -> _Node | None:
+        """The front node by `score` (None once the queue is empty). A node queued at its lower bound gets
+        its look-ahead when it first comes to the front and goes back under its own tie: as the look-ahead
+        is >= 0, nodes come out in the order of their full scores, as if each had been scored when queued,
+        and only the nodes that come to the front pay for a rollout. One that comes to the front when it
+        could never be polished (`spent`) is dropped unscored."""
+        while self.frontier:
+            node = heapq.heappop(self.frontier)
+            if node.scored:
+                return node
+            if self.spent(node, reached):
+                continue
+            node.priority += self.look_ahead(node.attempt, node.sequence, node.source)
+            node.scored = True
+            heapq.heappush(self.frontier, node)
+        return None
+
+    def spent(self, node: _Node, reached: bool) -> bool:
+        """Whether a node would be skipped whenever it came to the front: a neighbour of an attempt whose
+        `neighbours` polishes are used up, in a search that stops at the first plan reaching the goal
+        (with switch_polishes > 0 a reached plan makes neighbours polishable again)."""
+        return (node.label == "neighbour" and not reached and self.switch_polishes == 0
+                and self.children_left[id(node.attempt)] <= 0)
+
+    def look_ahead(self, attempt, sequence, source) -> float:
+        """log(d / epsilon), at least 0, of the rounded rollout of the warm start itself (`warm_distance`)."""
+        distance = warm_distance(attempt, sequence, source) / attempt.scenario.problem.epsilon
+        return math.log(max(distance, 1.0))
 
     def score(self, attempt, sequence, source) -> float:
-        """The priority of a sequence warm-started from `source`: `sequence_score` plus log(d / epsilon)
-        (at least 0) of the rounded rollout of the warm start itself (`warm_distance`, no solve)."""
-        distance = warm_distance(attempt, sequence, source) / attempt.scenario.problem.epsilon
+        """The priority of a sequence warm-started from `source`: `sequence_score` plus `look_ahead`."""
         return (sequence_score(sequence, attempt.scores, switch_nats(attempt.scenario.weights))
-                + math.log(max(distance, 1.0)))
+                + self.look_ahead(attempt, sequence, source))
 
     def offer(self, plan) -> None:
         if plan is not None and (self.best is None or self.rank(plan) < self.rank(self.best)):
@@ -147,7 +184,10 @@ class _Search:
         chosen = np.argmax(a.relaxed["p"], axis=1)
         for label, source, sequence in root_candidates(a.relaxed, chosen, a.blend, a.base.cone, constant_sequences):
             self.queued[id(a)].add(sequence)
-            self.push(-math.inf if label == "eq10" else self.score(a, sequence, source), label, a, sequence, source)
+            if label == "eq10":
+                self.push(-math.inf, label, a, sequence, source)
+            else:
+                self.queue(label, a, sequence, source)
         if a.warm is not None:
             # The given plan's own sequence, from the given plan: next after the Eq. 10 rounding.
             sequence = tuple(int(m) for m in a.warm["sequence"])
@@ -164,7 +204,7 @@ class _Search:
                 continue
             self.queued[id(a)].add(sequence)
             source = child_source(a.relaxed, polished, node.sequence, n, m)
-            self.push(self.score(a, sequence, source), "neighbour", a, sequence, source)
+            self.queue("neighbour", a, sequence, source)
 
     def fewer_switches(self, node: _Node, polished: dict) -> None:
         """Queues the sequences next to a reached plan with fewer switches, warm-started from it."""
@@ -172,7 +212,7 @@ class _Search:
         for sequence in fewer_switch_sequences(node.sequence, a.scores, self.switch_polishes):
             changed = next(n for n, (x, y) in enumerate(zip(sequence, node.sequence)) if x != y)
             source = child_source(a.relaxed, polished, node.sequence, changed, sequence[changed])
-            self.push(self.score(a, sequence, source), "fewer-switches", a, sequence, source)
+            self.queue("fewer-switches", a, sequence, source)
 
 
 def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, neighbours: int,
@@ -190,8 +230,10 @@ def search_plan(make_attempt, scenario, checked, *, restarts: int, seed: int, ne
     reached, switch_left = bool(s.best["reached"]), switch_polishes
     if reached and switch_polishes == 0:
         s.frontier.clear()
-    while s.frontier and not clock.exhausted():
-        node = heapq.heappop(s.frontier)
+    while not clock.exhausted():
+        node = s.pop(reached)
+        if node is None:
+            break
         stage = "relaxed solve (restart)" if node.label == "restart" else f"polish {node.label}"
         clock.report(stage, s.tried, s.best["goal_distance"])
         if reached:

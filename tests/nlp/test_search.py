@@ -129,3 +129,58 @@ def test_switch_polishes_search_on_past_the_first_plan_for_a_lower_cost(square):
     assert switch_count([s["pusher"] for s in first["segments"]]) >= 1
     assert plan_cost(better) < plan_cost(first) - 0.05        # one lambda_kl = 0.1 switch fewer
     assert better["candidates"] <= first["candidates"] + 4
+
+
+def test_lazy_look_ahead_pops_in_the_order_of_full_scores_and_drops_spent_neighbours(square, monkeypatch):
+    """Nodes queued at their lower bound (`sequence_score`) come out in the order a queue scored in full
+    when pushing would give, ties by queueing order; a neighbour of an attempt with no polishes left is
+    dropped without its rollout."""
+    rng = np.random.default_rng(3)
+    steps, pushers = 3, len(square.pushers)
+
+    class Attempt:
+        scenario = square
+        scores = rng.dirichlet(np.ones(pushers), size=steps)
+
+    attempts = [Attempt(), Attempt()]
+    sequences = [tuple(int(m) for m in rng.integers(0, pushers, steps)) for _ in range(40)]
+    extra = {seq: float(rng.choice([0.0, 0.0, rng.uniform(0, 3)])) for seq in sequences}   # ties included
+    rolled = []
+
+    def look_ahead(self, attempt, sequence, source):
+        rolled.append(sequence)
+        return extra[sequence]
+
+    monkeypatch.setattr(search._Search, "look_ahead", look_ahead)
+    eager, lazy = search._Search(None, 12, 0), search._Search(None, 12, 0)
+    for k, sequence in enumerate(sequences):
+        attempt = attempts[k % 2]
+        label = "neighbour" if k % 3 else "carried"
+        for s in (eager, lazy):
+            s.children_left[id(attempt)] = 1
+        eager.push(eager.score(attempt, sequence, None), label, attempt, sequence)
+        lazy.queue(label, attempt, sequence, None)
+    rolled.clear()
+    order_eager = []
+    while eager.frontier:
+        node = search.heapq.heappop(eager.frontier)
+        order_eager.append((node.priority, node.sequence, node.label))
+    order_lazy = []
+    while (node := lazy.pop(reached=False)) is not None:
+        order_lazy.append((node.priority, node.sequence, node.label))
+    assert order_lazy == order_eager
+    assert len(rolled) == len(sequences)
+    # Spent neighbours: attempt 0 has no polishes left, so its neighbours are dropped unscored.
+    lazy = search._Search(None, 12, 0)
+    lazy.children_left = {id(attempts[0]): 0, id(attempts[1]): 5}
+    for k, sequence in enumerate(sequences):
+        lazy.queue("neighbour", attempts[k % 2], sequence, None)
+    rolled.clear()
+    popped = []
+    while (node := lazy.pop(reached=False)) is not None:
+        popped.append(node.attempt)
+    assert popped and all(a is attempts[1] for a in popped)
+    assert len(rolled) == len(popped) == len(sequences) // 2
+    # With a reached plan (or switch polishes) they are not dropped: the caller decides.
+    lazy.queue("neighbour", attempts[0], sequences[0], None)
+    assert lazy.pop(reached=True) is not None
