@@ -7,7 +7,9 @@ The relaxed solve (`relax.solve_relaxed`) proposes sequences and the search deci
   roundings (`rounding.root_candidates`: Eq. 10 first, always polished first, then the argmax of
   p * speed, single-pusher sequences and the blend's roundings), each warm-started from the solution
   it rounds; with a warm start (`nlp.warm`: a given plan, or a coarser horizon's) its own sequence
-  next, from it;
+  next, from it. Every root queued is polished before any neighbour or restart (`_Node.tier`): side
+  by side, 240 bundled pairs took 2.5 and 10 % less CPU in total (seeds 21 and 11) and 24 held-out
+  shape pairs 14-15 % less, all reached either way;
 * a node's priority is the heuristic `rounding.sequence_score`, sum_n -log p_n^{m_n} of the blend's p
   (the relaxed p when there is no blend: it has been driven one-hot) plus lambda_kl / lambda_e nats
   per switch (`switch_nats`: a switch's weight in Eq. 14 relative to the entropy's, which is in nats),
@@ -68,6 +70,7 @@ def switch_nats(weights) -> float:
 
 @dataclass(order=True)
 class _Node:
+    tier: int                                  # 0: a relaxed solve's root, 1: a neighbour or a restart
     priority: float
     tie: int
     label: str = field(compare=False)          # kept label ("eq10", "neighbour", ...) or "restart"
@@ -127,15 +130,15 @@ class _Search:
         self.rank = rank_by_cost if switch_polishes else rank
 
     def push(self, priority: float, label: str, attempt, sequence=(), source=None, waypoint=None,
-             scored: bool = True) -> None:
-        heapq.heappush(self.frontier, _Node(priority, next(self.counter), label, attempt, tuple(sequence),
+             scored: bool = True, tier: int = 1) -> None:
+        heapq.heappush(self.frontier, _Node(tier, priority, next(self.counter), label, attempt, tuple(sequence),
                                             source, waypoint, scored))
 
-    def queue(self, label: str, attempt, sequence, source) -> None:
+    def queue(self, label: str, attempt, sequence, source, tier: int = 1) -> None:
         """Queues a sequence at its `score`, lazily: at the score's first term (`sequence_score`), a lower
         bound, and the look-ahead added when the node first comes to the front (`pop`)."""
         self.push(sequence_score(sequence, attempt.scores, switch_nats(attempt.scenario.weights)), label,
-                  attempt, sequence, source, scored=False)
+                  attempt, sequence, source, scored=False, tier=tier)
 
     def pop(self, reached: bool) -> _Node | None:
         """The front node by `score` (None once the queue is empty). A node queued at its lower bound gets
@@ -185,15 +188,15 @@ class _Search:
         for label, source, sequence in root_candidates(a.relaxed, chosen, a.blend, a.base.cone, constant_sequences):
             self.queued[id(a)].add(sequence)
             if label == "eq10":
-                self.push(-math.inf, label, a, sequence, source)
+                self.push(-math.inf, label, a, sequence, source, tier=0)
             else:
-                self.queue(label, a, sequence, source)
+                self.queue(label, a, sequence, source, tier=0)
         if a.warm is not None:
             # The given plan's own sequence, from the given plan: next after the Eq. 10 rounding.
             sequence = tuple(int(m) for m in a.warm["sequence"])
             if sequence not in self.queued[id(a)]:
                 self.queued[id(a)].add(sequence)
-                self.push(-math.inf, "warm", a, sequence, a.warm)
+                self.push(-math.inf, "warm", a, sequence, a.warm, tier=0)
         return a
 
     def expand(self, node: _Node, plan: dict, polished: dict) -> None:

@@ -58,7 +58,10 @@ def test_switch_polishes_keep_a_plan_with_fewer_switches_and_lower_cost():
     from drake_prepush.minlp.exact import plan_cost
 
     scenario = load_scenario("square")
-    start = [0.014843358758455577, 0.012036742101425302, 0.407498923376134]   # bench_nlp square start 14
+    # An instance whose plain plan switches twice where once suffices (sample_starts(square, 40, 0)[14]; the
+    # former one, theta 0.4075, now gets a one-switch plan without switch polishes: the search polishes
+    # every root before any neighbour).
+    start = [0.014843358758455577, 0.012036742101425302, 0.09863828806213859]
     plain, _ = nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3)
     pruned, _ = nlp.plan_nlp(scenario, start, scenario.problem.goal, steps=3, switch_polishes=4)
     switches = [switch_count([s["pusher"] for s in plan["segments"]]) for plan in (plain, pruned)]

@@ -117,12 +117,13 @@ def test_bad_search_arguments_are_refused(square, kwargs, message):
 
 
 def test_switch_polishes_search_on_past_the_first_plan_for_a_lower_cost(square):
-    # prepush compare --seed 2, instance 3: the first plan that reaches the goal switches twice; going
-    # on (sequences whose switches alone cost less than that plan) finds one with a switch fewer.
+    # prepush compare --seed 2, instance 4: the first plan that reaches the goal switches twice; going
+    # on (sequences whose switches alone cost less than that plan) finds one with a switch fewer. (Instance
+    # 3, used before, now gets a one-switch plan first: the search polishes every root before any neighbour.)
     from drake_prepush.experiments.compare import sample_instances
     from drake_prepush.plan import plan_cost, switch_count
 
-    start, goal = sample_instances(square, 5, 2)[3]
+    start, goal = sample_instances(square, 5, 2)[4]
     first, _ = nlp.plan_nlp(square, start, goal, steps=3)
     better, _ = nlp.plan_nlp(square, start, goal, steps=3, switch_polishes=4)
     assert first["reached"] and better["reached"] and check_plan(better).ok
