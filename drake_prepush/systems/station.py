@@ -98,6 +98,9 @@ class SimulationError(PrepushError):
 class StationConfig:
     """Simulation settings (SI units)."""
 
+    # 2 ms would simulate about 1.9x faster but SAP's friction regularisation scales with the step: the held
+    # object's creep at rest doubles (sim_square 1.6 -> 3.2 mrad/s, sim_t_shape 0.53 -> 1.07, sim_l_shape
+    # 0.81 -> 1.61); 48 pad spheres at 2 ms restore it and are only 1.3x faster than this.
     time_step_s: float = 1e-3
     # SAP's HC models regularise friction with this slip speed: a sticking contact creeps at about
     # (f / mu N) * stiction_tolerance. Drake's default 1e-4 m/s let the square rotate 7 mrad/s in the
