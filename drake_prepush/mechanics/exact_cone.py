@@ -78,10 +78,9 @@ def _unique_representation_floor(distinct: np.ndarray, multiplicity: np.ndarray,
     """The weight floor over merged edges when they are independent (None when they are not): the
     group weights Lambda solving distinct^T Lambda = wrench are unique; -inf when the wrench is not
     in their span (relative residual above 1e-9) or needs a negative weight."""
-    _, singular, _ = np.linalg.svd(distinct.T)
+    weights, _, _, singular = np.linalg.lstsq(distinct.T, wrench, rcond=None)   # one SVD: lstsq's own
     if singular[-1] <= 1e-9 * singular[0]:
         return None
-    weights = np.linalg.lstsq(distinct.T, wrench, rcond=None)[0]
     size = max(float(np.linalg.norm(wrench)), 1e-300)
     if np.linalg.norm(distinct.T @ weights - wrench) > 1e-9 * size:
         return -np.inf
