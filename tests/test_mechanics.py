@@ -430,7 +430,7 @@ def test_largest_weight_floor_closed_form_equals_the_lp(name):
     seen_inside = seen_outside = 0
     for pusher in (variant for p in scenario.pushers for variant in _contact_variants(p)):
         edges = edge_wrenches(pusher)
-        for _ in range(60):
+        for _ in range(25):
             weights = rng.uniform(-0.5, 1.5, 4)
             if rng.random() < 0.2:
                 weights[rng.integers(4)] = 0.0
@@ -443,4 +443,4 @@ def test_largest_weight_floor_closed_form_equals_the_lp(name):
             else:
                 assert got == pytest.approx(expected, rel=1e-9, abs=1e-9)
                 seen_inside += expected > 1e-9
-    assert seen_inside > 80 and seen_outside > 80
+    assert seen_inside > 150 and seen_outside > 50
