@@ -53,7 +53,7 @@ import numpy as np
 
 from drake_prepush import files, geometry, polygons
 from drake_prepush.errors import PrepushError, ScenarioError
-from drake_prepush.validation import FieldReader, as_polygon, check_pieces_cover, field_error
+from drake_prepush.validation import LEAVE_OUT, FieldReader, as_polygon, check_pieces_cover, field_error
 # Re-exported: the plan file's checks bound coordinates as the scenario's do.
 from drake_prepush.validation import MAGNITUDE, MAX_COORDINATE  # noqa: F401
 
@@ -275,7 +275,8 @@ def _object(source: str, top: FieldReader) -> ObjectSpec:
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         if np.any(com < lo) or np.any(com > hi):
             raise field_error(source, "object.center_of_mass", com.tolist(),
-                              "a point within the object's bounding box")
+                              "a point within the object's bounding box"
+                              + LEAVE_OUT.format(field="center_of_mass", it="it"))
     else:
         com = geometry.polygon_centroid(vertices)
     if o.has("pieces"):

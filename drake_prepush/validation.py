@@ -109,6 +109,9 @@ def as_polygon(source: str, name: str, value: Any) -> np.ndarray:
 # Relative to the object's area: pieces typed with the object's own decimals match to rounding
 # noise (~1e-16); 1e-6 also accepts pieces rounded to six significant digits.
 PIECES_REL_TOL = 1e-6
+# Pieces and a centre of mass copied from another file go stale when the vertices change.
+LEAVE_OUT = "; or leave object.{field} out to have {it} computed from the vertices"
+_STALE_PIECES = LEAVE_OUT.format(field="pieces", it="them")
 
 
 def check_pieces_cover(source: str, vertices, pieces, raw_pieces=None) -> None:
@@ -130,7 +133,8 @@ def check_pieces_cover(source: str, vertices, pieces, raw_pieces=None) -> None:
         if outside > tol:
             raise ScenarioError(
                 f"{source}: field 'object.pieces[{index}]' = {quote(raw[index])}: expected a piece inside the "
-                f"object polygon ({outside:.3g} m^2, {100 * outside / area:.3g}% of the object's area, lies outside)")
+                f"object polygon ({outside:.3g} m^2, {100 * outside / area:.3g}% of the object's area, lies outside)"
+                + _STALE_PIECES)
     for i in range(len(polygons)):
         for j in range(i + 1, len(polygons)):
             overlap = polygons[i].buffer(-eps, join_style="mitre").intersection(
@@ -139,9 +143,9 @@ def check_pieces_cover(source: str, vertices, pieces, raw_pieces=None) -> None:
                 raise ScenarioError(
                     f"{source}: field 'object.pieces' = {quote(raw)}: expected pieces with disjoint interiors "
                     f"(pieces[{i}] and pieces[{j}] overlap by {overlap:.3g} m^2, "
-                    f"{100 * overlap / area:.3g}% of the object's area)")
+                    f"{100 * overlap / area:.3g}% of the object's area)" + _STALE_PIECES)
     missing = shape.difference(shapely.union_all(polygons).buffer(eps, join_style="mitre")).area
     if missing > tol:
         raise ScenarioError(
             f"{source}: field 'object.pieces' = {quote(raw)}: expected pieces that cover the object "
-            f"({missing:.3g} m^2, {100 * missing / area:.3g}% of its area, is in no piece)")
+            f"({missing:.3g} m^2, {100 * missing / area:.3g}% of its area, is in no piece)" + _STALE_PIECES)

@@ -145,3 +145,21 @@ def test_goal_weights_must_be_positive(key, value):
     data["weights"][key] = value
     with pytest.raises(ScenarioError, match=f"field 'weights.{key}' = {value}: expected a positive number in 1/"):
         scenario_from_dict(data, "t")
+
+
+def test_pieces_and_centre_of_mass_left_from_other_vertices_say_they_can_be_left_out():
+    # A user copies a bundled file and scales its vertices: the copied pieces and centre of mass go stale.
+    data = load_scenario("l_shape").to_dict()
+    data["object"]["vertices"] = [[2 * x, 2 * z] for x, z in data["object"]["vertices"]]
+    for end in ("start", "goal"):
+        x, z, theta = data["problem"][end]
+        data["problem"][end] = [2 * x, 2 * z, theta]
+    with pytest.raises(ScenarioError, match=r"object\.pieces.*; or leave object\.pieces out to have them computed"):
+        scenario_from_dict(copy.deepcopy(data), "scaled")
+    del data["object"]["pieces"]
+    data["object"]["center_of_mass"] = [0.2, 0.0]
+    with pytest.raises(ScenarioError, match=r"object\.center_of_mass.*; or leave object\.center_of_mass out"):
+        scenario_from_dict(copy.deepcopy(data), "scaled")
+    del data["object"]["center_of_mass"]
+    scaled = scenario_from_dict(data, "scaled")
+    np.testing.assert_allclose(scaled.object.center_of_mass, 2 * load_scenario("l_shape").object.center_of_mass)
