@@ -26,6 +26,11 @@ from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, pie
                                  slab_decomposition, slab_run_cover)
 
 
+# m: how far inwards the planners may move a convex region's boundary to drop vertices (`Region.planning_halfplanes`):
+# half the goal threshold epsilon (1e-4, m-weighted) on a goal that lies on the boundary itself.
+PLANNING_DEVIATION_M = 5e-5
+
+
 def polygon_area(vertices) -> float:
     """Signed area (m^2): positive for counter-clockwise vertices."""
     v = np.asarray(vertices, dtype=float)
@@ -281,6 +286,14 @@ class Region:
         return is_convex(self.polygon)
 
     @cached_property
+    def planning_halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A, b) of a convex region as the planners constrain it: the half-planes of its inner
+        simplification by PLANNING_DEVIATION_M (`polygons.inner_simplification`), inside the region, so
+        a plan that satisfies them is checked against the region itself. A circle's inset 200-gon would
+        put 200 rows per state into every program; it keeps about 70."""
+        return halfplanes(polygons.inner_simplification(self.polygon, PLANNING_DEVIATION_M))
+
+    @cached_property
     def is_vertically_convex(self) -> bool:
         return is_vertically_convex(self.polygon)
 
@@ -474,8 +487,8 @@ class Region:
         """Expressions g_i(x, z) >= 0 that imply containment (Eq. 11-12, made conservative).
 
         Generic over float, AutoDiffXd and symbolic.Expression. For a convex region
-        these are its exact half-planes. Otherwise the bounds lo(x) <= z <= hi(x)
-        switch between slabs with sigmoids of slope `alpha` (1/m). The paper's
+        these are the half-planes of its inner simplification (`planning_halfplanes`).
+        Otherwise the bounds lo(x) <= z <= hi(x) switch between slabs with sigmoids of slope `alpha` (1/m). The paper's
         blend lets the pad leave the object near a junction (docs/mechanics.md);
         here each switch towards a tighter bound happens `sharpness / alpha`
         early and each switch towards a looser bound as late, with an offset of
@@ -484,7 +497,7 @@ class Region:
         away from junctions (0.25 % of the jump for the default sharpness 6).
         """
         if self.is_convex:
-            A, b = halfplanes(self.polygon)
+            A, b = self.planning_halfplanes
             return [b[i] - (A[i, 0] * x + A[i, 1] * z) for i in range(len(b))]
         return sigmoid_bounds(self.slabs, x, z, alpha, sharpness)
 

@@ -121,6 +121,35 @@ def test_convex_region_uses_exact_halfplanes(square):
     assert min(square.pad_region.smooth_constraints(0.041, 0.0, 200.0)) < 0
 
 
+@pytest.mark.parametrize("deviation, kept", [(2e-5, 200), (5e-5, 72), (1e-3, 24)])
+def test_inner_simplification_keeps_vertices_within_the_deviation_inside_the_polygon(deviation, kept):
+    # A 200-gon circle of 5 cm, whose chords over two edges sag 2.5e-5 m: a subset of its vertices, convex,
+    # inside it, no boundary point moved by more than the deviation.
+    vertices = circle(200, 0.05)
+    simpler = polygons.inner_simplification(vertices, deviation)
+    original, inner = shapely.Polygon(vertices), shapely.Polygon(simpler)
+    assert len(simpler) == kept
+    assert {tuple(v) for v in simpler} <= {tuple(v) for v in vertices}
+    assert geometry.is_convex(simpler) and original.buffer(1e-12).contains(inner)
+    assert original.exterior.hausdorff_distance(inner.exterior) <= deviation
+    square = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+    np.testing.assert_array_equal(polygons.inner_simplification(square, deviation), square)
+
+
+def test_a_convex_region_is_planned_inside_its_simplification():
+    # The planners' rows for an inset circle: fewer than its edges, and every point they admit is in the region.
+    region = Region.inset(circle(200, 0.05), 0.01)
+    A, b = region.planning_halfplanes
+    assert len(b) < len(region.polygon) == 200
+    points = np.random.default_rng(3).uniform(-0.045, 0.045, (4000, 2))
+    admitted = np.all(points @ A.T <= b[None, :], axis=1)
+    assert admitted.sum() > 2000 and np.all(region.contains(points[admitted]))
+    near = region.polygon * (1 - 1e-6)    # just inside each corner of the region: some are outside the rows
+    assert not np.all(near @ A.T <= b[None, :] + 1e-12)
+    g = region.smooth_constraints(*points[0], 200.0)
+    assert len(g) == len(b)
+
+
 def test_smooth_constraints_are_generic(t_shape):
     from pydrake.symbolic import Variable
     x, z = Variable("x"), Variable("z")
