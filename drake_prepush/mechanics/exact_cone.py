@@ -12,6 +12,7 @@ parametrise it that way; the NLP uses the same force balance as equality constra
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -26,7 +27,8 @@ def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
     """max t such that wrench = edges^T lambda with lambda >= 0 and lambda >= t (t capped at
     |wrench|_1 + 1); -inf when no lambda >= 0 exists.
 
-    Closed forms, each about 100 times faster than the LP and tested against it:
+    Closed forms, each about 100 times faster than the LP and tested against it (what depends on the
+    edges alone is computed once per pusher, `_edge_basis`):
     * repeated edges (a point contact: both ends of the line at one point, so each edge twice) are
       merged, an edge of multiplicity m carrying the group's weight, at least m t: when the distinct
       edges are independent the representation is unique and t = min_j Lambda_j / m_j;
@@ -35,28 +37,56 @@ def _largest_weight_floor(edges: np.ndarray, wrench: np.ndarray) -> float:
       piecewise linear in s, so its maximum is at the crossing of two of the lines.
     Otherwise the LP."""
     cap = float(np.abs(wrench).sum() + 1.0)
+    edges = np.ascontiguousarray(edges, dtype=float)
+    basis = _edge_basis(edges.tobytes(), edges.shape)
+    if basis is None:
+        return _weight_floor_lp(edges, wrench, cap)
+    particular = basis.pseudo_inverse @ wrench
+    if basis.multiplicity is not None:
+        return min(_unique_representation_floor(basis, particular, wrench), cap)
+    slope = basis.slope
+    if basis.crossings is None:
+        # t(s) grows without bound along one direction unless a flat line caps it.
+        flat = basis.flat
+        best = float(np.min(particular[flat])) if flat.any() else cap
+    else:
+        i, j = basis.crossings
+        crossings = (particular[j] - particular[i]) / (slope[i] - slope[j])
+        best = float(np.max(np.min(particular[None, :] + crossings[:, None] * slope[None, :], axis=1)))
+    return min(best, cap) if best >= 0 else -np.inf
+
+
+class _EdgeBasis(NamedTuple):
+    """What _largest_weight_floor needs of a pusher's edges, whatever the wrench."""
+
+    spanning: np.ndarray            # (k, 3) the distinct edges (k <= 3, independent) or all four (rank 3)
+    pseudo_inverse: np.ndarray      # (k, 3): the least-squares (minimum-norm) weights of a wrench
+    multiplicity: np.ndarray | None  # (k,) how many edges each distinct one stands for; None: four of rank 3
+    slope: np.ndarray | None        # (4,) the null direction n, scaled to max |n_k| = 1 (rank 3)
+    flat: np.ndarray | None         # (4,) bool: |n_k| < 1e-12
+    crossings: tuple | None         # (i, j) index pairs of rising and falling lines; None if one side is empty
+
+
+@lru_cache(maxsize=1024)
+def _edge_basis(data: bytes, shape: tuple) -> _EdgeBasis | None:
+    """The closed forms' basis of these edges (bytes of a float array of `shape`); None: the LP's case."""
+    edges = np.frombuffer(data, dtype=float).reshape(shape)
     distinct, multiplicity = _merged_edges(edges)
     if len(distinct) < len(edges):
-        floor = _unique_representation_floor(distinct, multiplicity, wrench)
-        if floor is not None:
-            return min(floor, cap)
-    elif len(edges) == 4:
-        _, singular, vt = np.linalg.svd(edges.T)
-        if singular[-1] > 1e-9 * singular[0]:
-            particular = np.linalg.lstsq(edges.T, wrench, rcond=None)[0]
-            slope = vt[-1] / np.max(np.abs(vt[-1]))
-            flat = np.abs(slope) < 1e-12
-            rising, falling = slope > 0, slope < 0
-            if not falling.any() or not rising.any():
-                # t(s) grows without bound along one direction unless a flat line caps it.
-                best = float(np.min(particular[flat])) if flat.any() else cap
-            else:
-                i, j = np.nonzero(rising[:, None] & falling[None, :])
-                crossings = (particular[j] - particular[i]) / (slope[i] - slope[j])
-                values = np.min(particular[None, :] + crossings[:, None] * slope[None, :], axis=1)
-                best = float(np.max(values))
-            return min(best, cap) if best >= 0 else -np.inf
-    return _weight_floor_lp(edges, wrench, cap)
+        _, singular, _ = np.linalg.svd(distinct.T)
+        if singular[-1] <= 1e-9 * singular[0]:
+            return None
+        return _EdgeBasis(distinct, np.linalg.pinv(distinct.T), multiplicity, None, None, None)
+    if len(edges) != 4:
+        return None
+    _, singular, vt = np.linalg.svd(edges.T)
+    if not singular[-1] > 1e-9 * singular[0]:
+        return None
+    slope = vt[-1] / np.max(np.abs(vt[-1]))
+    flat = np.abs(slope) < 1e-12
+    rising, falling = slope > 0, slope < 0
+    crossings = np.nonzero(rising[:, None] & falling[None, :]) if rising.any() and falling.any() else None
+    return _EdgeBasis(edges.copy(), np.linalg.pinv(edges.T), None, slope, flat, crossings)
 
 
 def _merged_edges(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -74,18 +104,15 @@ def _merged_edges(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array(distinct), np.array(multiplicity, dtype=float)
 
 
-def _unique_representation_floor(distinct: np.ndarray, multiplicity: np.ndarray, wrench: np.ndarray):
-    """The weight floor over merged edges when they are independent (None when they are not): the
-    group weights Lambda solving distinct^T Lambda = wrench are unique; -inf when the wrench is not
-    in their span (relative residual above 1e-9) or needs a negative weight."""
-    weights, _, _, singular = np.linalg.lstsq(distinct.T, wrench, rcond=None)   # one SVD: lstsq's own
-    if singular[-1] <= 1e-9 * singular[0]:
-        return None
+def _unique_representation_floor(basis: _EdgeBasis, weights: np.ndarray, wrench: np.ndarray) -> float:
+    """The weight floor over merged, independent edges, whose group weights Lambda solving
+    distinct^T Lambda = wrench are unique (`weights`, least squares); -inf when the wrench is not in
+    their span (relative residual above 1e-9) or needs a negative weight."""
     size = max(float(np.linalg.norm(wrench)), 1e-300)
-    if np.linalg.norm(distinct.T @ weights - wrench) > 1e-9 * size:
+    if np.linalg.norm(basis.spanning.T @ weights - wrench) > 1e-9 * size:
         return -np.inf
     # Weights below zero by rounding only (a wrench on the cone's boundary) count as zero.
-    floor = float(np.min(weights / multiplicity))
+    floor = float(np.min(weights / basis.multiplicity))
     if floor < -1e-12 * size:
         return -np.inf
     return max(floor, 0.0)
