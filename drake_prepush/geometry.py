@@ -20,6 +20,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from drake_prepush import polygons
+from drake_prepush.smooth import power_of_two, smooth_max, smooth_min, tree, tree_adjoint, tree_levels
 from drake_prepush.polygons import inset_polygon, remove_collinear
 from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
@@ -173,66 +174,7 @@ def convex_decomposition(vertices) -> list[np.ndarray]:
     return normalised
 
 
-def _sqrt(value):
-    if isinstance(value, (float, int, np.floating, np.ndarray)):
-        return np.sqrt(value)
-    from pydrake import symbolic
-    if isinstance(value, (symbolic.Expression, symbolic.Variable)):
-        return symbolic.sqrt(value)
-    return value.sqrt()   # AutoDiffXd
-
-
-def smooth_min(a, b, smoothing: float):
-    """(a + b - sqrt((a - b)^2 + s^2)) / 2: smooth, in [min(a, b) - s/2, min(a, b)]."""
-    return 0.5 * (a + b - _sqrt((a - b) * (a - b) + smoothing * smoothing))
-
-
-def smooth_max(a, b, smoothing: float):
-    """(a + b + sqrt((a - b)^2 + s^2)) / 2 - s/2: smooth, in [max(a, b) - s/2, max(a, b)]."""
-    return 0.5 * (a + b + _sqrt((a - b) * (a - b) + smoothing * smoothing)) - 0.5 * smoothing
-
-
 COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of an object's pad region
-
-
-def _power_of_two(n: int) -> int:
-    return 1 << max(0, int(n - 1).bit_length())
-
-
-def _tree_levels(value: np.ndarray, smoothing: float, sign: float):
-    """Balanced pairwise smooth min (sign -1) or max (+1) over the last axis of value (..., K), K a power
-    of two, the same pairing as `_tree`: (root value (...), the per-level switches t = (a - b) / r that
-    `_tree_adjoint` needs)."""
-    switches, s2 = [], smoothing * smoothing
-    shift = 0.5 * smoothing if sign > 0 else 0.0
-    while value.shape[-1] > 1:
-        a, b = value[..., 0::2], value[..., 1::2]
-        d = a - b
-        r = np.sqrt(d * d + s2)
-        switches.append(d / r)
-        value = 0.5 * (a + b + sign * r) - shift
-    return value[..., 0], switches
-
-
-def _tree_adjoint(adjoint: np.ndarray, switches: list, sign: float) -> np.ndarray:
-    """Reverse mode through `_tree_levels`: d root / d leaves (..., K) from d root (..., 1)."""
-    for t in reversed(switches):
-        half = 0.5 * adjoint
-        tilt = half * t if sign > 0 else -(half * t)
-        children = np.empty(t.shape[:-1] + (2 * t.shape[-1],))
-        children[..., 0::2] = half + tilt      # d parent / d a = (1 + sign t) / 2
-        children[..., 1::2] = half - tilt      # d parent / d b = (1 - sign t) / 2
-        adjoint = children
-    return adjoint
-
-
-def _tree(values: list, combine):
-    """Pairwise reduction (depth log2 n, so the smoothing losses add up over log2 n levels only)."""
-    values = list(values)
-    while len(values) > 1:
-        values = [combine(values[i], values[i + 1]) if i + 1 < len(values) else values[i]
-                  for i in range(0, len(values), 2)]
-    return values[0]
 
 
 @lru_cache(maxsize=64)
@@ -413,14 +355,14 @@ class Region:
         `cover_value_and_gradient` is the same function, batched, with its gradient.
         """
         values = []
-        leaves = _power_of_two(max(len(ends) * len(b) for _, b in self.cover))   # the same for every piece
+        leaves = power_of_two(max(len(ends) * len(b) for _, b in self.cover))   # the same for every piece
         for l, (A, b) in enumerate(self.cover):
             slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
             slacks += [COVER_PAD] * (leaves - len(slacks))
-            value = _tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
+            value = tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
             values.append(value if relief is None else value + relief[l])
-        values += [-COVER_PAD] * (_power_of_two(len(values)) - len(values))
-        return _tree(values, lambda u, v: smooth_max(u, v, smoothing))
+        values += [-COVER_PAD] * (power_of_two(len(values)) - len(values))
+        return tree(values, lambda u, v: smooth_max(u, v, smoothing))
 
     def cover_value_and_gradient(self, ends, smoothing: float, relief=None):
         """`cover_value` for float ends with its exact gradient, batched over segments.
@@ -428,7 +370,7 @@ class Region:
         ends: (E, 2) or (B, E, 2); relief: None, (L,) or (B, L). Returns (value,
         d value / d ends, d value / d relief) shaped (B,), (B, E, 2), (B, L) (no
         leading B for unbatched input). The same balanced tree as cover_value, one
-        vectorised step per level, its gradient in reverse mode (`_tree_adjoint`): the
+        vectorised step per level, its gradient in reverse mode (`smooth.tree_adjoint`): the
         optimiser calls it at every function evaluation, and a symbolic expression
         of the nested tree repeats each leaf 2^depth times.
         """
@@ -439,15 +381,15 @@ class Region:
         flat, offsets = self._cover_tables(E)                 # (L K, 2E), (L, K)
         L, K = offsets.shape
         value = offsets[None] - (ends.reshape(B, 2 * E) @ flat.T).reshape(B, L, K)
-        value, min_switches = _tree_levels(value, smoothing, -1.0)            # (B, L)
+        value, min_switches = tree_levels(value, smoothing, -1.0)            # (B, L)
         if relief is not None:
             value = value + np.broadcast_to(np.asarray(relief, dtype=float), (B, L))
-        pieces = _power_of_two(L)
+        pieces = power_of_two(L)
         if pieces > L:
             value = np.concatenate([value, np.full((B, pieces - L), -COVER_PAD)], axis=1)
-        value, max_switches = _tree_levels(value, smoothing, 1.0)             # (B,)
-        d_relief = _tree_adjoint(np.ones((B, 1)), max_switches, 1.0)[:, :L]   # d value / d piece value
-        d_leaves = _tree_adjoint(d_relief[..., None], min_switches, -1.0)     # (B, L, K)
+        value, max_switches = tree_levels(value, smoothing, 1.0)             # (B,)
+        d_relief = tree_adjoint(np.ones((B, 1)), max_switches, 1.0)[:, :L]   # d value / d piece value
+        d_leaves = tree_adjoint(d_relief[..., None], min_switches, -1.0)     # (B, L, K)
         d_ends = -(d_leaves.reshape(B, L * K) @ flat).reshape(B, E, 2)
         if single:
             return float(value[0]), d_ends[0], d_relief[0]
@@ -459,7 +401,7 @@ class Region:
         cache = self.__dict__.setdefault("_cover_table_cache", {})
         if E not in cache:
             L = len(self.cover)
-            K = _power_of_two(max(E * len(b) for _, b in self.cover))
+            K = power_of_two(max(E * len(b) for _, b in self.cover))
             normals, offsets = np.zeros((L, K, E, 2)), np.full((L, K), COVER_PAD)
             for l, (A, b) in enumerate(self.cover):
                 I = len(b)
