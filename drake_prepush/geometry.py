@@ -383,7 +383,7 @@ class Region:
         value = offsets[None] - (ends.reshape(B, 2 * E) @ flat.T).reshape(B, L, K)
         value, min_switches = tree_levels(value, smoothing, -1.0)            # (B, L)
         if relief is not None:
-            value = value + np.broadcast_to(np.asarray(relief, dtype=float), (B, L))
+            value = value + np.asarray(relief, dtype=float)      # (L,) or (B, L), broadcast
         pieces = power_of_two(L)
         if pieces > L:
             value = np.concatenate([value, np.full((B, pieces - L), -COVER_PAD)], axis=1)

@@ -33,26 +33,38 @@ def power_of_two(n: int) -> int:
 def tree_levels(value: np.ndarray, smoothing: float, sign: float):
     """Balanced pairwise smooth min (sign -1) or max (+1) over the last axis of value (..., K), K a power
     of two, the same pairing as `tree`: (root value (...), the per-level switches t = (a - b) / r that
-    `tree_adjoint` needs)."""
+    `tree_adjoint` needs). Each level is 0.5 (a + b + sign r) - shift, r = sqrt((a - b)^2 + s^2), written
+    in place (the optimiser calls this at every function evaluation; the same floating-point operations)."""
     switches, s2 = [], smoothing * smoothing
     shift = 0.5 * smoothing if sign > 0 else 0.0
     while value.shape[-1] > 1:
         a, b = value[..., 0::2], value[..., 1::2]
         d = a - b
-        r = np.sqrt(d * d + s2)
+        r = d * d
+        r += s2
+        np.sqrt(r, out=r)
         switches.append(d / r)
-        value = 0.5 * (a + b + sign * r) - shift
+        value = a + b
+        if sign > 0:
+            value += r
+        else:
+            value -= r
+        value *= 0.5
+        if shift:
+            value -= shift
     return value[..., 0], switches
 
 
 def tree_adjoint(adjoint: np.ndarray, switches: list, sign: float) -> np.ndarray:
-    """Reverse mode through `tree_levels`: d root / d leaves (..., K) from d root (..., 1)."""
+    """Reverse mode through `tree_levels`: d root / d leaves (..., K) from d root (..., 1):
+    d parent / d a = (1 + sign t) / 2 and d parent / d b = (1 - sign t) / 2."""
     for t in reversed(switches):
         half = 0.5 * adjoint
-        tilt = half * t if sign > 0 else -(half * t)
+        tilt = half * t
         children = np.empty(t.shape[:-1] + (2 * t.shape[-1],))
-        children[..., 0::2] = half + tilt      # d parent / d a = (1 + sign t) / 2
-        children[..., 1::2] = half - tilt      # d parent / d b = (1 - sign t) / 2
+        first, second = (np.add, np.subtract) if sign > 0 else (np.subtract, np.add)
+        first(half, tilt, out=children[..., 0::2])
+        second(half, tilt, out=children[..., 1::2])
         adjoint = children
     return adjoint
 

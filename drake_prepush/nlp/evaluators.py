@@ -137,18 +137,22 @@ class CoverResidual(Evaluator):
     def __init__(self, region, num_steps: int, smoothing: float):
         self.region, self.N, self.smoothing = region, num_steps, smoothing
         self.L = len(region.cover)
+        N = num_steps
+        # Rows of the (N, 2) input positions at each segment's two ends: (P_1, P_1), then (P_n, P_n+1).
+        self._ends = np.stack([np.r_[0, np.arange(N - 1)], np.arange(N)], axis=1)
+        self._rows = np.arange(1, N)[:, None]
+        self._columns = 2 * self._rows + np.arange(2)[None, :]          # x, z of P_{n+1} (input n)
 
     def values_and_jacobian(self, x: np.ndarray):
         N, L = self.N, self.L
         xz = x[:2 * N].reshape(N, 2)
         relief = np.zeros((N, L))
         relief[0] = x[2 * N:]
-        ends = np.stack([np.vstack([xz[:1], xz[:-1]]), xz], axis=1)      # (N, 2, 2): (P_1, P_1), (P_n, P_n+1)
+        ends = xz[self._ends]                                          # (N, 2, 2)
         value, d_ends, d_relief = self.region.cover_value_and_gradient(ends, self.smoothing, relief)
         jac = np.zeros((N, 2 * N + L))
         jac[0, 0:2] = d_ends[0, 0] + d_ends[0, 1]
-        rows = np.arange(1, N)[:, None]
-        columns = 2 * rows + np.arange(2)[None, :]               # x, z of P_{n+1} (input n)
+        rows, columns = self._rows, self._columns
         jac[rows, columns - 2] = d_ends[1:, 0]
         jac[rows, columns] = d_ends[1:, 1]
         jac[0, 2 * N:] = d_relief[0]
