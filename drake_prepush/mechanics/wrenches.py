@@ -28,15 +28,22 @@ def edge_wrenches(pusher: Pusher) -> np.ndarray:
     """(4, 3) unit pusher wrenches on the object, about O: the edges of the generalized friction cone.
 
     Order (docs/mechanics.md): contact 1 with e = cos(b) n + sin(b) t, contact 1
-    with -, contact 2 with +, contact 2 with -, where b = atan(mu_p).
+    with -, contact 2 with +, contact 2 with -, where b = atan(mu_p). Computed once per (frozen) pusher
+    and returned read-only: every cone test and program asks for them.
     """
+    cached = pusher.__dict__.get("_edge_wrenches")
+    if cached is not None:
+        return cached
     beta = np.arctan(pusher.friction)
     rows = []
     for contact in pusher.contacts:
         for sign in (1.0, -1.0):
             force = np.cos(beta) * pusher.normal + sign * np.sin(beta) * pusher.tangent
             rows.append([force[0], force[1], cross2(contact, force)])
-    return np.array(rows)
+    edges = np.array(rows)
+    edges.setflags(write=False)
+    pusher.__dict__["_edge_wrenches"] = edges   # as functools.cached_property stores (a frozen dataclass)
+    return edges
 
 
 def gravity_wrench(scenario: Scenario) -> np.ndarray:
