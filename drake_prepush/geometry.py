@@ -20,15 +20,16 @@ import shapely
 from shapely.geometry import Polygon
 
 from drake_prepush import polygons
-from drake_prepush.smooth import power_of_two, smooth_max, smooth_min, tree, tree_adjoint, tree_levels
 from drake_prepush.polygons import inset_polygon, remove_collinear
 from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
                                  slab_decomposition, slab_run_cover)
+from drake_prepush.smooth import power_of_two, smooth_max, smooth_min, tree, tree_adjoint, tree_levels
 
 
-# m: how far inwards the planners may move a convex region's boundary to drop vertices (`Region.planning_halfplanes`):
-# half the goal threshold epsilon (1e-4, m-weighted) on a goal that lies on the boundary itself.
+# m: how far inwards the planners may move a convex region's boundary to drop vertices
+# (`Region.planning_halfplanes`): a goal on the region's boundary then lies at most this far outside the
+# planners' polygon, under half the goal threshold epsilon (1e-4).
 PLANNING_DEVIATION_M = 5e-5
 
 
