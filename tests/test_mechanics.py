@@ -444,3 +444,19 @@ def test_largest_weight_floor_closed_form_equals_the_lp(name):
                 assert got == pytest.approx(expected, rel=1e-9, abs=1e-9)
                 seen_inside += expected > 1e-9
     assert seen_inside > 150 and seen_outside > 50
+
+
+def test_edge_wrenches_are_computed_once_per_pusher_and_read_only(square):
+    pusher = square.pushers[0]
+    edges = edge_wrenches(pusher)
+    assert edge_wrenches(pusher) is edges and not edges.flags.writeable
+    with pytest.raises(ValueError):
+        edges[0, 0] = 1.0
+    # Each edge is a unit force on the friction cone's boundary, with its moment about O.
+    beta = np.arctan(pusher.friction)
+    np.testing.assert_allclose(np.linalg.norm(edges[:, :2], axis=1), 1.0)
+    np.testing.assert_allclose(edges[:, :2] @ pusher.normal, np.cos(beta))
+    # A pusher with another friction is another pusher: its own edges, not the cached ones.
+    steeper = dataclasses.replace(pusher, friction=2 * pusher.friction)
+    assert not np.allclose(edge_wrenches(steeper), edges)
+    np.testing.assert_allclose(edge_wrenches(steeper)[:, :2] @ pusher.normal, np.cos(np.arctan(2 * pusher.friction)))
