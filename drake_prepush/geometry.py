@@ -322,6 +322,21 @@ class Region:
         return [_cover_rows(piece) for piece in self.cover_polygons]
 
     @cached_property
+    def planning_cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """`cover` as the planners' constraints hold it: each piece without the vertices that
+        Douglas-Peucker drops at PLANNING_DEVIATION_M from its runs of edges on the region's boundary
+        (`polygons.simplify_boundary_runs`), so every piece lies inside its `cover` piece and keeps its
+        overlaps. A finely sampled curve (a 120-vertex bean's pieces have about 100 rows each) then puts
+        far fewer rows into the cover constraint; straight boundaries lose nothing."""
+        if self.is_convex:
+            return [self.planning_halfplanes]
+        if self._slab_runs is not None:
+            return self._slab_runs
+        ring = Polygon(self.polygon).exterior
+        return [_cover_rows(polygons.simplify_boundary_runs(piece, ring, PLANNING_DEVIATION_M, self.tolerance_m))
+                for piece in self.cover_polygons]
+
+    @cached_property
     def _slab_runs(self):
         """The runs-of-slabs cover of a vertically convex region of few slabs (the T and L): the
         same pieces as `polygons.convex_cover`, kept to the last bit so their plans stay as they
@@ -356,8 +371,8 @@ class Region:
         `cover_value_and_gradient` is the same function, batched, with its gradient.
         """
         values = []
-        leaves = power_of_two(max(len(ends) * len(b) for _, b in self.cover))   # the same for every piece
-        for l, (A, b) in enumerate(self.cover):
+        leaves = power_of_two(max(len(ends) * len(b) for _, b in self.planning_cover))   # the same for every piece
+        for l, (A, b) in enumerate(self.planning_cover):
             slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
             slacks += [COVER_PAD] * (leaves - len(slacks))
             value = tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
@@ -401,10 +416,10 @@ class Region:
         leaf's row zero but at its end's two columns) and offsets (L, K) (COVER_PAD at padded leaves)."""
         cache = self.__dict__.setdefault("_cover_table_cache", {})
         if E not in cache:
-            L = len(self.cover)
-            K = power_of_two(max(E * len(b) for _, b in self.cover))
+            L = len(self.planning_cover)
+            K = power_of_two(max(E * len(b) for _, b in self.planning_cover))
             normals, offsets = np.zeros((L, K, E, 2)), np.full((L, K), COVER_PAD)
-            for l, (A, b) in enumerate(self.cover):
+            for l, (A, b) in enumerate(self.planning_cover):
                 I = len(b)
                 for e in range(E):
                     normals[l, e * I:(e + 1) * I, e] = A

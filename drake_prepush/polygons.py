@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 import shapely
+import shapely.prepared
 from shapely.geometry import LineString, Polygon
 
 
@@ -192,6 +193,37 @@ def inner_simplification(convex_vertices, deviation_m: float) -> np.ndarray:
     if not isinstance(kept, Polygon) or kept.is_empty or len(kept.exterior.coords) < 4:
         return v
     return ccw_vertices(kept)
+
+
+def simplify_boundary_runs(convex_vertices, boundary, deviation_m: float, tol: float) -> np.ndarray:
+    """A convex piece of a region with the vertices dropped that Douglas-Peucker removes at `deviation_m`
+    from each run of its edges that lies on the region's boundary (`boundary`: the region's exterior
+    ring; an edge lies on it when it is within `tol` of it). The piece's other edges and their ends are
+    kept, so the piece only gives up slivers along the region's boundary: it stays inside the piece and
+    keeps its overlaps with its neighbours. A piece wholly on the boundary (a convex region) is
+    `inner_simplification`'s case."""
+    v = np.asarray(convex_vertices, dtype=float)
+    n = len(v)
+    near = shapely.prepared.prep(boundary.buffer(tol))
+    on = np.array([near.covers(LineString([v[i], v[(i + 1) % n]])) for i in range(n)])   # edge i: v_i -> v_i+1
+    if on.all():
+        return inner_simplification(v, deviation_m)
+    keep = np.ones(n, dtype=bool)
+    first = int(np.flatnonzero(~on)[0]) + 1            # a run of boundary edges starts after an off edge
+    run: list[int] = []
+    for step in range(n + 1):
+        i = (first + step) % n
+        if step < n and on[i]:
+            run.append(i)
+            continue
+        if len(run) >= 2:                              # vertices strictly inside the run may go
+            chain = [run[0]] + [(j + 1) % n for j in run]
+            kept = shapely.simplify(LineString(v[chain]), deviation_m, preserve_topology=False)
+            kept_points = {tuple(point) for point in np.asarray(kept.coords)}
+            for j in chain[1:-1]:
+                keep[j] = tuple(v[j]) in kept_points
+        run = []
+    return v[keep] if keep.sum() >= 3 else v
 
 
 def reflex_vertices(v: np.ndarray) -> np.ndarray:

@@ -556,3 +556,46 @@ def test_pieces_that_only_touch_are_joined_by_a_bridge_inside_the_polygon():
     assert bridge.intersection(bottom).area > 1e-6 and bridge.intersection(left).area > 1e-6
     taller = Polygon([[0, 0], [0.04, 0], [0.04, 0.1], [0, 0.1]])                              # overlaps bottom
     assert polygons._bridges([bottom, taller], inside, tol) == []
+
+
+def bean(count: int) -> np.ndarray:
+    """A 12 x 8 cm ellipse with a dent on top, sampled at `count` vertices: a finely sampled concave curve."""
+    t = 2 * np.pi * np.arange(count) / count
+    r = 1 - 0.25 * np.exp(-((t - np.pi / 2) / 0.5) ** 2)
+    return np.stack([0.06 * r * np.cos(t), 0.04 * r * np.sin(t)], axis=1)
+
+
+def test_planning_cover_drops_only_boundary_vertices_and_keeps_the_overlaps():
+    region = Region.inset(bean(400), 0.01)
+    cover, planning = region.cover_polygons, region.planning_cover
+    assert len(planning) == len(cover)
+    assert sum(len(b) for _, b in planning) < 0.6 * sum(len(b) for _, b in region.cover)
+    ring = shapely.Polygon(region.polygon).exterior
+    shapes = []
+    for piece, (A, b) in zip(cover, planning):
+        original = shapely.Polygon(piece)
+        inner = shapely.Polygon(geometry.halfplane_polygon(A, b))
+        shapes.append(inner)
+        assert original.buffer(1e-12).contains(inner)                    # inside its own piece
+        assert original.exterior.hausdorff_distance(inner.exterior) <= geometry.PLANNING_DEVIATION_M + 1e-12
+        # A vertex of the piece off the region's boundary (an end of a cut) is kept.
+        off = [v for v in piece if ring.distance(shapely.Point(v)) > 1e-6]
+        assert all(inner.exterior.distance(shapely.Point(v)) < 1e-9 for v in off)
+    originals = [shapely.Polygon(p) for p in cover]
+    for i in range(len(cover)):
+        for j in range(i + 1, len(cover)):
+            if originals[i].intersection(originals[j]).area > 1e-8:       # an overlap the cover has ...
+                assert shapes[i].intersection(shapes[j]).area > 0         # ... the planners keep
+    # The cover constraint on the simplified pieces still certifies whole segments.
+    rng = np.random.default_rng(5)
+    a = region.sample(rng, 300)
+    b = a + rng.normal(scale=0.01, size=a.shape)
+    values, _, _ = region.cover_value_and_gradient(np.stack([a, b], axis=1), 1e-5)
+    assert np.all(region.segments_inside(a, b)[values >= 0]) and np.sum(values >= 0) > 100
+
+
+@pytest.mark.parametrize("name", ["t_shape", "l_shape", "c_shape", "u_shape", "zigzag", "star", "comb"])
+def test_planning_cover_of_straight_boundaries_is_the_cover(name):
+    region = _region(name)
+    assert all(np.array_equal(A, C) and np.array_equal(b, d)
+               for (A, b), (C, d) in zip(region.cover, region.planning_cover))

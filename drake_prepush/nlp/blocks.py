@@ -300,7 +300,7 @@ def add_region(d: Draft) -> None:
 def _add_piece_region(d: Draft) -> None:
     """Every state P_1..P_N in cover piece `options.region_piece`, by its half-planes with the containment
     margin: the piece is convex, so with P_0 in it too every segment stays in it (and in the region)."""
-    cover = d.scenario.pad_region.cover
+    cover = d.scenario.pad_region.planning_cover   # inside the piece (`Region.planning_cover`)
     piece = d.options.region_piece
     if piece >= len(cover):
         raise ValueError(f"region_piece = {piece}: expected the index of one of the {len(cover)} cover pieces")
