@@ -4,8 +4,9 @@
 a star (4 to 6 points, inner radius 0.55-0.7 of the outer), a lobed blob (40 vertices, three lobes of
 +-25 % of the radius and 10 % noise), a regular 200-gon (a circle), an orthogonal comb (an E with 2 or
 3 teeth of random depth, given clockwise), a triangle, a convex polygon (5 to 8 vertices), a random
-star-shaped polygon (8 to 13 vertices) and a bar tilted by up to 0.3 rad (every pusher touches one of
-its corners: point contacts, as on the circle and the triangle). Each gets the U's grasp, pushers,
+star-shaped polygon (8 to 13 vertices), a bar tilted by up to 0.3 rad (every pusher touches one of
+its corners: point contacts, as on the circle and the triangle) and a bean (an ellipse with a dent, 160 to
+320 vertices: a finely sampled concave outline, as a CAD export gives). Each gets the U's grasp, pushers,
 weights and problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
 `pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
@@ -33,7 +34,7 @@ from drake_prepush.experiments.common import holding_starts, task_seed
 from drake_prepush.plan import check_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 
-FAMILIES = ("star", "blob", "circle", "comb", "triangle", "convex", "polygon", "bar")
+FAMILIES = ("star", "blob", "circle", "comb", "triangle", "convex", "polygon", "bar", "bean")
 
 
 def _star(rng) -> np.ndarray:
@@ -99,8 +100,20 @@ def _bar(rng) -> np.ndarray:
     return corners @ np.array([[c, s], [-s, c]])
 
 
+def _bean(rng) -> np.ndarray:
+    """A finely sampled concave outline, as a CAD export gives: an ellipse of 0.05-0.065 by 0.03-0.045 m
+    semi-axes with a smooth dent of 15-30 % of its radius at a random angle, 160 to 320 vertices."""
+    count = int(rng.integers(160, 321))
+    a, b = rng.uniform(0.05, 0.065), rng.uniform(0.03, 0.045)
+    dent, depth, width = rng.uniform(0, 2 * np.pi), rng.uniform(0.15, 0.3), rng.uniform(0.4, 0.7)
+    angles = 2 * np.pi * np.arange(count) / count
+    gap = np.angle(np.exp(1j * (angles - dent)))                 # -pi..pi from the dent
+    radii = 1 - depth * np.exp(-(gap / width) ** 2)
+    return np.c_[a * radii * np.cos(angles), b * radii * np.sin(angles)]
+
+
 MAKERS = {"star": _star, "blob": _blob, "circle": _circle, "comb": _comb, "triangle": _triangle,
-          "convex": _convex, "polygon": _polygon, "bar": _bar}
+          "convex": _convex, "polygon": _polygon, "bar": _bar, "bean": _bean}
 
 
 def random_shapes(seed: int, families=FAMILIES) -> dict:
