@@ -1,5 +1,6 @@
 """Benchmark of the default planner on held-out shapes: seeded random stars, blobs, circles, combs, triangles,
-convex and star-shaped polygons and tilted bars that no bundled file holds, pairs drawn over each pad region;
+convex and star-shaped polygons, tilted bars and finely sampled beans that no bundled file holds, pairs drawn
+over each pad region;
 the protocol is drake_prepush.experiments.shapes.
 
 Examples:
