@@ -187,7 +187,8 @@ def inner_simplification(convex_vertices, deviation_m: float) -> np.ndarray:
     """A convex polygon inside the convex CCW one given, with a subset of its vertices: those that
     Douglas-Peucker (shapely's `simplify`) keeps at `deviation_m`, so no boundary point moves inwards by more
     than that. Any subset of a convex polygon's vertices spans a convex polygon inside it; a 200-gon circle
-    of 5 cm keeps about 50 of its vertices at 0.1 mm. The vertices as given when fewer than 3 would remain."""
+    of 5 cm keeps 72 of its vertices at 0.05 mm and 64 at 0.1 mm. The vertices as given when fewer than 3
+    would remain."""
     v = np.asarray(convex_vertices, dtype=float)
     kept = shapely.simplify(Polygon(v), deviation_m, preserve_topology=False)
     if not isinstance(kept, Polygon) or kept.is_empty or len(kept.exterior.coords) < 4:
