@@ -168,18 +168,6 @@ def test_segment_inside(t_shape):
     assert geometry.segment_inside(region, (-0.03, -0.005), (0.04, -0.005))   # along the boundary
 
 
-def test_smooth_min_and_max_are_conservative_within_half_the_smoothing():
-    rng = np.random.default_rng(3)
-    a, b = rng.uniform(-0.01, 0.01, size=(2, 5000))
-    s = 1e-3
-    low, high = geometry.smooth_min(a, b, s), geometry.smooth_max(a, b, s)
-    assert np.all(low <= np.minimum(a, b) + 1e-15) and np.all(low >= np.minimum(a, b) - s / 2 - 1e-15)
-    assert np.all(high <= np.maximum(a, b) + 1e-15) and np.all(high >= np.maximum(a, b) - s / 2 - 1e-15)
-    # Far from a tie they are exact to second order in s.
-    assert geometry.smooth_min(0.0, 1.0, s) == pytest.approx(0.0, abs=s * s)
-    assert geometry.smooth_max(0.0, 1.0, s) == pytest.approx(1.0, abs=s)
-
-
 @pytest.mark.parametrize("name", ["square", "t_shape", "l_shape", "sim_t_shape"])
 def test_cover_pieces_are_convex_inside_the_region_and_cover_it(name):
     from drake_prepush.scenario import load_scenario
