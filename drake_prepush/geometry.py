@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import shapely
+import shapely.prepared
 from shapely.geometry import Polygon
 
 from drake_prepush import polygons
@@ -326,14 +327,14 @@ class Region:
         """`cover` as the planners' constraints hold it: each piece without the vertices that
         Douglas-Peucker drops at PLANNING_DEVIATION_M from its runs of edges on the region's boundary
         (`polygons.simplify_boundary_runs`), so every piece lies inside its `cover` piece and keeps its
-        overlaps. A finely sampled curve (a 120-vertex bean's pieces have about 100 rows each) then puts
-        far fewer rows into the cover constraint; straight boundaries lose nothing."""
+        overlaps. A finely sampled curve puts fewer rows into the cover constraint (a 400-vertex bean's
+        562 become 278); straight boundaries lose nothing."""
         if self.is_convex:
             return [self.planning_halfplanes]
         if self._slab_runs is not None:
             return self._slab_runs
-        ring = Polygon(self.polygon).exterior
-        return [_cover_rows(polygons.simplify_boundary_runs(piece, ring, PLANNING_DEVIATION_M, self.tolerance_m))
+        near_boundary = shapely.prepared.prep(Polygon(self.polygon).exterior.buffer(self.tolerance_m))
+        return [_cover_rows(polygons.simplify_boundary_runs(piece, near_boundary, PLANNING_DEVIATION_M))
                 for piece in self.cover_polygons]
 
     @cached_property
@@ -371,7 +372,8 @@ class Region:
         `cover_value_and_gradient` is the same function, batched, with its gradient.
         """
         values = []
-        leaves = power_of_two(max(len(ends) * len(b) for _, b in self.planning_cover))   # the same for every piece
+        # The same number of leaves for every piece.
+        leaves = power_of_two(max(len(ends) * len(b) for _, b in self.planning_cover))
         for l, (A, b) in enumerate(self.planning_cover):
             slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
             slacks += [COVER_PAD] * (leaves - len(slacks))
@@ -446,8 +448,9 @@ class Region:
 
         Generic over float, AutoDiffXd and symbolic.Expression. For a convex region
         these are the half-planes of its inner simplification (`planning_halfplanes`).
-        Otherwise the bounds lo(x) <= z <= hi(x) switch between slabs with sigmoids of slope `alpha` (1/m). The paper's
-        blend lets the pad leave the object near a junction (docs/mechanics.md);
+        Otherwise the bounds lo(x) <= z <= hi(x) switch between slabs with sigmoids of
+        slope `alpha` (1/m). The paper's blend lets the pad leave the object near a junction
+        (docs/mechanics.md);
         here each switch towards a tighter bound happens `sharpness / alpha`
         early and each switch towards a looser bound as late, with an offset of
         sigmoid(-sharpness), so the smoothed bound is never looser than the

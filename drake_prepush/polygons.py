@@ -15,7 +15,6 @@ from typing import NamedTuple
 
 import numpy as np
 import shapely
-import shapely.prepared
 from shapely.geometry import LineString, Polygon
 
 
@@ -196,17 +195,16 @@ def inner_simplification(convex_vertices, deviation_m: float) -> np.ndarray:
     return ccw_vertices(kept)
 
 
-def simplify_boundary_runs(convex_vertices, boundary, deviation_m: float, tol: float) -> np.ndarray:
+def simplify_boundary_runs(convex_vertices, near_boundary, deviation_m: float) -> np.ndarray:
     """A convex piece of a region with the vertices dropped that Douglas-Peucker removes at `deviation_m`
-    from each run of its edges that lies on the region's boundary (`boundary`: the region's exterior
-    ring; an edge lies on it when it is within `tol` of it). The piece's other edges and their ends are
-    kept, so the piece only gives up slivers along the region's boundary: it stays inside the piece and
-    keeps its overlaps with its neighbours. A piece wholly on the boundary (a convex region) is
-    `inner_simplification`'s case."""
+    from each run of its edges that lies on the region's boundary (an edge `near_boundary` covers: a
+    prepared shapely geometry, the region's exterior ring grown by a tolerance, made once per region).
+    The piece's other edges and their ends are kept, so the piece only gives up slivers along the
+    region's boundary: it stays inside the piece and keeps its overlaps with its neighbours. A piece
+    wholly on the boundary (a convex region) is `inner_simplification`'s case."""
     v = np.asarray(convex_vertices, dtype=float)
     n = len(v)
-    near = shapely.prepared.prep(boundary.buffer(tol))
-    on = np.array([near.covers(LineString([v[i], v[(i + 1) % n]])) for i in range(n)])   # edge i: v_i -> v_i+1
+    on = np.array([near_boundary.covers(LineString([v[i], v[(i + 1) % n]])) for i in range(n)])   # v_i -> v_i+1
     if on.all():
         return inner_simplification(v, deviation_m)
     keep = np.ones(n, dtype=bool)

@@ -58,11 +58,11 @@ def tree_levels(value: np.ndarray, smoothing: float, sign: float):
 def tree_adjoint(adjoint: np.ndarray, switches: list, sign: float) -> np.ndarray:
     """Reverse mode through `tree_levels`: d root / d leaves (..., K) from d root (..., 1):
     d parent / d a = (1 + sign t) / 2 and d parent / d b = (1 - sign t) / 2."""
+    first, second = (np.add, np.subtract) if sign > 0 else (np.subtract, np.add)
     for t in reversed(switches):
         half = 0.5 * adjoint
         tilt = half * t
         children = np.empty(t.shape[:-1] + (2 * t.shape[-1],))
-        first, second = (np.add, np.subtract) if sign > 0 else (np.subtract, np.add)
         first(half, tilt, out=children[..., 0::2])
         second(half, tilt, out=children[..., 1::2])
         adjoint = children

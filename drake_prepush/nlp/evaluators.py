@@ -136,7 +136,7 @@ class CoverResidual(Evaluator):
 
     def __init__(self, region, num_steps: int, smoothing: float):
         self.region, self.N, self.smoothing = region, num_steps, smoothing
-        self.L = len(region.cover)
+        self.L = len(region.planning_cover)      # the pieces its tables hold (as many as region.cover)
         N = num_steps
         # Rows of the (N, 2) input positions at each segment's two ends: (P_1, P_1), then (P_n, P_n+1).
         self._ends = np.stack([np.r_[0, np.arange(N - 1)], np.arange(N)], axis=1)
