@@ -63,15 +63,27 @@ def route_line(plan: dict) -> str | None:
             f"waypoint(s); {len(joined)} leg(s) of {sizes} segments ({tries} leg plan(s); --steps N forces one plan)")
 
 
+def chain_line(plan: dict) -> str | None:
+    """How a direct plan that missed went on by short plans from its end (nlp without --steps), or None."""
+    record = plan.get("chain")
+    if not record:
+        return None
+    return (f"chained: the direct plan of {record['from_segments']} segments missed (d = "
+            f"{record['from_goal_distance']:.1e}); {len(record['links'])} plan(s) of {record['segments']} segments "
+            f"from its end, {record['kept_links']} kept; stopped: {record['stopped']}")
+
+
 def miss_line(plan: dict) -> str | None:
     """For a plan that misses the goal: what was tried and what may help, or None when it reaches."""
     if plan["reached"] or not plan["segments"]:
         return None
     parts = []
     route = plan.get("route") or plan.get("route_tried") or {}
-    tried = {t["segments"] for leg in route.get("legs", []) for t in leg.get("tries", []) if "segments" in t}
+    tries = [t for leg in route.get("legs", []) for t in leg.get("tries", [])]
+    tried = {t["segments"] for t in tries if "segments" in t and "chain" not in t}
     if tried:
-        parts.append(f"legs were planned with {', '.join(str(n) for n in sorted(tried))} segments")
+        parts.append(f"legs were planned with {', '.join(str(n) for n in sorted(tried))} segments"
+                     + (", a miss went on by plans from its end" if any("chain" in t for t in tries) else ""))
     spent = str(plan.get("status", "")).startswith("budget exhausted") or any(
         "budget" in str(leg.get("skipped", "")) + str(leg.get("stopped", "")) for leg in route.get("legs", []))
     if spent:
@@ -92,6 +104,6 @@ def miss_line(plan: dict) -> str | None:
 def plan_lines(plan: dict) -> list[str]:
     """The verdict, the pusher sequence, the route (if any), the solver detail of a freshly made plan and,
     when it misses the goal, what was tried (`miss_line`)."""
-    route, miss = route_line(plan), miss_line(plan)
-    return ([goal_line(plan), pushers_line(plan)] + ([route] if route else []) + [solver_line(plan)]
-            + ([miss] if miss else []))
+    route, chained, miss = route_line(plan), chain_line(plan), miss_line(plan)
+    return ([goal_line(plan), pushers_line(plan)] + [line for line in (route, chained) if line]
+            + [solver_line(plan)] + ([miss] if miss else []))

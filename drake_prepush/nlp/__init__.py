@@ -5,8 +5,9 @@ MathematicalProgram, shared with the exact MINLP, which adds binaries), `solver`
 the program cache), `guess` (initial guesses), `rounding` (Eq. 10 and the pusher sequences polished),
 `relax` (`plan_nlp`: solve, round, polish, roll out; `pipeline="paper"` is the paper's Eq. 9-14 and
 Eq. 10 rounding with one polish), `search` (the default pipeline: best-first over pusher sequences,
-within a budget), `route` (`plan_auto`: the default horizon, legs planned along a route through the
-cover's pieces and joined when the goal lies pieces away). Code outside this package imports from here.
+within a budget), `graph` (the cover's pieces as a graph, the shortest route through it), `route` (`plan_auto`: the
+default horizon, legs planned along that route and joined when the goal lies pieces away), `chain` (a
+last leg that misses goes on from its best plan's end by short plans). Code outside this package imports from here.
 """
 
 from drake_prepush.nlp.guess import edge_force_scale, exact_cone_point, initial_guess, restart_waypoints
@@ -14,7 +15,8 @@ from drake_prepush.nlp.options import (CONE_MODELS, COVER_EXCLUDED, HORIZON_BOUN
                                        VARIABLE_SETS, Options, Tolerances)
 from drake_prepush.nlp.program import Program, build_program
 from drake_prepush.nlp.relax import PIPELINES, plan_constant, plan_nlp
-from drake_prepush.nlp.route import Route, cover_graph, find_route, plan_auto, plan_route
+from drake_prepush.nlp.graph import Route, cover_graph, find_route
+from drake_prepush.nlp.route import plan_auto, plan_route
 from drake_prepush.nlp.rounding import (fewer_switch_sequences, one_segment_changes, rounded_rollout,
                                         sequence_score)
 from drake_prepush.nlp import solver

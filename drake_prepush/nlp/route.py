@@ -2,10 +2,11 @@
 
 A plan of the scenario's N segments reaches goals within a piece or two of the start; a goal at the
 far arm of a U needs more corners than three segments can turn. `plan_auto` (the nlp planner's default
-when no step count is given) plans directly at N when the start and goal share a cover piece, and
-otherwise, or when that plan misses, by route:
+when no step count is given) plans directly at N when the start and goal share a cover piece (a direct
+plan that misses goes on from where it ended by short plans, `nlp.chain`), and otherwise, or when that
+still misses, by route:
 
-1. the graph of the cover's pieces (`cover_graph`: an edge where two pieces overlap, by the area of
+1. the graph of the cover's pieces (`nlp.graph.cover_graph`: an edge where two pieces overlap, by the area of
    their intersection, restricted to where the grasp holds);
 2. the shortest route of pieces from one holding the start to one holding the goal, weighted by the
    distance through one point of each overlap (`find_route`, Dijkstra on scipy's csgraph);
@@ -18,7 +19,8 @@ otherwise, or when that plan misses, by route:
    another point of the overlap, and a last leg that cannot backtrack (below) goes on to LONG_FACTORS times N
    while a budget lasts, each try from its best plan so far. An intermediate leg counts when its checked plan
    ends in the route's next piece (the waypoint itself need not be hit: it is planned with an epsilon of a
-   quarter of the overlap's size, `leg_scenario`); the last leg must reach the goal. A leg that cannot go on
+   quarter of the overlap's size, `leg_scenario`); the last leg must reach the goal, and its first miss goes on
+   by short plans from its end (`nlp.chain`) before the longer horizons are tried. A leg that cannot go on
    from where the previous one ended sends the route back: the previous leg is planned again to its next aim
    (at most BACKTRACKS times per route, the best route so far kept). Every leg at the same N reuses the cached
    program (`nlp.solver.cached_program`: the key omits start and goal);
@@ -31,16 +33,13 @@ The plan records the route in its `route` field: pieces, waypoints, one entry pe
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
-import shapely
-import shapely.ops
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
 from drake_prepush.clock import now
+from drake_prepush.nlp.chain import chain, join_plans
+from drake_prepush.nlp.graph import Route, find_route, inradius, shares_piece, waypoint_choices
 from drake_prepush.nlp.guess import exact_cone_point, finite_difference_twists, straight_states
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
 from drake_prepush.nlp.relax import plan_constant, plan_nlp
@@ -51,7 +50,6 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 LONG_FACTORS = (4, 6, 10)  # then these, on a last leg that cannot backtrack, while a budget lasts (`_plan_leg`)
-WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
 BACKTRACKS = 2             # times a route plans an earlier leg again, to its next aim, when a later leg fails
 CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
@@ -59,139 +57,14 @@ DIRECT_CONSTANT_TRIES = 2  # single-pusher plans a direct plan tries first, if t
 DIRECT_CONSTANT_RATIO = 1.0  # to the goal than this times the start's distance (`_constant_plans`)
 LEG_SLACK = 0.25           # an intermediate leg may end this fraction of its overlap's inradius from its waypoint
 BUDGET_SPENT = "the route's time budget was spent"   # a leg's "skipped" or "stopped" record
-GRASP_SHRINK = 0.9         # waypoints stay within this fraction of the grasp's holding half-width if they can
-
-
-@dataclass(frozen=True)
-class Route:
-    """A route through the cover: pieces[k] holds the path from waypoint k-1 to waypoint k."""
-
-    pieces: tuple[int, ...]
-    overlaps: tuple            # shapely polygons: overlap k joins pieces[k] and pieces[k + 1]
-    waypoints: np.ndarray      # (K, 3) one pose per overlap, K = len(pieces) - 1
-    length_m: float
-
-
-def _holding(scenario: Scenario, shape):
-    """The part of `shape` where the grasp holds (a strip around the centre of mass): within GRASP_SHRINK of
-    the holding half-width where that leaves some of `shape`, else within the half-width itself."""
-    half = mechanics.grasp_holding_half_width(scenario)
-    if not np.isfinite(half) or shape.is_empty:
-        return shape
-    cx = float(scenario.object.center_of_mass[0])
-    x0, z0, x1, z1 = shape.bounds
-    for shrink in (GRASP_SHRINK, 1.0):
-        part = shape.intersection(shapely.box(cx - shrink * half, z0 - 1.0, cx + shrink * half, z1 + 1.0))
-        if part.area > scenario.pad_region.tolerance_m ** 2:
-            break
-    return part
-
-
-def _holds(scenario: Scenario, point) -> bool:
-    return bool(mechanics.grasp_margin(scenario, np.asarray(point, dtype=float)[:2]) > 0)
-
-
-def cover_graph(scenario: Scenario) -> dict:
-    """{(i, j): overlap polygon} for i < j, the pieces of the pad region's cover that overlap where the
-    grasp holds (an area above the region's tolerance squared)."""
-    region = scenario.pad_region
-    shapes = [shapely.Polygon(p) for p in region.cover_polygons]
-    edges = {}
-    for i in range(len(shapes)):
-        for j in range(i + 1, len(shapes)):
-            overlap = _holding(scenario, shapes[i].intersection(shapes[j]))
-            if overlap.area > region.tolerance_m ** 2:
-                edges[(i, j)] = overlap
-    return edges
-
-
-def _inner_point(scenario: Scenario, shape) -> np.ndarray:
-    """A point of `shape` where the grasp holds: its centroid if inside, else its representative point."""
-    for point in (shape.centroid, shape.representative_point()):
-        xz = np.array(point.coords[0])
-        if shape.contains(point) and _holds(scenario, xz):
-            return xz
-    return np.array(shape.representative_point().coords[0])
-
-
-def find_route(scenario: Scenario, start, goal) -> Route | None:
-    """The shortest route of cover pieces from the start to the goal, or None when no route joins them.
-
-    Nodes: the start, the goal and one point per overlap; the start and the goal join the overlaps of
-    the pieces that hold them, two overlaps join when they share a piece; the weight of an edge is the
-    straight distance between its points (inside one convex piece, so a straight path exists)."""
-    start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    region = scenario.pad_region
-    edges = cover_graph(scenario)
-    keys = list(edges)
-    points = [start[:2], goal[:2]] + [_inner_point(scenario, edges[k]) for k in keys]
-    holds = [set(np.flatnonzero(region.cover_membership(start))), set(np.flatnonzero(region.cover_membership(goal)))]
-    holds += [set(k) for k in keys]
-    count = len(points)
-    weights = np.zeros((count, count))
-    via = {}
-    for a in range(count):
-        for b in range(a + 1, count):
-            shared = holds[a] & holds[b]
-            if shared:
-                weights[a, b] = weights[b, a] = max(float(np.linalg.norm(points[a] - points[b])), 1e-12)
-                via[(a, b)] = via[(b, a)] = min(shared)
-    distances, predecessors = dijkstra(csr_matrix(weights), indices=0, return_predecessors=True)
-    if not np.isfinite(distances[1]):
-        return None
-    nodes = [1]
-    while nodes[-1] != 0:
-        nodes.append(int(predecessors[nodes[-1]]))
-    nodes.reverse()
-    pieces = tuple(int(via[(a, b)]) for a, b in zip(nodes[:-1], nodes[1:]))
-    overlaps = tuple(edges[keys[n - 2]] for n in nodes[1:-1])
-    travelled = np.cumsum([weights[a, b] for a, b in zip(nodes[:-1], nodes[1:])])
-    fraction = travelled / travelled[-1] if travelled[-1] > 0 else np.ones_like(travelled)
-    waypoints = np.array([[*points[n], start[2] + (goal[2] - start[2]) * f]
-                          for n, f in zip(nodes[1:-1], fraction[:-1])]).reshape(-1, 3)
-    return Route(pieces, overlaps, waypoints, float(travelled[-1]))
-
-
-def waypoint_choices(scenario: Scenario, overlap, waypoint, state, target, seed: int) -> list:
-    """Up to WAYPOINT_CHOICES poses in one overlap, the route's own first: then the overlap's point
-    nearest the straight path from the current state to the next target (moved a quarter of the way
-    into the overlap), then seeded random points; each where the grasp holds."""
-    choices = [np.asarray(waypoint, dtype=float)]
-    inner = overlap.buffer(-0.25 * _inradius(overlap))
-    if inner.is_empty:
-        inner = overlap
-    line = shapely.LineString([state[:2], target[:2]])
-    nearest = np.array(shapely.ops.nearest_points(inner, line)[0].coords[0])
-    candidates = [nearest]
-    rng = np.random.default_rng(seed)
-    x0, z0, x1, z1 = inner.bounds
-    for xz in rng.uniform([x0, z0], [x1, z1], size=(64, 2)):
-        if inner.contains(shapely.Point(xz)):
-            candidates.append(xz)
-    for xz in candidates:
-        if len(choices) >= WAYPOINT_CHOICES:
-            break
-        if _holds(scenario, xz) and min(np.linalg.norm(c[:2] - xz) for c in choices) > 1e-6:
-            choices.append(np.array([*xz, waypoint[2]]))
-    return choices
-
-
-def _inradius(shape) -> float:
-    """A size of a convex polygon: the distance from its centroid to its boundary."""
-    return float(shape.exterior.distance(shape.centroid))
-
-
-def shares_piece(scenario: Scenario, start, goal) -> bool:
-    """Whether one piece of the pad region's cover holds both the start and the goal."""
-    region = scenario.pad_region
-    return bool(np.any(region.cover_membership(start) & region.cover_membership(goal)))
 
 
 def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = None,
               budget_s: float | None = None, **options) -> tuple[dict, dict]:
     """The nlp planner's default: `plan_nlp` at `steps` when given (forced), else at the scenario's N when
-    the start and goal share a cover piece, and by route (`plan_route`) when they do not or that plan
-    misses (a direct plan that still comes closer is kept, the route's record as `route_tried`). options:
+    the start and goal share a cover piece (a miss followed by short plans from its end, `chain.chain`), and
+    by route (`plan_route`) when they do not or that plan misses (a direct plan that still comes closer is
+    kept, the route's record as `route_tried`). options:
     plan_nlp's. budget_s: seconds for the whole call (wall clock, or CPU inside `clock.cpu_budgets`):
     checked between legs and tries, and what is left of it given to each plan_nlp call (its `budget_s`)."""
     checked = problem(scenario, start, goal, steps)
@@ -207,6 +80,11 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
                           **options)
         if direct[0]["reached"]:
             return direct
+        chained = _chain_direct(scenario, checked, direct[0], _remaining(budget_s, began), options)
+        if chained is not None:
+            if chained[0]["reached"]:
+                return chained
+            direct = chained   # closer than the direct plan: the route must beat it
     remaining = _remaining(budget_s, began)
     routed = plan_route(scenario, checked.start, checked.goal, steps=checked.steps, budget_s=remaining,
                         tried=None if direct is None else checked.steps, **options)
@@ -214,6 +92,18 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
         direct[0]["route_tried"] = routed[0].get("route")   # what the route tried, though it came out worse
         return direct
     return routed
+
+
+def _chain_direct(scenario: Scenario, checked, direct: dict, budget_s, options: dict) -> tuple[dict, dict] | None:
+    """A direct plan that misses, followed by short plans from its end (`chain.chain`): (plan, info), or None
+    when it fails its checks or no link comes closer."""
+    if "check_failures" in direct:
+        return None
+    plan = chain(scenario, checked.start, checked.goal, direct, steps=checked.steps, planner=plan_nlp,
+                 **_budget(budget_s), **options)
+    if plan is None:
+        return None
+    return plan, {key: plan[key] for key in ("kept", "reached", "goal_distance", "solve_time_s", "chain")}
 
 
 def plan_route(scenario: Scenario, start, goal, *, steps: int, budget_s: float | None = None,
@@ -308,6 +198,8 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
         goal if k + 1 == len(route.waypoints) else route.waypoints[k + 1], seed + k)
     factors = STEP_FACTORS + (LONG_FACTORS if long else ())
     counts = [n for n in (f * steps for f in factors) if n <= MAX_STEPS and n != tried]
+    chain_after = counts[0] if last and counts else None   # the last leg's first miss goes on by `chain`
+    chained = None
     leg = {"piece": route.pieces[k], "tries": [], "counts": False, "aim": first_aim, "aims": len(aims)}
     planner = scenario if last else leg_scenario(scenario, route.overlaps[k])
     # Single-pusher tries first, unless the direct plan (whose search polishes them too) already missed.
@@ -345,10 +237,30 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
             if ok:
                 leg.update(goal=np.asarray(aim).tolist(), segments=n)
                 return leg, plan
+            if last and n == chain_after and best is not None and "check_failures" not in best:
+                chained = _chain_leg(scenario, state, aim, best, steps, budget_s, began, options, seed, leg)
+                if chained is not None and chained["reached"]:
+                    leg.update(goal=np.asarray(aim).tolist(), segments=chained["num_steps"], counts=True)
+                    return leg, chained
+    if chained is not None and (best is None or _rank(chained) < _rank(best)):
+        best = chained
     if best is None or "check_failures" in best:
         return leg, None   # no leg plan passes its checks: it cannot be joined
     leg.update(goal=best["goal"], segments=best["num_steps"])
     return leg, best
+
+
+def _chain_leg(scenario, state, aim, best, steps, budget_s, began, options, seed, leg) -> dict | None:
+    """The last leg's best miss so far followed by links of `steps` segments (`chain.chain`), recorded in
+    the leg's tries; the chained plan, or None when no link came closer."""
+    chained = chain(scenario, state, aim, best, steps=steps, planner=plan_nlp, seed=seed,
+                    **_budget(_remaining(budget_s, began)), **options)
+    if chained is not None:
+        leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": chained["num_steps"],
+                             "chain": [link["goal_distance"] for link in chained["chain"]["links"]],
+                             "stopped": chained["chain"]["stopped"], "time_s": chained["chain"]["time_s"], "reached": bool(chained["reached"]),
+                             "goal_distance": chained["goal_distance"], "counts": bool(chained["reached"])})
+    return chained
 
 
 def leg_counts(scenario: Scenario, route: Route, k: int, plan: dict) -> bool:
@@ -448,7 +360,7 @@ def leg_scenario(scenario: Scenario, overlap) -> Scenario:
     """The scenario an intermediate leg is planned with: its epsilon loosened to LEG_SLACK of the overlap's
     size (in goal-distance units, lambda_s per metre): the leg only has to end inside the overlap, and its
     search stops at the first plan that comes that close instead of hunting the waypoint to 1e-4."""
-    slack = LEG_SLACK * _inradius(overlap) * scenario.weights.lambda_s
+    slack = LEG_SLACK * inradius(overlap) * scenario.weights.lambda_s
     if slack <= scenario.problem.epsilon:
         return scenario
     return scenario.with_changes(problem=dataclasses.replace(scenario.problem, epsilon=slack))
@@ -469,10 +381,7 @@ def _rank(plan: dict) -> tuple:
 
 
 def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s, backtracks=()) -> tuple[dict, dict]:
-    """One plan from the legs' pushes (make_plan: rolled out from the start and checked as a whole)."""
-    pushers = [s["pusher"] for p in plans for s in p["segments"]]
-    twists = [s["twist"] for p in plans for s in p["segments"]]
-    durations = [s["duration_s"] for p in plans for s in p["segments"]]
+    """One plan from the legs' pushes (`chain.join_plans`: rolled out from the start and checked as a whole)."""
     record = {"pieces": list(route.pieces), "waypoints": route.waypoints.tolist(), "length_m": route.length_m,
               "legs": legs, "backtracks": list(backtracks)}
     if not plans:   # not one leg could be planned: no pushes
@@ -480,20 +389,8 @@ def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s, backtrac
                          solve_time_s=0.0, pushers=[], twists=np.zeros((0, 3)), durations=[],
                          extra={"route": record})
         return plan, {"route": record, "reached": False, "goal_distance": plan["goal_distance"]}
-    last = plans[-1]
-    extra = {key: last[key] for key in ("variables", "relaxed_status", "polish_status", "force_margin") if key in last}
-    extra.update(kept="route: " + " | ".join(str(p.get("kept", "?")) for p in plans),
-                 horizon_s=float(np.sum(durations)), route=record,
-                 attempts=int(sum(p.get("attempts", 1) for p in plans)),
-                 build_time_s=float(sum(p.get("build_time_s", 0.0) for p in plans)),
-                 solve_cpu_s=float(sum(p.get("solve_cpu_s", 0.0) for p in plans)),
-                 route_time_s=float(elapsed_s))
-    probabilities = None
-    if all("probabilities" in p for p in plans):
-        probabilities = [row for p in plans for row in p["probabilities"]]
-    plan = make_plan(scenario, start, goal, method="nlp", solver=last["solver"], status=last["status"],
-                     solve_time_s=float(sum(p["solve_time_s"] for p in plans)), pushers=pushers, twists=twists,
-                     durations=durations, probabilities=probabilities, extra=extra)
+    plan = join_plans(scenario, start, goal, plans, {"route": record, "route_time_s": float(elapsed_s)})
+    plan["kept"] = "route: " + plan["kept"]
     info = {"route": record, "reached": plan["reached"], "goal_distance": plan["goal_distance"],
             "solve_time_s": plan["solve_time_s"], "kept": plan["kept"]}
     return plan, info

@@ -39,3 +39,17 @@ def test_every_pusher_at_a_point_is_said_so_and_a_reached_plan_gets_no_line():
     assert miss_line({**plan, "reached": True}) is None
     assert all(not line.startswith("not reached") for line in plan_lines({**plan, "reached": True}))
     assert miss_line({**plan, "method": "rrt", "scenario": {"pushers": [LINE]}}) is None
+
+
+def test_a_chained_plan_says_what_it_went_on_from_and_why_the_chain_stopped():
+    record = {"from_segments": 3, "from_goal_distance": 2.5e-3, "links": [{"goal_distance": 1e-3}, {"goal_distance": 2e-3}],
+              "kept_links": 1, "segments": 3, "stopped": "a link comes no closer"}
+    lines = plan_lines(missed(chain=record))
+    assert ("chained: the direct plan of 3 segments missed (d = 2.5e-03); 2 plan(s) of 3 segments from its end, "
+            "1 kept; stopped: a link comes no closer") in lines
+    assert not any(line.startswith("chained") for line in plan_lines(missed()))
+    # A leg's chain try is not a horizon the leg was planned with.
+    plan = missed(route={"legs": [{"tries": [{"segments": 6}, {"segments": 12, "chain": [1e-3]}, {"segments": 9}]}],
+                         "pieces": [0], "waypoints": []})
+    assert miss_line(plan).startswith("not reached: legs were planned with 6, 9 segments, a miss went on by plans "
+                                      "from its end")

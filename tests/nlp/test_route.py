@@ -133,11 +133,14 @@ def test_a_last_leg_that_misses_goes_on_to_long_horizons_while_a_budget_lasts(mo
     monkeypatch.setattr(route_module, "plan_constant", lambda *args, **kwargs: None)
     plan, _ = planners.plan("nlp", planners.problem(square), budget_s=60.0)
     assert route_module.STEP_FACTORS == (1, 2, 3) and route_module.LONG_FACTORS == (4, 6, 10)
-    assert calls == [(3, None), (6, None), (9, None), (12, 1 / 9), (18, 1 / 12), (30, 1 / 18)]
+    # The direct plan's miss and the leg's first are each followed by one chain link of N segments
+    # (`nlp.chain`), which comes no closer (the fake's distance depends on N alone) and ends the chain.
+    assert calls == [(3, None), (3, None), (6, None), (3, None), (9, None), (12, 1 / 9), (18, 1 / 12),
+                     (30, 1 / 18)]
     assert plan["route"]["legs"][0]["segments"] == 30    # the closest try is the one joined
     calls.clear()
     planners.plan("nlp", planners.problem(square))
-    assert calls == [(3, None), (6, None), (9, None)]
+    assert calls == [(3, None), (3, None), (6, None), (3, None), (9, None)]
 
 
 def test_a_leg_whose_single_pusher_tries_missed_searches_without_them_at_that_n(monkeypatch, square):
@@ -158,7 +161,8 @@ def test_a_leg_whose_single_pusher_tries_missed_searches_without_them_at_that_n(
     monkeypatch.setattr(route_module, "plan_nlp", fake)
     plan_route(square, square.problem.start, square.problem.goal, steps=3)
     assert len(tried) == route_module.CONSTANT_TRIES
-    assert calls == [(3, 0), (6, None), (9, None)]
+    # After the first miss one chain link (N segments, single-pusher roots allowed again) comes no closer.
+    assert calls == [(3, 0), (3, None), (6, None), (9, None)]
 
 
 def test_a_legs_single_pusher_tries_hold_the_pad_in_the_legs_piece(monkeypatch, shapes):
@@ -202,8 +206,12 @@ def test_a_direct_plan_kept_over_a_worse_route_records_what_the_route_tried(monk
     monkeypatch.setattr(route_module, "plan_constant", lambda *args, **kwargs: None)
     plan, _ = planners.plan("nlp", planners.problem(square))
     assert plan["goal_distance"] == 2e-4 and "route" not in plan   # the joined route rolls out farther
-    assert [t["segments"] for t in plan["route_tried"]["legs"][0]["tries"]] == [6, 9]
-    assert miss_line(plan).startswith("not reached: legs were planned with 6, 9 segments")
+    tries = plan["route_tried"]["legs"][0]["tries"]
+    assert [t["segments"] for t in tries if "chain" not in t] == [6, 9]
+    # The 6-segment miss went on by a 3-segment plan (kept: closer), then one that came no closer.
+    assert tries[1]["chain"] == [2e-4, 2e-4] and tries[1]["stopped"] == "a link comes no closer"
+    assert miss_line(plan).startswith("not reached: legs were planned with 6, 9 segments, a miss went on by "
+                                      "plans from its end")
 
 
 def test_an_overlap_near_the_grasp_limit_still_joins_the_route(shapes):
