@@ -19,10 +19,11 @@ still misses, by route:
    another point of the overlap, and a last leg that cannot backtrack (below) goes on to LONG_FACTORS times N
    while a budget lasts, each try from its best plan so far. An intermediate leg counts when its checked plan
    ends in the route's next piece (the waypoint itself need not be hit: it is planned with an epsilon of a
-   quarter of the overlap's size, `leg_scenario`); the last leg must reach the goal, and its first miss goes on
-   by short plans from its end (`nlp.chain`) before the longer horizons are tried. A leg that cannot go on
-   from where the previous one ended sends the route back: the previous leg is planned again to its next aim
-   (at most BACKTRACKS times per route, the best route so far kept). Every leg at the same N reuses the cached
+   quarter of the overlap's size, `leg_scenario`); the last leg must reach the goal: its nearest
+   single-pusher miss, then its first plan_nlp miss, go on by short plans from their ends (`nlp.chain`)
+   before longer horizons are tried. A leg that cannot go on from where the previous one ended sends the
+   route back: the previous leg is planned again to its next aim (at most BACKTRACKS times per route, the
+   best route so far kept). Every leg at the same N reuses the cached
    program (`nlp.solver.cached_program`: the key omits start and goal);
 5. the legs' pushers, twists and durations joined into one plan by `plan.make_plan`, rolled out from
    the start and checked as a whole: `reached` is that plan's own verdict, never a leg's.
@@ -199,14 +200,21 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
     factors = STEP_FACTORS + (LONG_FACTORS if long else ())
     counts = [n for n in (f * steps for f in factors) if n <= MAX_STEPS and n != tried]
     chain_after = counts[0] if last and counts else None   # the last leg's first miss goes on by `chain`
-    chained = None
     leg = {"piece": route.pieces[k], "tries": [], "counts": False, "aim": first_aim, "aims": len(aims)}
     planner = scenario if last else leg_scenario(scenario, route.overlaps[k])
     # Single-pusher tries first, unless the direct plan (whose search polishes them too) already missed.
+    misses = []
     plan = None if tried is not None else _constant_leg(planner, route, k, state, aims[first_aim], steps,
-                                                       options, leg)
+                                                       options, leg, misses)
     if plan is not None:
         return leg, plan
+    chained = None
+    if last and misses:   # the last leg goes on from its nearest single-pusher miss (`chain`) first
+        chained = _chain_leg(scenario, state, aims[0], min(misses, key=lambda p: p["goal_distance"]), steps,
+                             budget_s, began, options, seed, leg)
+        if chained is not None and chained["reached"]:
+            leg.update(goal=aims[0].tolist(), segments=chained["num_steps"], counts=True)
+            return leg, chained
     # The single-pusher sequences just polished from the paper's guess all missed: at that aim and N the
     # search starts from the relaxation's other roundings instead of polishing them again.
     constants_missed = any("pusher" in t for t in leg["tries"])
@@ -238,10 +246,11 @@ def _plan_leg(scenario, route, k, state, goal, steps, seed, options, tried, bega
                 leg.update(goal=np.asarray(aim).tolist(), segments=n)
                 return leg, plan
             if last and n == chain_after and best is not None and "check_failures" not in best:
-                chained = _chain_leg(scenario, state, aim, best, steps, budget_s, began, options, seed, leg)
-                if chained is not None and chained["reached"]:
-                    leg.update(goal=np.asarray(aim).tolist(), segments=chained["num_steps"], counts=True)
-                    return leg, chained
+                more = _chain_leg(scenario, state, aim, best, steps, budget_s, began, options, seed, leg)
+                if more is not None and more["reached"]:
+                    leg.update(goal=np.asarray(aim).tolist(), segments=more["num_steps"], counts=True)
+                    return leg, more
+                chained = min((p for p in (chained, more) if p is not None), key=_rank, default=None)
     if chained is not None and (best is None or _rank(chained) < _rank(best)):
         best = chained
     if best is None or "check_failures" in best:
@@ -343,10 +352,14 @@ def _constant_direct(scenario: Scenario, checked, options: dict) -> tuple[dict, 
     return None
 
 
-def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict):
-    """A leg's first tries (`_constant_plans`): the first that counts (`leg_counts`), else None."""
+def _constant_leg(planner: Scenario, route: Route, k: int, state, aim, steps: int, options: dict, leg: dict,
+                  misses: list):
+    """A leg's first tries (`_constant_plans`): the first that counts (`leg_counts`), else None; the plans
+    that pass their checks but do not count are appended to `misses`."""
     for m, plan in _constant_plans(planner, state, aim, steps, options, exact=False, piece=route.pieces[k]):
         ok = plan is not None and leg_counts(planner, route, k, plan)
+        if plan is not None and not ok and "check_failures" not in plan:
+            misses.append(plan)
         leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": steps, "pusher": m,
                              "reached": bool(plan and plan["reached"]), "counts": bool(ok),
                              "goal_distance": None if plan is None else plan["goal_distance"]})

@@ -161,8 +161,10 @@ def test_a_leg_whose_single_pusher_tries_missed_searches_without_them_at_that_n(
     monkeypatch.setattr(route_module, "plan_nlp", fake)
     plan_route(square, square.problem.start, square.problem.goal, steps=3)
     assert len(tried) == route_module.CONSTANT_TRIES
-    # After the first miss one chain link (N segments, single-pusher roots allowed again) comes no closer.
-    assert calls == [(3, 0), (3, None), (6, None), (9, None)]
+    # The nearest single-pusher miss (d = 0.5) goes on by chain links of N segments (`nlp.chain`): the
+    # first comes closer (1/3), the second does not. After the search's first miss (at N, without
+    # single-pusher roots) one more link comes no closer.
+    assert calls == [(3, None), (3, None), (3, 0), (3, None), (6, None), (9, None)]
 
 
 def test_a_legs_single_pusher_tries_hold_the_pad_in_the_legs_piece(monkeypatch, shapes):
@@ -318,3 +320,18 @@ def test_a_direct_plan_whose_single_pusher_guess_comes_closer_is_one_short_polis
     assert route_module._constant_direct(square, planners.problem(square), {}) is None and calls == []
     assert route_module._constant_direct(t_shape, planners.problem(t_shape, start, goal), {"pipeline": "paper"}) is None
     assert calls == []
+
+
+def test_a_last_leg_goes_on_from_its_nearest_single_pusher_miss(t_shape):
+    """A T pair (bench_pairs seed 21, pair 2, rounded) across the junction: the last leg's four single-pusher
+    polishes miss; the nearest goes on by one plan of N segments from its end, which reaches (`nlp.chain`),
+    so the leg's full search is never run."""
+    start, goal = [0.0178, -0.0021, 0.2709], [-0.0302, 0.0061, -0.2141]
+    plan, _ = planners.plan("nlp", planners.problem(t_shape, start, goal))
+    assert plan["reached"] and check_plan(plan).ok
+    *_, last = plan["route"]["legs"]
+    *constants, chained = last["tries"]
+    assert len(constants) == route_module.CONSTANT_TRIES and all("pusher" in t and not t["reached"] for t in constants)
+    assert chained["reached"] and chained["stopped"] == "a link reaches the goal" and len(chained["chain"]) == 1
+    assert chained["segments"] == last["segments"] == 6     # the single-pusher plan's 3, then the link's 3
+    assert min(t["goal_distance"] for t in constants) > t_shape.problem.epsilon
