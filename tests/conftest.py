@@ -7,6 +7,7 @@ import copy
 import io
 import json
 import os
+import signal
 import sys
 import tempfile
 from types import SimpleNamespace
@@ -14,6 +15,12 @@ from types import SimpleNamespace
 import pytest
 
 from drake_prepush.scenario import load_scenario, scenario_from_dict
+
+# A shell starts a background job (`pytest ... &` in a script) with SIGINT ignored, and an ignored signal
+# stays ignored across exec: the tests that stop a server or a campaign with Ctrl-C would then wait in vain.
+# Python's own handler here makes the subprocesses start with the default disposition, as from a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def vary(scenario, **changes):
