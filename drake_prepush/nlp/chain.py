@@ -10,8 +10,10 @@ fails its checks, after CHAIN_PATIENCE links in a row that each close less than 
 distance left, at scenario.MAX_STEPS segments in all, or when the budget is spent.
 
 Measured on held-out shapes (tilted bars, star-shaped polygons) whose 30-segment plans missed after 60 CPU s:
-3-segment links from the start reached some of them in 4-12 s. Links that make no headway (a narrow pad region
-where the pusher only touches a corner) stop the chain after a few cheap solves.
+3-segment links from the start reached some of them in 4-12 s. On `scripts/bench_shapes.py --seeds 0 1 2` (81
+pairs) the chain reached 5 of the 8 misses and cut the CPU of the 73 pairs reached before from 234 to 91 s.
+Links that make no headway (a narrow pad region where the pusher only touches a corner) stop the chain after a
+few cheap solves.
 
 The links are joined into one plan by `join_plans` (plan.make_plan: rolled out from the start and checked
 as a whole), so `reached` is the joined plan's own verdict; the plan records the chain in its `chain` field.
