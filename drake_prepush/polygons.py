@@ -154,14 +154,20 @@ def _keeps_distance(shape: Polygon, inner: Polygon, margin: float, tol: float) -
             and shapely.distance(shape.exterior, inner) >= margin - tol)
 
 
+MITRE_LIMIT = 1.5   # a reflex corner whose exact mitre lies farther than this many margins from it is squared off
+
+
 def inset_polygon(vertices, margin: float) -> np.ndarray:
     """Mitred inward offset by `margin` m of a simple polygon (CCW vertices, normalised).
 
     Exact at convex corners and conservative (a subset of the true erosion) at reflex
-    corners, where the true erosion boundary is an arc. When every edge survives the offset,
-    these are the offset edges' intersections (exact mitres, as computed); otherwise shapely's
-    buffer(-margin) with mitre joins squared off one margin from the corner (still outside
-    the arc). Raises ValueError when the result is not one simple polygon (the pad does not fit).
+    corners, where the true erosion boundary is an arc. When every edge survives the offset
+    and every reflex corner's mitre lies within MITRE_LIMIT margins of it (a right angle: 1.41,
+    every bundled object), these are the offset edges' intersections (exact mitres, as computed);
+    otherwise shapely's buffer(-margin) with mitre joins squared off one margin from the corner,
+    tangent to the arc: a sharp notch's mitre would cut off a wedge where the pad fits (at a
+    60-degree notch, everything nearer its tip than two margins).
+    Raises ValueError when the result is not one simple polygon (the pad does not fit).
     """
     v = simple_polygon(vertices).vertices
     if margin == 0:
@@ -169,7 +175,11 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
     shape, tol = Polygon(v), RELATIVE_TOL * size_of(v)
     mitred = _mitred_inset(v, margin)
     flipped = np.einsum("ij,ij->i", np.roll(mitred, -1, axis=0) - mitred, np.roll(v, -1, axis=0) - v) <= 0
-    if not flipped.any() and Polygon(mitred).exterior.is_ccw and _keeps_distance(shape, Polygon(mitred), margin, tol):
+    before, after = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+    reflex = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0] < 0
+    sharp = np.any(reflex & (np.hypot(*(mitred - v).T) > MITRE_LIMIT * margin))
+    if (not flipped.any() and not sharp and Polygon(mitred).exterior.is_ccw
+            and _keeps_distance(shape, Polygon(mitred), margin, tol)):
         return remove_collinear(mitred)
     fail = ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no single "
                       "connected pad region)")

@@ -1,7 +1,6 @@
 """Benchmark of the default planner on held-out shapes: seeded random stars, blobs, circles, combs, triangles,
-convex and star-shaped polygons, tilted bars and finely sampled beans that no bundled file holds, pairs drawn
-over each pad region;
-the protocol is drake_prepush.experiments.shapes.
+convex and star-shaped polygons, tilted bars, finely sampled beans and plates with sharp V notches that no
+bundled file holds, pairs drawn over each pad region; the protocol is drake_prepush.experiments.shapes.
 
 Examples:
   python scripts/bench_shapes.py                      # seeds 0 1, 3 pairs per shape, 60 CPU s budget per plan

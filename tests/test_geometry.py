@@ -457,6 +457,25 @@ def test_inset_of_any_polygon_keeps_the_pad_on_the_object():
         Region.inset(dumbbell, 0.005)                      # the neck is narrower than the pad
 
 
+def test_a_sharp_notch_is_squared_off_one_margin_from_its_tip_and_a_right_angle_keeps_its_mitre():
+    r = 0.01
+    # A trapezoid with a V notch (56 degrees open) cut up into its bottom edge, tip at (0, -0.01).
+    notched = np.array([[-4, -2.5], [-0.8, -2.5], [0, -1], [0.8, -2.5], [4, -2.5], [2, 2.5], [-2, 2.5]]) * 0.01
+    region = Region.inset(notched, r)
+    above_tip = np.array([[0.0, -0.01 + 1.2 * r]])        # 1.2 margins from the tip: the pad fits there
+    assert geometry.distance_to_boundary(notched, above_tip)[0] >= r
+    assert region.contains(above_tip)[0]                  # the exact mitre (2.1 margins) cut it off
+    assert not region.contains(np.array([[0.0, -0.01 + 0.99 * r]]))[0]
+    samples = np.concatenate([region.polygon, region.sample(np.random.default_rng(3), 300)])
+    assert np.all(geometry.distance_to_boundary(notched, samples) >= r - 1e-12)   # still conservative
+    # The U's right-angle inner corners keep their exact mitres: a vertex r from both walls.
+    u = np.array([[-5, -4], [5, -4], [5, 3], [2, 3], [2, -1], [-2, -1], [-2, 3], [-5, 3]]) * 0.01
+    mitres = Region.inset(u, r).polygon
+    for corner in ([0.02, -0.01], [-0.02, -0.01]):
+        expected = np.array(corner) + [np.sign(corner[0]) * r, -r]
+        assert np.min(np.hypot(*(mitres - expected).T)) < 1e-12
+
+
 def test_a_200_vertex_circle_loads_fast_once_and_a_star_loads():
     import time
 

@@ -6,7 +6,8 @@ a star (4 to 6 points, inner radius 0.55-0.7 of the outer), a lobed blob (40 ver
 3 teeth of random depth, given clockwise), a triangle, a convex polygon (5 to 8 vertices), a random
 star-shaped polygon (8 to 13 vertices), a bar tilted by up to 0.3 rad (every pusher touches one of
 its corners: point contacts, as on the circle and the triangle) and a bean (an ellipse with a dent, 160 to
-320 vertices: a finely sampled concave outline, as a CAD export gives). Each gets the U's grasp, pushers,
+320 vertices: a finely sampled concave outline, as a CAD export gives) and a plate with one or two sharp V
+notches (30-75 degrees open). Each gets the U's grasp, pushers,
 weights and problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
 `pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
@@ -32,9 +33,10 @@ from drake_prepush.errors import InputError, PrepushError
 from drake_prepush.files import quote
 from drake_prepush.experiments.common import holding_starts, task_seed
 from drake_prepush.plan import check_plan
+from drake_prepush.polygons import inset_polygon
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 
-FAMILIES = ("star", "blob", "circle", "comb", "triangle", "convex", "polygon", "bar", "bean")
+FAMILIES = ("star", "blob", "circle", "comb", "triangle", "convex", "polygon", "bar", "bean", "notch")
 
 
 def _star(rng) -> np.ndarray:
@@ -112,8 +114,25 @@ def _bean(rng) -> np.ndarray:
     return np.c_[a * radii * np.cos(angles), b * radii * np.sin(angles)]
 
 
+def _notch(rng) -> np.ndarray:
+    """A 0.1 m wide plate, 0.06-0.08 m tall, with a V notch 15-25 mm deep and 30-75 degrees open cut up
+    into its bottom edge and, on half the plates, another down from its top: sharp inner corners, whose
+    exact mitre would cut off the pad region near their tips (`polygons.inset_polygon`)."""
+    height = rng.uniform(0.06, 0.08)
+
+    def notch(sign: float) -> list:
+        """The notch's three vertices from left to right, into the edge at z = sign * height / 2."""
+        x, depth, opening = rng.uniform(-0.025, 0.025), rng.uniform(0.015, 0.025), np.radians(rng.uniform(30, 75))
+        half, edge = depth * np.tan(opening / 2), sign * height / 2
+        return [[x - half, edge], [x, edge - sign * depth], [x + half, edge]]
+
+    bottom, top = notch(-1.0), (notch(1.0)[::-1] if rng.uniform() < 0.5 else [])   # CCW: top runs right to left
+    return np.array([[-0.05, -height / 2], *bottom, [0.05, -height / 2], [0.05, height / 2], *top,
+                     [-0.05, height / 2]])
+
+
 MAKERS = {"star": _star, "blob": _blob, "circle": _circle, "comb": _comb, "triangle": _triangle,
-          "convex": _convex, "polygon": _polygon, "bar": _bar, "bean": _bean}
+          "convex": _convex, "polygon": _polygon, "bar": _bar, "bean": _bean, "notch": _notch}
 
 
 def random_shapes(seed: int, families=FAMILIES) -> dict:
@@ -135,11 +154,17 @@ def shape_scenario(name: str, vertices):
     for key in ("pieces", "center_of_mass"):
         data["object"].pop(key, None)
     data["pushers"] = [{key: p[key] for key in ("name", "normal", "friction")} for p in data["pushers"]]
-    # The problem's own start and goal (unused by run_shapes, which draws pairs): the point of the polygon
-    # inset by 1.5 pad radii nearest its centroid, which a file must give and the loader checks.
+    # The problem's own start and goal (unused by run_shapes, which draws pairs), which a file must give and
+    # the loader checks: the point nearest the polygon's centroid of its inset by 1.5 pad radii (1.1 on a
+    # shape too thin for that), mitred at reflex corners as the pad region is (`polygons.inset_polygon`).
     shape = shapely.Polygon(np.asarray(vertices, float))
-    inset = shape.buffer(-1.5 * data["grasp"]["pad_radius_m"])
-    inner = inset if not inset.is_empty else shape
+    inner = shape
+    for factor in (1.5, 1.1):
+        try:
+            inner = shapely.Polygon(inset_polygon(vertices, factor * data["grasp"]["pad_radius_m"]))
+            break
+        except ValueError:   # the pad does not fit at this inset (PolygonError among them)
+            continue
     point = shapely.ops.nearest_points(inner, shape.centroid)[0]
     data["problem"]["start"] = data["problem"]["goal"] = [point.x, point.y, 0.0]
     return scenario_from_dict(copy.deepcopy(data), name)
