@@ -154,6 +154,7 @@ def _keeps_distance(shape: Polygon, inner: Polygon, margin: float, tol: float) -
             and shapely.distance(shape.exterior, inner) >= margin - tol)
 
 
+BUFFER_SLACK = (0.0, 1e-6, 1e-4)   # relative extra inset tried in turn until every point keeps the margin
 MITRE_LIMIT = 1.5   # a reflex corner whose exact mitre lies farther than this many margins from it is squared off
 
 
@@ -166,8 +167,9 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
     every bundled object), these are the offset edges' intersections (exact mitres, as computed);
     otherwise shapely's buffer(-margin) with mitre joins squared off one margin from the corner,
     tangent to the arc: a sharp notch's mitre would cut off a wedge where the pad fits (at a
-    60-degree notch, everything nearer its tip than two margins).
-    Raises ValueError when the result is not one simple polygon (the pad does not fit).
+    60-degree notch, everything nearer its tip than two margins). Where that offset of a curved
+    outline falls a few nanometres short of the margin, it is made again up to 1e-4 margins deeper
+    (BUFFER_SLACK). Raises ValueError when the result is not one simple polygon (the pad does not fit).
     """
     v = simple_polygon(vertices).vertices
     if margin == 0:
@@ -183,8 +185,13 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
         return remove_collinear(mitred)
     fail = ValueError(f"a pad small enough to fit on the object (inset by {margin} m leaves no single "
                       "connected pad region)")
-    inner = shapely.buffer(shape, -margin, join_style="mitre", mitre_limit=1.0)
-    if inner.geom_type != "Polygon" or inner.area <= tol * tol or not _keeps_distance(shape, inner, margin, tol):
+    for slack in BUFFER_SLACK:   # shapely's offset of a curved outline can fall short by nanometres
+        inner = shapely.buffer(shape, -margin * (1 + slack), join_style="mitre", mitre_limit=1.0)
+        if inner.geom_type != "Polygon" or inner.area <= tol * tol:
+            raise fail
+        if _keeps_distance(shape, inner, margin, tol):
+            break
+    else:
         raise fail
     try:
         return simple_polygon(ccw_vertices(inner)).vertices.copy()

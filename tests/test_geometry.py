@@ -457,6 +457,18 @@ def test_inset_of_any_polygon_keeps_the_pad_on_the_object():
         Region.inset(dumbbell, 0.005)                      # the neck is narrower than the pad
 
 
+def test_a_heart_whose_offset_falls_nanometres_short_still_gets_its_pad_region():
+    t = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    heart = 0.003 * np.c_[16 * np.sin(t) ** 3, 13 * np.cos(t) - 5 * np.cos(2 * t) - 2 * np.cos(3 * t) - np.cos(4 * t)]
+    shortfall = 0.01 - shapely.distance(shapely.Polygon(heart).exterior,
+                                        shapely.Polygon(heart).buffer(-0.01, join_style="mitre", mitre_limit=1.0))
+    assert 0 < shortfall < 1e-8                            # shapely's own offset, a hair too shallow
+    region = Region.inset(heart, 0.01)
+    samples = np.concatenate([region.polygon, region.sample(np.random.default_rng(4), 300)])
+    assert np.all(geometry.distance_to_boundary(heart, samples) >= 0.01 - 1e-12)
+    assert shapely.Polygon(region.polygon).area > 0.98 * shapely.Polygon(heart).buffer(-0.01).area   # 98.4 %
+
+
 def test_a_sharp_notch_is_squared_off_one_margin_from_its_tip_and_a_right_angle_keeps_its_mitre():
     r = 0.01
     # A trapezoid with a V notch (56 degrees open) cut up into its bottom edge, tip at (0, -0.01).
