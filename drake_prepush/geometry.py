@@ -11,6 +11,8 @@ one-dimensional switching structure of the paper's sigmoid blend (Eq. 11-12).
 
 from __future__ import annotations
 
+import logging
+
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from typing import Any
@@ -26,6 +28,8 @@ from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
                                  slab_decomposition, slab_run_cover)
 from drake_prepush.smooth import power_of_two, smooth_max, smooth_min, tree, tree_adjoint, tree_levels
+
+log = logging.getLogger(__name__)
 
 
 # m: how far inwards the planners may move a convex region's boundary to drop vertices
@@ -176,6 +180,8 @@ def convex_decomposition(vertices) -> list[np.ndarray]:
     return normalised
 
 
+MANY_PIECES = 50  # a cover with more pieces is logged as a warning (measured: a C-shaped ring of 422 vertices,
+                  # 701 pieces, misses every pair within 60 s; a 400-vertex bean, 55 pieces, half of them)
 COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of an object's pad region
 
 
@@ -302,7 +308,13 @@ class Region:
             return [self.polygon.copy()]
         if self._slab_runs is not None:
             return [halfplane_polygon(A, b) for A, b in self._slab_runs]
-        return polygons.convex_cover(self.polygon)
+        pieces = polygons.convex_cover(self.polygon)
+        if len(pieces) > MANY_PIECES:
+            reflex = len(polygons.reflex_vertices(self.polygon))
+            log.warning("the pad region's convex cover has %d pieces (the region has %d inner corners): every "
+                        "solve evaluates them all, so plans get slow and may miss; an outline sampled more "
+                        "coarsely along its concave curves (a few mm per edge) has fewer", len(pieces), reflex)
+        return pieces
 
     @cached_property
     def cover(self) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -177,9 +177,8 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
     shape, tol = Polygon(v), RELATIVE_TOL * size_of(v)
     mitred = _mitred_inset(v, margin)
     flipped = np.einsum("ij,ij->i", np.roll(mitred, -1, axis=0) - mitred, np.roll(v, -1, axis=0) - v) <= 0
-    before, after = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
-    reflex = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0] < 0
-    sharp = np.any(reflex & (np.hypot(*(mitred - v).T) > MITRE_LIMIT * margin))
+    reflex = reflex_vertices(v)
+    sharp = np.any(np.hypot(*(mitred[reflex] - v[reflex]).T) > MITRE_LIMIT * margin)
     if (not flipped.any() and not sharp and Polygon(mitred).exterior.is_ccw
             and _keeps_distance(shape, Polygon(mitred), margin, tol)):
         return remove_collinear(mitred)

@@ -618,3 +618,14 @@ def test_planning_cover_of_straight_boundaries_is_the_cover(name):
     region = _region(name)
     assert all(np.array_equal(A, C) and np.array_equal(b, d)
                for (A, b), (C, d) in zip(region.cover, region.planning_cover))
+
+
+def test_a_cover_of_many_pieces_is_logged_as_a_warning_and_the_bundled_ones_are_not(caplog):
+    ring = shapely.Point(0, 0).buffer(0.05, 16).difference(shapely.Point(0, 0).buffer(0.02, 16))
+    c_ring = ring.difference(shapely.box(-0.015, 0, 0.015, 0.06))      # a C-shaped ring, 108 vertices
+    with caplog.at_level("WARNING", logger="drake_prepush.geometry"):
+        pieces = Region.inset(np.array(c_ring.exterior.coords[:-1])[::-1], 0.01).cover_polygons
+    assert len(pieces) > geometry.MANY_PIECES
+    assert f"convex cover has {len(pieces)} pieces" in caplog.text and "more coarsely" in caplog.text
+    for name in ("u_shape", "c_shape", "zigzag", "t_shape"):          # the bundled objects stay far below
+        assert len(_region(name).cover_polygons) <= geometry.MANY_PIECES // 5
