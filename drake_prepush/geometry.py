@@ -12,7 +12,6 @@ one-dimensional switching structure of the paper's sigmoid blend (Eq. 11-12).
 from __future__ import annotations
 
 import logging
-
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from typing import Any

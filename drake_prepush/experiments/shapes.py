@@ -7,8 +7,8 @@ a star (4 to 6 points, inner radius 0.55-0.7 of the outer), a lobed blob (40 ver
 star-shaped polygon (8 to 13 vertices), a bar tilted by up to 0.3 rad (every pusher touches one of
 its corners: point contacts, as on the circle and the triangle) and a bean (an ellipse with a dent, 160 to
 320 vertices: a finely sampled concave outline, as a CAD export gives) and a plate with one or two sharp V
-notches (30-75 degrees open). Each gets the U's grasp, pushers,
-weights and problem settings (`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
+notches (30-75 degrees open). Each gets the U's grasp, pushers, weights and problem settings
+(`scenario_from_dict`: it is validated as a file would be). `run_shapes` plans
 `pairs` seeded start/goal pairs drawn over each pad region where the grasp holds
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
 pieces away) within `budget_s` CPU seconds each, then re-verifies every plan independently
