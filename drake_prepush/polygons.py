@@ -158,6 +158,15 @@ BUFFER_SLACK = (0.0, 1e-6, 1e-4)   # relative extra inset tried in turn until ev
 MITRE_LIMIT = 1.5   # a reflex corner whose exact mitre lies farther than this many margins from it is squared off
 
 
+def _no_room(inner, margin: float, tol: float) -> ValueError:
+    """Why the object inset by `margin` is no single pad region: nothing left, or parts a neck splits apart."""
+    parts = [part for part in getattr(inner, "geoms", [inner]) if not part.is_empty and part.area > tol * tol]
+    why = (f"splits it into {len(parts)} parts: a neck of the object is narrower than the pad's diameter, "
+           f"{2 * margin:g} m" if len(parts) > 1 else
+           f"leaves no room: the object is nowhere as wide as the pad's diameter, {2 * margin:g} m")
+    return ValueError(f"a pad small enough to fit on the object (inset by {margin} m {why})")
+
+
 def inset_polygon(vertices, margin: float) -> np.ndarray:
     """Mitred inward offset by `margin` m of a simple polygon (CCW vertices, normalised).
 
@@ -187,7 +196,7 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
     for slack in BUFFER_SLACK:   # shapely's offset of a curved outline can fall short by nanometres
         inner = shapely.buffer(shape, -margin * (1 + slack), join_style="mitre", mitre_limit=1.0)
         if inner.geom_type != "Polygon" or inner.area <= tol * tol:
-            raise fail
+            raise _no_room(inner, margin, tol)
         if _keeps_distance(shape, inner, margin, tol):
             break
     else:

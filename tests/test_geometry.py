@@ -65,7 +65,8 @@ def test_sampling_is_seeded(t_shape):
 
 
 def test_inset_too_large_is_refused():
-    with pytest.raises(ValueError, match="pad small enough"):
+    with pytest.raises(ValueError, match="pad small enough.*leaves no room: the object is nowhere as wide as the "
+                                         "pad's diameter, 0.022 m"):
         Region.inset([[0, 0], [0.02, 0], [0.02, 0.02], [0, 0.02]], 0.011)
 
 
@@ -453,7 +454,8 @@ def test_inset_of_any_polygon_keeps_the_pad_on_the_object():
         assert np.all(geometry.contains(np.asarray(vertices), samples))
     dumbbell = [[0, 0], [0.03, 0], [0.03, 0.014], [0.05, 0.014], [0.05, 0], [0.08, 0], [0.08, 0.03],
                 [0.05, 0.03], [0.05, 0.016], [0.03, 0.016], [0.03, 0.03], [0, 0.03]]
-    with pytest.raises(ValueError, match="pad small enough"):
+    with pytest.raises(ValueError, match="pad small enough.*splits it into 2 parts: a neck of the object is "
+                                         "narrower than the pad's diameter, 0.01 m"):
         Region.inset(dumbbell, 0.005)                      # the neck is narrower than the pad
 
 
