@@ -179,8 +179,12 @@ def convex_decomposition(vertices) -> list[np.ndarray]:
     return normalised
 
 
+COARSEN_REFLEX = 40  # a pad region with more inner corners has its concave runs coarsened (bench shapes: <= 20)
+COARSE_DEVIATION_M = 2.5e-4  # m: by at most this (`polygons.coarsen_concave_runs`; a 422-vertex C-shaped ring's
+                             # 701 cover pieces become 37, and 3 of 3 pairs that all missed reach)
 MANY_PIECES = 50  # a cover with more pieces is logged as a warning (measured: a C-shaped ring of 422 vertices,
-                  # 701 pieces, misses every pair within 60 s; a 400-vertex bean, 55 pieces, half of them)
+                  # 701 pieces before its coarsening, missed every pair within 60 s; a 400-vertex bean, 55 pieces,
+                  # half of them)
 COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of an object's pad region
 
 
@@ -188,6 +192,15 @@ COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of 
 def _inset_region(data: bytes, count: int, margin_m: float) -> "Region":
     vertices = np.frombuffer(data, dtype=float).reshape(count, 2)
     polygon = inset_polygon(vertices, margin_m)
+    reflex = len(polygons.reflex_vertices(polygon))
+    if reflex > COARSEN_REFLEX:
+        coarse = polygons.coarsen_concave_runs(polygon, COARSE_DEVIATION_M)
+        kept = len(polygons.reflex_vertices(coarse))
+        if kept < reflex:
+            log.warning("the pad region's %d inner corners (a finely sampled concave curve) were coarsened to %d, "
+                        "the region moved at most %g mm inwards there, so that its convex cover has fewer pieces",
+                        reflex, kept, 1e3 * COARSE_DEVIATION_M)
+            polygon = coarse
     polygon.setflags(write=False)
     return Region(polygon=polygon, margin_m=margin_m)
 

@@ -256,6 +256,69 @@ def reflex_vertices(v: np.ndarray) -> np.ndarray:
     return np.flatnonzero(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0] < 0)
 
 
+def _meet_point(chain: np.ndarray, a: int, b: int):
+    """Where edge a's line (chain[a] to chain[a + 1]) ahead of its end meets edge b's line before its
+    start; None when the lines are (nearly) parallel or meet behind either."""
+    d, e, r = chain[a + 1] - chain[a], chain[b + 1] - chain[b], chain[b] - chain[a + 1]
+    det = d[0] * e[1] - d[1] * e[0]
+    if abs(det) < 1e-12 * np.hypot(*d) * np.hypot(*e):
+        return None
+    s, t = (r[0] * e[1] - r[1] * e[0]) / det, (d[0] * r[1] - d[1] * r[0]) / det
+    return chain[a + 1] + s * d if s >= 0 and t >= 0 else None
+
+
+def _chain_distance(point, chain: np.ndarray) -> float:
+    """Distance from a point to the polyline through `chain`'s rows."""
+    a, b = chain[:-1], chain[1:]
+    ab = b - a
+    u = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+    return float(np.min(np.hypot(*(a + u[:, None] * ab - point).T)))
+
+
+def coarsen_concave_runs(vertices, deviation_m: float) -> np.ndarray:
+    """A simple CCW polygon inside the one given, with fewer reflex vertices: each run of consecutive reflex
+    vertices (a finely sampled concave curve) is replaced by the meeting points of a subset of its edges'
+    lines, taken greedily as long as each meeting point lies within `deviation_m` of the run and ahead on
+    both lines. Such a point lies on the polygon's side of the run, so the polygon only loses slivers at most
+    `deviation_m` deep along its concave curves; convex vertices are kept. The vertices as given when the
+    result would not be a simple polygon inside them."""
+    v = simple_polygon(vertices).vertices
+    n, reflex = len(v), np.zeros(len(v), bool)
+    reflex[reflex_vertices(v)] = True
+    if reflex.all() or not reflex.any():
+        return v.copy()
+    start = int(np.flatnonzero(~reflex)[0])
+    order = np.roll(np.arange(n), -start)          # begins at a convex vertex, so no run wraps around
+    out, k = [], 0
+    while k < n:
+        if not reflex[order[k]]:
+            out.append(v[order[k]])
+            k += 1
+            continue
+        end = k
+        while end + 1 < n and reflex[order[end + 1]]:
+            end += 1
+        # The run's vertices order[k..end]; edge m runs from chain[m] to chain[m + 1].
+        chain = v[order[np.arange(k - 1, end + 2) % n]]
+        a = 0
+        while a < len(chain) - 2:
+            best, kept = a + 1, chain[a + 1]
+            for b in range(a + 2, len(chain) - 1):
+                point = _meet_point(chain, a, b)
+                if point is None or _chain_distance(point, chain[a + 1:b + 1]) > deviation_m:
+                    break
+                best, kept = b, point
+            out.append(kept)
+            a = best
+        k = end + 1
+    coarse = np.array(out)
+    shape, tol = Polygon(v), RELATIVE_TOL * size_of(v)
+    candidate = Polygon(coarse)
+    if len(coarse) < 3 or not candidate.is_valid or not shape.buffer(tol).covers(candidate):
+        return v.copy()
+    return simple_polygon(coarse).vertices.copy()
+
+
 def _ray_cells(shape: Polygon, v: np.ndarray, reflex: np.ndarray, tol: float) -> list:
     """Cells of the polygon cut by both edge extensions at every reflex vertex, each run to the
     first boundary point it meets. Every reflex angle is split, so every cell is convex."""

@@ -622,12 +622,37 @@ def test_planning_cover_of_straight_boundaries_is_the_cover(name):
                for (A, b), (C, d) in zip(region.cover, region.planning_cover))
 
 
-def test_a_cover_of_many_pieces_is_logged_as_a_warning_and_the_bundled_ones_are_not(caplog):
-    ring = shapely.Point(0, 0).buffer(0.05, 16).difference(shapely.Point(0, 0).buffer(0.02, 16))
-    c_ring = ring.difference(shapely.box(-0.015, 0, 0.015, 0.06))      # a C-shaped ring, 108 vertices
+def c_ring(segments: int) -> np.ndarray:
+    """A C-shaped ring (radii 5 and 2 cm, a 3 cm gap at the top), its arcs of `segments` per quarter, CCW."""
+    ring = shapely.Point(0, 0).buffer(0.05, segments).difference(shapely.Point(0, 0).buffer(0.02, segments))
+    return np.array(ring.difference(shapely.box(-0.015, 0, 0.015, 0.06)).exterior.coords[:-1])[::-1]
+
+
+def test_a_cover_of_many_pieces_is_logged_as_a_warning_and_the_bundled_ones_are_not(caplog, monkeypatch):
+    monkeypatch.setattr(geometry, "COARSEN_REFLEX", 10 ** 6)          # the ring as sampled, not coarsened
     with caplog.at_level("WARNING", logger="drake_prepush.geometry"):
-        pieces = Region.inset(np.array(c_ring.exterior.coords[:-1])[::-1], 0.01).cover_polygons
+        pieces = Region.inset(c_ring(15), 0.01).cover_polygons
     assert len(pieces) > geometry.MANY_PIECES
     assert f"convex cover has {len(pieces)} pieces" in caplog.text and "more coarsely" in caplog.text
     for name in ("u_shape", "c_shape", "zigzag", "t_shape"):          # the bundled objects stay far below
         assert len(_region(name).cover_polygons) <= geometry.MANY_PIECES // 5
+
+
+def test_a_finely_sampled_concave_curve_is_coarsened_inside_the_region_within_its_deviation(caplog):
+    with caplog.at_level("WARNING", logger="drake_prepush.geometry"):
+        region = Region.inset(c_ring(64), 0.01)                        # 422 vertices
+    exact = polygons.inset_polygon(c_ring(64), 0.01)
+    assert len(polygons.reflex_vertices(exact)) == 350 and len(polygons.reflex_vertices(region.polygon)) == 18
+    assert "350 inner corners" in caplog.text and "coarsened to 18" in caplog.text
+    inside, coarse = shapely.Polygon(exact), shapely.Polygon(region.polygon)
+    assert coarse.is_valid and inside.buffer(1e-12).covers(coarse)
+    assert shapely.hausdorff_distance(inside.exterior, coarse.exterior) <= geometry.COARSE_DEVIATION_M
+    convex = np.setdiff1d(np.arange(len(exact)), polygons.reflex_vertices(exact))
+    assert all(np.min(np.hypot(*(region.polygon - exact[i]).T)) < 1e-12 for i in convex)   # convex corners kept
+    assert len(region.cover) < geometry.MANY_PIECES                   # 37 pieces instead of 701
+    # A region with few inner corners is left as it is, to the bit.
+    from drake_prepush.scenario import load_scenario
+
+    zigzag = load_scenario("zigzag")
+    np.testing.assert_array_equal(zigzag.pad_region.polygon,
+                                  polygons.inset_polygon(zigzag.object.vertices, zigzag.grasp.pad_radius_m))
