@@ -656,3 +656,19 @@ def test_a_finely_sampled_concave_curve_is_coarsened_inside_the_region_within_it
     zigzag = load_scenario("zigzag")
     np.testing.assert_array_equal(zigzag.pad_region.polygon,
                                   polygons.inset_polygon(zigzag.object.vertices, zigzag.grasp.pad_radius_m))
+
+
+def test_coarsening_seeded_lobed_outlines_stays_a_simple_polygon_inside_within_its_deviation():
+    rng, coarsened = np.random.default_rng(0), 0
+    for _ in range(40):
+        count, lobes = int(rng.integers(60, 400)), int(rng.integers(2, 7))
+        t = np.sort(rng.uniform(0, 2 * np.pi, count))
+        radii = 0.05 * (1 + 0.3 * np.sin(lobes * t + rng.uniform(0, 6)) + 0.02 * rng.uniform(-1, 1, count))
+        exact = polygons.inset_polygon(np.c_[radii * np.cos(t), radii * np.sin(t)], 0.01)
+        coarse = polygons.coarsen_concave_runs(exact, 2.5e-4)
+        inside, kept = shapely.Polygon(exact), shapely.Polygon(coarse)
+        assert kept.is_valid and inside.buffer(1e-12).covers(kept)
+        assert shapely.hausdorff_distance(inside.exterior, kept.exterior) <= 2.5e-4 + 1e-12
+        assert len(polygons.reflex_vertices(coarse)) <= len(polygons.reflex_vertices(exact))
+        coarsened += len(polygons.reflex_vertices(coarse)) < len(polygons.reflex_vertices(exact))
+    assert coarsened >= 36                               # not the outline given back (its fallback) for most
