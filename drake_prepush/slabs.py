@@ -45,12 +45,12 @@ class Slab:
 
 
 def _cross_section(vertices, x) -> list[float]:
-    v = np.asarray(vertices, dtype=float)
-    hits = []
-    for a, b in zip(v, np.roll(v, -1, axis=0)):
-        if (a[0] - x) * (b[0] - x) < 0:
-            hits.append(a[1] + (x - a[0]) * (b[1] - a[1]) / (b[0] - a[0]))
-    return sorted(hits)
+    """The z of every edge that the vertical line at x crosses strictly, sorted."""
+    a = np.asarray(vertices, dtype=float)
+    b = np.roll(a, -1, axis=0)
+    crossed = (a[:, 0] - x) * (b[:, 0] - x) < 0
+    a, b = a[crossed], b[crossed]
+    return sorted((a[:, 1] + (x - a[:, 0]) * (b[:, 1] - a[:, 1]) / (b[:, 0] - a[:, 0])).tolist())
 
 
 def is_vertically_convex(vertices) -> bool:

@@ -135,15 +135,18 @@ def check_pieces_cover(source: str, vertices, pieces, raw_pieces=None) -> None:
                 f"{source}: field 'object.pieces[{index}]' = {quote(raw[index])}: expected a piece inside the "
                 f"object polygon ({outside:.3g} m^2, {100 * outside / area:.3g}% of the object's area, lies outside)"
                 + _STALE_PIECES)
-    for i in range(len(polygons)):
-        for j in range(i + 1, len(polygons)):
-            overlap = polygons[i].buffer(-eps, join_style="mitre").intersection(
-                polygons[j].buffer(-eps, join_style="mitre")).area
-            if overlap > tol:
-                raise ScenarioError(
-                    f"{source}: field 'object.pieces' = {quote(raw)}: expected pieces with disjoint interiors "
-                    f"(pieces[{i}] and pieces[{j}] overlap by {overlap:.3g} m^2, "
-                    f"{100 * overlap / area:.3g}% of the object's area)" + _STALE_PIECES)
+    # Only pairs whose shrunk pieces touch can overlap: an STRtree finds them (a 2000-vertex outline's
+    # thousand slabs would otherwise make half a million intersections).
+    shrunk = shapely.buffer(np.array(polygons, dtype=object), -eps, join_style="mitre")
+    left, right = shapely.STRtree(shrunk).query(shrunk, predicate="intersects")
+    pairs = sorted((int(i), int(j)) for i, j in zip(left, right) if i < j)
+    for i, j in pairs:
+        overlap = shapely.intersection(shrunk[i], shrunk[j]).area
+        if overlap > tol:
+            raise ScenarioError(
+                f"{source}: field 'object.pieces' = {quote(raw)}: expected pieces with disjoint interiors "
+                f"(pieces[{i}] and pieces[{j}] overlap by {overlap:.3g} m^2, "
+                f"{100 * overlap / area:.3g}% of the object's area)" + _STALE_PIECES)
     missing = shape.difference(shapely.union_all(polygons).buffer(eps, join_style="mitre")).area
     if missing > tol:
         raise ScenarioError(

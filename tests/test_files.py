@@ -138,6 +138,14 @@ def test_another_decomposition_of_the_l_is_a_cover():
         check_pieces_cover("t", vertices, [foot, foot])
 
 
+def test_an_overlap_among_many_pieces_is_found_and_named_by_its_first_pair():
+    square = np.array([[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]])
+    slabs = [np.array([[x, 0], [x + 0.002, 0], [x + 0.002, 0.1], [x, 0.1]]) for x in np.arange(50) * 0.002]
+    check_pieces_cover("t", square, slabs)                                       # 50 slabs: a cover
+    with pytest.raises(ScenarioError, match=r"pieces\[3\] and pieces\[50\] overlap"):
+        check_pieces_cover("t", square, slabs + [slabs[3] + [0.0005, 0.0]])      # overlaps slabs 3 and 4
+
+
 @pytest.mark.parametrize("key", ["lambda_s", "lambda_theta"])
 @pytest.mark.parametrize("value", [0.0, -0.5])
 def test_goal_weights_must_be_positive(key, value):
