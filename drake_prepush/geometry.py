@@ -181,7 +181,7 @@ def convex_decomposition(vertices) -> list[np.ndarray]:
 
 COARSEN_REFLEX = 40  # a pad region with more inner corners has its concave runs coarsened (bench shapes: <= 20)
 COARSE_DEVIATION_M = 2.5e-4  # m: by at most this (`polygons.coarsen_concave_runs`; a 422-vertex C-shaped ring's
-                             # 701 cover pieces become 37, and 3 of 3 pairs that all missed reach)
+                             # 701 cover pieces become 37: 3 of 3 pairs reached, where 3 of 3 missed)
 MANY_PIECES = 50  # a cover with more pieces is logged as a warning (measured: a C-shaped ring of 422 vertices,
                   # 701 pieces before its coarsening, missed every pair within 60 s; a 400-vertex bean, 55 pieces,
                   # half of them)

@@ -135,8 +135,8 @@ def check_pieces_cover(source: str, vertices, pieces, raw_pieces=None) -> None:
                 f"{source}: field 'object.pieces[{index}]' = {quote(raw[index])}: expected a piece inside the "
                 f"object polygon ({outside:.3g} m^2, {100 * outside / area:.3g}% of the object's area, lies outside)"
                 + _STALE_PIECES)
-    # Only pairs whose shrunk pieces touch can overlap: an STRtree finds them (a 2000-vertex outline's
-    # thousand slabs would otherwise make half a million intersections).
+    # Only pairs whose shrunk pieces touch can overlap: an STRtree finds them (the 1868 slabs of a
+    # 2000-vertex outline would otherwise make 1.7 million intersections).
     shrunk = shapely.buffer(np.array(polygons, dtype=object), -eps, join_style="mitre")
     left, right = shapely.STRtree(shrunk).query(shrunk, predicate="intersects")
     pairs = sorted((int(i), int(j)) for i, j in zip(left, right) if i < j)

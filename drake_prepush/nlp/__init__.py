@@ -5,9 +5,10 @@ MathematicalProgram, shared with the exact MINLP, which adds binaries), `solver`
 the program cache), `guess` (initial guesses), `rounding` (Eq. 10 and the pusher sequences polished),
 `relax` (`plan_nlp`: solve, round, polish, roll out; `pipeline="paper"` is the paper's Eq. 9-14 and
 Eq. 10 rounding with one polish), `search` (the default pipeline: best-first over pusher sequences,
-within a budget), `graph` (the cover's pieces as a graph, the shortest route through it), `route` (`plan_auto`: the
-default horizon, legs planned along that route and joined when the goal lies pieces away), `chain` (a
-last leg that misses goes on from its best plan's end by short plans). Code outside this package imports from here.
+within a budget), `graph` (the cover's pieces as a graph, the shortest route through it), `route`
+(`plan_auto`: the default horizon, legs planned along that route and joined when the goal lies pieces
+away), `chain` (a direct plan or a route's last leg that misses goes on from its end by short plans).
+Code outside this package imports from here.
 """
 
 from drake_prepush.nlp.guess import edge_force_scale, exact_cone_point, initial_guess, restart_waypoints

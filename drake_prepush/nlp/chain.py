@@ -74,20 +74,22 @@ def chain(scenario: Scenario, start, goal, first: dict, *, steps: int, budget_s:
     if len(plans) == 1:
         return None
     record = {"from_segments": int(first["num_steps"]), "from_goal_distance": float(first["goal_distance"]),
-              "links": links, "kept_links": len(plans) - 1, "segments": steps, "stopped": stopped, "time_s": float(now() - began)}
+              "links": links, "kept_links": len(plans) - 1, "segments": steps, "stopped": stopped,
+              "time_s": float(now() - began)}
     return join_plans(scenario, start, goal, plans, {"chain": record})
 
 
-def join_plans(scenario: Scenario, start, goal, plans: list, extra: dict) -> dict:
+def join_plans(scenario: Scenario, start, goal, plans: list, extra: dict, label: str = "") -> dict:
     """One plan from the pushes of `plans` (each starting where the previous one ended), rolled out from
-    `start` and checked as a whole by plan.make_plan; `extra` is added to the plan's fields."""
+    `start` and checked as a whole by plan.make_plan; `extra` is added to the plan's fields, and its `kept`
+    is `label` followed by each plan's own."""
     pushers = [s["pusher"] for p in plans for s in p["segments"]]
     twists = [s["twist"] for p in plans for s in p["segments"]]
     durations = [s["duration_s"] for p in plans for s in p["segments"]]
     last = plans[-1]
     fields = {key: last[key] for key in ("variables", "relaxed_status", "polish_status", "force_margin")
               if key in last}
-    fields.update(kept=" | ".join(str(p.get("kept", "?")) for p in plans),
+    fields.update(kept=label + " | ".join(str(p.get("kept", "?")) for p in plans),
                   horizon_s=float(np.sum(durations)),
                   attempts=int(sum(p.get("attempts", 1) for p in plans)),
                   build_time_s=float(sum(p.get("build_time_s", 0.0) for p in plans)),

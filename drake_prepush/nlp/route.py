@@ -265,10 +265,12 @@ def _chain_leg(scenario, state, aim, best, steps, budget_s, began, options, seed
     chained = chain(scenario, state, aim, best, steps=steps, planner=plan_nlp, seed=seed,
                     **_budget(_remaining(budget_s, began)), **options)
     if chained is not None:
+        record = chained["chain"]
         leg["tries"].append({"goal": np.asarray(aim).tolist(), "segments": chained["num_steps"],
-                             "chain": [link["goal_distance"] for link in chained["chain"]["links"]],
-                             "stopped": chained["chain"]["stopped"], "time_s": chained["chain"]["time_s"], "reached": bool(chained["reached"]),
-                             "goal_distance": chained["goal_distance"], "counts": bool(chained["reached"])})
+                             "chain": [link["goal_distance"] for link in record["links"]],
+                             "stopped": record["stopped"], "time_s": record["time_s"],
+                             "reached": bool(chained["reached"]), "goal_distance": chained["goal_distance"],
+                             "counts": bool(chained["reached"])})
     return chained
 
 
@@ -402,8 +404,8 @@ def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s, backtrac
                          solve_time_s=0.0, pushers=[], twists=np.zeros((0, 3)), durations=[],
                          extra={"route": record})
         return plan, {"route": record, "reached": False, "goal_distance": plan["goal_distance"]}
-    plan = join_plans(scenario, start, goal, plans, {"route": record, "route_time_s": float(elapsed_s)})
-    plan["kept"] = "route: " + plan["kept"]
+    plan = join_plans(scenario, start, goal, plans, {"route": record, "route_time_s": float(elapsed_s)},
+                      label="route: ")
     info = {"route": record, "reached": plan["reached"], "goal_distance": plan["goal_distance"],
             "solve_time_s": plan["solve_time_s"], "kept": plan["kept"]}
     return plan, info
