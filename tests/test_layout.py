@@ -81,3 +81,26 @@ def test_the_package_keeps_its_layout_limits(layout):
     named = {f"{line.split(':')[0]}:{line.split('function ')[1].split()[0]}" if "function " in line else line
              for line in found}
     assert named <= PENDING, sorted(named - PENDING)
+
+
+# Files that live outside this repository (the project's private notes): what users get never names them.
+OUTSIDE = ("drake-notes", "style.md", "../shared", "shared/docs", "shared/paper")
+
+
+def shipped_text_files():
+    """README, docs, bundled models and the package's sources: what a user reads."""
+    yield REPO / "README.md"
+    for folder, patterns in (("docs", ("*.md",)), ("models", ("*.yaml", "*.md")), ("drake_prepush", ("*.py",))):
+        for pattern in patterns:
+            yield from sorted((REPO / folder).rglob(pattern))
+
+
+def test_nothing_users_read_points_outside_the_repository():
+    found = []
+    for path in shipped_text_files():
+        text = path.read_text()
+        found += [f"{path.relative_to(REPO)}: {name}" for name in OUTSIDE if name in text]
+        # A bare "mechanics.md 4.1" cites the private notes' numbering; the project's own is docs/mechanics.md.
+        found += [f"{path.relative_to(REPO)}: {line.strip()}" for line in text.splitlines()
+                  if "mechanics.md" in line and "docs/mechanics.md" not in line and path.name != "mechanics.md"]
+    assert found == []

@@ -2,8 +2,8 @@
 
 Why generated and not example-robot-data: the wheel's meshes need converting before Drake 1.51 loads
 them (STL collision is rejected, DAE visuals need trimesh + pycollada), which adds two dependencies and
-a cache to manage. drake-notes.md measured the primitive model's pad pose identical to the mesh model's
-over 200 random configurations and the same simulation speed, so the mechanics lose nothing.
+a cache to manage. Measured against the mesh model: the same pad pose over 200 random configurations
+and the same simulation speed, so the mechanics lose nothing.
 
 What is real: the joint origins (franka_ros `panda_arm.xacro`, the FCI Denavit-Hartenberg chain), joint
 position and velocity limits, link masses (franka_ros inertial values, rounded), the flange at 0.107 m,
@@ -13,7 +13,7 @@ the hand rotated -45 deg about the flange z axis, the finger joints at hand z = 
 What is not: link shapes are capsules and boxes (visual only: the arm carries no collision geometry,
 because the only robot contact the mechanics needs is the pads, see drake_prepush.systems.station), and
 the fingers are lengthened plates (`finger_reach_m`) so the pads can reach into a 100 mm object; the
-stock fingers put the pad only 37 mm in front of the palm (drake-notes.md 1).
+stock fingers put the pad only 37 mm in front of the palm.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
     pose source (X_WS trajectory) -> DifferentialInverseKinematicsIntegrator -> q_cmd
         -> StateInterpolatorWithDiscreteDerivative -> [q, v] -> plant desired state (joint PD)
 
-Settings follow drake-notes.md, which measured them on this kind of machine:
+Settings chosen by measurements on a 2-core machine (the project's own, before the first release):
 * discrete MultibodyPlant, SAP (`lagged`), 1 ms step, `hydroelastic_with_fallback`;
 * pads: by default a ring of 24 point contacts (small spheres) per pad at radius e r, whose torsional
   limit is exactly the planner's mu F e r (a single point contact per pad has no torsional friction and
@@ -117,7 +117,7 @@ class StationConfig:
     pad_sphere_count: int = 24          # per pad; the creep in the grasp falls as 1 / count (docstring)
     pad_sphere_radius_m: float = 0.001
     point_stiffness_N_per_m: float = 1e6
-    ik_time_step_s: float = 5e-3        # DiffIK at 200 Hz: drake-notes measured 0.6 mm tracking, +25 % speed
+    ik_time_step_s: float = 5e-3        # DiffIK at 200 Hz: measured 0.6 mm tracking, +25 % speed
     # The arm's joint PD (SAP's implicit PD actuators). Measured with 3e5 / 1200 (sim_eval, 15
     # pairs): the same 11/15 at 5e-4, one square plan dropped the object in a transfer; kept 2e4.
     arm_kp: float = 2e4                 # N m / rad

@@ -1,5 +1,5 @@
 name: l_shape
-description: L-shape analogue of the T (mechanics.md 4.3), vertical arm on the left, foot along the bottom
+description: L-shape analogue of the T, vertical arm on the left, foot along the bottom
 gravity_mps2: 9.81
 object:
   # arm x in [-0.05, -0.02], z in [-0.05, 0.05]; foot x in [-0.02, 0.05], z in [-0.05, -0.02]

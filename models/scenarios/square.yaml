@@ -1,5 +1,5 @@
 name: square
-description: 0.1 m square plate of the paper's numerical study (mechanics.md 4.1, one parameter set for all planners)
+description: 0.1 m square plate of the paper's numerical study (one parameter set for all planners)
 gravity_mps2: 9.81
 object:
   vertices: [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]   # m, CCW

@@ -1,5 +1,5 @@
 name: t_shape
-description: T-shape of the numerical study lying sideways, bar on the left, stem on the right (mechanics.md 4.3)
+description: T-shape of the numerical study lying sideways, bar on the left, stem on the right
 gravity_mps2: 9.81
 object:
   # bar x in [-0.05, -0.02], z in [-0.05, 0.05]; stem x in [-0.02, 0.05], z in [-0.015, 0.015]
