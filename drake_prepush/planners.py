@@ -23,7 +23,8 @@ from __future__ import annotations
 
 from drake_prepush.errors import InputError
 from drake_prepush.files import quote
-from drake_prepush.plan.problem import Problem, problem
+from drake_prepush.plan.build import make_plan
+from drake_prepush.plan.problem import Problem, problem, unreachable
 
 __all__ = ["METHODS", "PLANNERS", "Problem", "plan", "problem"]
 
@@ -49,8 +50,18 @@ METHODS = tuple(PLANNERS)
 
 
 def plan(method: str, checked: Problem, **options) -> tuple[dict, dict]:
-    """Runs planner `method` on a checked problem (`problem(...)`) with its own options; returns (plan, info)."""
+    """Runs planner `method` on a checked problem (`problem(...)`) with its own options; returns (plan, info).
+
+    A pair no planner can join (`plan.problem.unreachable`: its ends lie in different parts of the region
+    where the grasp holds) is not planned: the plan has no segments, does not reach, and its status and
+    `unreachable` field say why."""
     if method not in PLANNERS:
         raise InputError(f"method {quote(method)}: expected one of {', '.join(METHODS)}")
+    reason = unreachable(checked)
+    if reason is not None:
+        plan = make_plan(checked.scenario, checked.start, checked.goal, method=method, solver="none",
+                         status=f"unreachable: {reason}", solve_time_s=0.0, pushers=[], twists=[], durations=[],
+                         extra={"unreachable": reason})
+        return plan, {"reached": False, "goal_distance": plan["goal_distance"], "unreachable": reason}
     steps = checked.steps if checked.steps_given else None
     return PLANNERS[method](checked.scenario, checked.start, checked.goal, steps=steps, **options)

@@ -97,3 +97,60 @@ def test_the_library_defaults_are_the_commands():
             name = "budget_s" if option.dest == "budget" else option.dest
             assert signature[name].default == option.default_for("rrt"), name
     assert signature["seed"].default == 0
+
+
+# A C lying open to the left, its bars joined by a column far to the right: the grasp holds near the centre
+# of mass (x in about (-0.008, 0.089) m) but not at the column (pad x in (0.10, 0.11) m), so the region where
+# it holds is two bars.
+WIDE_C = [[-0.06, -0.06], [0.12, -0.06], [0.12, 0.06], [-0.06, 0.06], [-0.06, 0.03], [0.09, 0.03],
+          [0.09, -0.03], [-0.06, -0.03]]
+
+
+@pytest.fixture(scope="module")
+def wide_c():
+    from drake_prepush.experiments.shapes import shape_scenario
+    return shape_scenario("wide_c", WIDE_C)
+
+
+def test_bundled_regions_where_the_grasp_holds_are_one_part_each():
+    from drake_prepush.plan.problem import holding_parts
+    from drake_prepush.scenario import bundled_scenarios, load_scenario
+    for name in bundled_scenarios():
+        assert len(holding_parts(load_scenario(name))) == 1, name
+
+
+@pytest.mark.parametrize("method", planners.METHODS)
+def test_a_pair_across_where_the_grasp_cannot_hold_is_reported_unreachable_by_every_method(wide_c, method):
+    from drake_prepush.plan.problem import holding_parts
+    assert len(holding_parts(wide_c)) == 2
+    start, goal = [0.0, 0.045, 0.0], [0.0, -0.045, 0.1]
+    problem = planners.problem(wide_c, start, goal)
+    plan, info = planners.plan(method, problem)
+    assert not plan["reached"] and plan["segments"] == [] and plan["method"] == method
+    assert plan["status"].startswith("unreachable: the start and the goal lie in different parts")
+    assert "x in (-0.00" in plan["unreachable"] and "2 parts" in plan["unreachable"]
+    assert info["unreachable"] == plan["unreachable"] and check_plan(plan).ok
+    # The column itself is outside: a path through it would drop the object.
+    with pytest.raises(PrepushError, match="the grasp cannot hold"):
+        planners.problem(wide_c, [0.105, 0.0, 0.0], goal)
+
+
+def test_a_pair_within_one_part_is_planned_as_before(wide_c):
+    from drake_prepush.plan.problem import unreachable
+    problem = planners.problem(wide_c, [0.0, 0.045, 0.0], [0.04, 0.04, 0.05])
+    assert unreachable(problem) is None
+    plan, _ = planners.plan("nlp", problem)
+    assert plan["reached"] and "unreachable" not in plan
+
+
+def test_the_command_says_why_an_unreachable_pair_is_not_planned(wide_c, tmp_path, capsys):
+    import yaml
+    from drake_prepush.cli import main
+    path = tmp_path / "wide_c.yaml"
+    path.write_text(yaml.safe_dump(wide_c.to_dict()))
+    code = main(["plan", "--scenario", str(path), "--start=0,0.045,0", "--goal=0,-0.045,0.1",
+                 "--out", str(tmp_path / "plan.json")])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "did not reach the goal: unreachable, so nothing was planned: the start and the goal lie in " \
+           "different parts of the pad region where the grasp holds" in out

@@ -8,6 +8,7 @@ reaches the goal; printing "status kIterationLimit" first reads as a failure, so
 from __future__ import annotations
 
 from drake_prepush.files import clip
+from drake_prepush.plan.build import BUDGET_STATUS
 
 NAME_CHARS = 60       # longest method, solver, status or pusher name printed (a plan file is user input)
 LINE_CHARS = 2000     # longest pusher sequence printed (60 segments of the longest bundled name fit)
@@ -24,6 +25,9 @@ def goal_line(plan: dict, distance: float | None = None, failures: int | None = 
     d = plan["goal_distance"] if distance is None else distance
     eps = plan["epsilon"] if epsilon is None else epsilon
     failing = len(plan.get("check_failures") or []) if failures is None else failures
+    if not plan["segments"] and plan.get("unreachable"):
+        return (f"did not reach the goal: unreachable, so nothing was planned: {clip(plan['unreachable'], LINE_CHARS)} "
+                f"(d = {d:.1e} from the start)")
     if not plan["segments"]:
         return f"did not reach the goal: no plan (no pusher sequence was found; d = {d:.1e} from the start)"
     if d <= eps and not failing:
@@ -84,7 +88,7 @@ def miss_line(plan: dict) -> str | None:
     if tried:
         parts.append(f"legs were planned with {', '.join(str(n) for n in sorted(tried))} segments"
                      + (", a miss went on by plans from its end" if any("chain" in t for t in tries) else ""))
-    spent = str(plan.get("status", "")).startswith("budget exhausted") or any(
+    spent = str(plan.get("status", "")).startswith(BUDGET_STATUS) or any(
         "budget" in str(leg.get("skipped", "")) + str(leg.get("stopped", "")) for leg in route.get("legs", []))
     if spent:
         parts.append("the time budget ran out (a larger --budget may reach it)")

@@ -195,7 +195,7 @@ def run(args) -> int:
     print(f"scenario {scenario.name}: start {np.round(start, 5).tolist()} -> goal {np.round(goal, 5).tolist()}")
     for line in plan_lines(plan):
         print(line)
-    if plan["method"] == "minlp":
+    if plan["method"] == "minlp" and "exact_solver" in plan:   # (not when nothing was planned)
         def number(key):
             return "n/a" if plan.get(key) is None else f"{plan[key]:.6g}"
         kind = "local" if plan.get("bounds_are_local") else "global"

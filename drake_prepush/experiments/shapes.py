@@ -215,11 +215,13 @@ def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, 
                 verdict = check_plan(plan)
                 rows.append({"shape": name, "pair": k, "reached": bool(plan["reached"]), "check_ok": verdict.ok,
                              "cpu_s": cpu, "segments": plan["num_steps"],
-                             "legs": len(plan.get("route", {}).get("legs", [])), "d": plan["goal_distance"]})
-                progress(f"{name} pair {k + 1}/{pairs}: {'reached' if plan['reached'] else 'MISSED'} "
+                             "legs": len(plan.get("route", {}).get("legs", [])), "d": plan["goal_distance"],
+                             "unreachable": "unreachable" in plan})
+                verdict_word = "reached" if plan["reached"] else "UNREACHABLE" if "unreachable" in plan else "MISSED"
+                progress(f"{name} pair {k + 1}/{pairs}: {verdict_word} "
                          f"d = {plan['goal_distance']:.1e}, check {'passes' if verdict.ok else 'FAILS'}, "
                          f"{plan['num_steps']} segments, CPU {cpu:.2f} s")
-                if not plan["reached"] and witness_s > 0:
+                if not plan["reached"] and "unreachable" not in plan and witness_s > 0:
                     rows[-1]["witness"] = found = witness(scenario, poses[2 * k], poses[2 * k + 1], witness_s)
                     progress(f"  witness: {'reached by ' + found['by'] if found['reached'] else 'none reached'}"
                              f" (closest d = {found['d']:.1e}, {found['by']})")
@@ -227,7 +229,8 @@ def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, 
 
 
 def summary(rows: list[dict]) -> list[str]:
-    """Per family: pairs reached, checks passed, median and worst CPU."""
+    """Per family: pairs reached (and of the others, how many are proved unreachable: `plan.problem.unreachable`),
+    checks passed, median and worst CPU."""
     witnessed = any("witness" in r for r in rows)
     lines = [f"{'family':8} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
              + (f" {'missed, another planner reached':>32}" if witnessed else "")]
@@ -242,7 +245,8 @@ def summary(rows: list[dict]) -> list[str]:
         cpu = np.array([r["cpu_s"] for r in planned])
         missed = [r for r in planned if not r["reached"]]
         others = f" {sum(r['witness']['reached'] for r in missed if 'witness' in r):>28}/{len(missed):<3}" if witnessed else ""
+        proved = sum(bool(r.get("unreachable")) for r in planned)
         lines.append(f"{family:8} {loaded:>3}/{len(shapes):<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
                      f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}"
-                     + others)
+                     + others + (f"  ({proved} of the misses unreachable)" if proved else ""))
     return lines

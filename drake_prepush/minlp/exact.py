@@ -51,7 +51,7 @@ from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_a
 from drake_prepush.minlp.solution import solution_getter
 from drake_prepush.errors import InputError
 from drake_prepush.nlp import Options, Program, build_program
-from drake_prepush.plan import make_plan, plan_cost, problem
+from drake_prepush.plan import BUDGET_STATUS, budget_status, make_plan, plan_cost, problem
 from drake_prepush.plan.model import THETA_CLIP_RAD, THETA_MARGIN_RAD, theta_bound, within_theta_limit  # noqa: F401 (re-exported)
 from drake_prepush.scenario import Scenario
 
@@ -286,13 +286,13 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     outcome.time_s += seed_time
     extra = {**outcome.extra, "build_time_s": build_time, "relaxation_seed_time_s": seed_time}
     if not outcome.found:
-        status = "budget exhausted: no plan found (time_limit)" if outcome.status == "time_limit" else outcome.status
+        status = f"{BUDGET_STATUS}: no plan found (time_limit)" if outcome.status == "time_limit" else outcome.status
         return _no_plan(scenario, start, goal, solver=outcome.solver, status=status,
                         time_s=outcome.time_s, extra=extra)
     plan = plan_from(program, outcome.arrays, start, goal, solver=outcome.solver, status=outcome.status,
                      time_s=outcome.time_s, extra=extra)
     if outcome.status == "time_limit":
-        plan["status"] = f"budget exhausted: best found d = {plan['goal_distance']:.3g} (time_limit)"
+        plan["status"] = budget_status(plan, " (time_limit)")
     return plan
 
 

@@ -26,7 +26,7 @@ import numpy as np
 from drake_prepush.clock import now
 from drake_prepush.nlp.relax import plan_nlp
 from drake_prepush.nlp.solver import SolveError
-from drake_prepush.plan import make_plan
+from drake_prepush.plan import BUDGET_STATUS, budget_status, make_plan
 from drake_prepush.scenario import MAX_STEPS, Scenario
 
 CHAIN_PROGRESS = 0.1   # a link that closes less than this fraction of the goal distance left is slow...
@@ -97,6 +97,9 @@ def join_plans(scenario: Scenario, start, goal, plans: list, extra: dict, label:
     probabilities = None
     if all("probabilities" in p for p in plans):
         probabilities = [row for p in plans for row in p["probabilities"]]
-    return make_plan(scenario, start, goal, method="nlp", solver=last["solver"], status=last["status"],
+    plan = make_plan(scenario, start, goal, method="nlp", solver=last["solver"], status=last["status"],
                      solve_time_s=float(sum(p["solve_time_s"] for p in plans)), pushers=pushers, twists=twists,
                      durations=durations, probabilities=probabilities, extra=fields)
+    if not plan["reached"] and any(str(p["status"]).startswith(BUDGET_STATUS) for p in plans):
+        plan["status"] = budget_status(plan)   # the whole plan's distance, not the last part's to its own aim
+    return plan

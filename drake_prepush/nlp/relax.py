@@ -51,7 +51,7 @@ from drake_prepush.nlp.options import VARIABLE_SETS, Options
 from drake_prepush.nlp.rounding import rounded_rollout
 from drake_prepush.nlp.solver import SolveError, SolverSettings, cached_program, run
 from drake_prepush.nlp.warm import coarse_steps, set_relaxed_guess, warm_source
-from drake_prepush.plan import make_plan, plan_cost, problem
+from drake_prepush.plan import budget_status, make_plan, plan_cost, problem
 from drake_prepush.scenario import Scenario
 
 PIPELINES = ("search", "paper")
@@ -146,7 +146,7 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     if coarse is not None:
         _add_coarse(best, info, *coarse)
     if clock.exhausted() and not best["reached"]:
-        best["status"] = info["status"] = f"budget exhausted: best found d = {best['goal_distance']:.3g}"
+        best["status"] = info["status"] = budget_status(best)
     return best, info
 
 

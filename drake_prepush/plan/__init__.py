@@ -5,12 +5,12 @@ the problem data (scenario, geometry, mechanics). `prepush check` and `prepush s
 files back through `load_plan` / `load_executable`, the one validator.
 
   model  the plan's data: SCHEMA, tolerances, rollout, switch_count, plan_cost
-  build  make_plan: a candidate plan from pushers, twists and durations, checked in memory
+  build  make_plan: a candidate plan from pushers, twists and durations, checked in memory; budget_status
   check  check_plan / check_against, CheckReport, segments_leaving_region (exact segment test)
   file   validate_plan, load_plan, write_plan, the executor's ExecutablePlan, the station match
 """
 
-from drake_prepush.plan.build import make_plan
+from drake_prepush.plan.build import BUDGET_STATUS, budget_status, make_plan
 from drake_prepush.plan.check import CheckReport, SegmentCheck, check_against, check_plan, segments_leaving_region
 from drake_prepush.plan.file import (
     ExecutablePlan, PlanSegment, check_plan_matches, executable_plan, load_executable, load_plan,
@@ -21,7 +21,7 @@ from drake_prepush.plan.model import (
 from drake_prepush.plan.problem import Problem, problem
 
 __all__ = [
-    "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "SPEED_REL_TOL", "CheckReport", "ExecutablePlan", "PlanError",
+    "BUDGET_STATUS", "budget_status", "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "SPEED_REL_TOL", "CheckReport", "ExecutablePlan", "PlanError",
     "PlanSegment", "Problem", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
     "load_executable", "load_plan", "make_plan", "peak_speeds", "plan_cost", "problem", "require_grasp", "rollout", "segments_leaving_region",
     "station_scenario_for", "switch_count", "validate_plan", "write_plan"]

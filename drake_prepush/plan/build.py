@@ -17,6 +17,14 @@ from drake_prepush.plan.model import SCHEMA, PlanError, rollout
 from drake_prepush.scenario import Scenario
 
 
+BUDGET_STATUS = "budget exhausted"   # how the status of every plan cut short by its budget begins
+
+
+def budget_status(plan: dict, detail: str = "") -> str:
+    """The status of a plan cut short by its budget: the best goal distance found (this plan's own)."""
+    return f"{BUDGET_STATUS}: best found d = {plan['goal_distance']:.3g}{detail}"
+
+
 def make_plan(scenario: Scenario, start, goal, *, method: str, solver: str, status: str,
               solve_time_s: float, pushers, twists, durations, probabilities=None,
               extra: dict | None = None) -> dict:

@@ -1,7 +1,8 @@
 """The planning problem, checked once: the one place start, goal and step count are validated.
 
 Every planner's entry point (`nlp.plan_nlp`, `minlp.plan_minlp`, `rrt.plan_rrt`) and the command line
-(through `planners`) call `problem`; nothing below re-checks them.
+(through `planners`) call `problem`; nothing below re-checks them. `unreachable` says when no planner
+can join a valid start and goal at all (`planners.plan` then plans nothing).
 """
 
 from __future__ import annotations
@@ -9,7 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
+from drake_prepush import mechanics
 from drake_prepush.errors import InputError
 from drake_prepush.files import quote
 from drake_prepush.plan.model import require_grasp
@@ -42,3 +45,36 @@ def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goa
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise InputError(f"{steps_name} = {quote(steps)}: expected an integer N >= 1")
     return Problem(scenario, start, goal, int(steps), given)
+
+
+def holding_parts(scenario: Scenario) -> list:
+    """The connected parts (shapely polygons) of the pad region where the grasp holds the object against
+    gravity: the region cut to the strip |x - c_x| < grasp_holding_half_width (all of it without gravity)."""
+    region = shapely.Polygon(scenario.pad_region.polygon)
+    half = mechanics.grasp_holding_half_width(scenario)
+    if np.isfinite(half):
+        cx, (_, z0, _, z1) = float(scenario.object.center_of_mass[0]), region.bounds
+        region = region.intersection(shapely.box(cx - half, z0 - 1.0, cx + half, z1 + 1.0))
+    return [part for part in getattr(region, "geoms", [region]) if part.geom_type == "Polygon" and part.area > 0]
+
+
+def unreachable(checked: Problem) -> str | None:
+    """Why no plan can join the problem's start and goal, or None when nothing rules it out.
+
+    Every state of a plan lies in the pad region with the grasp holding (the planners' constraints and
+    `prepush check` require both) and a push moves the pad continuously, so the start and the goal must
+    lie in one connected part of the region where the grasp holds (`holding_parts`). Where the region
+    leaves the strip and comes back (a spiral, a hook), a pair on both sides is unreachable."""
+    parts = holding_parts(checked.scenario)
+    if len(parts) < 2:
+        return None
+    def part_of(pose):
+        point = shapely.Point(pose[:2])
+        return int(np.argmin([part.distance(point) for part in parts]))
+    if part_of(checked.start) == part_of(checked.goal):
+        return None
+    half = mechanics.grasp_holding_half_width(checked.scenario)
+    cx = float(checked.scenario.object.center_of_mass[0])
+    return (f"the start and the goal lie in different parts of the pad region where the grasp holds the "
+            f"object against gravity (x in ({cx - half:.4g}, {cx + half:.4g}) m, {len(parts)} parts): every "
+            f"path between them passes where the object would slip out of the grasp")

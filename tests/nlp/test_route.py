@@ -66,6 +66,19 @@ def test_a_spent_budget_yields_an_unreached_plan_that_says_so(shapes):
     assert plan["route"]["legs"][0]["skipped"] and check_plan(plan).ok
 
 
+def test_a_route_cut_short_by_its_budget_states_its_own_distance(monkeypatch, shapes):
+    # The budget lasts for the first leg only: the joined plan's status quotes the whole plan's goal
+    # distance, not the status of its last leg (which reached its own aim).
+    from drake_prepush.nlp import route as route_module
+    left = iter([10.0])   # seconds left when the first leg starts; none after it
+    monkeypatch.setattr(route_module, "_remaining", lambda budget_s, began: next(left, 0.0))
+    start, goal = FAR_PAIRS["u_shape"]
+    plan, _ = plan_route(shapes["u_shape"], np.array(start), np.array(goal), steps=3, budget_s=10.0)
+    assert not plan["reached"] and plan["segments"]
+    assert any(leg.get("skipped") == route_module.BUDGET_SPENT for leg in plan["route"]["legs"])
+    assert plan["status"] == f"budget exhausted: best found d = {plan['goal_distance']:.3g}"
+
+
 def test_given_steps_force_one_plan_of_that_many_segments(monkeypatch, shapes):
     calls = []
 
