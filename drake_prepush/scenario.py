@@ -62,6 +62,7 @@ log = logging.getLogger(__name__)
 # The most push segments a plan may have (scenario num_steps, --steps): the largest N the
 # scaling experiment measures is 40; beyond 60 a solve takes many minutes with no progress shown.
 MAX_STEPS = 60
+LARGE_OBJECT_M = 2.0   # an object wider than this (m) loads with a warning: a file in mm reads as metres
 # m/s, default problem.speed_limit_mps: the planners' bound on |x_dot|, |z_dot|, |r e theta_dot| (check tests it)
 SPEED_LIMIT_MPS = 0.06
 def _simple_polygon(source: str, name: str, value: Any) -> np.ndarray:
@@ -267,6 +268,10 @@ def _weights(source: str, top: FieldReader) -> Weights:
 def _object(source: str, top: FieldReader) -> ObjectSpec:
     o = top.child("object")
     vertices = _simple_polygon(source, "object.vertices", o.raw("vertices"))
+    span = float(np.max(vertices.max(axis=0) - vertices.min(axis=0)))
+    if span > LARGE_OBJECT_M:
+        log.warning("%s: field 'object.vertices': the object is %.4g m across; vertices are in metres "
+                    "(were they given in millimetres?)", source, span)
     mass = o.number("mass_kg", positive=True, unit="kg")
     thickness = o.number("thickness_m", 0.01, positive=True, unit="m")
     if o.has("center_of_mass"):

@@ -52,6 +52,21 @@ def test_round_trip_through_dict():
         assert again.to_dict() == scenario.to_dict()
 
 
+def test_an_object_metres_wide_loads_with_a_warning_about_units_and_a_bundled_one_without(caplog):
+    data = load_scenario("square").to_dict()
+    data["object"]["vertices"] = [[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]]   # mm read as m
+    for key in ("pieces", "center_of_mass"):
+        data["object"].pop(key, None)
+    with caplog.at_level("WARNING", logger="drake_prepush.scenario"):
+        scenario_from_dict(data, "mm.yaml")
+        assert "mm.yaml: field 'object.vertices': the object is 100 m across; vertices are in metres " \
+               "(were they given in millimetres?)" in caplog.text
+        caplog.clear()
+        for name in bundled_scenarios():
+            load_scenario(name)
+        assert "across" not in caplog.text
+
+
 def write(tmp_path, data, name="bad.yaml"):
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data))
