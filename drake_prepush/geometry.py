@@ -3,7 +3,7 @@
 Polygons are (V, 2) arrays of counter-clockwise vertices; any simple polygon is accepted
 (`polygons.simple_polygon` validates and normalises it, through shapely). The pad region
 is the object inset by the pad radius (`Region`). Its overlapping convex cover
-(`Region.cover`, `polygons.convex_cover`) holds the exact containment constraint of
+(`Region.cover`, `convex.convex_cover`) holds the exact containment constraint of
 every segment (Eq. 7-8). Vertically convex regions (every vertical line meets them in
 one interval: the square, T and L of the paper) also split into vertical slabs, the
 one-dimensional switching structure of the paper's sigmoid blend (Eq. 11-12).
@@ -21,7 +21,7 @@ import shapely
 import shapely.prepared
 from shapely.geometry import Polygon
 
-from drake_prepush import polygons
+from drake_prepush import convex, polygons
 from drake_prepush.polygons import inset_polygon, remove_collinear
 from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
@@ -161,13 +161,13 @@ def support_segment(vertices, direction) -> np.ndarray:
 
 def convex_decomposition(vertices) -> list[np.ndarray]:
     """Disjoint convex pieces (CCW polygons) whose union is the polygon: its merged vertical slabs
-    when it is vertically convex, else Hertel-Mehlhorn pieces (`polygons.convex_partition`)."""
+    when it is vertically convex, else Hertel-Mehlhorn pieces (`convex.convex_partition`)."""
     if is_convex(vertices):
         return [remove_collinear(vertices)]
     if is_vertically_convex(vertices):
         pieces = [slab.polygon() for slab in slab_decomposition(vertices)]
     else:
-        pieces = polygons.convex_partition(polygons.simple_polygon(vertices).vertices)
+        pieces = convex.convex_partition(polygons.simple_polygon(vertices).vertices)
     # Normalised as a scenario file's pieces are (no collinear vertices), so that a plan's copy of the
     # scenario loads back as it was; a piece without area (a slab of zero width: two vertices) is left out.
     normalised = []
@@ -320,7 +320,7 @@ class Region:
             return [self.polygon.copy()]
         if self._slab_runs is not None:
             return [halfplane_polygon(A, b) for A, b in self._slab_runs]
-        pieces = polygons.convex_cover(self.polygon)
+        pieces = convex.convex_cover(self.polygon)
         if len(pieces) > MANY_PIECES:
             reflex = len(polygons.reflex_vertices(self.polygon))
             log.warning("the pad region's convex cover has %d pieces (the region has %d inner corners): every "
@@ -332,7 +332,7 @@ class Region:
     def cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Overlapping convex pieces whose union is the region: (A_l, b_l), unit outward rows.
 
-        A convex region is its own cover. Otherwise the pieces of `polygons.convex_cover`: the
+        A convex region is its own cover. Otherwise the pieces of `convex.convex_cover`: the
         polygon cut at its reflex vertices into convex cells, each grown into the largest convex
         union of neighbours that stays in the region (for the T and L: the bar, and the stem
         run on into the bar; those two keep their runs of slabs, `_slab_runs`, to the last bit).
@@ -364,7 +364,7 @@ class Region:
     @cached_property
     def _slab_runs(self):
         """The runs-of-slabs cover of a vertically convex region of few slabs (the T and L): the
-        same pieces as `polygons.convex_cover`, kept to the last bit so their plans stay as they
+        same pieces as `convex.convex_cover`, kept to the last bit so their plans stay as they
         were (the NLP's path is that sensitive); None for other regions."""
         if not self.is_vertically_convex or len(self.slabs) > SLAB_RUN_LIMIT:
             return None

@@ -1,11 +1,10 @@
-"""Simple polygons through shapely 2: validation and normalisation, and convex pieces.
+"""Simple polygons through shapely 2: validation and normalisation, the pad's inset, simplification.
 
 Every polygon the package plans on passes `simple_polygon` once (memoised, so a scenario
 pays for it once, never per candidate plan): counter-clockwise, no near-duplicate or
 collinear vertices, simple (its edges neither cross nor touch) and of non-zero area, with
-tolerances relative to its size. `convex_cover` gives the overlapping convex pieces of any
-simple polygon (the planners' region constraint, `geometry.Region.cover`), and
-`convex_partition` a few disjoint ones (Hertel-Mehlhorn on a constrained triangulation).
+tolerances relative to its size. `inset_polygon` / `inset_parts` make the pad region; the
+simplifications keep the planners' constraints small. Convex pieces are `convex`'s.
 """
 
 from __future__ import annotations
@@ -20,9 +19,6 @@ from shapely.geometry import LineString, Polygon
 
 RELATIVE_TOL = 1e-9      # of the polygon's size: near-duplicate vertices, collinearity, containment
 COLLINEAR_TOL = 1e-12    # of the polygon's size squared: the cross product below which a vertex is dropped
-MAX_RAY_REFLEX = 12      # reflex vertices up to which the cover starts from the ray arrangement's cells
-MAX_RAY_CELLS = 80       # ... if it has at most this many cells; otherwise from Hertel-Mehlhorn pieces
-MAX_BRANCHING_CELLS = 40  # cells up to which every first neighbour of a seed is tried as a growth branch
 
 
 class PolygonError(ValueError):
@@ -158,13 +154,41 @@ BUFFER_SLACK = (0.0, 1e-6, 1e-4)   # relative extra inset tried in turn until ev
 MITRE_LIMIT = 1.5   # a reflex corner whose exact mitre lies farther than this many margins from it is squared off
 
 
+class SplitError(ValueError):
+    """The inset is several polygons (a neck of the object narrower than the pad splits it): `parts`
+    holds them, each a simple CCW (V, 2) array, the largest first (`inset_parts` returns them)."""
+
+    def __init__(self, message: str, parts: list):
+        super().__init__(message)
+        self.parts = parts
+
+
+def _parts(inner, tol: float) -> list:
+    return [part for part in getattr(inner, "geoms", [inner])
+            if part.geom_type == "Polygon" and not part.is_empty and part.area > tol * tol]
+
+
 def _no_room(inner, margin: float, tol: float) -> ValueError:
-    """Why the object inset by `margin` is no single pad region: nothing left, or parts a neck splits apart."""
-    parts = [part for part in getattr(inner, "geoms", [inner]) if not part.is_empty and part.area > tol * tol]
+    """Why the object inset by `margin` is no single pad region: nothing left, or parts a neck splits apart
+    (a SplitError holding them)."""
+    parts = _parts(inner, tol)
     why = (f"splits it into {len(parts)} parts: a neck of the object is narrower than the pad's diameter, "
            f"{2 * margin:g} m" if len(parts) > 1 else
            f"leaves no room: the object is nowhere as wide as the pad's diameter, {2 * margin:g} m")
-    return ValueError(f"a pad small enough to fit on the object (inset by {margin} m {why})")
+    message = f"a pad small enough to fit on the object (inset by {margin} m {why})"
+    if len(parts) > 1:
+        parts = sorted(parts, key=lambda part: -part.area)
+        return SplitError(message, [simple_polygon(ccw_vertices(part)).vertices.copy() for part in parts])
+    return ValueError(message)
+
+
+def inset_parts(vertices, margin: float) -> list[np.ndarray]:
+    """`inset_polygon`'s pad region as a list: the one polygon, or the parts a neck of the object narrower
+    than 2 margins splits it into (largest first). Raises ValueError when nothing is left."""
+    try:
+        return [inset_polygon(vertices, margin)]
+    except SplitError as split:
+        return split.parts
 
 
 def inset_polygon(vertices, margin: float) -> np.ndarray:
@@ -178,7 +202,8 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
     tangent to the arc: a sharp notch's mitre would cut off a wedge where the pad fits (at a
     60-degree notch, everything nearer its tip than two margins). Where that offset of a curved
     outline falls a few nanometres short of the margin, it is made again up to 1e-4 margins deeper
-    (BUFFER_SLACK). Raises ValueError when the result is not one simple polygon (the pad does not fit).
+    (BUFFER_SLACK). Raises ValueError when the result is not one simple polygon (the pad does not fit;
+    a SplitError with the parts when a neck splits it).
     """
     v = simple_polygon(vertices).vertices
     if margin == 0:
@@ -196,6 +221,8 @@ def inset_polygon(vertices, margin: float) -> np.ndarray:
     for slack in BUFFER_SLACK:   # shapely's offset of a curved outline can fall short by nanometres
         inner = shapely.buffer(shape, -margin * (1 + slack), join_style="mitre", mitre_limit=1.0)
         if inner.geom_type != "Polygon" or inner.area <= tol * tol:
+            if len(_parts(inner, tol)) > 1 and not _keeps_distance(shape, inner, margin, tol):
+                continue   # parts that fall nanometres short: deeper
             raise _no_room(inner, margin, tol)
         if _keeps_distance(shape, inner, margin, tol):
             break
@@ -317,183 +344,3 @@ def coarsen_concave_runs(vertices, deviation_m: float) -> np.ndarray:
     if len(coarse) < 3 or not candidate.is_valid or not shape.buffer(tol).covers(candidate):
         return v.copy()
     return simple_polygon(coarse).vertices.copy()
-
-
-def _ray_cells(shape: Polygon, v: np.ndarray, reflex: np.ndarray, tol: float) -> list:
-    """Cells of the polygon cut by both edge extensions at every reflex vertex, each run to the
-    first boundary point it meets. Every reflex angle is split, so every cell is convex."""
-    reach = 4.0 * size_of(v)
-    cuts = []
-    for k in reflex:
-        for neighbour in (v[k - 1], v[(k + 1) % len(v)]):
-            d = v[k] - neighbour
-            d = d / np.hypot(*d)
-            hits = shapely.get_coordinates(shape.exterior.intersection(LineString([v[k], v[k] + reach * d])))
-            t = (hits - v[k]) @ d
-            t = t[t > tol]
-            if len(t):   # overshoot by tol so the cut crosses the boundary and is noded with it
-                cuts.append(LineString([v[k], v[k] + (float(t.min()) + 10 * tol) * d]))
-    noded = shapely.union_all([shape.exterior, *cuts])
-    cells = [c for c in shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
-             if c.area > tol * tol]
-    if any(len(reflex_vertices(ccw_vertices(c))) for c in cells):
-        return []    # rounding left a cut unnoded: the caller falls back to Hertel-Mehlhorn
-    return cells
-
-
-def convex_partition(vertices) -> list[np.ndarray]:
-    """Disjoint convex pieces (CCW (K, 2) arrays) whose union is the CCW polygon: a constrained
-    Delaunay triangulation (shapely) with diagonals removed while both pieces stay convex
-    (Hertel-Mehlhorn: at most four times the fewest convex pieces)."""
-    v = np.asarray(vertices, dtype=float)
-    if len(reflex_vertices(v)) == 0:
-        return [v.copy()]
-    index = {tuple(p): i for i, p in enumerate(v)}
-    pieces = []
-    for triangle in shapely.get_parts(shapely.constrained_delaunay_triangles(Polygon(v))):
-        ring = [index[tuple(p)] for p in np.asarray(triangle.exterior.coords)[:-1]]
-        pieces.append(ring if _ccw_area(v[ring]) > 0 else ring[::-1])
-    owner = {}
-    for p, ring in enumerate(pieces):
-        for a, b in zip(ring, ring[1:] + ring[:1]):
-            owner[(a, b)] = p
-    alive = set(range(len(pieces)))
-    for a, b in sorted(owner):
-        p, q = owner[(a, b)], owner.get((b, a))
-        if q is None or p == q or p not in alive or q not in alive:
-            continue
-        first, second = pieces[p], pieces[q]
-        i, j = first.index(b), second.index(a)
-        merged = first[i:] + first[:i] + (second[j:] + second[:j])[1:-1]  # b .. a, then a's successor .. b's predecessor in the other
-        if len(reflex_vertices(v[merged])) == 0:
-            pieces[p] = merged
-            alive.discard(q)
-            for c, d in zip(merged, merged[1:] + merged[:1]):
-                owner[(c, d)] = p
-    return [v[pieces[p]] for p in sorted(alive)]
-
-
-def _ccw_area(v: np.ndarray) -> float:
-    return 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
-
-
-def _grow(seed: int, first, cells, tree, inside, tol: float, seen: set):
-    """A convex piece grown from cells[seed] (by `first` first, if given): the convex hull of it and
-    a touching cell replaces it while that hull stays in the region, until no cell can be added.
-    None when the growth reaches a set of cells another growth has reached (`seen`) or `first`
-    cannot be added."""
-    piece, members = cells[seed], {seed}
-    order = [] if first is None else [first]
-    while True:
-        near = order or sorted(int(j) for j in tree.query(piece, predicate="intersects") if int(j) not in members)
-        if not near:
-            return piece
-        points = shapely.get_coordinates(piece)
-        groups = [np.vstack([points, shapely.get_coordinates(cells[j])]) for j in near]
-        owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
-        hulls = shapely.convex_hull(shapely.multipoints(np.vstack(groups), indices=owner))
-        fits = shapely.covers(inside, hulls)
-        if not fits.any():
-            return None if order else piece
-        piece = hulls[int(np.argmax(fits))]
-        wider = shapely.buffer(piece, tol, join_style="mitre")
-        touching = tree.query(piece, predicate="intersects")
-        members |= {int(k) for k, covered in zip(touching, shapely.covers(wider, cells[touching])) if covered}
-        key = frozenset(members)
-        if key in seen:
-            return None
-        seen.add(key)
-        order = []
-
-
-def convex_cover(vertices) -> list[np.ndarray]:
-    """Overlapping convex pieces (CCW (K, 2) arrays) whose union is the CCW polygon, so that a
-    straight push across a junction fits in one piece where one can hold it.
-
-    Starts from fine convex cells (both edge extensions at each reflex vertex; Hertel-Mehlhorn
-    pieces when that makes too many), grows each cell greedily into the convex hull of itself and
-    its neighbours while the hull stays in the polygon (from every first neighbour too, while the
-    cells are few), and keeps the pieces no other piece contains. Ordered by (x_min, x_max, z_min).
-    """
-    v = np.asarray(vertices, dtype=float)
-    return [p.copy() for p in _cover(np.ascontiguousarray(v).tobytes(), len(v))]
-
-
-@lru_cache(maxsize=64)
-def _cover(data: bytes, count: int) -> tuple:
-    v = np.frombuffer(data, dtype=float).reshape(count, 2)
-    shape = Polygon(v)
-    tol = RELATIVE_TOL * size_of(v)
-    reflex = reflex_vertices(v)
-    if len(reflex) == 0:
-        return (v.copy(),)
-    cells = _ray_cells(shape, v, reflex, tol) if len(reflex) <= MAX_RAY_REFLEX else []
-    if not cells or len(cells) > MAX_RAY_CELLS:
-        cells = [Polygon(p) for p in convex_partition(v)]
-    cells = np.array(cells, dtype=object)
-    tree = shapely.STRtree(cells)
-    inside = shapely.buffer(shape, tol, join_style="mitre")
-    shapely.prepare(inside)
-    grown, seen = [], set()
-    for seed in range(len(cells)):
-        firsts = [None]
-        if len(cells) <= MAX_BRANCHING_CELLS:
-            firsts += [int(j) for j in tree.query(cells[seed], predicate="intersects") if int(j) != seed]
-        grown += [p for p in (_grow(seed, first, cells, tree, inside, tol, seen) for first in firsts) if p is not None]
-    pieces, wider = [], []
-    for piece in sorted(grown, key=lambda p: -p.area):
-        if not any(other.covers(piece) for other in wider):
-            pieces.append(piece)
-            wider.append(shapely.buffer(piece, tol, join_style="mitre"))
-            shapely.prepare(wider[-1])
-    pieces += _bridges(pieces, inside, tol)
-    arrays = [ccw_vertices(p) for p in pieces]
-    arrays.sort(key=lambda p: (round(p[:, 0].min() / tol), round(p[:, 0].max() / tol), p[:, 1].min()))
-    return tuple(arrays)
-
-
-def _bridges(pieces: list, inside, tol: float) -> list:
-    """Convex pieces that join groups of pieces which only touch: for two pieces in different groups of
-    overlapping pieces that share a stretch of boundary, a rectangle across the middle 80 % of it, as
-    wide as the polygon allows (bisection), overlapping both. A path can then cross from one to the
-    other inside one piece, and the route graph (nlp.route) joins them. Covers whose pieces already
-    overlap into one group get none."""
-    group = list(range(len(pieces)))
-
-    def find(i: int) -> int:
-        while group[i] != i:
-            group[i] = group[group[i]]
-            i = group[i]
-        return i
-
-    pairs = [(i, j) for i in range(len(pieces)) for j in range(i + 1, len(pieces))]
-    for i, j in pairs:
-        if pieces[i].intersection(pieces[j]).area > tol * tol:
-            group[find(i)] = find(j)
-    bridges = []
-    for i, j in pairs:
-        if find(i) == find(j):
-            continue
-        shared = [g for g in shapely.get_parts(pieces[i].intersection(pieces[j])) if g.geom_type == "LineString"]
-        if not shared:
-            continue
-        ends = np.asarray(max(shared, key=lambda g: g.length).coords)
-        a, b = ends[0], ends[-1]
-        length = float(np.linalg.norm(b - a))
-        if length <= 100 * tol:
-            continue
-        along, middle = (b - a) / length, 0.5 * (a + b)
-        across = np.array([-along[1], along[0]])
-
-        def box(half: float) -> Polygon:   # the middle 80 % of the shared edge, +-half across it
-            return Polygon([middle + s * 0.4 * length * along + t * half * across
-                            for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-
-        low, high = 0.0, length
-        for _ in range(40):
-            half = 0.5 * (low + high)
-            low, high = (half, high) if shapely.covers(inside, box(half)) else (low, half)
-        if low > 100 * tol:
-            bridges.append(box(low))
-            group[find(i)] = find(j)
-    return bridges

@@ -2,7 +2,7 @@
 
 The slabs are the one-dimensional switching structure of the paper's sigmoid blend (Eq. 11-12,
 `geometry.Region.smooth_constraints`), and their runs the convex cover of such regions with few
-slabs (the T and L): the pieces `polygons.convex_cover` finds too, kept as they were computed
+slabs (the T and L): the pieces `convex.convex_cover` finds too, kept as they were computed
 so those objects' plans do not change with the cover's rounding.
 """
 

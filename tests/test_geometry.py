@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import shapely
 
-from drake_prepush import geometry, polygons
+from drake_prepush import convex, geometry, polygons
 from drake_prepush.geometry import Region
 
 
@@ -378,10 +378,10 @@ def test_general_cover_is_as_good_as_the_slab_runs(name):
 
     region = _region(name)
     if region.is_convex:
-        assert len(region.cover) == 1 and len(polygons.convex_cover(region.polygon)) == 1
+        assert len(region.cover) == 1 and len(convex.convex_cover(region.polygon)) == 1
         return
     runs = slab_run_cover(region.slabs)
-    general = [geometry.halfplanes(p) for p in polygons.convex_cover(region.polygon)]
+    general = [geometry.halfplanes(p) for p in convex.convex_cover(region.polygon)]
     assert len(general) <= len(runs)
     for A, b in runs:
         corners = geometry.halfplane_polygon(A, b)
@@ -564,7 +564,7 @@ def test_the_pieces_of_a_polygon_with_tips_cover_it_and_reload(vertices, square)
 
 
 def test_pieces_that_only_touch_are_joined_by_a_bridge_inside_the_polygon():
-    """polygons._bridges: a cover whose pieces only share an edge gets a convex piece across it (else no
+    """convex._bridges: a cover whose pieces only share an edge gets a convex piece across it (else no
     path could cross from one to the other inside one piece); pieces that overlap get none."""
     from shapely.geometry import Polygon
 
@@ -572,11 +572,11 @@ def test_pieces_that_only_touch_are_joined_by_a_bridge_inside_the_polygon():
     bottom, left = Polygon([[0, 0], [0.1, 0], [0.1, 0.04], [0, 0.04]]), Polygon([[0, 0.04], [0.04, 0.04], [0.04, 0.1], [0, 0.1]])
     tol = 1e-9 * 0.1
     inside = shape.buffer(tol, join_style="mitre")
-    (bridge,) = polygons._bridges([bottom, left], inside, tol)
+    (bridge,) = convex._bridges([bottom, left], inside, tol)
     assert inside.covers(bridge) and bridge.convex_hull.area == pytest.approx(bridge.area)
     assert bridge.intersection(bottom).area > 1e-6 and bridge.intersection(left).area > 1e-6
     taller = Polygon([[0, 0], [0.04, 0], [0.04, 0.1], [0, 0.1]])                              # overlaps bottom
-    assert polygons._bridges([bottom, taller], inside, tol) == []
+    assert convex._bridges([bottom, taller], inside, tol) == []
 
 
 def bean(count: int) -> np.ndarray:
