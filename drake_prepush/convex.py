@@ -1,6 +1,7 @@
 """Convex pieces of any simple polygon (shapely 2): `convex_cover` gives overlapping ones (the planners'
 region constraint, `geometry.Region.cover`: cells cut at the reflex vertices grown into maximal convex
-pieces), and `convex_partition` a few disjoint ones (Hertel-Mehlhorn on a constrained triangulation).
+pieces), and `convex_partition` a few disjoint ones (Hertel-Mehlhorn on a constrained triangulation);
+`convex_decomposition` the disjoint pieces a scenario keeps (merged vertical slabs where it can).
 """
 
 from __future__ import annotations
@@ -11,11 +12,39 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon
 
-from drake_prepush.polygons import RELATIVE_TOL, ccw_vertices, reflex_vertices, size_of
+from drake_prepush import polygons
+from drake_prepush.polygons import RELATIVE_TOL, ccw_vertices, reflex_vertices, remove_collinear, size_of
+from drake_prepush.slabs import is_vertically_convex, slab_decomposition
 
 MAX_RAY_REFLEX = 12      # reflex vertices up to which the cover starts from the ray arrangement's cells
 MAX_RAY_CELLS = 80       # ... if it has at most this many cells; otherwise from Hertel-Mehlhorn pieces
 MAX_BRANCHING_CELLS = 40  # cells up to which every first neighbour of a seed is tried as a growth branch
+
+
+def is_convex(vertices) -> bool:
+    v = np.asarray(vertices, dtype=float)
+    a, b = np.roll(v, -1, axis=0) - v, np.roll(v, -2, axis=0) - np.roll(v, -1, axis=0)
+    return bool(np.all(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] >= -1e-12))
+
+
+def convex_decomposition(vertices) -> list[np.ndarray]:
+    """Disjoint convex pieces (CCW polygons) whose union is the polygon: its merged vertical slabs
+    when it is vertically convex, else Hertel-Mehlhorn pieces (`convex.convex_partition`)."""
+    if is_convex(vertices):
+        return [remove_collinear(vertices)]
+    if is_vertically_convex(vertices):
+        pieces = [slab.polygon() for slab in slab_decomposition(vertices)]
+    else:
+        pieces = convex_partition(polygons.simple_polygon(vertices).vertices)
+    # Normalised as a scenario file's pieces are (no collinear vertices), so that a plan's copy of the
+    # scenario loads back as it was; a piece without area (a slab of zero width: two vertices) is left out.
+    normalised = []
+    for piece in pieces:
+        try:
+            normalised.append(np.array(polygons.simple_polygon(piece).vertices))
+        except polygons.PolygonError:
+            continue
+    return normalised
 
 
 def _ray_cells(shape: Polygon, v: np.ndarray, reflex: np.ndarray, tol: float) -> list:

@@ -21,7 +21,8 @@ import shapely
 import shapely.prepared
 from shapely.geometry import Polygon
 
-from drake_prepush import convex, polygons
+from drake_prepush import polygons
+from drake_prepush.convex import convex_cover, convex_decomposition, is_convex
 from drake_prepush.polygons import inset_polygon, remove_collinear
 from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
@@ -59,12 +60,6 @@ def polygon_problem(vertices) -> str | None:
     """None for a usable simple polygon (clockwise input, near-duplicate and collinear vertices are
     normalised by `polygons.simple_polygon`); otherwise what was expected."""
     return polygons.polygon_problem(vertices)
-
-
-def is_convex(vertices) -> bool:
-    v = np.asarray(vertices, dtype=float)
-    a, b = np.roll(v, -1, axis=0) - v, np.roll(v, -2, axis=0) - np.roll(v, -1, axis=0)
-    return bool(np.all(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0] >= -1e-12))
 
 
 def halfplanes(convex_vertices) -> tuple[np.ndarray, np.ndarray]:
@@ -157,26 +152,6 @@ def support_segment(vertices, direction) -> np.ndarray:
     t = np.array([-n[1], n[0]])
     order = np.argsort(-(extreme @ t))
     return np.array([extreme[order[0]], extreme[order[-1]]])
-
-
-def convex_decomposition(vertices) -> list[np.ndarray]:
-    """Disjoint convex pieces (CCW polygons) whose union is the polygon: its merged vertical slabs
-    when it is vertically convex, else Hertel-Mehlhorn pieces (`convex.convex_partition`)."""
-    if is_convex(vertices):
-        return [remove_collinear(vertices)]
-    if is_vertically_convex(vertices):
-        pieces = [slab.polygon() for slab in slab_decomposition(vertices)]
-    else:
-        pieces = convex.convex_partition(polygons.simple_polygon(vertices).vertices)
-    # Normalised as a scenario file's pieces are (no collinear vertices), so that a plan's copy of the
-    # scenario loads back as it was; a piece without area (a slab of zero width: two vertices) is left out.
-    normalised = []
-    for piece in pieces:
-        try:
-            normalised.append(np.array(polygons.simple_polygon(piece).vertices))
-        except polygons.PolygonError:
-            continue
-    return normalised
 
 
 COARSEN_REFLEX = 40  # a pad region with more inner corners has its concave runs coarsened (bench shapes: <= 20)
@@ -320,7 +295,7 @@ class Region:
             return [self.polygon.copy()]
         if self._slab_runs is not None:
             return [halfplane_polygon(A, b) for A, b in self._slab_runs]
-        pieces = convex.convex_cover(self.polygon)
+        pieces = convex_cover(self.polygon)
         if len(pieces) > MANY_PIECES:
             reflex = len(polygons.reflex_vertices(self.polygon))
             log.warning("the pad region's convex cover has %d pieces (the region has %d inner corners): every "
