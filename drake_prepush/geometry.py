@@ -23,7 +23,7 @@ from shapely.geometry import Polygon
 
 from drake_prepush import polygons
 from drake_prepush.convex import convex_cover, convex_decomposition, is_convex
-from drake_prepush.polygons import inset_polygon, remove_collinear
+from drake_prepush.polygons import remove_collinear
 from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
                                  slab_decomposition, slab_run_cover)
@@ -166,7 +166,18 @@ COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of 
 @lru_cache(maxsize=64)
 def _inset_region(data: bytes, count: int, margin_m: float) -> "Region":
     vertices = np.frombuffer(data, dtype=float).reshape(count, 2)
-    polygon = inset_polygon(vertices, margin_m)
+    parts = [_coarsened(part) for part in polygons.inset_parts(vertices, margin_m)]
+    if len(parts) > 1:
+        log.warning("the pad region (the object inset by the pad radius, %g m) has %d parts: a neck of the object "
+                    "is narrower than the pad's diameter; the pad cannot pass from one part to another, so a "
+                    "start and a goal in different parts are unreachable", margin_m, len(parts))
+    for part in parts:
+        part.setflags(write=False)
+    return Region(polygon=parts[0], margin_m=margin_m, others=tuple(parts[1:]))
+
+
+def _coarsened(polygon: np.ndarray) -> np.ndarray:
+    """A part of the pad region with its runs of inner corners coarsened when it has more than COARSEN_REFLEX."""
     reflex = len(polygons.reflex_vertices(polygon))
     if reflex > COARSEN_REFLEX:
         coarse = polygons.coarsen_concave_runs(polygon, COARSE_DEVIATION_M)
@@ -175,9 +186,8 @@ def _inset_region(data: bytes, count: int, margin_m: float) -> "Region":
             log.warning("the pad region's %d inner corners (a finely sampled concave curve) were coarsened to %d, "
                         "the region moved at most %g mm inwards there, so that its convex cover has fewer pieces",
                         reflex, kept, 1e3 * COARSE_DEVIATION_M)
-            polygon = coarse
-    polygon.setflags(write=False)
-    return Region(polygon=polygon, margin_m=margin_m)
+            return coarse
+    return polygon
 
 
 def _cover_rows(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -195,10 +205,19 @@ def _cover_rows(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class Region:
-    """Where the pad centre may be: a simple polygon with its convex pieces and cover (m, frame O)."""
+    """Where the pad centre may be: a simple polygon with its convex pieces and cover (m, frame O).
+
+    Where a neck of the object narrower than the pad splits the inset, the region has several parts:
+    `polygon` the largest and `others` the rest (`parts`: all of them); its pieces and cover are those of
+    every part, and a segment is inside when it is inside one part."""
 
     polygon: np.ndarray
     margin_m: float
+    others: tuple = ()   # the other parts of a split region (simple CCW polygons), largest first
+
+    @property
+    def parts(self) -> tuple:
+        return (self.polygon,) + self.others
 
     @classmethod
     def inset(cls, vertices, margin_m: float) -> "Region":
@@ -209,18 +228,18 @@ class Region:
     @cached_property
     def shape(self) -> Polygon:
         """The region as a prepared shapely polygon."""
-        shape = Polygon(self.polygon)
+        shape = shapely.MultiPolygon([Polygon(p) for p in self.parts]) if self.others else Polygon(self.polygon)
         shapely.prepare(shape)
         return shape
 
     @cached_property
     def tolerance_m(self) -> float:
         """m: polygons.RELATIVE_TOL times the region's size."""
-        return polygons.RELATIVE_TOL * polygons.size_of(self.polygon)
+        return polygons.RELATIVE_TOL * polygons.size_of(np.vstack(self.parts))
 
     @cached_property
     def is_convex(self) -> bool:
-        return is_convex(self.polygon)
+        return not self.others and is_convex(self.polygon)
 
     @cached_property
     def planning_halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -232,7 +251,7 @@ class Region:
 
     @cached_property
     def is_vertically_convex(self) -> bool:
-        return is_vertically_convex(self.polygon)
+        return not self.others and is_vertically_convex(self.polygon)
 
     @cached_property
     def slabs(self) -> list[Slab]:
@@ -247,7 +266,7 @@ class Region:
     @cached_property
     def pieces(self) -> list[np.ndarray]:
         """Disjoint convex pieces whose union is the region (`convex_decomposition`)."""
-        return convex_decomposition(self.polygon)
+        return [piece for part in self.parts for piece in convex_decomposition(part)]
 
     @cached_property
     def piece_halfplanes(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -257,7 +276,8 @@ class Region:
     @cached_property
     def bounds(self) -> np.ndarray:
         """(x_min, z_min, x_max, z_max) in m."""
-        return np.concatenate([self.polygon.min(axis=0), self.polygon.max(axis=0)])
+        points = np.vstack(self.parts)
+        return np.concatenate([points.min(axis=0), points.max(axis=0)])
 
     def miss(self, xz) -> str:
         """Where a point off the region is: its distance outside and the region's nearest point.
@@ -265,9 +285,9 @@ class Region:
         The region's real outline is used, not its bounding box (which, on a T or an L, holds points
         that are off the object).
         """
-        polygon = np.asarray(self.polygon, dtype=float)
         point = np.asarray(xz, dtype=float)[:2]
-        a, b = polygon, np.roll(polygon, -1, axis=0)
+        a = np.vstack(self.parts)
+        b = np.vstack([np.roll(part, -1, axis=0) for part in self.parts])
         t = np.clip(np.einsum("ej,ej->e", point - a, b - a) / np.einsum("ej,ej->e", b - a, b - a), 0.0, 1.0)
         closest = a + t[:, None] * (b - a)
         gaps = np.linalg.norm(closest - point, axis=1)
@@ -283,7 +303,10 @@ class Region:
     def segments_inside(self, starts, ends) -> np.ndarray:
         """(S,) bool: is each straight segment starts[s] -> ends[s] in the region (exact, see
         geometry.segments_inside, within tolerance_m)?"""
-        return segments_inside(self.polygon, starts, ends, self.tolerance_m)
+        inside = segments_inside(self.polygon, starts, ends, self.tolerance_m)
+        for part in self.others:   # a segment cannot join two parts: inside one of them or not at all
+            inside |= segments_inside(part, starts, ends, self.tolerance_m)
+        return inside
 
     def segment_inside(self, a, b) -> bool:
         return bool(self.segments_inside(a, b)[0])
@@ -295,9 +318,10 @@ class Region:
             return [self.polygon.copy()]
         if self._slab_runs is not None:
             return [halfplane_polygon(A, b) for A, b in self._slab_runs]
-        pieces = convex_cover(self.polygon)
+        pieces = [piece for part in self.parts
+                  for piece in ([part.copy()] if is_convex(part) else convex_cover(part))]
         if len(pieces) > MANY_PIECES:
-            reflex = len(polygons.reflex_vertices(self.polygon))
+            reflex = sum(len(polygons.reflex_vertices(part)) for part in self.parts)
             log.warning("the pad region's convex cover has %d pieces (the region has %d inner corners): every "
                         "solve evaluates them all, so plans get slow and may miss; an outline sampled more "
                         "coarsely along its concave curves (a few mm per edge) has fewer", len(pieces), reflex)
@@ -332,7 +356,8 @@ class Region:
             return [self.planning_halfplanes]
         if self._slab_runs is not None:
             return self._slab_runs
-        near_boundary = shapely.prepared.prep(Polygon(self.polygon).exterior.buffer(self.tolerance_m))
+        outline = shapely.MultiLineString([Polygon(part).exterior for part in self.parts])
+        near_boundary = shapely.prepared.prep(outline.buffer(self.tolerance_m))
         return [_cover_rows(polygons.simplify_boundary_runs(piece, near_boundary, PLANNING_DEVIATION_M))
                 for piece in self.cover_polygons]
 

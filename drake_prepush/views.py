@@ -59,9 +59,9 @@ def draw_object(ax, scenario, *, region: bool = True) -> None:
     outline = np.vstack([scenario.object.vertices, scenario.object.vertices[:1]]) * 1e3
     ax.plot(outline[:, 0], outline[:, 1], "k-", lw=1.5, label="object")
     if region:
-        inset = scenario.pad_region.polygon
-        inset = np.vstack([inset, inset[:1]]) * 1e3
-        ax.plot(inset[:, 0], inset[:, 1], "k--", lw=0.8, label="pad region (pad centre)")
+        for k, inset in enumerate(scenario.pad_region.parts):
+            inset = np.vstack([inset, inset[:1]]) * 1e3
+            ax.plot(inset[:, 0], inset[:, 1], "k--", lw=0.8, label=None if k else "pad region (pad centre)")
     com = scenario.object.center_of_mass * 1e3
     ax.plot(com[0], com[1], "kx", ms=7, label="centre of mass")
     from drake_prepush.mechanics import grasp_holding_half_width

@@ -456,7 +456,28 @@ def test_inset_of_any_polygon_keeps_the_pad_on_the_object():
                 [0.05, 0.03], [0.05, 0.016], [0.03, 0.016], [0.03, 0.03], [0, 0.03]]
     with pytest.raises(ValueError, match="pad small enough.*splits it into 2 parts: a neck of the object is "
                                          "narrower than the pad's diameter, 0.01 m"):
-        Region.inset(dumbbell, 0.005)                      # the neck is narrower than the pad
+        polygons.inset_polygon(dumbbell, 0.005)            # the neck is narrower than the pad: not one polygon
+
+
+def test_a_region_a_neck_splits_has_every_part_and_a_segment_never_crosses_the_neck(caplog):
+    dumbbell = [[0, 0], [0.03, 0], [0.03, 0.014], [0.05, 0.014], [0.05, 0], [0.08, 0], [0.08, 0.03],
+                [0.05, 0.03], [0.05, 0.016], [0.03, 0.016], [0.03, 0.03], [0, 0.03]]
+    with caplog.at_level("WARNING", logger="drake_prepush.geometry"):
+        region = Region.inset(np.array(dumbbell) * 1.0001, 0.005)   # (not the memoised one of the test above)
+    assert "has 2 parts: a neck of the object is narrower than the pad's diameter" in caplog.text
+    assert len(region.parts) == 2 and not region.is_convex and not region.is_vertically_convex
+    left, right = (region.parts if region.polygon[:, 0].mean() < 0.04 else region.parts[::-1])
+    np.testing.assert_allclose(shapely.Polygon(left).bounds, [0.005, 0.005, 0.025, 0.025], atol=1e-5)
+    np.testing.assert_allclose(shapely.Polygon(right).bounds, [0.055, 0.005, 0.075, 0.025], atol=1e-5)
+    samples = region.sample(np.random.default_rng(3), 400)
+    assert np.all(geometry.distance_to_boundary(np.array(dumbbell) * 1.0001, samples) >= 0.005 - 1e-12)
+    assert {bool(x < 0.04) for x in samples[:, 0]} == {True, False}          # both parts are sampled
+    a, b = np.array([0.015, 0.015]), np.array([0.065, 0.015])
+    assert region.contains([a, b]).all() and not region.contains([[0.04, 0.015]]).any()
+    assert region.segments_inside(np.array([a, a]), np.array([a + 0.005, b])).tolist() == [True, False]
+    membership = [region.cover_membership(point) for point in (a, b)]
+    assert not np.any(membership[0] & membership[1])                      # no piece holds both parts
+    assert sum(len(p) for p in region.pieces) > 0 and "mm outside the pad region" in region.miss([0.04, 0.015])
 
 
 def test_a_heart_whose_offset_falls_nanometres_short_still_gets_its_pad_region():

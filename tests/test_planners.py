@@ -154,3 +154,36 @@ def test_the_command_says_why_an_unreachable_pair_is_not_planned(wide_c, tmp_pat
     assert code == 1
     assert "did not reach the goal: unreachable, so nothing was planned: the start and the goal lie in " \
            "different parts of the pad region where the grasp holds" in out
+
+
+# Two 6 x 6 cm lobes joined by a 1 cm neck: the pad (2 cm across) cannot pass it, so the region has two parts.
+DUMBBELL = [[-0.08, -0.03], [-0.02, -0.03], [-0.02, -0.005], [0.02, -0.005], [0.02, -0.03], [0.08, -0.03],
+            [0.08, 0.03], [0.02, 0.03], [0.02, 0.005], [-0.02, 0.005], [-0.02, 0.03], [-0.08, 0.03]]
+
+
+@pytest.fixture(scope="module")
+def dumbbell():
+    from drake_prepush.scenario import load_scenario, scenario_from_dict
+    data = load_scenario("u_shape").to_dict()
+    data["name"], data["object"]["vertices"] = "dumbbell", DUMBBELL
+    for key in ("pieces", "center_of_mass"):
+        data["object"].pop(key)
+    data["pushers"] = [{key: p[key] for key in ("name", "normal", "friction")} for p in data["pushers"]]
+    data["problem"]["start"], data["problem"]["goal"] = [-0.045, 0.0, 0.0], [-0.035, -0.012, 0.1]
+    return scenario_from_dict(data, "dumbbell")
+
+
+def test_an_object_whose_neck_splits_the_pad_region_plans_within_a_part(dumbbell):
+    assert len(dumbbell.pad_region.parts) == 2
+    for start, goal in (([-0.045, 0.0, 0.0], [-0.035, -0.012, 0.1]), ([0.04, 0.01, 0.0], [0.035, -0.01, -0.1])):
+        plan, _ = planners.plan("nlp", planners.problem(dumbbell, start, goal))
+        assert plan["reached"] and check_plan(plan).ok and "unreachable" not in plan
+
+
+@pytest.mark.parametrize("method", planners.METHODS)
+def test_a_pair_across_a_neck_narrower_than_the_pad_is_unreachable_for_every_method(dumbbell, method):
+    plan, info = planners.plan(method, planners.problem(dumbbell, [-0.04, 0.0, 0.0], [0.04, 0.0, 0.0]))
+    assert not plan["reached"] and plan["segments"] == [] and check_plan(plan).ok
+    assert plan["unreachable"] == info["unreachable"]
+    assert plan["unreachable"].startswith("the start and the goal lie in different parts of the pad region "
+                                          "(2 parts: a neck of the object is narrower than the pad's diameter")

@@ -185,7 +185,9 @@ def run(args) -> int:
     warn_if_posing_as_bundled(scenario)
     start = None if args.start is None else parse_numbers(args.start, 3, "--start", "x m, z m, theta rad")
     goal = None if args.goal is None else parse_numbers(args.goal, 3, "--goal", "x m, z m, theta rad")
-    problem = planners.problem(scenario, start, goal, options.parse_steps(args.steps), names=("--start", "--goal", "--steps"))
+    names = ("--start" if start is not None else "the scenario's problem.start",
+             "--goal" if goal is not None else "the scenario's problem.goal", "--steps")
+    problem = planners.problem(scenario, start, goal, options.parse_steps(args.steps), names=names)
     start, goal = problem.start, problem.goal
 
     plan, _ = planners.plan(args.method, problem, **METHODS[args.method](args))

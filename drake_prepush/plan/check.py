@@ -56,9 +56,10 @@ def segments_leaving_region(scenario: Scenario, states) -> list[int]:
     The pad moves in a straight line during a segment: in a non-convex region (T, L) the line
     between two states on the object can still leave it (cut the corner at a junction).
     """
-    polygon = scenario.pad_region.polygon
+    parts = scenario.pad_region.parts   # a segment of a split region lies in one of its parts
     states = np.asarray(states, dtype=float)
-    return [n for n in range(len(states) - 1) if not geometry.segment_inside(polygon, states[n], states[n + 1])]
+    return [n for n in range(len(states) - 1)
+            if not any(geometry.segment_inside(part, states[n], states[n + 1]) for part in parts)]
 
 
 def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:

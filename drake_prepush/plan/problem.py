@@ -50,7 +50,7 @@ def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goa
 def holding_parts(scenario: Scenario) -> list:
     """The connected parts (shapely polygons) of the pad region where the grasp holds the object against
     gravity: the region cut to the strip |x - c_x| < grasp_holding_half_width (all of it without gravity)."""
-    region = shapely.Polygon(scenario.pad_region.polygon)
+    region = shapely.MultiPolygon([shapely.Polygon(part) for part in scenario.pad_region.parts])
     half = mechanics.grasp_holding_half_width(scenario)
     if np.isfinite(half):
         cx, (_, z0, _, z1) = float(scenario.object.center_of_mass[0]), region.bounds
@@ -64,17 +64,26 @@ def unreachable(checked: Problem) -> str | None:
     Every state of a plan lies in the pad region with the grasp holding (the planners' constraints and
     `prepush check` require both) and a push moves the pad continuously, so the start and the goal must
     lie in one connected part of the region where the grasp holds (`holding_parts`). Where the region
-    leaves the strip and comes back (a spiral, a hook), a pair on both sides is unreachable."""
+    leaves the strip and comes back (a spiral, a hook), a pair on both sides is unreachable, and so is one
+    across the parts of a region that a neck of the object splits (`geometry.Region.others`)."""
+    region = checked.scenario.pad_region
+    if region.others:
+        pieces = [shapely.Polygon(part) for part in region.parts]
+        if _part_of(pieces, checked.start) != _part_of(pieces, checked.goal):
+            return (f"the start and the goal lie in different parts of the pad region ({len(pieces)} parts: a "
+                    f"neck of the object is narrower than the pad's diameter, {2 * region.margin_m:g} m), and "
+                    f"the pad cannot pass from one to another")
     parts = holding_parts(checked.scenario)
-    if len(parts) < 2:
-        return None
-    def part_of(pose):
-        point = shapely.Point(pose[:2])
-        return int(np.argmin([part.distance(point) for part in parts]))
-    if part_of(checked.start) == part_of(checked.goal):
+    if len(parts) < 2 or _part_of(parts, checked.start) == _part_of(parts, checked.goal):
         return None
     half = mechanics.grasp_holding_half_width(checked.scenario)
     cx = float(checked.scenario.object.center_of_mass[0])
     return (f"the start and the goal lie in different parts of the pad region where the grasp holds the "
             f"object against gravity (x in ({cx - half:.4g}, {cx + half:.4g}) m, {len(parts)} parts): every "
             f"path between them passes where the object would slip out of the grasp")
+
+
+def _part_of(parts: list, pose) -> int:
+    """Index of the part (shapely polygons) nearest the pose's pad centre (the one holding it)."""
+    point = shapely.Point(np.asarray(pose, dtype=float)[:2])
+    return int(np.argmin([part.distance(point) for part in parts]))

@@ -85,7 +85,9 @@ def _draw_object(meshcat: Meshcat, scenario) -> None:
         meshcat.SetTriangleMesh(f"/plan/object/fill/piece_{k}", _xyz(piece, 0.0), np.asfortranarray(faces),
                                 Rgba(0.45, 0.6, 0.95, 0.8))
     meshcat.SetLine("/plan/object/outline", _xyz(_closed(obj.vertices)), 3.0, Rgba(0, 0, 0, 1))
-    meshcat.SetLine("/plan/pad_region", _xyz(_closed(scenario.pad_region.polygon)), 1.5, Rgba(0.3, 0.3, 0.3, 1))
+    for k, part in enumerate(scenario.pad_region.parts):
+        path = "/plan/pad_region" + (f"/part_{k}" if k else "")
+        meshcat.SetLine(path, _xyz(_closed(part)), 1.5, Rgba(0.3, 0.3, 0.3, 1))
     meshcat.SetObject("/plan/centre_of_mass", Sphere(0.0015), Rgba(0, 0, 0, 1))
     meshcat.SetTransform("/plan/centre_of_mass", RigidTransform([obj.center_of_mass[0], FRONT, obj.center_of_mass[1]]))
 

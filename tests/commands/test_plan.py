@@ -106,6 +106,18 @@ def test_start_where_the_grasp_slips_is_bad_input(capsys):
     assert len(err.splitlines()) == 1 and "grasp cannot hold" in err and "--start" in err
 
 
+def test_a_scenario_start_where_the_grasp_slips_is_named_as_the_scenarios(tmp_path, capsys):
+    import yaml
+    from drake_prepush.scenario import load_scenario
+    data = load_scenario("t_shape").to_dict()
+    data["problem"]["start"] = [0.037, 0.005, 0.0]     # on the stem, where the grasp cannot hold the T
+    path = tmp_path / "t.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["plan", "--scenario", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "the scenario's problem.start = [0.037, 0.005, 0.0]: the grasp cannot hold" in err[-1]
+
+
 def test_force_margin_option_reaches_the_plan_file(tmp_path, capsys):
     out = tmp_path / "plan.json"
     code = main(["plan", "--scenario", "square", "--start", START, "--force-margin", "0.1", "--out", str(out)])
