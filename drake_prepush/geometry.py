@@ -356,7 +356,8 @@ class Region:
             return [self.planning_halfplanes]
         if self._slab_runs is not None:
             return self._slab_runs
-        outline = shapely.MultiLineString([Polygon(part).exterior for part in self.parts])
+        outline = (shapely.MultiLineString([Polygon(part).exterior for part in self.parts]) if self.others
+                   else Polygon(self.polygon).exterior)
         near_boundary = shapely.prepared.prep(outline.buffer(self.tolerance_m))
         return [_cover_rows(polygons.simplify_boundary_runs(piece, near_boundary, PLANNING_DEVIATION_M))
                 for piece in self.cover_polygons]
