@@ -27,7 +27,7 @@ from drake_prepush.polygons import remove_collinear
 from drake_prepush.errors import InputError
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
                                  slab_decomposition, slab_run_cover)
-from drake_prepush.smooth import power_of_two, smooth_max, smooth_min, tree, tree_adjoint, tree_levels
+from drake_prepush import smooth
 
 log = logging.getLogger(__name__)
 
@@ -160,7 +160,6 @@ COARSE_DEVIATION_M = 2.5e-4  # m: by at most this (`polygons.coarsen_concave_run
 MANY_PIECES = 50  # a cover with more pieces is logged as a warning (measured: a C-shaped ring of 422 vertices,
                   # 701 pieces before its coarsening, missed every pair within 60 s; a 400-vertex bean, 55 pieces,
                   # half of them)
-COVER_PAD = 1.0   # m: padding leaf of the cover tree, deeper than any slack of an object's pad region
 
 
 @lru_cache(maxsize=64)
@@ -218,6 +217,15 @@ class Region:
     @property
     def parts(self) -> tuple:
         return (self.polygon,) + self.others
+
+    def restricted(self, pieces) -> "Region":
+        """This region with its cover cut to the pieces of these indices (memoised per region): the same
+        outline, containment and checks, a cover constraint over fewer pieces (a route's leg)."""
+        memo = self.__dict__.setdefault("_restricted", {})
+        key = tuple(sorted(int(i) for i in pieces))
+        if key not in memo:
+            memo[key] = _Restricted(self.polygon, self.margin_m, self.others, base=self, keep=key)
+        return memo[key]
 
     @classmethod
     def inset(cls, vertices, margin_m: float) -> "Region":
@@ -384,75 +392,20 @@ class Region:
         return points
 
     def cover_value(self, ends, smoothing: float, relief=None) -> Any:
-        """A smooth lower bound on how deep the straight segment through `ends` lies in one piece.
-
-        ends: points (x, z) (float, AutoDiffXd or symbolic.Expression); the value is
-        smax_l smin_{e, i} (b_li - A_li . e) (+ relief_l), with the pairwise smooth
-        min and max of `smooth_min`/`smooth_max` (each at most smoothing / 2 below the
-        exact one) over a balanced tree: the leaves of every piece are padded to the
-        same power of two with COVER_PAD (m, deeper than any slack) and the pieces with
-        -COVER_PAD. Value >= 0 implies every end, and so the whole convex hull of the
-        ends, lies in one piece of the cover and hence in the region. relief: (L,)
-        added per piece (0, or a large negative number to exclude a piece).
-        `cover_value_and_gradient` is the same function, batched, with its gradient.
-        """
-        values = []
-        # The same number of leaves for every piece.
-        leaves = power_of_two(max(len(ends) * len(b) for _, b in self.planning_cover))
-        for l, (A, b) in enumerate(self.planning_cover):
-            slacks = [b[i] - (A[i, 0] * e[0] + A[i, 1] * e[1]) for e in ends for i in range(len(b))]
-            slacks += [COVER_PAD] * (leaves - len(slacks))
-            value = tree(slacks, lambda u, v: smooth_min(u, v, smoothing))
-            values.append(value if relief is None else value + relief[l])
-        values += [-COVER_PAD] * (power_of_two(len(values)) - len(values))
-        return tree(values, lambda u, v: smooth_max(u, v, smoothing))
+        """A smooth lower bound on how deep the straight segment through `ends` lies in one piece of
+        `planning_cover` (`smooth.cover_value`, which explains it): >= 0 implies the whole segment is in the
+        region. Generic over float, AutoDiffXd and symbolic.Expression; relief: (L,) added per piece."""
+        return smooth.cover_value(self.planning_cover, ends, smoothing, relief)
 
     def cover_value_and_gradient(self, ends, smoothing: float, relief=None):
-        """`cover_value` for float ends with its exact gradient, batched over segments.
-
-        ends: (E, 2) or (B, E, 2); relief: None, (L,) or (B, L). Returns (value,
-        d value / d ends, d value / d relief) shaped (B,), (B, E, 2), (B, L) (no
-        leading B for unbatched input). The same balanced tree as cover_value, one
-        vectorised step per level, its gradient in reverse mode (`smooth.tree_adjoint`): the
-        optimiser calls it at every function evaluation, and a symbolic expression
-        of the nested tree repeats each leaf 2^depth times.
-        """
+        """`cover_value` for float ends, batched, with its exact gradient (`smooth.cover_value_and_gradient`);
+        the cover's leaf tables are made once per number of ends."""
         ends = np.asarray(ends, dtype=float)
-        single = ends.ndim == 2
-        ends = ends[None] if single else ends
-        B, E, _ = ends.shape
-        flat, offsets = self._cover_tables(E)                 # (L K, 2E), (L, K)
-        L, K = offsets.shape
-        value = offsets[None] - (ends.reshape(B, 2 * E) @ flat.T).reshape(B, L, K)
-        value, min_switches = tree_levels(value, smoothing, -1.0)            # (B, L)
-        if relief is not None:
-            value = value + np.asarray(relief, dtype=float)      # (L,) or (B, L), broadcast
-        pieces = power_of_two(L)
-        if pieces > L:
-            value = np.concatenate([value, np.full((B, pieces - L), -COVER_PAD)], axis=1)
-        value, max_switches = tree_levels(value, smoothing, 1.0)             # (B,)
-        d_relief = tree_adjoint(np.ones((B, 1)), max_switches, 1.0)[:, :L]   # d value / d piece value
-        d_leaves = tree_adjoint(d_relief[..., None], min_switches, -1.0)     # (B, L, K)
-        d_ends = -(d_leaves.reshape(B, L * K) @ flat).reshape(B, E, 2)
-        if single:
-            return float(value[0]), d_ends[0], d_relief[0]
-        return value, d_ends, d_relief
-
-    def _cover_tables(self, E: int):
-        """Leaf tables of the cover tree for E ends, in cover_value's leaf order: normals (L K, 2E) (each
-        leaf's row zero but at its end's two columns) and offsets (L, K) (COVER_PAD at padded leaves)."""
         cache = self.__dict__.setdefault("_cover_table_cache", {})
-        if E not in cache:
-            L = len(self.planning_cover)
-            K = power_of_two(max(E * len(b) for _, b in self.planning_cover))
-            normals, offsets = np.zeros((L, K, E, 2)), np.full((L, K), COVER_PAD)
-            for l, (A, b) in enumerate(self.planning_cover):
-                I = len(b)
-                for e in range(E):
-                    normals[l, e * I:(e + 1) * I, e] = A
-                    offsets[l, e * I:(e + 1) * I] = b
-            cache[E] = (normals.reshape(L * K, 2 * E), offsets)
-        return cache[E]
+        count = ends.shape[-2]
+        if count not in cache:
+            cache[count] = smooth.cover_tables(self.planning_cover, count)
+        return smooth.cover_value_and_gradient(cache[count], ends, smoothing, relief)
 
     def cover_membership(self, point, tol: float = 1e-9) -> np.ndarray:
         """(L,) bool: which pieces of the cover hold the point (within tol m)."""
@@ -490,6 +443,26 @@ class Region:
     def piecewise_bounds(self, x: float) -> tuple[float, float]:
         """Exact (lo, hi) of z at abscissa x (m); (nan, nan) outside the region's x range."""
         return piecewise_bounds(self.slabs, x)
+
+
+@dataclass(frozen=True)
+class _Restricted(Region):
+    """`Region.restricted`: the base region's cover pieces `keep`, in their order."""
+
+    base: Region | None = None
+    keep: tuple = ()
+
+    @cached_property
+    def cover_polygons(self) -> list[np.ndarray]:
+        return [self.base.cover_polygons[i] for i in self.keep]
+
+    @cached_property
+    def cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        return [self.base.cover[i] for i in self.keep]
+
+    @cached_property
+    def planning_cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        return [self.base.planning_cover[i] for i in self.keep]
 
 
 def sample_poses(region: Region, rng: np.random.Generator, count: int, theta_limit: float) -> np.ndarray:
