@@ -218,15 +218,6 @@ class Region:
     def parts(self) -> tuple:
         return (self.polygon,) + self.others
 
-    def restricted(self, pieces) -> "Region":
-        """This region with its cover cut to the pieces of these indices (memoised per region): the same
-        outline, containment and checks, a cover constraint over fewer pieces (a route's leg)."""
-        memo = self.__dict__.setdefault("_restricted", {})
-        key = tuple(sorted(int(i) for i in pieces))
-        if key not in memo:
-            memo[key] = _Restricted(self.polygon, self.margin_m, self.others, base=self, keep=key)
-        return memo[key]
-
     @classmethod
     def inset(cls, vertices, margin_m: float) -> "Region":
         """The polygon inset by margin_m (m); memoised, so every copy of a scenario shares one Region."""
@@ -443,26 +434,6 @@ class Region:
     def piecewise_bounds(self, x: float) -> tuple[float, float]:
         """Exact (lo, hi) of z at abscissa x (m); (nan, nan) outside the region's x range."""
         return piecewise_bounds(self.slabs, x)
-
-
-@dataclass(frozen=True)
-class _Restricted(Region):
-    """`Region.restricted`: the base region's cover pieces `keep`, in their order."""
-
-    base: Region | None = None
-    keep: tuple = ()
-
-    @cached_property
-    def cover_polygons(self) -> list[np.ndarray]:
-        return [self.base.cover_polygons[i] for i in self.keep]
-
-    @cached_property
-    def cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        return [self.base.cover[i] for i in self.keep]
-
-    @cached_property
-    def planning_cover(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        return [self.base.planning_cover[i] for i in self.keep]
 
 
 def sample_poses(region: Region, rng: np.random.Generator, count: int, theta_limit: float) -> np.ndarray:

@@ -196,9 +196,6 @@ class Scenario:
     problem: ProblemSpec
     weights: Weights
     source: str = field(default="<dict>", compare=False)
-    # Indices of the cover pieces the planners' cover constraint holds (None: all); a route's leg plans
-    # with the pieces near it (`nlp.route.leg_scenario`). Not part of the file: plans are checked on the whole.
-    cover_pieces: tuple | None = field(default=None, compare=False)
 
     @cached_property
     def gravity_vector(self) -> np.ndarray:
@@ -207,9 +204,8 @@ class Scenario:
 
     @cached_property
     def pad_region(self) -> geometry.Region:
-        """Where the pad centre may be: the object inset by the pad radius (its cover cut to `cover_pieces`)."""
-        region = geometry.Region.inset(self.object.vertices, self.grasp.pad_radius_m)
-        return region if self.cover_pieces is None else region.restricted(self.cover_pieces)
+        """Where the pad centre may be: the object inset by the pad radius."""
+        return geometry.Region.inset(self.object.vertices, self.grasp.pad_radius_m)
 
     def pusher_index(self, name: str) -> int:
         for index, pusher in enumerate(self.pushers):

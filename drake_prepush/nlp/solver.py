@@ -119,5 +119,4 @@ def program_key(scenario: Scenario, options: Options) -> str:
     data = scenario.to_dict()
     data["problem"] = {key: value for key, value in data["problem"].items()
                        if key not in ("start", "goal", "epsilon")}
-    data["cover_pieces"] = scenario.cover_pieces   # a leg's program holds fewer pieces
     return json.dumps([data, dataclasses.asdict(options)], sort_keys=True, default=list)
