@@ -33,7 +33,7 @@ from drake_prepush.errors import InputError, PrepushError
 from drake_prepush.files import quote
 from drake_prepush.experiments.common import holding_starts, task_seed
 from drake_prepush.plan import check_plan
-from drake_prepush.polygons import inset_polygon
+from drake_prepush.polygons import inset_parts
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 
 FAMILIES = ("star", "blob", "circle", "comb", "triangle", "convex", "polygon", "bar", "bean", "notch")
@@ -156,12 +156,13 @@ def shape_scenario(name: str, vertices):
     data["pushers"] = [{key: p[key] for key in ("name", "normal", "friction")} for p in data["pushers"]]
     # The problem's own start and goal (unused by run_shapes, which draws pairs), which a file must give and
     # the loader checks: the point nearest the polygon's centroid of its inset by 1.5 pad radii (1.1 on a
-    # shape too thin for that), mitred at reflex corners as the pad region is (`polygons.inset_polygon`).
+    # shape too thin for that), mitred at reflex corners as the pad region is (`polygons.inset_parts`).
     shape = shapely.Polygon(np.asarray(vertices, float))
     inner = shape
     for factor in (1.5, 1.1):
-        try:
-            inner = shapely.Polygon(inset_polygon(vertices, factor * data["grasp"]["pad_radius_m"]))
+        try:   # every part where a neck splits the inset
+            parts = inset_parts(vertices, factor * data["grasp"]["pad_radius_m"])
+            inner = shapely.MultiPolygon([shapely.Polygon(part) for part in parts])
             break
         except ValueError:   # the pad does not fit at this inset (PolygonError among them)
             continue

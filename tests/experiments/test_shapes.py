@@ -67,3 +67,12 @@ def test_a_missed_pair_is_witnessed_by_the_closer_of_rrt_and_a_long_horizon(monk
              "witness": {"reached": False, "d": 1e-2, "by": "rrt"}}]
     star = next(line for line in summary(rows) if line.startswith("star"))
     assert star.split()[-1] == "1/2" and "another planner reached" in summary(rows)[0]
+
+
+def test_a_shape_whose_neck_splits_its_pad_region_gets_a_problem_in_one_part():
+    # Two lobes and a 1 cm neck (narrower than the 2 cm pad): the problem's point lies in a part.
+    dumbbell = [[-0.08, -0.03], [-0.02, -0.03], [-0.02, -0.005], [0.02, -0.005], [0.02, -0.03], [0.08, -0.03],
+                [0.08, 0.03], [0.02, 0.03], [0.02, 0.005], [-0.02, 0.005], [-0.02, 0.03], [-0.08, 0.03]]
+    scenario = shape_scenario("dumbbell", dumbbell)
+    assert len(scenario.pad_region.parts) == 2
+    assert scenario.pad_region.contains(np.atleast_2d(scenario.problem.start[:2]))[0]
