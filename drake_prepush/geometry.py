@@ -21,13 +21,12 @@ import shapely
 import shapely.prepared
 from shapely.geometry import Polygon
 
-from drake_prepush import polygons
+from drake_prepush import polygons, smooth
 from drake_prepush.convex import convex_cover, convex_decomposition, is_convex
-from drake_prepush.polygons import remove_collinear
 from drake_prepush.errors import InputError
+from drake_prepush.polygons import remove_collinear
 from drake_prepush.slabs import (SLAB_RUN_LIMIT, Slab, is_vertically_convex, piecewise_bounds, sigmoid_bounds,
                                  slab_decomposition, slab_run_cover)
-from drake_prepush import smooth
 
 log = logging.getLogger(__name__)
 
@@ -226,7 +225,7 @@ class Region:
 
     @cached_property
     def shape(self) -> Polygon:
-        """The region as a prepared shapely polygon."""
+        """The region as a prepared shapely polygon (a MultiPolygon of its parts when it has several)."""
         shape = shapely.MultiPolygon([Polygon(p) for p in self.parts]) if self.others else Polygon(self.polygon)
         shapely.prepare(shape)
         return shape

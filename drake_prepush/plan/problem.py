@@ -68,9 +68,9 @@ def unreachable(checked: Problem) -> str | None:
     across the parts of a region that a neck of the object splits (`geometry.Region.others`)."""
     region = checked.scenario.pad_region
     if region.others:
-        pieces = [shapely.Polygon(part) for part in region.parts]
-        if _part_of(pieces, checked.start) != _part_of(pieces, checked.goal):
-            return (f"the start and the goal lie in different parts of the pad region ({len(pieces)} parts: a "
+        shapes = [shapely.Polygon(part) for part in region.parts]
+        if _part_of(shapes, checked.start) != _part_of(shapes, checked.goal):
+            return (f"the start and the goal lie in different parts of the pad region ({len(shapes)} parts: a "
                     f"neck of the object is narrower than the pad's diameter, {2 * region.margin_m:g} m), and "
                     f"the pad cannot pass from one to another")
     parts = holding_parts(checked.scenario)
