@@ -187,3 +187,17 @@ def test_a_pair_across_a_neck_narrower_than_the_pad_is_unreachable_for_every_met
     assert plan["unreachable"] == info["unreachable"]
     assert plan["unreachable"].startswith("the start and the goal lie in different parts of the pad region "
                                           "(2 parts: a neck of the object is narrower than the pad's diameter")
+
+
+def test_prepush_check_re_derives_an_unreachable_claim(wide_c, dumbbell, square):
+    from drake_prepush.plan import check_against
+    honest, _ = planners.plan("nlp", planners.problem(dumbbell, [-0.04, 0.0, 0.0], [0.04, 0.0, 0.0]))
+    assert check_against(honest, dumbbell).ok
+    # The same claim on a pair within one lobe, and on a plan with segments: each a failure naming the field.
+    within = {**honest, "goal": [-0.035, -0.012, 0.1]}
+    within["goal_distance"] = dumbbell.weights.goal_distance(within["start"], within["goal"])
+    failures = check_against(within, dumbbell).failures
+    assert any(f.startswith("unreachable = ") and "nothing rules a plan out" in f for f in failures), failures
+    reached, _ = planners.plan("nlp", planners.problem(square))
+    failures = check_against({**reached, "unreachable": "made up"}, square).failures
+    assert failures == ["unreachable = 'made up', but the plan has 3 segment(s)"]

@@ -19,6 +19,7 @@ from drake_prepush import geometry, mechanics
 from drake_prepush.files import quote
 from drake_prepush.plan.file import is_number, trusted_scenario, validate_plan
 from drake_prepush.plan.model import EXACT_REL_TOL, ROLLOUT_TOL, SPEED_REL_TOL, PlanError, peak_speeds, rollout
+from drake_prepush.plan.problem import Problem, unreachable
 from drake_prepush.scenario import Scenario
 
 
@@ -98,7 +99,8 @@ def check_against(plan: dict, scenario: Scenario, *, check_reached: bool = True)
     between them; every pusher name matches its index and every twist is within the speed limit,
     in its pusher's motion cone at its segment's start state (MotionCone.contains) and passes the
     exact membership check of docs/mechanics.md; the stored goal distance and `reached` agree with
-    the rollout. Membership at each segment's end state is a note.
+    the rollout; a plan that says its pair is unreachable has no segments and says so rightly.
+    Membership at each segment's end state is a note.
     """
     report = CheckReport(epsilon=scenario.problem.epsilon)
     fail = report.failures.append
@@ -113,7 +115,22 @@ def check_against(plan: dict, scenario: Scenario, *, check_reached: bool = True)
     _check_speeds(plan, scenario, fail)
     _check_cones(plan, scenario, states, report)
     _check_distance(plan, scenario, states, report, check_reached)
+    _check_unreachable(plan, scenario, fail)
     return report
+
+
+def _check_unreachable(plan: dict, scenario: Scenario, fail) -> None:
+    """A plan that says its pair is unreachable (`planners.plan`) has no segments and says so rightly
+    (`problem.unreachable` on the trusted scenario)."""
+    if "unreachable" not in plan:
+        return
+    if plan["segments"]:
+        fail(f"unreachable = {quote(plan['unreachable'])}, but the plan has {len(plan['segments'])} segment(s)")
+        return
+    checked = Problem(scenario, np.array(plan["start"], dtype=float), np.array(plan["goal"], dtype=float), 1)
+    if unreachable(checked) is None:
+        fail(f"unreachable = {quote(plan['unreachable'])}, but the start and the goal lie in one part of the pad "
+             "region where the grasp holds the object: nothing rules a plan out")
 
 
 def _check_speeds(plan: dict, scenario: Scenario, fail) -> None:
