@@ -16,6 +16,11 @@ infeasible, a plan without segments and exit code 1.
 With no options it plans the scenario's default problem:
   prepush plan --scenario square --out plan.json --plot plan.png
 
+A pair no planner can join is not planned: when the start and the goal lie in
+different parts of the pad region (a neck of the object narrower than the pad
+splits it) or of the strip where the grasp holds the object against gravity,
+every method writes at once a plan without segments whose status says why.
+
 Exit codes: 0 the rounded plan reaches the goal (goal distance <= epsilon and
 every check passes); 1 a plan was made but does not reach it (the file says
 so, with the solver status; an NLP that stops at an iteration limit or an
