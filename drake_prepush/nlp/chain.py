@@ -76,13 +76,15 @@ def chain(scenario: Scenario, start, goal, first: dict, *, steps: int, budget_s:
     record = {"from_segments": int(first["num_steps"]), "from_goal_distance": float(first["goal_distance"]),
               "links": links, "kept_links": len(plans) - 1, "segments": steps, "stopped": stopped,
               "time_s": float(now() - began)}
-    return join_plans(scenario, start, goal, plans, {"chain": record})
+    return join_plans(scenario, start, goal, plans, {"chain": record}, spent=stopped == "the budget was spent")
 
 
-def join_plans(scenario: Scenario, start, goal, plans: list, extra: dict, label: str = "") -> dict:
+def join_plans(scenario: Scenario, start, goal, plans: list, extra: dict, label: str = "",
+               spent: bool = False) -> dict:
     """One plan from the pushes of `plans` (each starting where the previous one ended), rolled out from
     `start` and checked as a whole by plan.make_plan; `extra` is added to the plan's fields, and its `kept`
-    is `label` followed by each plan's own."""
+    is `label` followed by each plan's own. A joined plan that misses, where the budget ran out (`spent`,
+    or a part's own status says so), gets `budget_status` with its own goal distance, not a part's."""
     pushers = [s["pusher"] for p in plans for s in p["segments"]]
     twists = [s["twist"] for p in plans for s in p["segments"]]
     durations = [s["duration_s"] for p in plans for s in p["segments"]]
@@ -100,6 +102,6 @@ def join_plans(scenario: Scenario, start, goal, plans: list, extra: dict, label:
     plan = make_plan(scenario, start, goal, method="nlp", solver=last["solver"], status=last["status"],
                      solve_time_s=float(sum(p["solve_time_s"] for p in plans)), pushers=pushers, twists=twists,
                      durations=durations, probabilities=probabilities, extra=fields)
-    if not plan["reached"] and any(str(p["status"]).startswith(BUDGET_STATUS) for p in plans):
-        plan["status"] = budget_status(plan)   # the whole plan's distance, not the last part's to its own aim
+    if not plan["reached"] and (spent or any(str(p["status"]).startswith(BUDGET_STATUS) for p in plans)):
+        plan["status"] = budget_status(plan)
     return plan

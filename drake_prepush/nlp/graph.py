@@ -17,6 +17,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from drake_prepush import mechanics
+from drake_prepush.plan.problem import in_holding_strip
 from drake_prepush.scenario import Scenario
 
 WAYPOINT_CHOICES = 3       # points of an overlap tried for an intermediate leg
@@ -36,13 +37,8 @@ class Route:
 def _holding(scenario: Scenario, shape):
     """The part of `shape` where the grasp holds (a strip around the centre of mass): within GRASP_SHRINK of
     the holding half-width where that leaves some of `shape`, else within the half-width itself."""
-    half = mechanics.grasp_holding_half_width(scenario)
-    if not np.isfinite(half) or shape.is_empty:
-        return shape
-    cx = float(scenario.object.center_of_mass[0])
-    x0, z0, x1, z1 = shape.bounds
     for shrink in (GRASP_SHRINK, 1.0):
-        part = shape.intersection(shapely.box(cx - shrink * half, z0 - 1.0, cx + shrink * half, z1 + 1.0))
+        part = in_holding_strip(scenario, shape, shrink)
         if part.area > scenario.pad_region.tolerance_m ** 2:
             break
     return part

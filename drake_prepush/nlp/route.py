@@ -40,7 +40,6 @@ import numpy as np
 from drake_prepush import mechanics
 from drake_prepush.clock import now
 from drake_prepush.nlp.chain import chain, join_plans
-from drake_prepush.plan import budget_status
 from drake_prepush.nlp.graph import Route, find_route, inradius, shares_piece, waypoint_choices
 from drake_prepush.nlp.guess import exact_cone_point, finite_difference_twists, straight_states
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
@@ -405,10 +404,9 @@ def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s, backtrac
                          solve_time_s=0.0, pushers=[], twists=np.zeros((0, 3)), durations=[],
                          extra={"route": record})
         return plan, {"route": record, "reached": False, "goal_distance": plan["goal_distance"]}
+    spent = any(BUDGET_SPENT in (leg.get("skipped"), leg.get("stopped")) for leg in legs)
     plan = join_plans(scenario, start, goal, plans, {"route": record, "route_time_s": float(elapsed_s)},
-                      label="route: ")
-    if not plan["reached"] and any(BUDGET_SPENT in (leg.get("skipped"), leg.get("stopped")) for leg in legs):
-        plan["status"] = budget_status(plan)
+                      label="route: ", spent=spent)
     info = {"route": record, "reached": plan["reached"], "goal_distance": plan["goal_distance"],
             "solve_time_s": plan["solve_time_s"], "kept": plan["kept"]}
     return plan, info

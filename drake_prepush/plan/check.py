@@ -4,7 +4,7 @@
 scenario it names, else its own copy validated as a scenario file); `check_against` does the
 same against a Scenario already in memory (what `make_plan` uses for every candidate plan, so the
 scenario is never serialised and re-parsed there). Whether a straight pad path stays on the object is
-`geometry.segment_inside`, the one exact test (`segments_leaving_region`).
+`geometry.Region.segments_inside`, the one exact test (`segments_leaving_region`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_prepush import geometry, mechanics
+from drake_prepush import mechanics
 from drake_prepush.files import quote
 from drake_prepush.plan.file import is_number, trusted_scenario, validate_plan
 from drake_prepush.plan.model import EXACT_REL_TOL, ROLLOUT_TOL, SPEED_REL_TOL, PlanError, peak_speeds, rollout
@@ -57,10 +57,11 @@ def segments_leaving_region(scenario: Scenario, states) -> list[int]:
     The pad moves in a straight line during a segment: in a non-convex region (T, L) the line
     between two states on the object can still leave it (cut the corner at a junction).
     """
-    parts = scenario.pad_region.parts   # a segment of a split region lies in one of its parts
     states = np.asarray(states, dtype=float)
-    return [n for n in range(len(states) - 1)
-            if not any(geometry.segment_inside(part, states[n], states[n + 1]) for part in parts)]
+    if len(states) < 2:
+        return []
+    inside = scenario.pad_region.segments_inside(states[:-1], states[1:])   # every part of a split region
+    return [int(n) for n in np.flatnonzero(~inside)]
 
 
 def check_plan(plan: dict, *, check_reached: bool = True) -> CheckReport:

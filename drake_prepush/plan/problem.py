@@ -47,14 +47,19 @@ def problem(scenario, start=None, goal=None, steps=None, *, names=("start", "goa
     return Problem(scenario, start, goal, int(steps), given)
 
 
-def holding_parts(scenario: Scenario) -> list:
-    """The connected parts (shapely polygons) of the pad region where the grasp holds the object against
-    gravity: the region cut to the strip |x - c_x| < grasp_holding_half_width (all of it without gravity)."""
-    region = shapely.MultiPolygon([shapely.Polygon(part) for part in scenario.pad_region.parts])
+def in_holding_strip(scenario: Scenario, shape, shrink: float = 1.0):
+    """A shapely `shape` cut to where the grasp holds the object against gravity: the strip |x - c_x| <
+    shrink times grasp_holding_half_width (the whole shape without gravity)."""
     half = mechanics.grasp_holding_half_width(scenario)
-    if np.isfinite(half):
-        cx, (_, z0, _, z1) = float(scenario.object.center_of_mass[0]), region.bounds
-        region = region.intersection(shapely.box(cx - half, z0 - 1.0, cx + half, z1 + 1.0))
+    if not np.isfinite(half) or shape.is_empty:
+        return shape
+    cx, (_, z0, _, z1) = float(scenario.object.center_of_mass[0]), shape.bounds
+    return shape.intersection(shapely.box(cx - shrink * half, z0 - 1.0, cx + shrink * half, z1 + 1.0))
+
+
+def holding_parts(scenario: Scenario) -> list:
+    """The connected parts (shapely polygons) of the pad region where the grasp holds (`in_holding_strip`)."""
+    region = in_holding_strip(scenario, shapely.MultiPolygon([shapely.Polygon(p) for p in scenario.pad_region.parts]))
     return [part for part in getattr(region, "geoms", [region]) if part.geom_type == "Polygon" and part.area > 0]
 
 
