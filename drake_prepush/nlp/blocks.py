@@ -34,15 +34,25 @@ def smooth_norm(dx, dz, eps: float):
     return sym.sqrt(dx * dx + dz * dz + eps * eps) - eps
 
 
+LOG_FLOOR = 1e-12   # below every probability bound (Tolerances.probability_floor)
+
+
+def _guarded_log(value):
+    """log(max(value, LOG_FLOOR)): log itself wherever a probability respects its bounds. SNOPT can
+    evaluate a point outside them (a probability of -0.14 was seen on a held-out blob), where Drake's
+    log raises and would end the whole plan."""
+    return sym.log(sym.max(value, LOG_FLOOR))
+
+
 def entropy(p) -> Any:
-    """H(p) = -sum p log p (nats); generic over floats and Expressions (p > 0)."""
-    log = np.log if np.asarray(p).dtype != object else sym.log
+    """H(p) = -sum p log p (nats); generic over floats and Expressions (p > 0; `_guarded_log`)."""
+    log = np.log if np.asarray(p).dtype != object else _guarded_log
     return -sum(v * log(v) for v in p)
 
 
 def kl_divergence(p, q) -> Any:
-    """KL(p || q) = sum p (log p - log q) >= 0, 0 iff p == q (p, q > 0)."""
-    log = np.log if np.asarray(p).dtype != object and np.asarray(q).dtype != object else sym.log
+    """KL(p || q) = sum p (log p - log q) >= 0, 0 iff p == q (p, q > 0; `_guarded_log`)."""
+    log = np.log if np.asarray(p).dtype != object and np.asarray(q).dtype != object else _guarded_log
     return sum(a * (log(a) - log(b)) for a, b in zip(p, q))
 
 

@@ -91,6 +91,30 @@ def test_kl_nonnegative_zero_iff_equal():
             assert blocks.kl_divergence(p, q) > 0
 
 
+def test_entropy_and_kl_terms_evaluate_outside_the_probability_bounds(square_two_steps):
+    # SNOPT can evaluate a probability below its bound (-0.14 was seen); the symbolic log must not raise
+    # there, and within the bounds it is log itself, value and gradient.
+    program = square_two_steps
+    p = program.p
+    inside = np.array([[0.7, 0.1, 0.1, 0.1], [0.25, 0.25, 0.3, 0.2]])
+    outside = np.array([[1.136, -0.136, 0.0, 0.0], [0.25, 0.25, 0.3, 0.2]])
+    for name, exact in (("entropy", lambda q: sum(blocks.entropy(row) for row in q)),
+                        ("kl", lambda q: blocks.kl_divergence(q[1], q[0]))):
+        term = program.terms[name]
+        weight = term.Evaluate({v: float(x) for v, x in zip(p.reshape(-1), inside.reshape(-1))}) / exact(inside)
+        assert weight > 0
+        gradient = [term.Differentiate(v) for v in p.reshape(-1)]
+        env = {v: float(x) for v, x in zip(p.reshape(-1), inside.reshape(-1))}
+        step = 1e-7
+        for k, v in enumerate(p.reshape(-1)):
+            bumped = inside.reshape(-1).copy()
+            bumped[k] += step
+            numeric = (exact(bumped.reshape(inside.shape)) - exact(inside)) / step * weight
+            assert gradient[k].Evaluate(env) == pytest.approx(numeric, rel=1e-4, abs=1e-5)
+        value = term.Evaluate({v: float(x) for v, x in zip(p.reshape(-1), outside.reshape(-1))})
+        assert np.isfinite(value)
+
+
 def test_path_and_kl_enter_with_plus_signs(square, square_two_steps):
     # docs/mechanics.md: [R] subtracts both; here a longer path and a switch cost more.
     program = square_two_steps
