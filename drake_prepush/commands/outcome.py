@@ -47,7 +47,8 @@ def solver_line(plan: dict) -> str:
         detail = f"relaxed solve {text('status')}, polish {text('polish_status')}, executed: {text('kept')}"
     else:
         detail = f"status {text('status')}"
-    return f"solver: method {text('method')} ({text('solver')}), {detail}; solve time {plan['solve_time_s']:.3f} s"
+    return (f"solver: method {text('method')} ({text('solver')}), {detail}; solve time {plan['solve_time_s']:.3f} s "
+            f"(the kept plan's own solves)")
 
 
 def pushers_line(plan: dict) -> str:

@@ -181,6 +181,8 @@ def warn_if_posing_as_bundled(scenario) -> None:
 def run(args) -> int:
     options.apply_method_options(args, METHOD_OPTIONS)
     check_arguments(args)
+    import time
+
     import numpy as np
 
     from drake_prepush import files, planners
@@ -195,13 +197,16 @@ def run(args) -> int:
     problem = planners.problem(scenario, start, goal, options.parse_steps(args.steps), names=names)
     start, goal = problem.start, problem.goal
 
+    began, began_cpu = time.perf_counter(), time.process_time()
     plan, _ = planners.plan(args.method, problem, **METHODS[args.method](args))
+    wall, cpu = time.perf_counter() - began, time.process_time() - began_cpu
 
     from drake_prepush.commands.outcome import plan_lines
     from drake_prepush.plan import write_plan
     print(f"scenario {scenario.name}: start {np.round(start, 5).tolist()} -> goal {np.round(goal, 5).tolist()}")
     for line in plan_lines(plan):
         print(line)
+    print(f"planned in {wall:.2f} s ({cpu:.2f} CPU s), every candidate, leg and program build included")
     if plan["method"] == "minlp" and "exact_solver" in plan:   # (not when nothing was planned)
         def number(key):
             return "n/a" if plan.get(key) is None else f"{plan[key]:.6g}"

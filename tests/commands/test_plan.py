@@ -19,7 +19,8 @@ def test_plan_reaches_writes_files_and_checks(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 0, text
     assert text.splitlines()[1].startswith("reached the goal (d = "), text   # the verdict leads
-    for expected in ("<= epsilon 1e-04", "relaxed solve k", "polish k", "solve time", "pushers (3 segments)"):
+    for expected in ("<= epsilon 1e-04", "relaxed solve k", "polish k", "solve time", "pushers (3 segments)",
+                     "planned in "):
         assert expected in text
     assert "did not reach" not in text
     plan = load_plan(out)
