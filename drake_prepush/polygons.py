@@ -52,9 +52,12 @@ def _drop_collinear(v: np.ndarray, tol: float) -> np.ndarray:
         straight = (np.abs(cross) <= tol * np.maximum(chord, tol)) & (np.einsum("ij,ij->i", before, after) > 0)
         if not straight.any():
             break
-        # Drop every other flagged vertex per pass, so two neighbours are never dropped at once.
+        # Drop every other flagged vertex per pass, so two neighbours are never dropped at once (the
+        # first and the last vertex are neighbours too).
         index = np.flatnonzero(straight)
         drop = index[np.concatenate([[True], np.diff(index) > 1])]
+        if len(drop) > 1 and drop[0] == 0 and drop[-1] == len(v) - 1:
+            drop = drop[:-1]
         v = np.delete(v, drop, axis=0)
     return v
 

@@ -288,6 +288,18 @@ def test_normalisation_reorients_and_drops_collinear_and_duplicate_vertices_with
     np.testing.assert_allclose(tiny.vertices * 1e6, clean.vertices, atol=1e-9)
 
 
+def test_a_tip_split_over_the_first_and_last_vertex_keeps_one_of_them():
+    # A slab at a finely sampled bean's tip: its two tip corners 2e-11 m apart, vertex 0 and the last
+    # one, each on the line through its neighbours. Dropping both (neighbours across the wrap) left
+    # two vertices and refused the piece, so the bean's computed pieces missed 1.5e-8 m^2 of it.
+    tip = np.array([[-0.057188596411, -1.042e-11], [-0.057171659362, -8.913940480740164e-04],
+                    [-0.057171659362, 8.561824064256618e-04], [-0.057188596411, 1.000861616891682e-11]])
+    for turn in range(4):
+        triangle = polygons.simple_polygon(np.roll(tip, turn, axis=0)).vertices
+        assert len(triangle) == 3
+        assert geometry.polygon_area(triangle) == pytest.approx(geometry.polygon_area(tip), rel=1e-6)
+
+
 @pytest.mark.parametrize("vertices, expected", [
     ([[0, 0], [1, 1], [1, 0], [0, 1]], "simple polygon"),                          # bow tie
     ([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2]], "simple polygon"),                  # touches itself
