@@ -46,7 +46,7 @@ from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
 from drake_prepush.nlp.relax import plan_constant, plan_nlp
 from drake_prepush.nlp.rounding import rounded_rollout
 from drake_prepush.nlp.solver import SolveError
-from drake_prepush.plan import make_plan, problem
+from drake_prepush.plan import BUDGET_STATUS, budget_status, make_plan, problem
 from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
@@ -91,6 +91,8 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
                         tried=None if direct is None else checked.steps, **options)
     if direct is not None and _rank(direct[0]) < _rank(routed[0]):
         direct[0]["route_tried"] = routed[0].get("route")   # what the route tried, though it came out worse
+        if _spent(routed[0]):   # the whole call was cut short, not only the route
+            direct[0]["status"] = budget_status(direct[0])
         return direct
     return routed
 
@@ -381,6 +383,15 @@ def leg_scenario(scenario: Scenario, overlap) -> Scenario:
     return scenario.with_changes(problem=dataclasses.replace(scenario.problem, epsilon=slack))
 
 
+def _spent(plan: dict) -> bool:
+    """Did the budget run out while `plan` (a route's) was planned: its status or a leg's record says so."""
+    return str(plan["status"]).startswith(BUDGET_STATUS) or _legs_spent((plan.get("route") or {}).get("legs", []))
+
+
+def _legs_spent(legs: list) -> bool:
+    return any(BUDGET_SPENT in (leg.get("skipped"), leg.get("stopped")) for leg in legs)
+
+
 def _remaining(budget_s: float | None, began: float) -> float | None:
     """Seconds left of a budget started at `began` (clock.now), None without a budget."""
     return None if budget_s is None else max(0.0, budget_s - (now() - began))
@@ -404,7 +415,7 @@ def _join(scenario, start, goal, route, legs, plans, solver, elapsed_s, backtrac
                          solve_time_s=0.0, pushers=[], twists=np.zeros((0, 3)), durations=[],
                          extra={"route": record})
         return plan, {"route": record, "reached": False, "goal_distance": plan["goal_distance"]}
-    spent = any(BUDGET_SPENT in (leg.get("skipped"), leg.get("stopped")) for leg in legs)
+    spent = _legs_spent(legs)
     plan = join_plans(scenario, start, goal, plans, {"route": record, "route_time_s": float(elapsed_s)},
                       label="route: ", spent=spent)
     info = {"route": record, "reached": plan["reached"], "goal_distance": plan["goal_distance"],

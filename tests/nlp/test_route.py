@@ -79,6 +79,26 @@ def test_a_route_cut_short_by_its_budget_states_its_own_distance(monkeypatch, sh
     assert plan["status"] == f"budget exhausted: best found d = {plan['goal_distance']:.3g}"
 
 
+def test_a_direct_plan_kept_over_a_route_cut_short_says_the_budget_ran_out(monkeypatch, square):
+    # The direct plan misses and comes closer than the route, which the budget stopped: the kept plan's
+    # status says the budget ran out (it said its last solve's kSolutionFound).
+    from drake_prepush.nlp import route as route_module
+    direct = {"reached": False, "goal_distance": 0.02, "status": "kSolutionFound", "segments": [1]}
+    routed = {"reached": False, "goal_distance": 0.05, "status": "kSolutionFound",
+              "route": {"legs": [{"stopped": route_module.BUDGET_SPENT}]}}
+    monkeypatch.setattr(route_module, "shares_piece", lambda *args: True)
+    monkeypatch.setattr(route_module, "_constant_direct", lambda *args: None)
+    monkeypatch.setattr(route_module, "plan_nlp", lambda *args, **kwargs: (dict(direct), {}))
+    monkeypatch.setattr(route_module, "_chain_direct", lambda *args: None)
+    monkeypatch.setattr(route_module, "plan_route", lambda *args, **kwargs: (dict(routed), {}))
+    plan, _ = route_module.plan_auto(square, budget_s=5.0)
+    assert plan["goal_distance"] == 0.02 and plan["route_tried"] == routed["route"]
+    assert plan["status"] == "budget exhausted: best found d = 0.02"
+    routed["route"]["legs"] = [{}]   # a route that ended by itself: the status is left as it was
+    plan, _ = route_module.plan_auto(square, budget_s=5.0)
+    assert plan["status"] == "kSolutionFound"
+
+
 def test_given_steps_force_one_plan_of_that_many_segments(monkeypatch, shapes):
     calls = []
 
