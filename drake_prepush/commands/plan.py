@@ -107,7 +107,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--budget", type=float, metavar="SECONDS",
                         help="wall-clock time budget of the planner in s, every method: when it runs out the best "
                         "plan found so far is written and its status says so (default: nlp 60, rrt and minlp 10; "
-                        "minlp's includes the relaxation that seeds it)")
+                        "minlp's includes building its program and the relaxation that seeds it). It is checked "
+                        "between solver runs, so a call can end one run past it")
     parser.add_argument("--pipeline", choices=("search", "paper"),
                         help="nlp: best-first search over pusher sequences proposed by the relaxation, each polish "
                         "warm-started from its parent (search, default), or the paper's relaxed solve, Eq. 10 "

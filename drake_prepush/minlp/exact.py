@@ -45,6 +45,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from drake_prepush import mechanics
+from drake_prepush.clock import now
 from drake_prepush import nlp as formulation
 from drake_prepush.files import quote
 from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
@@ -248,8 +249,9 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
     branch-and-bound with its rounded plan (a feasible point of the exact program), so
     the exact plan is never worse than the relaxation's; its time is included in
     solve_time_s (and reported as relaxation_seed_time_s).
-    budget_s: wall-clock seconds of the whole call, as for every planner: the relaxation seed gets
-    it (`plan_nlp(budget_s=...)`) and branch-and-bound what is left of it (at least 1 % of it);
+    budget_s: seconds of the whole call on the budgets' clock (`clock.now`), as for every planner, the
+    program's build included: the relaxation seed gets what the build left of it (`plan_nlp(budget_s=...)`)
+    and branch-and-bound what is left after the seed (each at least 1 % of it);
     progress: progress lines of the relaxation (`plan_nlp`) and of branch-and-bound.
 
     exact_solver: "bnb" (local node solves with `solver`, default SNOPT) or "scip"
@@ -265,7 +267,11 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
         raise InputError(f"budget {quote(budget_s)}: expected a positive number of seconds")
     checked = problem(scenario, start, goal, steps)
     start, goal, steps = checked.start, checked.goal, checked.steps
-    began = time.perf_counter()
+    call_began, began = now(), time.perf_counter()
+
+    def left() -> float:
+        return max(budget_s - (now() - call_began), 0.01 * budget_s)
+
     program = build_exact(scenario, start, goal, steps, variables, base)
     build_time = time.perf_counter() - began
     warm_plans, seed_time = [], 0.0
@@ -275,13 +281,12 @@ def plan_minlp(scenario: Scenario, start=None, goal=None, *, steps: int | None =
 
         began = time.perf_counter()
         try:
-            warm_plans = [plan_nlp(scenario, start, goal, steps=steps, variables=variables, budget_s=budget_s,
+            warm_plans = [plan_nlp(scenario, start, goal, steps=steps, variables=variables, budget_s=left(),
                                    progress=progress)[0]]
         except PrepushError:
             warm_plans = []   # the relaxation failed: branch-and-bound runs on its own seeds
         seed_time = time.perf_counter() - began
-    remaining = max(budget_s - seed_time, 0.01 * budget_s)
-    outcome = solve_exact(program, exact_solver, solver=solver, budget_s=remaining, node_limit=node_limit,
+    outcome = solve_exact(program, exact_solver, solver=solver, budget_s=left(), node_limit=node_limit,
                           relative_gap=relative_gap, seed=seed, warm_plans=warm_plans, progress=progress)
     outcome.time_s += seed_time
     extra = {**outcome.extra, "build_time_s": build_time, "relaxation_seed_time_s": seed_time}

@@ -265,3 +265,38 @@ def test_a_spent_budget_covers_the_relaxation_seed_and_says_so(square):
     assert plan["status"].startswith("budget exhausted: ")
     if plan["segments"]:
         assert check_plan(plan).ok
+
+
+def test_the_budget_counts_the_build_and_the_seed_on_the_budgets_clock(square, monkeypatch):
+    # The program's build and the relaxation seed come out of the budget, read from clock.now (CPU
+    # seconds inside cpu_budgets): a bean's 2.4 s build was not counted and a 5 s call took 8.7 CPU s.
+    import drake_prepush.nlp as nlp_package
+
+    clock = {"t": 100.0}
+    monkeypatch.setattr(exact, "now", lambda: clock["t"])
+    built = exact.build_exact
+
+    def slow_build(*args, **kwargs):
+        clock["t"] += 3.0
+        return built(*args, **kwargs)
+
+    given = {}
+    planned = nlp_package.plan_nlp
+
+    def seed(*args, budget_s=None, **kwargs):
+        given["seed"] = budget_s
+        result = planned(*args, budget_s=budget_s, **kwargs)
+        clock["t"] += 1.5
+        return result
+
+    solved = exact.solve_exact
+
+    def solve(*args, budget_s=None, **kwargs):
+        given["bnb"] = budget_s
+        return solved(*args, budget_s=budget_s, **kwargs)
+
+    monkeypatch.setattr(exact, "build_exact", slow_build)
+    monkeypatch.setattr(nlp_package, "plan_nlp", seed)
+    monkeypatch.setattr(exact, "solve_exact", solve)
+    exact.plan_minlp(square, budget_s=10.0)
+    assert given == {"seed": pytest.approx(7.0), "bnb": pytest.approx(5.5)}
