@@ -45,8 +45,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from drake_prepush import mechanics
-from drake_prepush.clock import now
 from drake_prepush import nlp as formulation
+from drake_prepush.clock import now
 from drake_prepush.files import quote
 from drake_prepush.minlp.branch_and_bound import BnbOptions, BnbResult, branch_and_bound
 from drake_prepush.minlp.solution import solution_getter

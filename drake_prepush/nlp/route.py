@@ -389,6 +389,7 @@ def _spent(plan: dict) -> bool:
 
 
 def _legs_spent(legs: list) -> bool:
+    """Was a leg of a route skipped or stopped because the budget was spent (BUDGET_SPENT)?"""
     return any(BUDGET_SPENT in (leg.get("skipped"), leg.get("stopped")) for leg in legs)
 
 
