@@ -7,6 +7,7 @@ Examples:
   python scripts/bench_shapes.py --seeds 5 6 7 --pairs 5
   python scripts/bench_shapes.py --witness 60           # a missed pair: does RRT-MC or N = 30 reach it?
   python scripts/bench_shapes.py --families bar circle  # only these families
+  python scripts/bench_shapes.py --methods nlp rrt minlp --budget 10   # the planners side by side, same pairs
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import argparse
 import sys
 import time
 
-from drake_prepush.experiments.shapes import FAMILIES, run_shapes, summary
+from drake_prepush.experiments.shapes import FAMILIES, METHODS, run_shapes, summary
 
 
 def main() -> None:
@@ -27,10 +28,12 @@ def main() -> None:
                         help="plan each missed pair again with RRT-MC and at N = 30, SECONDS of CPU each (default 0: no)")
     parser.add_argument("--families", nargs="*", default=list(FAMILIES), choices=FAMILIES, metavar="FAMILY",
                         help=f"shape families (default: all of {' '.join(FAMILIES)})")
+    parser.add_argument("--methods", nargs="*", default=["nlp"], choices=METHODS, metavar="METHOD",
+                        help=f"planners, each on every pair with the same budget (default nlp; any of {' '.join(METHODS)})")
     args = parser.parse_args()
     began = time.perf_counter()
     rows = run_shapes(args.seeds, args.pairs, args.budget, progress=lambda line: print(line, file=sys.stderr, flush=True),
-                      witness_s=args.witness, families=args.families)
+                      witness_s=args.witness, families=args.families, methods=args.methods)
     for line in summary(rows):
         print(line)
     witness = f", witness {args.witness:g} s" if args.witness else ""

@@ -13,9 +13,9 @@ notches (30-75 degrees open). Each gets the U's grasp, pushers, weights and prob
 (`common.holding_starts`) with `planners.plan("nlp", ...)` (the default: route when the goal lies
 pieces away) within `budget_s` CPU seconds each, then re-verifies every plan independently
 (`plan.check_plan`, from the plan's own copy of the scenario, as `prepush check` does) and records its
-CPU seconds. A missed pair can be handed to `witness` (RRT-MC and a long horizon): a miss that another
-planner reaches is the default planner's failure, one that none reaches may be unreachable. The protocol
-of scripts/bench_shapes.py.
+CPU seconds; with `methods`, RRT-MC and the MINLP plan the same pairs with the same budget. A missed pair
+can be handed to `witness` (RRT-MC and a long horizon): a miss that another planner reaches is the default
+planner's failure, one that none reaches may be unreachable. The protocol of scripts/bench_shapes.py.
 """
 
 from __future__ import annotations
@@ -187,17 +187,23 @@ def witness(scenario, start, goal, budget_s: float) -> dict:
     return {"reached": bool(best["reached"]), "d": float(best["goal_distance"]), "by": by}
 
 
+METHODS = ("nlp", "rrt", "minlp")   # planners.PLANNERS, each with its defaults and the same budget
+
+
 def run_shapes(seeds, pairs: int, budget_s: float, progress=print, witness_s: float = 0.0,
-               families=FAMILIES) -> list[dict]:
-    """One row per (shape, pair) of the `families` asked for: reached, the independent check's verdict,
-    CPU s, segments, legs; with `witness_s` > 0, a missed pair's `witness` (RRT-MC and a long horizon,
-    witness_s seconds each). Every budget counts CPU seconds (`clock.cpu_budgets`): on a loaded machine a
-    plan gets as much work done."""
+               families=FAMILIES, methods=("nlp",)) -> list[dict]:
+    """One row per (shape, pair, method) of the `families` and `methods` asked for: reached, the independent
+    check's verdict, CPU s, segments, legs; with `witness_s` > 0, a pair the default planner ("nlp")
+    missed gets its `witness` (RRT-MC and a long horizon, witness_s seconds each). Every budget counts CPU
+    seconds (`clock.cpu_budgets`): on a loaded machine a plan gets as much work done."""
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise InputError(f"methods = {quote(list(methods))}: expected names among {', '.join(METHODS)}")
     with cpu_budgets():
-        return _run_shapes(seeds, pairs, budget_s, progress, witness_s, families)
+        return _run_shapes(seeds, pairs, budget_s, progress, witness_s, families, tuple(methods))
 
 
-def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, families) -> list[dict]:
+def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, families, methods) -> list[dict]:
     rows = []
     for seed in seeds:
         for name, vertices in random_shapes(seed, families).items():
@@ -209,45 +215,62 @@ def _run_shapes(seeds, pairs: int, budget_s: float, progress, witness_s: float, 
                 continue
             poses = holding_starts(scenario, task_seed(seed, "shape pairs", name), 2 * pairs)
             for k in range(pairs):
-                began = time.process_time()
-                plan, _ = planners.plan("nlp", planners.problem(scenario, poses[2 * k], poses[2 * k + 1]),
-                                        budget_s=budget_s)
-                cpu = time.process_time() - began
-                verdict = check_plan(plan)
-                rows.append({"shape": name, "pair": k, "reached": bool(plan["reached"]), "check_ok": verdict.ok,
-                             "cpu_s": cpu, "segments": plan["num_steps"],
-                             "legs": len(plan.get("route", {}).get("legs", [])), "d": plan["goal_distance"],
-                             "unreachable": "unreachable" in plan})
-                verdict_word = "reached" if plan["reached"] else "UNREACHABLE" if "unreachable" in plan else "MISSED"
-                progress(f"{name} pair {k + 1}/{pairs}: {verdict_word} "
-                         f"d = {plan['goal_distance']:.1e}, check {'passes' if verdict.ok else 'FAILS'}, "
-                         f"{plan['num_steps']} segments, CPU {cpu:.2f} s")
-                if not plan["reached"] and "unreachable" not in plan and witness_s > 0:
-                    rows[-1]["witness"] = found = witness(scenario, poses[2 * k], poses[2 * k + 1], witness_s)
-                    progress(f"  witness: {'reached by ' + found['by'] if found['reached'] else 'none reached'}"
-                             f" (closest d = {found['d']:.1e}, {found['by']})")
+                for method in methods:
+                    plan = _planned(rows, scenario, name, k, pairs, poses[2 * k], poses[2 * k + 1], method,
+                                    budget_s, progress, len(methods) > 1)
+                    if method == "nlp" and witness_s > 0 and not plan["reached"] and "unreachable" not in plan:
+                        rows[-1]["witness"] = found = witness(scenario, poses[2 * k], poses[2 * k + 1], witness_s)
+                        progress(f"  witness: {'reached by ' + found['by'] if found['reached'] else 'none reached'}"
+                                 f" (closest d = {found['d']:.1e}, {found['by']})")
     return rows
 
 
+def _planned(rows, scenario, name, k, pairs, start, goal, method, budget_s, progress, say_method) -> dict:
+    """Plans one pair with `method`, checks the plan independently and appends its row; returns the plan."""
+    began = time.process_time()
+    plan, _ = planners.plan(method, planners.problem(scenario, start, goal), budget_s=budget_s)
+    cpu = time.process_time() - began
+    verdict = check_plan(plan)
+    rows.append({"shape": name, "pair": k, "method": method, "reached": bool(plan["reached"]),
+                 "check_ok": verdict.ok, "cpu_s": cpu, "segments": plan["num_steps"],
+                 "legs": len(plan.get("route", {}).get("legs", [])), "d": plan["goal_distance"],
+                 "unreachable": "unreachable" in plan})
+    verdict_word = "reached" if plan["reached"] else "UNREACHABLE" if "unreachable" in plan else "MISSED"
+    progress(f"{name} pair {k + 1}/{pairs}{' ' + method if say_method else ''}: {verdict_word} "
+             f"d = {plan['goal_distance']:.1e}, check {'passes' if verdict.ok else 'FAILS'}, "
+             f"{plan['num_steps']} segments, CPU {cpu:.2f} s")
+    return plan
+
+
 def summary(rows: list[dict]) -> list[str]:
-    """Per family: pairs reached (and of the others, how many are proved unreachable: `plan.problem.unreachable`),
-    checks passed, median and worst CPU."""
+    """Per family (and per method, `family/method`, when rows of several methods are given): pairs reached
+    (and of the others, how many are proved unreachable: `plan.problem.unreachable`), checks passed, median
+    and worst CPU."""
     witnessed = any("witness" in r for r in rows)
-    lines = [f"{'family':8} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
+    methods = [m for m in METHODS if any(r.get("method", "nlp") == m for r in rows if r["pair"] >= 0)]
+    width = 14 if len(methods) > 1 else 8
+    lines = [f"{'family':{width}} {'loaded':>6} {'reached':>8} {'check ok':>8} {'median CPU s':>12} {'worst CPU s':>11}"
              + (f" {'missed, another planner reached':>32}" if witnessed else "")]
     for family in (f for f in FAMILIES if any(r["shape"].startswith(f + "-") for r in rows)):
         mine = [r for r in rows if r["shape"].startswith(family + "-")]
-        planned = [r for r in mine if r["pair"] >= 0]
         shapes = {r["shape"] for r in mine}
-        loaded = len({r["shape"] for r in planned})
-        if not planned:
-            lines.append(f"{family:8} {loaded:>3}/{len(shapes):<2}")
+        loaded = len({r["shape"] for r in mine if r["pair"] >= 0})
+        if not loaded:
+            lines.append(f"{family:{width}} {loaded:>3}/{len(shapes):<2}")
             continue
-        cpu = np.array([r["cpu_s"] for r in planned])
-        missed = [r for r in planned if not r["reached"]]
-        others = f" {sum(r['witness']['reached'] for r in missed if 'witness' in r):>28}/{len(missed):<3}" if witnessed else ""
-        proved = sum(bool(r.get("unreachable")) for r in planned)
-        lines.append(f"{family:8} {loaded:>3}/{len(shapes):<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
-                     f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}"
-                     + others + (f"  ({proved} of the misses unreachable)" if proved else ""))
+        for method in methods:
+            planned = [r for r in mine if r["pair"] >= 0 and r.get("method", "nlp") == method]
+            label = f"{family}/{method}" if len(methods) > 1 else family
+            lines.append(_summary_line(label, width, loaded, len(shapes), planned, witnessed))
     return lines
+
+
+def _summary_line(label: str, width: int, loaded: int, shapes: int, planned: list, witnessed: bool) -> str:
+    """One row of `summary`: `planned` are one family's rows of one method."""
+    cpu = np.array([r["cpu_s"] for r in planned])
+    missed = [r for r in planned if not r["reached"]]
+    others = f" {sum(r['witness']['reached'] for r in missed if 'witness' in r):>28}/{len(missed):<3}" if witnessed else ""
+    proved = sum(bool(r.get("unreachable")) for r in planned)
+    return (f"{label:{width}} {loaded:>3}/{shapes:<2} {sum(r['reached'] for r in planned):>4}/{len(planned):<3} "
+            f"{sum(r['check_ok'] for r in planned):>4}/{len(planned):<3} {np.median(cpu):>12.2f} {cpu.max():>11.2f}"
+            + others + (f"  ({proved} of the misses unreachable)" if proved else ""))

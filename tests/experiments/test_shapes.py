@@ -76,3 +76,29 @@ def test_a_shape_whose_neck_splits_its_pad_region_gets_a_problem_in_one_part():
     scenario = shape_scenario("dumbbell", dumbbell)
     assert len(scenario.pad_region.parts) == 2
     assert scenario.pad_region.contains(np.atleast_2d(scenario.problem.start[:2]))[0]
+
+
+def test_every_method_plans_the_same_pairs_and_the_summary_has_a_row_each(monkeypatch):
+    import pytest
+
+    from drake_prepush import planners
+    from drake_prepush.errors import InputError
+    from drake_prepush.experiments import shapes
+
+    calls = []
+
+    def plan(method, problem, budget_s):
+        calls.append((method, tuple(problem.start), tuple(problem.goal), budget_s))
+        return {"reached": method == "nlp", "goal_distance": 1e-6, "num_steps": 3, "segments": []}, {}
+
+    monkeypatch.setattr(planners, "plan", plan)
+    monkeypatch.setattr(shapes, "check_plan", lambda plan: type("Verdict", (), {"ok": True})())
+    rows = shapes.run_shapes([0], 2, 4.0, progress=lambda line: None, families=["triangle"],
+                             methods=["nlp", "rrt"])
+    assert [c[0] for c in calls] == ["nlp", "rrt", "nlp", "rrt"] and {c[3] for c in calls} == {4.0}
+    assert calls[0][1:3] == calls[1][1:3] and calls[2][1:3] == calls[3][1:3] != calls[0][1:3]
+    lines = summary(rows)
+    assert [line.split()[0] for line in lines[1:]] == ["triangle/nlp", "triangle/rrt"]
+    assert [line.split()[2] for line in lines[1:]] == ["2/2", "0/2"]
+    with pytest.raises(InputError, match="methods = \\['rrtmc'\\]: expected names among nlp, rrt, minlp"):
+        shapes.run_shapes([0], 1, 1.0, methods=["rrtmc"])
