@@ -261,12 +261,13 @@ def summary(rows: list[dict]) -> list[str]:
         for method in methods:
             planned = [r for r in mine if r["pair"] >= 0 and r.get("method", "nlp") == method]
             label = f"{family}/{method}" if len(methods) > 1 else family
-            lines.append(_summary_line(label, width, loaded, len(shapes), planned, witnessed))
+            lines.append(_summary_line(label, width, loaded, len(shapes), planned, witnessed and method == "nlp"))
     return lines
 
 
 def _summary_line(label: str, width: int, loaded: int, shapes: int, planned: list, witnessed: bool) -> str:
-    """One row of `summary`: `planned` are one family's rows of one method."""
+    """One row of `summary`: `planned` are one family's rows of one method (`witnessed`: the default
+    planner's, whose misses have witnesses)."""
     cpu = np.array([r["cpu_s"] for r in planned])
     missed = [r for r in planned if not r["reached"]]
     others = f" {sum(r['witness']['reached'] for r in missed if 'witness' in r):>28}/{len(missed):<3}" if witnessed else ""

@@ -100,5 +100,9 @@ def test_every_method_plans_the_same_pairs_and_the_summary_has_a_row_each(monkey
     lines = summary(rows)
     assert [line.split()[0] for line in lines[1:]] == ["triangle/nlp", "triangle/rrt"]
     assert [line.split()[2] for line in lines[1:]] == ["2/2", "0/2"]
+    rows[0]["reached"] = False
+    rows[0]["witness"] = {"reached": True, "d": 1e-6, "by": "rrt"}
+    nlp, rrt = summary(rows)[1:]
+    assert nlp.split()[-1] == "1/1" and len(rrt.split()) == len(nlp.split()) - 1   # the default planner's misses only
     with pytest.raises(InputError, match="methods = \\['rrtmc'\\]: expected names among nlp, rrt, minlp"):
         shapes.run_shapes([0], 1, 1.0, methods=["rrtmc"])
