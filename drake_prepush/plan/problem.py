@@ -59,7 +59,7 @@ def in_holding_strip(scenario: Scenario, shape, shrink: float = 1.0):
 
 def holding_parts(scenario: Scenario) -> list:
     """The connected parts (shapely polygons) of the pad region where the grasp holds (`in_holding_strip`)."""
-    region = in_holding_strip(scenario, shapely.MultiPolygon([shapely.Polygon(p) for p in scenario.pad_region.parts]))
+    region = in_holding_strip(scenario, scenario.pad_region.shape)   # a MultiPolygon of a split region's parts
     return [part for part in getattr(region, "geoms", [region]) if part.geom_type == "Polygon" and part.area > 0]
 
 
@@ -73,7 +73,7 @@ def unreachable(checked: Problem) -> str | None:
     across the parts of a region that a neck of the object splits (`geometry.Region.others`)."""
     region = checked.scenario.pad_region
     if region.others:
-        shapes = [shapely.Polygon(part) for part in region.parts]
+        shapes = list(region.shape.geoms)   # the parts, in Region.parts' order
         if _part_of(shapes, checked.start) != _part_of(shapes, checked.goal):
             return (f"the start and the goal lie in different parts of the pad region ({len(shapes)} parts: a "
                     f"neck of the object is narrower than the pad's diameter, {2 * region.margin_m:g} m), and "
