@@ -92,14 +92,46 @@ def holding_starts(scenario, rng, count: int, *, theta_limit_rad: float | None =
     rng = np.random.default_rng(rng)
     limit = scenario.problem.theta_limit_rad if theta_limit_rad is None else theta_limit_rad
     batch = 4 * count if batch is None else batch
+    nowhere = _holds_nowhere(scenario)
     chosen: list = []
-    while len(chosen) < count:
+    drawn = 0
+    while len(chosen) < count and drawn < HOLDING_DRAWS * batch and not (nowhere and drawn):
+        drawn += batch
         for pose in geometry.sample_poses(scenario.pad_region, rng, batch, limit):
             if mechanics.grasp_margin(scenario, pose[:2]) > 0:
                 chosen.append(pose)
                 if len(chosen) == count:
                     break
+    if len(chosen) < count:
+        width = mechanics.grasp_holding_half_width(scenario)
+        raise InputError(
+            f"scenario {file_io.quote(scenario.name)}: the grasp holds the object against gravity at {len(chosen)} "
+            f"of {drawn} pad positions drawn over its pad region, not the {count} starts asked for: "
+            f"its friction budget of {scenario.grasp.friction_budget_N:g} N carries the "
+            f"{scenario.object.mass_kg:g} kg object only with the pad within {width:.3g} m of the centre of "
+            f"mass across (x); expected a larger grasp.friction_budget_N or a lighter object")
     return np.array(chosen)
+
+
+HOLDING_DRAWS = 200   # batches that holding_starts draws before it gives up
+
+
+def _holds_nowhere(scenario) -> bool:
+    """True when no pad position in the region holds the object against gravity: the region misses the
+    strip |x - c_x| < the holding half width (mechanics.grasp_holding_half_width)."""
+    import shapely
+
+    from drake_prepush import mechanics
+
+    width = mechanics.grasp_holding_half_width(scenario)
+    if not width > 0:
+        return True
+    if not np.isfinite(width):
+        return False
+    region = scenario.pad_region.shape
+    _, bottom, _, top = region.bounds
+    c_x = float(scenario.object.center_of_mass[0])
+    return region.intersection(shapely.box(c_x - width, bottom - 1, c_x + width, top + 1)).area < 1e-12
 
 
 def object_starts(name: str, seed: int, objects, count: int):

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from drake_prepush import mechanics
+from drake_prepush.errors import PrepushError
 from drake_prepush.experiments import common
 from drake_prepush.plan import switch_count
 
@@ -64,6 +65,27 @@ def test_holding_starts_are_seeded_and_hold_the_grasp(t_shape):
     assert not np.array_equal(first, common.holding_starts(t_shape, 4, 6))
     assert all(mechanics.grasp_margin(t_shape, pose[:2]) > 0 for pose in first)
     assert t_shape.pad_region.contains(first[:, :2]).all()
+
+
+def _square_with(friction_budget_N):
+    from drake_prepush.scenario import load_scenario, scenario_from_dict
+    data = load_scenario("square").to_dict()
+    data["grasp"]["friction_budget_N"] = friction_budget_N
+    return scenario_from_dict(data, "square-weak-grasp")
+
+
+def test_holding_starts_say_at_once_when_the_grasp_holds_nowhere():
+    # 4 N of friction cannot carry the square's 4.9 N weight anywhere: one batch drawn, not forever.
+    with pytest.raises(PrepushError, match=r"at 0 of 24 pad positions.*friction budget of 4 N.*friction_budget_N"):
+        common.holding_starts(_square_with(4.0), 0, 6)
+
+
+def test_holding_starts_give_up_after_their_draws_where_the_grasp_holds_a_sliver(monkeypatch):
+    scenario = _square_with(0.5 * 9.81 * 1.0001)   # holds within 0.09 mm of the centre of mass across
+    assert 0 < mechanics.grasp_holding_half_width(scenario) < 1e-4
+    monkeypatch.setattr(common, "HOLDING_DRAWS", 2)
+    with pytest.raises(PrepushError, match=r"the grasp holds the object against gravity at \d of 400 pad positions"):
+        common.holding_starts(scenario, 0, 50)
 
 
 def test_task_seeds_are_stable_and_distinct():
