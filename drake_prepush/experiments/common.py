@@ -104,12 +104,16 @@ def holding_starts(scenario, rng, count: int, *, theta_limit_rad: float | None =
                     break
     if len(chosen) < count:
         width = mechanics.grasp_holding_half_width(scenario)
+        weight = scenario.object.mass_kg * scenario.gravity_mps2
+        budget = scenario.grasp.friction_budget_N
+        where = (f"its friction budget of {budget:g} N is below the object's weight of {weight:.3g} N, so it holds "
+                 f"it nowhere" if not width > 0 else
+                 f"its friction budget of {budget:g} N carries the object's weight of {weight:.3g} N only with the "
+                 f"pad within {width:.3g} m of the centre of mass across (x)")
         raise InputError(
             f"scenario {file_io.quote(scenario.name)}: the grasp holds the object against gravity at {len(chosen)} "
-            f"of {drawn} pad positions drawn over its pad region, not the {count} starts asked for: "
-            f"its friction budget of {scenario.grasp.friction_budget_N:g} N carries the "
-            f"{scenario.object.mass_kg:g} kg object only with the pad within {width:.3g} m of the centre of "
-            f"mass across (x); expected a larger grasp.friction_budget_N or a lighter object")
+            f"of {drawn} pad positions drawn over its pad region, not the {count} starts asked for: {where}; "
+            f"expected a larger grasp.friction_budget_N or a lighter object.mass_kg")
     return np.array(chosen)
 
 

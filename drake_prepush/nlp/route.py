@@ -72,6 +72,16 @@ def plan_auto(scenario: Scenario, start=None, goal=None, *, steps: int | None = 
     if steps is not None:
         return plan_nlp(scenario, checked.start, checked.goal, steps=steps, **_budget(budget_s), **options)
     began = now()
+    result = _plan_auto(scenario, checked, budget_s, began, options)
+    plan = result[0]
+    if budget_s is not None and not plan["reached"] and _remaining(budget_s, began) <= 0 \
+            and not str(plan["status"]).startswith(BUDGET_STATUS):
+        plan["status"] = budget_status(plan)   # whichever try it is, the budget ran out before a better one
+    return result
+
+
+def _plan_auto(scenario: Scenario, checked, budget_s: float | None, began: float, options: dict):
+    """plan_auto's search: direct (and chained) when the start and goal share a piece, else or then by route."""
     direct = None
     if shares_piece(scenario, checked.start, checked.goal):
         quick = _constant_direct(scenario, checked, options)

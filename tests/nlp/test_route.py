@@ -368,3 +368,19 @@ def test_a_last_leg_goes_on_from_its_nearest_single_pusher_miss(t_shape):
     assert chained["reached"] and chained["stopped"] == "a link reaches the goal" and len(chained["chain"]) == 1
     assert chained["segments"] == last["segments"] == 6     # the single-pusher plan's 3, then the link's 3
     assert min(t["goal_distance"] for t in constants) > t_shape.problem.epsilon
+
+
+def test_a_miss_whose_search_used_the_whole_budget_says_so(monkeypatch, square):
+    # The last try of the last leg ran until the budget was gone, so no leg record says "stopped": the
+    # kept plan's status still says that the budget ran out, not its solver's kInfeasibleConstraints
+    # (found on a held-out convex shape whose every pusher touches a corner).
+    from drake_prepush.nlp import route as route_module
+    routed = {"reached": False, "goal_distance": 0.05, "status": "kInfeasibleConstraints",
+              "route": {"legs": [{"tries": [{"segments": 30}]}]}}
+    monkeypatch.setattr(route_module, "shares_piece", lambda *args: False)
+    monkeypatch.setattr(route_module, "plan_route", lambda *args, **kwargs: (dict(routed), {}))
+    monkeypatch.setattr(route_module, "_remaining", lambda budget_s, began: 0.0)
+    plan, _ = route_module.plan_auto(square, budget_s=5.0)
+    assert plan["status"] == "budget exhausted: best found d = 0.05"
+    plan, _ = route_module.plan_auto(square)   # no budget: the status is the search's own
+    assert plan["status"] == "kInfeasibleConstraints"
