@@ -5,7 +5,9 @@ unless --force, which simulates it and reports the failures on stderr, in the lo
 The station (Panda, object, one fixture slab per pusher) is built from the plan's scenario, or from
 --scenario; a plan made for another scenario is refused. Per segment the command prints the planned
 and achieved in-grasp state (pad centre x, z in m in the object frame, relative angle theta in rad),
-then the final goal distance d = 0.9 ||dxz|| + 0.1 |dtheta| and success at eps = 5e-4 and 6e-3.
+then the final goal distance d = 0.9 ||dxz|| + 0.1 |dtheta| and success at eps = 5e-4 and 6e-3. A push
+during which the object turned in the world by more than 0.05 rad (it should stay still on the face; on a
+pusher that touches it at a single point it can pivot) says so, and a note names those pushers.
 "Final" is the end of the plan: after the last push, the arm relaxed, the object still on the last
 face. The state after the retract is printed too (it includes the grasp's creep under gravity,
 an artefact of the simulator's regularised friction).
@@ -236,17 +238,35 @@ def run(args) -> int:
 def _report(result, failure) -> int:
     """Prints the per-segment report and the outcome (stdout) and a summary line (stderr); the exit code."""
     from drake_prepush.systems.execute import SUCCESS_THRESHOLDS
+    from drake_prepush.systems.report import TURN_NOTICE_RAD
 
+    def turned(turn_rad: float) -> bool:
+        return turn_rad > TURN_NOTICE_RAD
+
+    turns = {}   # pusher name -> the largest turn of the object worth a word during a push on it
     for report in result.segments:
+        turn = report.object_turn_rad
+        if turned(turn):
+            turns[report.pusher] = max(turns.get(report.pusher, 0.0), turn)
         print(f"segment {report.index} ({report.pusher}): planned {_fmt(report.planned_end)} "
               f"achieved {_fmt(report.achieved_end)}  d = {report.deviation:.2e}"
               f"{f'  ({report.corrections_used} corrections)' if report.corrections_used else ''}"
-              f"{'  (no motion planned: skipped)' if report.skipped else ''}")
+              f"{'  (no motion planned: skipped)' if report.skipped else ''}"
+              f"{f'  (the object turned {turn:.2f} rad in the world)' if turned(turn) else ''}")
     if result.finish:
         finish = result.finish
+        finish_turn = finish.get("object_turn_rad", 0.0)
         print(f"finish on {finish['pusher']} (the last pusher's cone could not close the error): "
               f"d = {finish['distance_before']:.2e} -> {finish['distance_after']:.2e} "
-              f"({finish['corrections_used']} corrections)")
+              f"({finish['corrections_used']} corrections)"
+              f"{f'  (the object turned {finish_turn:.2f} rad in the world)' if turned(finish_turn) else ''}")
+        if turned(finish_turn):
+            turns[finish["pusher"]] = max(turns.get(finish["pusher"], 0.0), finish_turn)
+    if turns:
+        print(f"note: on {', '.join(sorted(turns))} the object turned about its contact (up to "
+              f"{max(turns.values()):.2f} rad in the world) instead of holding still while the pad slid in "
+              f"the grasp: a pusher that touches the object at a single point holds no angle, and such pushes "
+              f"are fragile to execute (README, Known limits)")
     _report_replans(result)
     timing = (f"sim time {result.sim_time_s:.1f} s, wall {result.wall_time_s:.1f} s, "
               f"real-time factor {result.realtime_factor:.2f}"

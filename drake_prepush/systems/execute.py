@@ -57,7 +57,8 @@ from drake_prepush.errors import PrepushError
 from drake_prepush.plan import ExecutablePlan
 from drake_prepush.scenario import Scenario
 from drake_prepush.systems.replan import Replanning
-from drake_prepush.systems.report import LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport
+from drake_prepush.systems.report import (
+    LOG_COLUMNS, SUCCESS_THRESHOLDS, ExecutionResult, SegmentReport, object_turn)
 from drake_prepush.systems.station import (
     SimulationError, Station, check_held, in_plane_angle, pad_rotation, solve_arm_configuration)
 
@@ -323,6 +324,7 @@ class Executor:
         pusher = self.model.pushers[segment.pusher]
         label = f"push {index} ({pusher.name})"
         self._begin(label)
+        first_row = len(self.log) - 1   # the last row before the push: the angle its turn is measured from
         X_WO = self.object_pose()
         y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
         measured = self.in_grasp()
@@ -356,7 +358,7 @@ class Executor:
             planned_end=segment.end_state.tolist(), achieved_start=measured.tolist(),
             achieved_end=achieved_end.tolist(), corrections_used=used,
             deviation=self.weights.goal_distance(achieved_end, segment.end_state), stopped=stopped,
-            target=np.asarray(target_state, float).tolist())
+            target=np.asarray(target_state, float).tolist(), object_turn_rad=object_turn(self.log, first_row))
 
     def _skipped(self, index: int, segment) -> SegmentReport:
         """The report of a still segment, not executed: the measured state, unchanged."""
@@ -395,6 +397,7 @@ class Executor:
         X_WO = self.object_pose()
         y_offset = (X_WO.inverse() @ self.pad_pose()).translation()[1]
         arrived = self.in_grasp()
+        first_row = len(self.log) - 1
         # These corrections start from a fresh approach, with no PD deflection built up by a push.
         used, trace = self._correct(choice.pusher, np.asarray(goal, float), X_WO, y_offset,
                                     f"finish ({pushers[choice.pusher].name})", adapt=True)
@@ -403,7 +406,8 @@ class Executor:
                          "predicted": choice.predicted,
                          "distance_on_arrival": float(self.weights.goal_distance(arrived, goal)),
                          "corrections_used": used, "distances": trace,
-                         "distance_after": float(self.weights.goal_distance(self.in_grasp(), goal))}
+                         "distance_after": float(self.weights.goal_distance(self.in_grasp(), goal)),
+                         "object_turn_rad": object_turn(self.log, first_row)}
         return choice.pusher
 
     def _leave_face(self, goal, pusher_index: int, last: bool, result: ExecutionResult) -> int:

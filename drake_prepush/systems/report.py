@@ -6,7 +6,10 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 SUCCESS_THRESHOLDS = (5e-4, 6e-3)      # strict and standard eps of [P] Sec. VI-B
+TURN_NOTICE_RAD = 0.05                 # an object turn in the world during a push worth a word (prepush simulate)
 
 
 @dataclass
@@ -22,6 +25,8 @@ class SegmentReport:
     skipped: bool = False               # a still segment, not executed (module docstring)
     stopped: bool = False               # replan mode: stopped when the pose left the tube (systems.replan)
     target: list = field(default_factory=list)   # the state the push aimed at
+    object_turn_rad: float = 0.0        # the most the object turned in the world during the push and its
+                                        # corrections (it should stay still; a point contact lets it pivot)
 
 
 @dataclass
@@ -58,6 +63,16 @@ class ExecutionResult:
         """The state the run is judged by, its goal distance and the success at each threshold."""
         self.final_state, self.goal_distance = list(state), distance
         self.success = {f"{eps:.0e}": bool(distance <= eps) for eps in SUCCESS_THRESHOLDS}
+
+
+def object_turn(log: list, first_row: int) -> float:
+    """rad: the largest turn of the object in the world (LOG_COLUMNS' object_angle_rad, wrapped) in the log
+    rows from `first_row` on, against that row's angle."""
+    column = LOG_COLUMNS.index("object_angle_rad")
+    angles = np.array([row[column] for row in log[first_row:]], dtype=float)
+    if angles.size == 0:
+        return 0.0
+    return float(np.max(np.abs(np.angle(np.exp(1j * (angles - angles[0]))))))
 
 
 LOG_COLUMNS = ("t_s", "phase", "x_m", "z_m", "theta_rad", "object_x_m", "object_y_m", "object_z_m",

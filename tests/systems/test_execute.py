@@ -13,6 +13,7 @@ from drake_prepush.cli import main
 from drake_prepush.plan import executable_plan, make_plan
 from drake_prepush.scenario import load_scenario, scenario_from_dict
 from drake_prepush.systems.execute import Corrections, ExecutionConfig, ExecutionConfigError, Executor
+from drake_prepush.systems.report import TURN_NOTICE_RAD, ExecutionResult, SegmentReport, object_turn
 from drake_prepush.systems.station import SimulationError, build_station
 
 
@@ -49,6 +50,8 @@ def test_push_on_the_floor_reaches_the_planned_state(floor_then_still):
     assert result.failure is None
     assert result.segments[0].deviation < 2e-4
     assert result.goal_distance < 5e-4 and result.success["5e-04"]
+    # The floor touches the square along its edge, which holds the object's angle in the world.
+    assert result.segments[0].object_turn_rad < TURN_NOTICE_RAD / 5
     # The log holds the whole run at the logging period.
     assert result.log[-1][0] == pytest.approx(result.sim_time_s)
     assert len(result.log) > result.sim_time_s / 0.02 * 0.9
@@ -160,3 +163,32 @@ def test_an_error_the_last_cone_cannot_close_is_finished_on_another_pusher(squar
 def test_bad_correction_cone_names_the_field():
     with pytest.raises(ExecutionConfigError, match="corrections.cone = 'polyhedral': expected 'exact' or 'either'"):
         ExecutionConfig(corrections=Corrections(cone="polyhedral"))
+
+
+def test_the_object_turn_is_the_largest_wrapped_angle_from_the_first_row():
+    column = 8   # object_angle_rad
+    rows = [[0.0] * 13 for _ in range(4)]
+    for row, angle in zip(rows, (3.1, -3.1, 2.9, 3.1)):   # across +-pi: turns of 0.083, 0.2 and 0 rad
+        row[column] = angle
+    assert object_turn(rows, 0) == pytest.approx(0.2)
+    assert object_turn(rows, 3) == 0.0 and object_turn(rows, 4) == 0.0
+
+
+def test_simulate_reports_a_push_that_turned_the_object(capsys):
+    from drake_prepush.commands.simulate import _report
+    segment = dict(planned_start=[0.0, 0.0, 0.0], planned_end=[0.01, 0.0, 0.1], achieved_start=[0.0, 0.0, 0.0],
+                   achieved_end=[0.0, 0.0, 0.3], corrections_used=4, deviation=0.02)
+    result = ExecutionResult(
+        scenario="triangle", mode="closed", start=[0.0, 0.0, 0.0], goal=[0.01, 0.0, 0.1], achieved_initial=[],
+        final_state=[0.0, 0.0, 0.3], goal_distance=0.02, success={}, sim_time_s=1.0, wall_time_s=1.0,
+        realtime_factor=1.0, released_state=[0.0, 0.0, 0.3],
+        segments=[SegmentReport(index=0, pusher="floor", object_turn_rad=0.01, **segment),
+                  SegmentReport(index=1, pusher="ceiling", object_turn_rad=1.17, **segment)])
+    result.finish = {"pusher": "left_wall", "distance_before": 0.02, "distance_after": 0.03, "corrections_used": 4,
+                     "object_turn_rad": 2.23}
+    assert _report(result, None) == 1
+    out = capsys.readouterr().out
+    assert "segment 1 (ceiling)" in out and "(the object turned 1.17 rad in the world)" in out
+    assert "(the object turned 0.01" not in out
+    assert "(4 corrections)  (the object turned 2.23 rad in the world)" in out
+    assert "note: on ceiling, left_wall the object turned about its contact (up to 2.23 rad" in out
