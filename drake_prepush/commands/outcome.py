@@ -44,7 +44,11 @@ def solver_line(plan: dict) -> str:
         return clip(plan.get(key, default), NAME_CHARS)
 
     if plan.get("polish_status"):
-        detail = f"relaxed solve {text('status')}, polish {text('polish_status')}, executed: {text('kept')}"
+        # A plan cut short by its budget says so in its status; the relaxed solve's own is then kept apart.
+        spent = str(plan.get("status", "")).startswith(BUDGET_STATUS) and plan.get("relaxed_status")
+        detail = (f"{text('status')}; " if spent else "") + (
+            f"relaxed solve {text('relaxed_status' if spent else 'status')}, polish {text('polish_status')}, "
+            f"executed: {text('kept')}")
     else:
         detail = f"status {text('status')}"
     return (f"solver: method {text('method')} ({text('solver')}), {detail}; solve time {plan['solve_time_s']:.3f} s "

@@ -53,3 +53,12 @@ def test_a_chained_plan_says_what_it_went_on_from_and_why_the_chain_stopped():
                          "pieces": [0], "waypoints": []})
     assert miss_line(plan).startswith("not reached: legs were planned with 6, 9 segments, a miss went on by plans "
                                       "from its end")
+
+
+def test_the_solver_line_keeps_the_relaxed_solve_apart_from_a_spent_budget():
+    from drake_prepush.commands.outcome import solver_line
+    solved = missed(relaxed_status="kSolutionFound", polish_status="kInfeasibleConstraints", kept="rounded")
+    assert "relaxed solve kSolutionFound, polish kInfeasibleConstraints" in solver_line(solved)
+    spent = {**solved, "status": "budget exhausted: best found d = 0.0496", "relaxed_status": "kIterationLimit"}
+    line = solver_line(spent)
+    assert "(snopt), budget exhausted: best found d = 0.0496; relaxed solve kIterationLimit, polish" in line
