@@ -129,6 +129,12 @@ def test_time_budget_stops_the_tree(square):
     assert tree.stop_reason == "budget" and 0.2 <= tree.elapsed_s < 5.0
 
 
+def test_a_plan_whose_tree_ran_out_of_budget_says_so_as_every_planner_does(square):
+    plan, _ = plan_rrt(square, square.problem.start, square.problem.goal, budget_s=0.2, seed=1)
+    assert not plan["reached"] and plan["stop_reason"] == "budget"
+    assert plan["status"] == f"budget exhausted: best found d = {plan['goal_distance']:.3g}"
+
+
 def test_goal_one_step_away_is_reached(square):
     """With goal bias 1 the first step heads for the goal; a goal one stable step away is hit exactly."""
     start = np.array([0.01, 0.0, 0.0])

@@ -371,4 +371,6 @@ def plan_rrt(scenario: Scenario, start, goal, *, budget_s: float = 10.0, step: f
         scenario, start, goal, method="rrt", solver="rrt-mc", status=tree.stop_reason,
         solve_time_s=tree.elapsed_s, pushers=tree.pushers[edges].tolist(),
         twists=twists / stretch[:, None], durations=EDGE_DURATION_S * stretch, extra=extra)
+    if tree.stop_reason == "budget" and not result["reached"]:
+        result["status"] = plan.budget_status(result)   # as every planner says it (stop_reason keeps "budget")
     return result, {"tree": tree}
