@@ -154,6 +154,12 @@ class Pusher:
         """t = (-n_z, n_x): the normal rotated by +90 degrees (docs/mechanics.md)."""
         return np.array([-self.normal[1], self.normal[0]])
 
+    @property
+    def touches_at_a_point(self) -> bool:
+        """The face meets the object at a single vertex (a tip or a corner), not along an edge: flat motion
+        cones, and a contact that holds no angle when executed (docs/mechanics.md, "A point contact")."""
+        return bool(np.array_equal(self.contacts[0], self.contacts[1]))
+
 
 @dataclass(frozen=True)
 class ProblemSpec:

@@ -105,3 +105,28 @@ def test_simulate_refuses_a_plan_that_check_rejects_unless_forced(tmp_path, shor
     with pytest.raises(_Built):                                 # the untouched plan passes the check
         main(["simulate", str(short_sim_plan)])
     assert "warning" not in capsys.readouterr().err
+
+
+def test_simulate_warns_before_a_run_that_pushes_on_single_points(tmp_path, capsys, monkeypatch):
+    from drake_prepush import planners
+    from drake_prepush.experiments.shapes import shape_scenario
+    from drake_prepush.plan import write_plan
+    from drake_prepush.systems import station
+
+    def built(*args, **kwargs):
+        raise _Built()
+
+    monkeypatch.setattr(station, "build_station", built)
+    triangle = shape_scenario("triangle", [[-0.045, -0.039], [0.059, 0.013], [-0.043, 0.041]])
+    assert all(pusher.touches_at_a_point for pusher in triangle.pushers)   # every face meets a corner
+    plan, _ = planners.plan("nlp", planners.problem(triangle, triangle.problem.start,
+                                                    [triangle.problem.start[0] + 0.004, triangle.problem.start[1], 0.1]))
+    assert plan["reached"]
+    path = write_plan(plan, tmp_path / "triangle.json")
+    capsys.readouterr()
+    with pytest.raises(_Built):
+        main(["simulate", str(path)])
+    used = sorted({segment["pusher_name"] for segment in plan["segments"]})
+    warning = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
+    assert warning == [warning[0]] and warning[0].startswith(f"warning: {', '.join(used)} touch")
+    assert "at a single point" in warning[0]

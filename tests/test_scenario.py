@@ -156,3 +156,14 @@ def test_cli_bad_scenario_file(tmp_path, capfd):
     err = capfd.readouterr().err
     assert "Traceback" not in err
     assert "object.mass_kg" in err and "-1" in err
+
+
+def test_a_face_touches_at_a_point_only_where_it_meets_a_single_vertex():
+    square = load_scenario("square")
+    assert not any(pusher.touches_at_a_point for pusher in square.pushers)    # each face meets an edge
+    tilted = load_scenario("square").to_dict()
+    tilted["object"]["vertices"] = [[-0.05, -0.04], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]   # floor: a corner
+    for key in ("pieces", "center_of_mass"):
+        tilted["object"].pop(key, None)
+    tilted = scenario_from_dict(tilted, "tilted")
+    assert [pusher.touches_at_a_point for pusher in tilted.pushers] == [True, False, False, False]

@@ -162,6 +162,8 @@ def _fmt(state) -> str:
 
 
 def run(args) -> int:
+    import numpy as np
+
     from drake_prepush import files
     from drake_prepush.systems.execute import Executor
     from drake_prepush.plan import check_plan_matches, segments_leaving_region, station_scenario_for
@@ -188,6 +190,13 @@ def run(args) -> int:
         print(f"warning: segment {index}'s straight path from {_fmt(plan.segments[index].start_state)} to "
               f"{_fmt(plan.segments[index].end_state)} leaves the pad region: the pads will leave the "
               f"object on the way (the plan's states are on it, its path is not)", file=sys.stderr)
+
+    points = sorted({scenario.pushers[segment.pusher].name for segment in plan.segments
+                     if scenario.pushers[segment.pusher].touches_at_a_point and np.any(segment.twist)})
+    if points:
+        print(f"warning: {', '.join(points)} touch{'es' if len(points) == 1 else ''} the object at a single point: "
+              f"on such a face the object can turn about its contact instead of holding still, so the pushes "
+              f"there are fragile (the run reports each push's turn; README, Known limits)", file=sys.stderr)
 
     meshcat = None
     if args.meshcat or args.record:
