@@ -110,9 +110,26 @@ def miss_line(plan: dict) -> str | None:
     return "not reached: " + "; ".join(parts) if parts else None
 
 
+def point_line(plan: dict) -> str | None:
+    """For a plan that reaches the goal with pushes on faces that touch the object at a single point: that
+    executing those pushes is fragile (the object can turn about the point), or None."""
+    if not plan["reached"]:
+        return None   # miss_line names the point contacts
+    pushers = (plan.get("scenario") or {}).get("pushers", [])
+    used = {segment.get("pusher") for segment in plan["segments"] if any(segment.get("twist") or [])}
+    point = [clip(p.get("name", "?"), NAME_CHARS) for index, p in enumerate(pushers) if index in used
+             and len(p.get("contacts", [])) == 2 and p["contacts"][0] == p["contacts"][1]]
+    if not point:
+        return None
+    return (f"note: {', '.join(point)} touch{'es' if len(point) == 1 else ''} this object at a single point: "
+            "executed, the pushes there are fragile (the object can turn about its contact; prepush simulate "
+            "reports it)")
+
+
 def plan_lines(plan: dict) -> list[str]:
     """The verdict, the pusher sequence, the route (if any), the solver detail of a freshly made plan and,
-    when it misses the goal, what was tried (`miss_line`)."""
-    route, chained, miss = route_line(plan), chain_line(plan), miss_line(plan)
+    when it misses the goal, what was tried (`miss_line`), or when it reaches with pushes on single points,
+    a note (`point_line`)."""
+    route, chained, miss, point = route_line(plan), chain_line(plan), miss_line(plan), point_line(plan)
     return ([goal_line(plan), pushers_line(plan)] + [line for line in (route, chained) if line]
-            + [solver_line(plan)] + ([miss] if miss else []))
+            + [solver_line(plan)] + [line for line in (miss, point) if line])

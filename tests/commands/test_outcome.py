@@ -62,3 +62,15 @@ def test_the_solver_line_keeps_the_relaxed_solve_apart_from_a_spent_budget():
     spent = {**solved, "status": "budget exhausted: best found d = 0.0496", "relaxed_status": "kIterationLimit"}
     line = solver_line(spent)
     assert "(snopt), budget exhausted: best found d = 0.0496; relaxed solve kIterationLimit, polish" in line
+
+
+def test_a_reached_plan_that_pushes_on_a_single_point_gets_a_note_and_others_none():
+    from drake_prepush.commands.outcome import point_line
+    moving, still = {"pusher": 0, "twist": [0.0, 0.01, 0.0]}, {"pusher": 0, "twist": [0.0, 0.0, 0.0]}
+    reached = missed(reached=True, segments=[moving, {"pusher": 1, "twist": [0.01, 0.0, 0.0]}])
+    note = point_line(reached)
+    assert note.startswith("note: floor touches this object at a single point") and "fragile" in note
+    assert plan_lines(reached)[-1] == note
+    assert point_line({**reached, "segments": [still, {"pusher": 1, "twist": [0.01, 0.0, 0.0]}]}) is None
+    assert point_line({**reached, "scenario": {"pushers": [LINE, LINE]}}) is None
+    assert point_line(missed(segments=[moving])) is None      # a miss says it in its `not reached:` line
