@@ -40,6 +40,16 @@ def test_grasp_must_hold_at_start_and_goal(t_shape):
         planners.problem(t_shape, None, [0.039, 0.0, 0.0])
 
 
+def test_a_grasp_too_weak_for_the_weight_says_so_not_an_empty_interval(square):
+    from drake_prepush.scenario import scenario_from_dict
+    data = square.to_dict()
+    data["grasp"]["friction_budget_N"] = 4.0     # below the 0.5 kg square's 4.905 N weight
+    weak = scenario_from_dict(data, "weak")
+    with pytest.raises(PrepushError, match=r"nor anywhere \(expected grasp.friction_budget_N above the object's "
+                                           r"weight of 4.905 N; it is 4 N\)"):
+        planners.problem(weak, [0.0, 0.0, 0.0], [0.01, 0.0, 0.0])
+
+
 def test_unknown_method_is_a_clear_error(square):
     with pytest.raises(PrepushError, match="method 'gradient': expected one of nlp, rrt, minlp"):
         planners.plan("gradient", planners.problem(square))

@@ -63,6 +63,11 @@ def require_grasp(scenario: Scenario, pose, what: str) -> None:
     if not mechanics.grasp_margin(scenario, pose[:2]) > 0:
         half = mechanics.grasp_holding_half_width(scenario)
         centre = scenario.object.center_of_mass[0]
+        if not half > 0:   # the pinch's friction cannot even carry the weight
+            weight = scenario.object.mass_kg * scenario.gravity_mps2
+            raise PlanError(f"{what} = {pose.tolist()}: the grasp cannot hold the object against gravity there "
+                            f"nor anywhere (expected grasp.friction_budget_N above the object's weight of "
+                            f"{weight:.4g} N; it is {scenario.grasp.friction_budget_N:.4g} N)")
         raise PlanError(f"{what} = {pose.tolist()}: the grasp cannot hold the object against gravity there "
                         f"(expected |x - c_x| < {half:.4g} m with the centre of mass at c_x = {centre:.4g} m, "
                         f"i.e. x in ({centre - half:.4g}, {centre + half:.4g}) m)")
