@@ -140,6 +140,90 @@ def plan_figure(plan: dict, scenario):
     return fig
 
 
+def plot_run(scenario, log: dict, path: str) -> None:
+    """Draws run_figure into a PNG (or any format matplotlib knows from the suffix)."""
+    plt = _plt()
+    fig = run_figure(scenario, log)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _push_spans(rows: list, column: dict) -> list:
+    """(segment index or "finish", pusher name, first time, last time) of each push phase of a run log
+    ("push k (pusher)" and its corrections; the finish, "finish (pusher)" and its corrections)."""
+    spans: dict = {}
+    for row in rows:
+        phase = row[column["phase"]]
+        if phase.startswith(("push ", "finish (")):
+            key = int(phase.split()[1]) if phase.startswith("push ") else "finish"
+            pusher = phase[phase.index("(") + 1:phase.index(")")]
+            _, first, _ = spans.get(key, (pusher, row[0], row[0]))
+            spans[key] = (pusher, first, row[0])
+    return [(key, *span) for key, span in spans.items()]
+
+
+def run_figure(scenario, log: dict):
+    """A simulated run (the log `prepush simulate` writes) against its plan. Left, in the object frame
+    (mm): the planned pad-centre path of each segment, coloured by pusher, and the achieved one (black).
+    Right, over simulated time: the relative angle theta achieved, with each segment's planned end state
+    at the end of its push (the pushes shaded in their pusher's colour), and how far the object turned in
+    the world (it should stay still on a face; a push that turns it by more than 0.05 rad is reported).
+    The finish on another pusher, if one ran, is shaded hatched."""
+    from drake_prepush.systems.report import LOG_COLUMNS, TURN_NOTICE_RAD
+
+    plt = _plt()
+    column = {name: k for k, name in enumerate(LOG_COLUMNS)}
+    rows = log["log"]
+    t = np.array([row[column["t_s"]] for row in rows], dtype=float)
+    state = np.array([[row[column[name]] for name in ("x_m", "z_m", "theta_rad")] for row in rows], dtype=float)
+    turn = np.unwrap(np.array([row[column["object_angle_rad"]] for row in rows], dtype=float))
+    turn = turn - turn[0] if turn.size else turn
+    names = [pusher.name for pusher in scenario.pushers]
+    fig = plt.figure(figsize=(12, 6))
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.1, 1.0))
+    path_ax, theta_ax, turn_ax = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+    draw_object(path_ax, scenario)
+    used = set()
+    for report in log["segments"]:
+        index = names.index(report["pusher"]) if report["pusher"] in names else 0
+        a, b = np.array(report["planned_start"]) * 1e3, np.array(report["planned_end"]) * 1e3
+        path_ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=pusher_colour(index), lw=2,
+                     label=None if index in used else f"planned push: {report['pusher']}")
+        used.add(index)
+    if state.size:
+        path_ax.plot(state[:, 0] * 1e3, state[:, 1] * 1e3, "-", color="black", lw=1, label="achieved pad centre")
+    start, goal = np.array(log["start"]) * 1e3, np.array(log["goal"]) * 1e3
+    path_ax.plot(start[0], start[1], "o", color="black", ms=6, label="start")
+    path_ax.plot(goal[0], goal[1], "*", color="gold", mec="black", ms=13, label="goal")
+    if log.get("final_state"):
+        final = np.array(log["final_state"]) * 1e3
+        path_ax.plot(final[0], final[1], "s", color="white", mec="black", ms=6, label="final state")
+    path_ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.13), ncol=2, borderaxespad=0.0)
+    theta_ax.plot(t, state[:, 2] if state.size else t, "-", color="black", lw=1, label="theta achieved")
+    turn_ax.plot(t, turn, "-", color="black", lw=1, label="object's turn in the world")
+    for limit in (-TURN_NOTICE_RAD, TURN_NOTICE_RAD):
+        turn_ax.axhline(limit, color="grey", ls="--", lw=0.8, label=None if limit < 0 else "reported beyond")
+    reports = {report["index"]: report for report in log["segments"]}
+    planned_label = "planned end state"
+    for key, pusher, first, last in _push_spans(rows, column):
+        colour = pusher_colour(names.index(pusher) if pusher in names else 0)
+        for ax in (theta_ax, turn_ax):
+            ax.axvspan(first, last, color=colour, alpha=0.15, hatch="//" if key == "finish" else None)
+        if key in reports:
+            theta_ax.plot(last, reports[key]["planned_end"][2], "o", color=colour, mec="black", ms=6,
+                          label=planned_label)
+            planned_label = None
+    theta_ax.set_ylabel("theta [rad]")
+    theta_ax.legend(fontsize=7, loc="best")
+    turn_ax.set_ylabel("object turn [rad]")
+    turn_ax.set_xlabel("simulated time [s]")
+    turn_ax.legend(fontsize=7, loc="best")
+    verdict = (f"failed: {log['failure']}" if log.get("failure") else
+               f"d = {log['goal_distance']:.1e}, success at 6e-3: {'yes' if log['goal_distance'] <= 6e-3 else 'no'}")
+    fig.suptitle(f"{log['scenario']}: {log['mode']} run, {len(log['segments'])} segments, {verdict}", fontsize=10)
+    return fig
+
+
 def plot_cones(scenario, pad_xz, report: dict, path: str) -> None:
     """Left: the object, pad and contacts. Right: each pusher's cone in scaled twist space."""
     plt = _plt()

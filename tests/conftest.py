@@ -97,7 +97,7 @@ def short_sim_run(tmp_path_factory, short_sim_plan):
     from drake_prepush.cli import main
 
     folder = tmp_path_factory.mktemp("short_run")
-    html, log = folder / "run.html", folder / "log.json"
+    html, log, plot = folder / "run.html", folder / "log.json", folder / "run.png"
     with captured_stderr() as err:
-        code = main(["simulate", str(short_sim_plan), "--record", str(html), "--log", str(log)])
-    return SimpleNamespace(code=code, err=err[0], html=html, log=log)
+        code = main(["simulate", str(short_sim_plan), "--record", str(html), "--log", str(log), "--plot", str(plot)])
+    return SimpleNamespace(code=code, err=err[0], html=html, log=log, plot=plot)

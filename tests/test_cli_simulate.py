@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from drake_prepush.cli import main
@@ -40,6 +41,29 @@ def test_simulate_prints_each_phase_and_a_summary_and_record_is_quiet(short_sim_
     assert re.search(r"prepush simulate: done: sim time [\d.]+ s, wall [\d.]+ s, real-time factor [\d.]+; "
                      r"goal distance [\d.e+-]+, success at eps = 6e-03", err)
     assert html.stat().st_size > 100_000
+
+
+@pytest.mark.slow
+def test_simulate_plots_the_run_against_its_plan(short_sim_run):
+    from drake_prepush.scenario import load_scenario
+    from drake_prepush.views import _push_spans, run_figure
+    from drake_prepush.systems.report import LOG_COLUMNS
+
+    assert short_sim_run.plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    log = json.loads(short_sim_run.log.read_text())
+    column = {name: k for k, name in enumerate(LOG_COLUMNS)}
+    ((key, pusher, first, last),) = _push_spans(log["log"], column)
+    pushes = [row[0] for row in log["log"] if row[column["phase"]].startswith("push 0 ")]
+    assert (key, pusher, first, last) == (0, "floor", pushes[0], pushes[-1])
+    figure = run_figure(load_scenario("sim_square"), log)
+    path_ax, theta_ax, turn_ax = figure.axes
+    achieved = [line for line in path_ax.lines if line.get_label() == "achieved pad centre"]
+    assert len(achieved) == 1 and len(achieved[0].get_xdata()) == len(log["log"])
+    planned = [line for line in path_ax.lines if line.get_label() == "planned push: floor"]
+    assert len(planned) == 1 and np.allclose(planned[0].get_xydata()[-1], np.array(log["segments"][0]["planned_end"][:2]) * 1e3)
+    turn = [line for line in turn_ax.lines if line.get_label() == "object's turn in the world"][0]
+    assert turn.get_ydata()[0] == 0.0 and np.max(np.abs(turn.get_ydata())) < 0.05   # a line contact holds it
+    assert "success at 6e-3: yes" in figure._suptitle.get_text()
 
 
 @pytest.fixture
@@ -130,3 +154,10 @@ def test_simulate_warns_before_a_run_that_pushes_on_single_points(tmp_path, caps
     warning = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
     assert warning == [warning[0]] and warning[0].startswith(f"warning: {', '.join(used)} touch")
     assert "at a single point" in warning[0]
+
+
+def test_a_plot_path_of_an_unknown_format_is_refused_before_the_run(tmp_path, short_sim_plan, capsys):
+    assert main(["simulate", str(short_sim_plan), "--plot", str(tmp_path / "run.txt")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--plot" in err[0] and ".png" in err[0]
+    assert not (tmp_path / "run.txt").exists()

@@ -13,7 +13,7 @@ face. The state after the retract is printed too (it includes the grasp's creep 
 an artefact of the simulator's regularised friction).
 
 A log of the run (per-segment report, in-grasp pose and object pose every 20 ms) is written to --log
-(default: PLAN.simlog.json next to the plan), also when the run fails.
+(default: PLAN.simlog.json next to the plan), also when the run fails; --plot draws it against the plan.
 
 While it runs, one line per phase goes to stderr (settle, transfer, approach, push k/N, retract,
 finish, final hold) with the simulated time, the wall time spent simulating and the real-time
@@ -32,6 +32,7 @@ Exit codes: 0 success at eps = 6e-3; 1 the run ended but missed it or the simula
 
 Examples:
   prepush simulate plan.json --record run.html
+  prepush simulate plan.json --plot run.png
   prepush simulate plan.json --mode replan --perturb friction=0.7,mass=1.2,com=0.003,0
 """
 
@@ -50,6 +51,9 @@ def add_arguments(parser) -> None:
                         "instead of the plan's; the plan must match it")
     parser.add_argument("--meshcat", action="store_true",
                         help="serve a live Meshcat view, print its URL, keep serving after the run until Ctrl-C")
+    parser.add_argument("--plot", metavar="RUN.png",
+                        help="draw the run against the plan: the planned and achieved pad paths, theta and the "
+                             "object's turn in the world over time (also when the run fails)")
     parser.add_argument("--record", metavar="OUT.html",
                         help="write a self-contained HTML animation of the run (plays with no server)")
     parser.add_argument("--realtime", type=float, default=0.0, metavar="R",
@@ -178,7 +182,7 @@ def run(args) -> int:
     check_plan_matches(plan, scenario)
     # Every output is checked before the (long) simulation, so a bad path cannot lose the run.
     log_path = Path(args.log) if args.log is not None else Path(args.plan).with_suffix(".simlog.json")
-    files.check_distinct({"the plan": args.plan, "--log": log_path, "--record": args.record,
+    files.check_distinct({"the plan": args.plan, "--log": log_path, "--record": args.record, "--plot": args.plot,
                           "--scenario": args.scenario if str(args.scenario).endswith((".yaml", ".yml")) else None})
     if args.log is not None:
         files.check_writable(args.log, "--log")
@@ -186,6 +190,8 @@ def run(args) -> int:
         files.check_writable(log_path, "the run log (--log)")
     if args.record is not None:
         files.check_writable(args.record, "--record", (".html",))
+    if args.plot is not None:
+        files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
     for index in segments_leaving_region(plan.scenario, plan.states):
         print(f"warning: segment {index}'s straight path from {_fmt(plan.segments[index].start_state)} to "
               f"{_fmt(plan.segments[index].end_state)} leaves the pad region: the pads will leave the "
@@ -233,6 +239,11 @@ def run(args) -> int:
         log["forced_past_check"] = forced     # --force: the failures prepush check reported
     files.write_atomic(log_path, json.dumps(log, indent=1), "--log")
     print(f"log: {log_path}")
+    if args.plot is not None:
+        from drake_prepush.views import plot_run
+        with files.atomic_output(args.plot, "--plot") as temporary:
+            plot_run(scenario, log, temporary)
+        print(f"wrote {args.plot}")
     code = _report(result, failure)
     if forced:
         print(f"prepush simulate: --force: the plan fails {len(forced)} check(s) of prepush check; this run "
