@@ -165,22 +165,11 @@ def _fmt(state) -> str:
     return f"({state[0] * 1e3:+7.2f} mm, {state[1] * 1e3:+7.2f} mm, {state[2]:+.4f} rad)"
 
 
-def run(args) -> int:
-    import numpy as np
-
+def _checked_outputs(args) -> Path:
+    """Every output path checked before the (long) simulation, so a bad path cannot lose the run.
+    Returns the log's path."""
     from drake_prepush import files
-    from drake_prepush.systems.execute import Executor
-    from drake_prepush.plan import check_plan_matches, segments_leaving_region, station_scenario_for
-    from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
 
-    if not (args.realtime == 0 or 0.01 <= args.realtime <= 1000):
-        raise InputError(f"--realtime {args.realtime}: expected 0 (as fast as possible) or a rate in [0.01, 1000]")
-    if not 1e-4 <= args.time_step <= 5e-3:
-        raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
-    plan, forced = checked_plan(args)    # prepush check first: a failing plan is refused unless --force
-    scenario = station_scenario_for(plan, args.scenario)
-    check_plan_matches(plan, scenario)
-    # Every output is checked before the (long) simulation, so a bad path cannot lose the run.
     log_path = Path(args.log) if args.log is not None else Path(args.plan).with_suffix(".simlog.json")
     files.check_distinct({"the plan": args.plan, "--log": log_path, "--record": args.record, "--plot": args.plot,
                           "--scenario": args.scenario if str(args.scenario).endswith((".yaml", ".yml")) else None})
@@ -192,17 +181,43 @@ def run(args) -> int:
         files.check_writable(args.record, "--record", (".html",))
     if args.plot is not None:
         files.check_writable(args.plot, "--plot", files.PLOT_SUFFIXES)
+    return log_path
+
+
+def _warn_before_the_run(plan, scenario) -> None:
+    """Warnings on stderr about what the run will likely show: a segment whose straight pad path leaves
+    the pad region, pushes on faces that touch the object at a single point."""
+    import numpy as np
+
+    from drake_prepush.plan import segments_leaving_region
+
     for index in segments_leaving_region(plan.scenario, plan.states):
         print(f"warning: segment {index}'s straight path from {_fmt(plan.segments[index].start_state)} to "
               f"{_fmt(plan.segments[index].end_state)} leaves the pad region: the pads will leave the "
               f"object on the way (the plan's states are on it, its path is not)", file=sys.stderr)
-
     points = sorted({scenario.pushers[segment.pusher].name for segment in plan.segments
                      if scenario.pushers[segment.pusher].touches_at_a_point and np.any(segment.twist)})
     if points:
         print(f"warning: {', '.join(points)} touch{'es' if len(points) == 1 else ''} the object at a single point: "
               f"on such a face the object can turn about its contact instead of holding still, so the pushes "
               f"there are fragile (the run reports each push's turn; README, Known limits)", file=sys.stderr)
+
+
+def run(args) -> int:
+    from drake_prepush import files
+    from drake_prepush.systems.execute import Executor
+    from drake_prepush.plan import check_plan_matches, station_scenario_for
+    from drake_prepush.systems.station import SimulationError, StationConfig, build_station, frame_camera
+
+    if not (args.realtime == 0 or 0.01 <= args.realtime <= 1000):
+        raise InputError(f"--realtime {args.realtime}: expected 0 (as fast as possible) or a rate in [0.01, 1000]")
+    if not 1e-4 <= args.time_step <= 5e-3:
+        raise InputError(f"--time-step {args.time_step}: expected a step in [1e-4, 5e-3] s")
+    plan, forced = checked_plan(args)    # prepush check first: a failing plan is refused unless --force
+    scenario = station_scenario_for(plan, args.scenario)
+    check_plan_matches(plan, scenario)
+    log_path = _checked_outputs(args)
+    _warn_before_the_run(plan, scenario)
 
     meshcat = None
     if args.meshcat or args.record:
