@@ -49,7 +49,7 @@ from drake_prepush.files import quote
 from drake_prepush.nlp.guess import initial_guess, sharpen_probabilities, warm_start_polish
 from drake_prepush.nlp.options import VARIABLE_SETS, Options
 from drake_prepush.nlp.rounding import rounded_rollout
-from drake_prepush.nlp.solver import SolveError, SolverSettings, cached_program, run
+from drake_prepush.nlp.solver import SolveError, SolverSettings, build_estimate, cached_program, run
 from drake_prepush.nlp.warm import coarse_steps, set_relaxed_guess, warm_source
 from drake_prepush.plan import budget_status, make_plan, plan_cost, problem
 from drake_prepush.scenario import Scenario
@@ -126,6 +126,17 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
                           settings=settings, options=options, neighbours=neighbours,
                           switch_polishes=switch_polishes, constant_sequences=constant_sequences,
                           budget_s=budget_s, progress=progress, refine=False)
+        estimate = build_estimate(scenario, base, replace(base, num_steps=coarse_steps(checked.steps)))
+        if clock.exhausted() or (budget_s is not None and clock.remaining() < estimate):
+            # Too little time left to build and solve the N-segment program (a build is not cut short: at
+            # N = 10 with --variables xi-p one took 26 s): the coarse plan is the best found.
+            plan, info = coarse
+            why = (f"{checked.steps} segments not planned: {max(clock.remaining(), 0.0):.3g} s of the budget were "
+                   f"left, their program's build alone was estimated at {estimate:.3g} s")
+            plan["refine_skipped"] = info["refine_skipped"] = why
+            if not plan["reached"]:
+                plan["status"] = info["status"] = budget_status(plan, f" at {plan['num_steps']} segments ({why})")
+            return plan, info
         warm = _refined(scenario, base, checked, *coarse)
     else:
         warm = None

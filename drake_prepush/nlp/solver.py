@@ -103,10 +103,25 @@ def cached_program(scenario: Scenario, options: Options) -> tuple[Program, float
     began = time.perf_counter()
     program = build_program(scenario, options=options)
     elapsed = time.perf_counter() - began
+    program.build_time_s = elapsed
     if len(_CACHE) >= _CACHE_LIMIT:
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = program
     return program, elapsed
+
+
+def build_estimate(scenario: Scenario, options: Options, like: Options) -> float:
+    """s that building the program for `options` will take: 0 when it is cached, else the build time of
+    the cached program for `like` (the same program at another N) scaled to N: linearly with the states
+    as variables (transcription), by (N / N_like)^2 without them (single shooting: each state is an
+    expression of every step before it); 0 when `like` is not cached either."""
+    if program_key(scenario, options) in _CACHE:
+        return 0.0
+    known = _CACHE.get(program_key(scenario, like))
+    if known is None:
+        return 0.0
+    power = 1 if options.transcription else 2
+    return getattr(known, "build_time_s", 0.0) * (options.num_steps / like.num_steps) ** power
 
 
 def clear_cache() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.solvers import SolutionResult
@@ -144,3 +146,31 @@ def test_default_plan_records_no_margin(square_plan):
 def test_bad_constant_sequences_are_rejected(square):
     with pytest.raises(InputError, match="constant_sequences = -1"):
         nlp.plan_nlp(square, start=SQUARE_START, constant_sequences=-1)
+
+
+def test_a_forced_long_horizon_without_the_time_to_build_it_keeps_its_coarse_plan(monkeypatch, square):
+    # The N = 10 plan starts from an N = 5 one; when less of the budget is left than the N = 10 program's
+    # build is estimated to take (builds are not cut short), the coarse plan is kept and says why.
+    from drake_prepush.nlp import relax
+    monkeypatch.setattr(relax, "build_estimate", lambda *args: 1e9)
+    plan, info = relax.plan_nlp(square, steps=10, budget_s=60.0)
+    assert plan["num_steps"] == 5 and plan["refine_skipped"].startswith("10 segments not planned: ")
+    assert "their program's build alone was estimated at 1e+09 s" in plan["refine_skipped"]
+    monkeypatch.setattr(relax, "build_estimate", lambda *args: 0.0)
+    plan, _ = relax.plan_nlp(square, steps=10, budget_s=60.0)
+    assert plan["num_steps"] == 10 and "refine_skipped" not in plan
+
+
+def test_a_build_estimate_scales_a_cached_program_to_the_new_horizon(square):
+    from drake_prepush.nlp import Options
+    from drake_prepush.nlp.solver import build_estimate, cached_program, clear_cache
+    clear_cache()
+    for variables, power in (("xi-p", 2), ("xi-p-P-T", 1)):
+        like = Options(variables=variables, num_steps=3)
+        program, seconds = cached_program(square, like)
+        assert seconds > 0 and program.build_time_s == seconds
+        estimate = build_estimate(square, dataclasses.replace(like, num_steps=12), like)
+        assert estimate == pytest.approx(seconds * 4 ** power)
+        assert build_estimate(square, like, like) == 0.0          # cached: nothing to build
+    clear_cache()
+    assert build_estimate(square, Options(num_steps=12), Options(num_steps=3)) == 0.0   # nothing known

@@ -384,3 +384,4 @@ def test_a_miss_whose_search_used_the_whole_budget_says_so(monkeypatch, square):
     assert plan["status"] == "budget exhausted: best found d = 0.05"
     plan, _ = route_module.plan_auto(square)   # no budget: the status is the search's own
     assert plan["status"] == "kInfeasibleConstraints"
+
