@@ -98,16 +98,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
     max_p (per segment), attempts, solves and which candidate was kept.
     Raises SolveError when the first relaxed solve returns no usable point.
     """
-    for name, value in (("neighbours", neighbours), ("switch_polishes", switch_polishes),
-                        ("constant_sequences", constant_sequences), ("restarts", restarts)):
-        if isinstance(value, bool) or int(value) != value or value < 0:
-            raise InputError(f"{name} = {quote(value)}: expected an integer >= 0")
-    if variables not in VARIABLE_SETS:
-        raise InputError(f"variables {quote(variables)}: expected one of {', '.join(VARIABLE_SETS)}")
-    if pipeline not in PIPELINES:
-        raise InputError(f"pipeline {quote(pipeline)}: expected one of {', '.join(PIPELINES)}")
-    if budget_s is not None and (isinstance(budget_s, bool) or not budget_s > 0 or not np.isfinite(budget_s)):
-        raise InputError(f"budget_s = {quote(budget_s)}: expected a positive number of seconds or None")
+    _check_arguments(variables, pipeline, budget_s, neighbours=neighbours, switch_polishes=switch_polishes,
+                     constant_sequences=constant_sequences, restarts=restarts)
     checked = problem(scenario, start, goal, steps)
     settings = replace(settings or SolverSettings(), solver=solver)
     base = options or Options()
@@ -126,17 +118,8 @@ def plan_nlp(scenario: Scenario, start=None, goal=None, *, steps: int | None = N
                           settings=settings, options=options, neighbours=neighbours,
                           switch_polishes=switch_polishes, constant_sequences=constant_sequences,
                           budget_s=budget_s, progress=progress, refine=False)
-        estimate = build_estimate(scenario, base, replace(base, num_steps=coarse_steps(checked.steps)))
-        if clock.exhausted() or (budget_s is not None and clock.remaining() < estimate):
-            # Too little time left to build and solve the N-segment program (a build is not cut short: at
-            # N = 10 with --variables xi-p one took 26 s): the coarse plan is the best found.
-            plan, info = coarse
-            why = (f"{checked.steps} segments not planned: {max(clock.remaining(), 0.0):.3g} s of the budget were "
-                   f"left, their program's build alone was estimated at {estimate:.3g} s")
-            plan["refine_skipped"] = info["refine_skipped"] = why
-            if not plan["reached"]:
-                plan["status"] = info["status"] = budget_status(plan, f" at {plan['num_steps']} segments ({why})")
-            return plan, info
+        if _no_time_to_refine(scenario, base, checked, coarse, clock, budget_s):
+            return coarse
         warm = _refined(scenario, base, checked, *coarse)
     else:
         warm = None
@@ -183,6 +166,35 @@ def plan_constant(scenario: Scenario, start, goal, *, steps: int, pusher: int, v
         plan["solve_time_s"], plan["solve_cpu_s"] = a.info["polish_solve_time_s"], a.info["polish_cpu_s"]
         plan["build_time_s"], plan["solves"], plan["attempts"] = a.info["polish_build_time_s"], a.solves, 0
     return plan
+
+
+def _check_arguments(variables: str, pipeline: str, budget_s, **counts) -> None:
+    """plan_nlp's own arguments: InputError naming the first bad one."""
+    for name, value in counts.items():
+        if isinstance(value, bool) or int(value) != value or value < 0:
+            raise InputError(f"{name} = {quote(value)}: expected an integer >= 0")
+    if variables not in VARIABLE_SETS:
+        raise InputError(f"variables {quote(variables)}: expected one of {', '.join(VARIABLE_SETS)}")
+    if pipeline not in PIPELINES:
+        raise InputError(f"pipeline {quote(pipeline)}: expected one of {', '.join(PIPELINES)}")
+    if budget_s is not None and (isinstance(budget_s, bool) or not budget_s > 0 or not np.isfinite(budget_s)):
+        raise InputError(f"budget_s = {quote(budget_s)}: expected a positive number of seconds or None")
+
+
+def _no_time_to_refine(scenario, base, checked, coarse: tuple, clock, budget_s) -> bool:
+    """True (and the coarse plan says why) when less of the budget is left than building the N-segment
+    program is estimated to take (`solver.build_estimate`; a build is not cut short: at N = 10 with
+    --variables xi-p one took 26 s): the coarse plan is then the best found."""
+    estimate = build_estimate(scenario, base, replace(base, num_steps=coarse_steps(checked.steps)))
+    if not (clock.exhausted() or (budget_s is not None and clock.remaining() < estimate)):
+        return False
+    plan, info = coarse
+    why = (f"{checked.steps} segments not planned: {max(clock.remaining(), 0.0):.3g} s of the budget were "
+           f"left, their program's build alone was estimated at {estimate:.3g} s")
+    plan["refine_skipped"] = info["refine_skipped"] = why
+    if not plan["reached"]:
+        plan["status"] = info["status"] = budget_status(plan, f" at {plan['num_steps']} segments ({why})")
+    return True
 
 
 def _refined(scenario, base, checked, plan: dict, info: dict) -> dict | None:
