@@ -15,7 +15,8 @@ from pydrake import symbolic as sym
 from pydrake.solvers import MathematicalProgram
 
 from drake_prepush import mechanics
-from drake_prepush.nlp.evaluators import ConeResidual, CoverResidual, EdgeModel, state_inputs
+from drake_prepush.nlp.evaluators import (
+    ConeResidual, CoverResidual, EdgeModel, ShootingCoverResidual, state_inputs)
 from drake_prepush.nlp.options import HORIZON_BOUNDS_S, Options
 from drake_prepush.plan.model import theta_bound
 from drake_prepush.scenario import Scenario
@@ -366,10 +367,16 @@ def _add_cover_region(d: Draft) -> None:
         prog.AddConstraint(CoverResidual(region, N, tol.cover_smoothing_m), margin,
                            np.full(N, np.inf), inputs, description="segments in the pad region's cover")
         return
-    for n in range(N):   # rollout states are expressions: the same function, symbolic
-        ends = [P[1][:2], P[1][:2]] if n == 0 else [P[n][:2], P[n + 1][:2]]
-        g = region.cover_value(ends, tol.cover_smoothing_m, relief if n == 0 else None)
-        prog.AddConstraint(_as_expression(g), tol.containment_margin_m, np.inf)
+    # Rollout states are functions of the steps: the same evaluator, chained through each state's map.
+    state_vars, _ = state_inputs(d.options, N, d.start, P, d.p, d.xi, d.T, N, d.scale)
+    position = {variable.get_id(): k for k, variable in enumerate(state_vars)}
+    maps = []
+    for n in range(1, N + 1):
+        variables, state_map = state_inputs(d.options, n, d.start, P, d.p, d.xi, d.T, N, d.scale)
+        maps.append((np.array([position[variable.get_id()] for variable in variables]), state_map))
+    evaluator = ShootingCoverResidual(CoverResidual(region, N, tol.cover_smoothing_m), maps, len(state_vars))
+    prog.AddConstraint(evaluator, margin, np.full(N, np.inf), np.concatenate([state_vars, relief]),
+                       description="segments in the pad region's cover")
 
 
 def add_state_constraints(d: Draft) -> None:

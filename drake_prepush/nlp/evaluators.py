@@ -160,6 +160,31 @@ class CoverResidual(Evaluator):
 
 
 
+class ShootingCoverResidual(Evaluator):
+    """`CoverResidual` when the states are not decision variables (single shooting, the variable sets
+    without P): each P_n is a function of the steps before it (`state_inputs`), chained here into the
+    Jacobian, instead of a symbolic tree over the rolled-out states per segment (whose leaves repeat
+    2^depth times: on a held-out star of 8 cover pieces one build took 16 s at N = 5 and its solve did
+    not end within minutes).
+
+    Inputs: the variables of P_N's map (`state_inputs(N)`, which hold every earlier state's), then the
+    L reliefs. maps: per state P_1..P_N, (the indices of its map's variables in the inputs, its map)."""
+
+    def __init__(self, cover: CoverResidual, maps: list, state_count: int):
+        self.cover, self.maps, self.state_count = cover, maps, state_count
+
+    def values_and_jacobian(self, x: np.ndarray):
+        N, m = self.cover.N, self.state_count
+        xz, d_xz = np.empty((N, 2)), np.zeros((N, 2, m))
+        for n, (indices, state_map) in enumerate(self.maps):
+            xz[n], d_xz[n][:, indices] = state_map(x[indices])
+        value, jac = self.cover.values_and_jacobian(np.concatenate([xz.reshape(-1), x[m:]]))
+        chained = np.empty((N, len(x)))
+        chained[:, :m] = jac[:, :2 * N] @ d_xz.reshape(2 * N, m)
+        chained[:, m:] = jac[:, 2 * N:]
+        return value, chained
+
+
 def state_inputs(options: Options, n: int, start_vars, P, p, xi, T, N, scale):
     """Variables defining s_n = P_n[:2] and the map values -> (s, ds/dvalues)."""
     if options.transcription or n == 0:

@@ -86,7 +86,9 @@ scenario's limit; the pad stays in the pad region (Eq. 7, 11-12), with a margin
   interior points (an earlier version: 31 points x 4 sigmoid constraints per
   segment instead of one constraint) still missed the corner between samples. P_0 may lie on the
   boundary: segment 0 is limited to the pieces that hold the start
-  (set_problem pins their reliefs);
+  (set_problem pins their reliefs). All segments are one vectorised evaluator
+  (`evaluators.CoverResidual`), chained through each state's map when the
+  states are not variables (`ShootingCoverResidual`);
 * ``region="sigmoid"``: also the paper's sigmoid blend of Eq. 11-12 at every
   state, made conservative (Region.smooth_constraints). It is redundant given
   the cover and costs a band 6/alpha wide beside each junction where no state,

@@ -48,3 +48,41 @@ def test_cover_evaluator_matches_the_symbolic_cover_and_its_gradient(t_shape):
             step[j] = h
             numeric = (evaluator.values_and_jacobian(x + step)[0] - evaluator.values_and_jacobian(x - step)[0]) / (2 * h)
             np.testing.assert_allclose(jac[:, j], numeric, atol=1e-5)
+
+
+@pytest.mark.parametrize("variables", ["xi-p", "xi-p-T"])
+def test_single_shooting_cover_is_the_symbolic_cover_of_the_rolled_out_states(t_shape, variables):
+    """Without states as variables the cover constraint is one evaluator chained through each state's map;
+    its values are Region.cover_value of the program's own rolled-out (symbolic) states, and its Jacobian
+    agrees with central differences."""
+    from pydrake import symbolic as sym
+    from drake_prepush.nlp.program import build_program
+
+    N = 3
+    program = build_program(t_shape, options=nlp.Options(variables=variables, num_steps=N))
+    (binding,) = [b for b in program.prog.GetAllConstraints() if "cover" in b.evaluator().get_description()]
+    everything = program.prog.decision_variables()
+    where = {v.get_id(): k for k, v in enumerate(everything)}
+    inputs = np.array([where[v.get_id()] for v in binding.variables()])
+    smoothing = program.options.tolerances.cover_smoothing_m
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        x = rng.normal(scale=0.01, size=len(everything))
+        x[[where[v.get_id()] for v in binding.variables()[-len(t_shape.pad_region.cover):]]] = \
+            rng.choice([0.0, nlp.COVER_EXCLUDED], size=len(t_shape.pad_region.cover))
+        env = {v: x[k] for k, v in enumerate(everything)}
+        states = np.array([[e.Evaluate(env) if isinstance(e, sym.Expression) else
+                            x[where[e.get_id()]] if isinstance(e, sym.Variable) else float(e) for e in row[:2]]
+                           for row in program.P])
+        relief = x[inputs[-len(t_shape.pad_region.cover):]]
+        expected = [t_shape.pad_region.cover_value([states[1], states[1]], smoothing, relief)] + [
+            t_shape.pad_region.cover_value([states[n], states[n + 1]], smoothing) for n in range(1, N)]
+        value = binding.evaluator().Eval(x[inputs])
+        np.testing.assert_allclose(value, expected, rtol=1e-12, atol=1e-15)
+        jac = ExtractGradient(binding.evaluator().Eval(InitializeAutoDiff(x[inputs])))
+        h = 1e-7
+        for j in range(len(inputs) - len(t_shape.pad_region.cover)):
+            step = np.zeros(len(inputs))
+            step[j] = h
+            numeric = (binding.evaluator().Eval(x[inputs] + step) - binding.evaluator().Eval(x[inputs] - step)) / (2 * h)
+            np.testing.assert_allclose(jac[:, j], numeric, atol=1e-5)
