@@ -179,17 +179,20 @@ def run_figure(scenario, log: dict):
     turn = np.unwrap(np.array([row[column["object_angle_rad"]] for row in rows], dtype=float))
     turn = turn - turn[0] if turn.size else turn
     names = [pusher.name for pusher in scenario.pushers]
+
+    def colour_of(name: str) -> str:
+        return pusher_colour(names.index(name) if name in names else 0)
+
     fig = plt.figure(figsize=(12, 6))
     grid = fig.add_gridspec(2, 2, width_ratios=(1.1, 1.0))
     path_ax, theta_ax, turn_ax = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
     draw_object(path_ax, scenario)
     used = set()
     for report in log["segments"]:
-        index = names.index(report["pusher"]) if report["pusher"] in names else 0
         a, b = np.array(report["planned_start"]) * 1e3, np.array(report["planned_end"]) * 1e3
-        path_ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=pusher_colour(index), lw=2,
-                     label=None if index in used else f"planned push: {report['pusher']}")
-        used.add(index)
+        path_ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=colour_of(report["pusher"]), lw=2,
+                     label=None if report["pusher"] in used else f"planned push: {report['pusher']}")
+        used.add(report["pusher"])
     if state.size:
         path_ax.plot(state[:, 0] * 1e3, state[:, 1] * 1e3, "-", color="black", lw=1, label="achieved pad centre")
     start, goal = np.array(log["start"]) * 1e3, np.array(log["goal"]) * 1e3
@@ -206,7 +209,7 @@ def run_figure(scenario, log: dict):
     reports = {report["index"]: report for report in log["segments"]}
     planned_label = "planned end state"
     for key, pusher, first, last in _push_spans(rows, column):
-        colour = pusher_colour(names.index(pusher) if pusher in names else 0)
+        colour = colour_of(pusher)
         for ax in (theta_ax, turn_ax):
             ax.axvspan(first, last, color=colour, alpha=0.15, hatch="//" if key == "finish" else None)
         if key in reports:

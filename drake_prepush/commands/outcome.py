@@ -98,8 +98,7 @@ def miss_line(plan: dict) -> str | None:
     if spent:
         parts.append("the time budget ran out (a larger --budget may reach it)")
     pushers = (plan.get("scenario") or {}).get("pushers", [])
-    point = [clip(p.get("name", "?"), NAME_CHARS) for p in pushers
-             if len(p.get("contacts", [])) == 2 and p["contacts"][0] == p["contacts"][1]]
+    point = _point_pushers(pushers, range(len(pushers)))
     if point and len(point) == len(pushers):
         parts.append("every pusher touches this object at a single point (flat motion cones), so some goals "
                      "cannot be reached at all")
@@ -110,15 +109,20 @@ def miss_line(plan: dict) -> str | None:
     return "not reached: " + "; ".join(parts) if parts else None
 
 
+def _point_pushers(pushers: list, indices) -> list[str]:
+    """The names of the pushers (a plan file's records) at `indices` whose contact is a single point (its two
+    ends equal: `scenario.Pusher.touches_at_a_point`)."""
+    return [clip(p.get("name", "?"), NAME_CHARS) for index, p in enumerate(pushers)
+            if index in indices and len(p.get("contacts", [])) == 2 and p["contacts"][0] == p["contacts"][1]]
+
+
 def point_line(plan: dict) -> str | None:
     """For a plan that reaches the goal with pushes on faces that touch the object at a single point: that
     executing those pushes is fragile (the object can turn about the point), or None."""
     if not plan["reached"]:
         return None   # miss_line names the point contacts
-    pushers = (plan.get("scenario") or {}).get("pushers", [])
     used = {segment.get("pusher") for segment in plan["segments"] if any(segment.get("twist") or [])}
-    point = [clip(p.get("name", "?"), NAME_CHARS) for index, p in enumerate(pushers) if index in used
-             and len(p.get("contacts", [])) == 2 and p["contacts"][0] == p["contacts"][1]]
+    point = _point_pushers((plan.get("scenario") or {}).get("pushers", []), used)
     if not point:
         return None
     return (f"note: {', '.join(point)} touch{'es' if len(point) == 1 else ''} this object at a single point: "
