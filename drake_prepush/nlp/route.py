@@ -51,6 +51,9 @@ from drake_prepush.scenario import MAX_STEPS, Scenario
 
 STEP_FACTORS = (1, 2, 3)   # a leg's segment counts, as multiples of the scenario's N, tried in turn
 LONG_FACTORS = (4, 6, 10)  # then these, on a last leg that cannot backtrack, while a budget lasts (`_plan_leg`)
+LONG_STEPS = 30            # a direct plan of this many segments when the route misses (`_long_direct`), in
+LONG_RESERVE_S = 15.0      # these seconds of the budget, kept from the route when at least
+LONG_RESERVE_FROM_S = 45.0 # this much of it is left when the route starts (none without a budget)
 BACKTRACKS = 2             # times a route plans an earlier leg again, to its next aim, when a later leg fails
 CONSTANT_TRIES = 4         # single-pusher plans a leg tries before plan_nlp (`_constant_leg`),
 CONSTANT_ITERATIONS = 40   # at most this many SNOPT major iterations each
@@ -97,13 +100,36 @@ def _plan_auto(scenario: Scenario, checked, budget_s: float | None, began: float
                 return chained
             direct = chained   # closer than the direct plan: the route must beat it
     remaining = _remaining(budget_s, began)
-    routed = plan_route(scenario, checked.start, checked.goal, steps=checked.steps, budget_s=remaining,
+    reserve = LONG_RESERVE_S if remaining is not None and remaining >= LONG_RESERVE_FROM_S else 0.0
+    routed = plan_route(scenario, checked.start, checked.goal, steps=checked.steps,
+                        budget_s=None if remaining is None else remaining - reserve,
                         tried=None if direct is None else checked.steps, **options)
+    if reserve and not routed[0]["reached"] and (direct is None or not direct[0]["reached"]):
+        routed = _long_direct(scenario, checked, routed, _remaining(budget_s, began), options)
     if direct is not None and _rank(direct[0]) < _rank(routed[0]):
         direct[0]["route_tried"] = routed[0].get("route")   # what the route tried, though it came out worse
         if _spent(routed[0]):   # the whole call was cut short, not only the route
             direct[0]["status"] = budget_status(direct[0])
         return direct
+    return routed
+
+
+def _long_direct(scenario: Scenario, checked, routed: tuple, budget_s: float, options: dict) -> tuple:
+    """After a route that missed with the budget's reserve left: one direct plan of LONG_STEPS segments (coarse to
+    fine, `plan_nlp`) in what is left; the better of the two, the route's record kept (`route_tried`) when the
+    long plan wins. On a held-out blob a route of 3-9-segment legs missed at 2.4e-2 in 60 s where 30 segments
+    reach in 13 s."""
+    try:
+        long = plan_nlp(scenario, checked.start, checked.goal, steps=LONG_STEPS, budget_s=budget_s, **options)
+    except SolveError:
+        return routed
+    record = {"segments": LONG_STEPS, "reached": bool(long[0]["reached"]),
+              "goal_distance": float(long[0]["goal_distance"])}
+    if _rank(long[0]) < _rank(routed[0]):
+        long[0]["route_tried"] = routed[0].get("route")
+        long[0]["long_horizon"] = {**record, "kept": True}
+        return long
+    routed[0]["long_horizon"] = {**record, "kept": False}
     return routed
 
 

@@ -385,3 +385,35 @@ def test_a_miss_whose_search_used_the_whole_budget_says_so(monkeypatch, square):
     plan, _ = route_module.plan_auto(square)   # no budget: the status is the search's own
     assert plan["status"] == "kInfeasibleConstraints"
 
+
+
+def test_a_route_that_misses_leaves_a_reserve_for_one_long_direct_plan(monkeypatch, square):
+    # With at least LONG_RESERVE_FROM_S of budget the route gets all but LONG_RESERVE_S of it, and when it
+    # misses a direct plan of LONG_STEPS segments gets the rest; the better plan is kept and says so.
+    from drake_prepush.nlp import route as route_module
+    budgets = {}
+    routed = {"reached": False, "goal_distance": 0.02, "status": "kSolutionFound", "route": {"legs": [{}]}}
+    long = {"reached": True, "goal_distance": 1e-6, "status": "kSolutionFound", "segments": [1]}
+
+    def fake_route(*args, budget_s=None, **kwargs):
+        budgets["route"] = budget_s
+        return dict(routed), {}
+
+    def fake_nlp(*args, steps=None, budget_s=None, **kwargs):
+        budgets["long"], budgets["steps"] = budget_s, steps
+        return dict(long), {}
+
+    monkeypatch.setattr(route_module, "shares_piece", lambda *args: False)
+    monkeypatch.setattr(route_module, "plan_route", fake_route)
+    monkeypatch.setattr(route_module, "plan_nlp", fake_nlp)
+    plan, _ = route_module.plan_auto(square, budget_s=60.0)
+    assert budgets["route"] == pytest.approx(60.0 - route_module.LONG_RESERVE_S, abs=0.5)
+    assert budgets["steps"] == route_module.LONG_STEPS and budgets["long"] > route_module.LONG_RESERVE_S - 0.5
+    assert plan["reached"] and plan["route_tried"] == routed["route"]
+    assert plan["long_horizon"] == {"segments": route_module.LONG_STEPS, "reached": True, "goal_distance": 1e-6,
+                                    "kept": True}
+    budgets.clear()
+    plan, _ = route_module.plan_auto(square, budget_s=30.0)      # too short a budget for a reserve
+    assert "long" not in budgets and budgets["route"] == pytest.approx(30.0, abs=0.5) and not plan["reached"]
+    plan, _ = route_module.plan_auto(square)                      # no budget: the route alone, as before
+    assert "long" not in budgets and budgets["route"] is None
