@@ -88,11 +88,12 @@ def holding_starts(scenario, rng, count: int, *, theta_limit_rad: float | None =
     experiment gets `count` usable starts, in draw order, and every planner sees the same ones.
     """
     from drake_prepush import geometry, mechanics
+    from drake_prepush.plan import holding_parts
 
     rng = np.random.default_rng(rng)
     limit = scenario.problem.theta_limit_rad if theta_limit_rad is None else theta_limit_rad
     batch = 4 * count if batch is None else batch
-    nowhere = _holds_nowhere(scenario)
+    nowhere = not holding_parts(scenario)   # the pad region misses the strip where the grasp holds
     chosen: list = []
     drawn = 0
     while len(chosen) < count and drawn < HOLDING_DRAWS * batch and not (nowhere and drawn):
@@ -118,24 +119,6 @@ def holding_starts(scenario, rng, count: int, *, theta_limit_rad: float | None =
 
 
 HOLDING_DRAWS = 200   # batches that holding_starts draws before it gives up
-
-
-def _holds_nowhere(scenario) -> bool:
-    """True when no pad position in the region holds the object against gravity: the region misses the
-    strip |x - c_x| < the holding half width (mechanics.grasp_holding_half_width)."""
-    import shapely
-
-    from drake_prepush import mechanics
-
-    width = mechanics.grasp_holding_half_width(scenario)
-    if not width > 0:
-        return True
-    if not np.isfinite(width):
-        return False
-    region = scenario.pad_region.shape
-    _, bottom, _, top = region.bounds
-    c_x = float(scenario.object.center_of_mass[0])
-    return region.intersection(shapely.box(c_x - width, bottom - 1, c_x + width, top + 1)).area < 1e-12
 
 
 def object_starts(name: str, seed: int, objects, count: int):

@@ -18,10 +18,10 @@ from drake_prepush.plan.file import (
 from drake_prepush.plan.model import (
     CONE_REL_TOL, EXACT_REL_TOL, ROLLOUT_TOL, SCHEMA, SPEED_REL_TOL, PlanError, peak_speeds, plan_cost, require_grasp,
     rollout, switch_count)
-from drake_prepush.plan.problem import Problem, problem
+from drake_prepush.plan.problem import Problem, holding_parts, problem
 
 __all__ = [
     "BUDGET_STATUS", "budget_status", "CONE_REL_TOL", "EXACT_REL_TOL", "ROLLOUT_TOL", "SCHEMA", "SPEED_REL_TOL", "CheckReport", "ExecutablePlan", "PlanError",
-    "PlanSegment", "Problem", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
+    "PlanSegment", "Problem", "holding_parts", "SegmentCheck", "check_against", "check_plan", "check_plan_matches", "executable_plan",
     "load_executable", "load_plan", "make_plan", "peak_speeds", "plan_cost", "problem", "require_grasp", "rollout", "segments_leaving_region",
     "station_scenario_for", "switch_count", "validate_plan", "write_plan"]
